@@ -1,0 +1,64 @@
+//! `qimpc-cosim`: quantum-inspired MPC over FMI 2.0 co-simulation.
+//!
+//! The binary only glues: it parses the command line, runs the subcommand
+//! from the `qimpc` and `fmu` libraries, prints any error once as an
+//! `error: ...` chain, and sets the exit code.
+
+mod circuit;
+mod info;
+mod report;
+mod run;
+mod simulate;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Quantum-inspired model predictive control over FMI 2.0 co-simulation.
+///
+/// Without a subcommand, trains a variational-quantum-circuit policy in a
+/// closed loop with the plant FMU given by --fmu and writes trajectories,
+/// a summary and plots (see `qimpc-cosim --help`).
+#[derive(Debug, Parser)]
+#[command(name = "qimpc-cosim", version, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: run::Args,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Evaluate a variational circuit: readouts and Jacobians as JSON, or draw it.
+    Circuit(circuit::Args),
+    /// Print what an FMU declares: model, capabilities, experiment, variables.
+    Info(info::Args),
+    /// Simulate an FMU with an input table, like `fmpy simulate`.
+    Simulate(simulate::Args),
+    /// Run every experiment in every mode and write the comparison report.
+    Report(report::Args),
+}
+
+/// Exit codes: 0 success, 1 the run itself failed (an FMU error, a solver
+/// failure: partial results are on disk), 2 bad input (flags, files, configs).
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Circuit(a)) => circuit::run(a),
+        Some(Command::Info(a)) => info::run(a),
+        Some(Command::Simulate(a)) => simulate::run(a),
+        Some(Command::Report(a)) => report::run(a),
+        None => run::run(cli.run),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err}");
+            for cause in err.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::from(2)
+        }
+    }
+}

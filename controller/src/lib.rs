@@ -1,0 +1,13 @@
+//! qimpc: quantum-inspired model predictive control over FMI co-simulation.
+//!
+//! A variational quantum circuit, simulated exactly on a state vector, is the
+//! control policy; a receding-horizon loop trains it against a plant that is
+//! an FMI 2.0 Co-Simulation FMU loaded at run time.
+//!
+//! - [`model`]: the discrete-time prediction model every loop drives (one
+//!   communication step of a plant, with save/restore).
+//! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
+#![deny(missing_docs)]
+
+pub mod cost;
+pub mod model;

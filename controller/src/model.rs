@@ -1,0 +1,120 @@
+//! The prediction model: one communication step of a plant, with its state
+//! saved and restored around every rollout.
+//!
+//! Every loop (`online`, `receding`, `classical`) drives a [`Model`]; the FMU
+//! host implements it for any FMI 2.0 CS FMU, and [`FnModel`] implements it
+//! for a Rust closure (tests, and plants known in closed form).
+
+use thiserror::Error;
+
+/// What can go wrong while driving a model.
+#[derive(Debug, Error)]
+pub enum ModelError {
+    /// The model (an FMU call, usually) failed; the text names the call.
+    #[error("{0}")]
+    Failed(String),
+    /// A state turned NaN or infinite.
+    #[error("state {name} is not finite ({value})")]
+    NonFinite {
+        /// The state variable's name.
+        name: String,
+        /// The offending value.
+        value: f64,
+    },
+    /// The model cannot do what was asked (for example set its state).
+    #[error("unsupported: {0}")]
+    Unsupported(String),
+}
+
+/// A discrete-time model x_{k+1} = f(x_k, u_k) over one communication step.
+pub trait Model {
+    /// A saved state of the model, restorable with [`Model::restore`].
+    type Snapshot;
+
+    /// Names of the states, in order.
+    fn state_names(&self) -> Vec<String>;
+    /// Names of the controls, in order.
+    fn control_names(&self) -> Vec<String>;
+    /// The current state.
+    fn state(&mut self) -> Result<Vec<f64>, ModelError>;
+    /// Puts the model in state `x` (at its current time).
+    fn set_state(&mut self, x: &[f64]) -> Result<(), ModelError>;
+    /// Applies `u` over one communication step; returns the new state.
+    fn step(&mut self, u: &[f64]) -> Result<Vec<f64>, ModelError>;
+    /// Saves the full model state.
+    fn save(&mut self) -> Result<Self::Snapshot, ModelError>;
+    /// Restores a state saved by [`Model::save`].
+    fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), ModelError>;
+}
+
+/// A [`Model`] given by a closure `f(x, u) -> x_next`.
+pub struct FnModel<F> {
+    f: F,
+    x: Vec<f64>,
+    states: Vec<String>,
+    controls: Vec<String>,
+}
+
+impl<F: FnMut(&[f64], &[f64]) -> Vec<f64>> FnModel<F> {
+    /// A model starting at `x0`, with the given state and control names.
+    pub fn new(f: F, x0: Vec<f64>, states: &[&str], controls: &[&str]) -> Self {
+        Self {
+            f,
+            x: x0,
+            states: states.iter().map(|s| s.to_string()).collect(),
+            controls: controls.iter().map(|s| s.to_string()).collect(),
+        }
+    }
+}
+
+impl<F: FnMut(&[f64], &[f64]) -> Vec<f64>> Model for FnModel<F> {
+    type Snapshot = Vec<f64>;
+
+    fn state_names(&self) -> Vec<String> {
+        self.states.clone()
+    }
+    fn control_names(&self) -> Vec<String> {
+        self.controls.clone()
+    }
+    fn state(&mut self) -> Result<Vec<f64>, ModelError> {
+        Ok(self.x.clone())
+    }
+    fn set_state(&mut self, x: &[f64]) -> Result<(), ModelError> {
+        self.x = x.to_vec();
+        Ok(())
+    }
+    fn step(&mut self, u: &[f64]) -> Result<Vec<f64>, ModelError> {
+        let next = (self.f)(&self.x, u);
+        if let Some((i, v)) = next.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(ModelError::NonFinite {
+                name: self.states[i].clone(),
+                value: *v,
+            });
+        }
+        self.x = next;
+        Ok(self.x.clone())
+    }
+    fn save(&mut self) -> Result<Vec<f64>, ModelError> {
+        Ok(self.x.clone())
+    }
+    fn restore(&mut self, snapshot: &Vec<f64>) -> Result<(), ModelError> {
+        self.x = snapshot.clone();
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fn_model_steps_saves_and_restores() {
+        let mut m = FnModel::new(|x, u| vec![x[0] + u[0]], vec![1.0], &["x"], &["u"]);
+        let s = m.save().unwrap();
+        assert_eq!(m.step(&[2.0]).unwrap(), vec![3.0]);
+        m.restore(&s).unwrap();
+        assert_eq!(m.state().unwrap(), vec![1.0]);
+        let err = m.step(&[f64::NAN]).unwrap_err();
+        assert!(err.to_string().contains("state x"), "{err}");
+    }
+}

@@ -1,0 +1,12 @@
+//! FMI 2.0 Co-Simulation, both ways.
+//!
+//! - [`abi`]: the C types and function signatures of `fmi2Functions.h`,
+//!   written once and shared by the export layer and the host.
+//!
+//! The export layer (feature `export`) turns a Rust plant into the 34
+//! `fmi2*` entry points of a Co-Simulation FMU plus its
+//! `modelDescription.xml`; the host (feature `host`) loads any FMI 2.0 CS
+//! FMU at run time; the packager writes `.fmu` archives.
+#![deny(missing_docs)]
+
+pub mod abi;

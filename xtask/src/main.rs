@@ -1,0 +1,99 @@
+//! `cargo xtask ...`: the project's tasks.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+use anyhow::{Context, bail};
+use clap::{Parser, Subcommand};
+
+/// Project tasks for qimpc.
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Debug, Subcommand)]
+enum Task {
+    /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
+    Test {
+        /// Extra arguments for cargo test.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.task {
+        Task::Test { args } => test(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The workspace root (the parent of this crate's folder).
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives one level below the workspace root")
+        .to_path_buf()
+}
+
+/// Runs a command, failing with its name if it fails.
+fn run(cmd: &mut Command) -> anyhow::Result<()> {
+    let status = cmd
+        .status()
+        .with_context(|| format!("could not start {cmd:?}"))?;
+    if !status.success() {
+        bail!("{cmd:?} failed with {status}");
+    }
+    Ok(())
+}
+
+/// The Python packages the tests need, pinned.
+const PY_REQUIREMENTS: &[&str] = &["fmpy==0.3.32"];
+
+/// Creates `.venv` with fmpy unless it already imports, and returns its python.
+fn ensure_venv() -> anyhow::Result<PathBuf> {
+    let venv = root().join(".venv");
+    let python = venv.join("bin").join("python");
+    let ok = python.exists()
+        && Command::new(&python)
+            .args(["-c", "import fmpy"])
+            .status()
+            .is_ok_and(|s| s.success());
+    if !ok {
+        eprintln!(
+            "setting up {} with {}",
+            venv.display(),
+            PY_REQUIREMENTS.join(" ")
+        );
+        run(Command::new("python3").arg("-m").arg("venv").arg(&venv))?;
+        run(Command::new(&python)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+            ])
+            .args(PY_REQUIREMENTS))?;
+    }
+    Ok(python)
+}
+
+fn test(args: &[String]) -> anyhow::Result<()> {
+    let python = ensure_venv()?;
+    run(Command::new(env!("CARGO"))
+        .current_dir(root())
+        .env("QIMPC_PYTHON", &python)
+        .args(["test", "--workspace"])
+        .args(args))
+}

@@ -7,7 +7,11 @@
 //! - [`model`]: the discrete-time prediction model every loop drives (one
 //!   communication step of a plant, with save/restore).
 //! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
+//! - [`policy`]: the differentiable policy interface the loops train.
+//! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
 #![deny(missing_docs)]
 
 pub mod cost;
 pub mod model;
+pub mod policy;
+pub mod sensitivity;

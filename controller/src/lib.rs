@@ -8,9 +8,11 @@
 //!   communication step of a plant, with save/restore).
 //! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
 //! - [`policy`]: the differentiable policy interface the loops train.
+//! - [`classical`]: the classical NMPC baseline (Gauss-Newton SQP, Clarabel).
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
 #![deny(missing_docs)]
 
+pub mod classical;
 pub mod cost;
 pub mod model;
 pub mod policy;

@@ -1,0 +1,526 @@
+//! Gauss-Newton SQP in single shooting with condensing (see the module doc
+//! of [`crate::classical`]).
+
+use nalgebra::{DMatrix, DVector};
+
+use super::ClassicalError;
+use super::qp::solve_box_qp;
+use crate::cost::QuadraticCost;
+use crate::model::{Model, ModelError};
+use crate::sensitivity::{Differences, FdSettings, linearize};
+
+/// Settings of the classical NMPC. Every field has a default
+/// ([`NmpcSettings::default`]); [`Nmpc::new`] checks them.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NmpcSettings {
+    /// Prediction horizon N, control steps (default 20).
+    pub horizon: usize,
+    /// Most SQP iterations per control step (default 25).
+    pub max_iterations: usize,
+    /// Converged when the accepted step, in scaled controls u_j / s_j, is
+    /// below this in the max norm (default 1e-6).
+    pub tolerance: f64,
+    /// Terminal weight w_f: the state term of the last stage counts w_f
+    /// times (default 1, no extra weight).
+    pub terminal_weight: f64,
+    /// Relative finite-difference step for the model sensitivities
+    /// (default 1e-6); the step is `fd_rel_step * max(|v|, nominal)` with
+    /// nominal 1 for states and s_j for controls.
+    pub fd_rel_step: f64,
+    /// Finite-difference formula (default central).
+    pub fd_scheme: Differences,
+    /// Armijo sufficient-decrease constant c1 in (0, 1) (default 1e-4).
+    pub armijo: f64,
+    /// Backtracking factor in (0, 1) (default 0.5).
+    pub backtrack: f64,
+    /// Most backtracking steps per iteration (default 30).
+    pub max_backtracks: usize,
+    /// Levenberg-Marquardt term added to the diagonal of the scaled
+    /// Gauss-Newton Hessian (default 1e-8).
+    pub regularization: f64,
+}
+
+impl Default for NmpcSettings {
+    fn default() -> Self {
+        Self {
+            horizon: 20,
+            max_iterations: 25,
+            tolerance: 1e-6,
+            terminal_weight: 1.0,
+            fd_rel_step: 1e-6,
+            fd_scheme: Differences::Central,
+            armijo: 1e-4,
+            backtrack: 0.5,
+            max_backtracks: 30,
+            regularization: 1e-8,
+        }
+    }
+}
+
+impl NmpcSettings {
+    /// Checks every field; the error names the first one out of range.
+    pub fn validate(&self) -> Result<(), ClassicalError> {
+        let bad = |what: &str| Err(ClassicalError::Invalid(what.to_string()));
+        if self.horizon == 0 {
+            return bad("horizon must be at least 1");
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations must be at least 1");
+        }
+        if !(self.tolerance > 0.0 && self.tolerance.is_finite()) {
+            return bad("tolerance must be positive and finite");
+        }
+        if !(self.terminal_weight >= 0.0 && self.terminal_weight.is_finite()) {
+            return bad("terminal_weight must be nonnegative and finite");
+        }
+        if !(self.fd_rel_step > 0.0 && self.fd_rel_step < 1.0) {
+            return bad("fd_rel_step must lie in (0, 1)");
+        }
+        if !(self.armijo > 0.0 && self.armijo < 1.0) {
+            return bad("armijo must lie in (0, 1)");
+        }
+        if !(self.backtrack > 0.0 && self.backtrack < 1.0) {
+            return bad("backtrack must lie in (0, 1)");
+        }
+        if !(self.regularization >= 0.0 && self.regularization.is_finite()) {
+            return bad("regularization must be nonnegative and finite");
+        }
+        Ok(())
+    }
+}
+
+/// How the SQP of one control step ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolveStatus {
+    /// The accepted step fell below the tolerance.
+    Converged,
+    /// `max_iterations` ran out first (the best iterate is used).
+    MaxIterations,
+    /// The line search found no sufficient decrease along the QP step
+    /// (the iterate before it is used).
+    Stalled,
+}
+
+/// The result of one control step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlStep {
+    /// The control to apply, u_0 of the solution (inside the bounds).
+    pub u: Vec<f64>,
+    /// SQP iterations taken (QPs solved).
+    pub iterations: usize,
+    /// The horizon cost J(U) of the solution on the prediction model.
+    pub cost: f64,
+    /// How the SQP ended.
+    pub status: SolveStatus,
+}
+
+/// Nonlinear MPC by Gauss-Newton SQP with a backtracking line search and
+/// the box bounds as QP constraints, warm-started by shifting.
+#[derive(Debug, Clone)]
+pub struct Nmpc {
+    settings: NmpcSettings,
+    cost: QuadraticCost,
+    u_min: Vec<f64>,
+    u_max: Vec<f64>,
+    /// The shifted solution of the last step (N m, stage-major), if any.
+    guess: Option<Vec<f64>>,
+    /// Number of `control` calls so far.
+    step: usize,
+}
+
+/// The rollout of one control sequence: states x_1..x_N and the cost.
+struct Rollout {
+    x: Vec<Vec<f64>>,
+    a: Vec<DMatrix<f64>>,
+    b: Vec<DMatrix<f64>>,
+    cost: f64,
+}
+
+impl Nmpc {
+    /// A controller for `cost` with the bounds `u_min <= u <= u_max`
+    /// (the FMU inputs' min/max). Errors name the setting or vector at fault.
+    pub fn new(
+        settings: NmpcSettings,
+        cost: QuadraticCost,
+        u_min: &[f64],
+        u_max: &[f64],
+    ) -> Result<Self, ClassicalError> {
+        settings.validate()?;
+        let m = u_min.len();
+        let bad = |what: String| Err(ClassicalError::Invalid(what));
+        if m == 0 {
+            return bad("there must be at least one control".into());
+        }
+        if u_max.len() != m {
+            return bad(format!("u_max has {} entries, u_min {m}", u_max.len()));
+        }
+        for (name, v) in [
+            ("cost.r", &cost.r),
+            ("cost.rd", &cost.rd),
+            ("cost.u_scale", &cost.u_scale),
+        ] {
+            if v.len() != m {
+                return bad(format!("{name} has {} entries for {m} controls", v.len()));
+            }
+        }
+        if cost.q.len() != cost.target.len() || cost.target.is_empty() {
+            return bad(format!(
+                "cost.q has {} entries, cost.target {} (both must be the state size)",
+                cost.q.len(),
+                cost.target.len()
+            ));
+        }
+        for j in 0..m {
+            if !(u_min[j].is_finite() && u_max[j].is_finite() && u_min[j] <= u_max[j]) {
+                return bad(format!(
+                    "bounds of control {j} must be finite with u_min <= u_max (got [{}, {}])",
+                    u_min[j], u_max[j]
+                ));
+            }
+            if !(cost.u_scale[j] > 0.0 && cost.u_scale[j].is_finite()) {
+                return bad(format!("cost.u_scale[{j}] must be positive"));
+            }
+        }
+        Ok(Self {
+            settings,
+            cost,
+            u_min: u_min.to_vec(),
+            u_max: u_max.to_vec(),
+            guess: None,
+            step: 0,
+        })
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &NmpcSettings {
+        &self.settings
+    }
+
+    /// The stage cost.
+    pub fn cost(&self) -> &QuadraticCost {
+        &self.cost
+    }
+
+    /// The control bounds (u_min, u_max).
+    pub fn bounds(&self) -> (&[f64], &[f64]) {
+        (&self.u_min, &self.u_max)
+    }
+
+    /// Forgets the warm start and the step count (a new run).
+    pub fn reset(&mut self) {
+        self.guess = None;
+        self.step = 0;
+    }
+
+    /// One control step: from the measured state `x` and the previously
+    /// applied control `u_prev` (u_{-1}, zeros at the start of a run),
+    /// solves the horizon problem on `model` and returns u_0. The model is
+    /// saved before and restored after, so it is left as it was found.
+    pub fn control<M: Model>(
+        &mut self,
+        model: &mut M,
+        x: &[f64],
+        u_prev: &[f64],
+    ) -> Result<ControlStep, ClassicalError> {
+        let step = self.step;
+        self.step += 1;
+        let n = self.cost.target.len();
+        let m = self.u_min.len();
+        if x.len() != n {
+            return Err(ClassicalError::Invalid(format!(
+                "state has {} entries, the cost {n}",
+                x.len()
+            )));
+        }
+        if u_prev.len() != m {
+            return Err(ClassicalError::Invalid(format!(
+                "u_prev has {} entries for {m} controls",
+                u_prev.len()
+            )));
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(ClassicalError::Invalid(format!(
+                "state entry {i} is not finite ({})",
+                x[i]
+            )));
+        }
+        let model_err = |source| ClassicalError::Model { step, source };
+        let snapshot = model.save().map_err(model_err)?;
+        let result = self.solve(model, x, u_prev, step);
+        model.restore(&snapshot).map_err(model_err)?;
+        let (u_all, iterations, cost, status) = result?;
+        // Warm start of the next step: drop u_0, repeat u_{N-1}.
+        let mut shifted = u_all[m..].to_vec();
+        shifted.extend_from_slice(&u_all[u_all.len() - m..]);
+        self.guess = Some(shifted);
+        Ok(ControlStep {
+            u: u_all[..m].to_vec(),
+            iterations,
+            cost,
+            status,
+        })
+    }
+
+    fn clip(&self, u: &mut [f64]) {
+        let m = self.u_min.len();
+        for (i, v) in u.iter_mut().enumerate() {
+            *v = v.clamp(self.u_min[i % m], self.u_max[i % m]);
+        }
+    }
+
+    fn fd(&self, n: usize) -> FdSettings {
+        FdSettings {
+            rel_step: self.settings.fd_rel_step,
+            scheme: self.settings.fd_scheme,
+            x_nominal: vec![1.0; n],
+            u_nominal: self.cost.u_scale.clone(),
+        }
+    }
+
+    /// The horizon cost of control sequence `u` from `x0`, by a plain
+    /// rollout. A non-finite state gives +inf (the line search backs off).
+    fn rollout_cost<M: Model>(
+        &self,
+        model: &mut M,
+        x0: &[f64],
+        u: &[f64],
+        u_prev: &[f64],
+    ) -> Result<f64, ModelError> {
+        let m = u_prev.len();
+        model.set_state(x0)?;
+        let mut j = 0.0;
+        let mut last = u_prev;
+        let mut x = Vec::new();
+        for uk in u.chunks(m) {
+            x = match model.step(uk) {
+                Ok(x) => x,
+                Err(ModelError::NonFinite { .. }) => return Ok(f64::INFINITY),
+                Err(e) => return Err(e),
+            };
+            let du: Vec<f64> = uk.iter().zip(last).map(|(a, b)| a - b).collect();
+            j += self.cost.stage(&x, uk, &du);
+            last = uk;
+        }
+        j += (self.settings.terminal_weight - 1.0) * self.cost.state_term(&x);
+        Ok(if j.is_finite() { j } else { f64::INFINITY })
+    }
+
+    /// Rollout with the sensitivities A_k, B_k of every stage.
+    fn linearized_rollout<M: Model>(
+        &self,
+        model: &mut M,
+        x0: &[f64],
+        u: &[f64],
+        u_prev: &[f64],
+    ) -> Result<Rollout, ModelError> {
+        let m = u_prev.len();
+        let fd = self.fd(x0.len());
+        let n_stages = u.len() / m;
+        let mut xs = Vec::with_capacity(n_stages);
+        let (mut a, mut b) = (Vec::with_capacity(n_stages), Vec::with_capacity(n_stages));
+        let mut j = 0.0;
+        let mut last = u_prev;
+        let mut x = x0.to_vec();
+        for uk in u.chunks(m) {
+            let lin = linearize(model, &x, uk, &fd)?;
+            let du: Vec<f64> = uk.iter().zip(last).map(|(a, b)| a - b).collect();
+            j += self.cost.stage(&lin.x_next, uk, &du);
+            last = uk;
+            x = lin.x_next;
+            xs.push(x.clone());
+            a.push(lin.a);
+            b.push(lin.b);
+        }
+        j += (self.settings.terminal_weight - 1.0) * self.cost.state_term(&x);
+        Ok(Rollout {
+            x: xs,
+            a,
+            b,
+            cost: j,
+        })
+    }
+
+    /// The SQP; returns (U, iterations, J(U), status).
+    fn solve<M: Model>(
+        &self,
+        model: &mut M,
+        x0: &[f64],
+        u_prev: &[f64],
+        step: usize,
+    ) -> Result<(Vec<f64>, usize, f64, SolveStatus), ClassicalError> {
+        let s = &self.settings;
+        let (n, m, nh) = (x0.len(), u_prev.len(), s.horizon);
+        let nv = nh * m;
+        let model_err = |source| ClassicalError::Model { step, source };
+        let mut u = match &self.guess {
+            Some(g) if g.len() == nv => g.clone(),
+            _ => u_prev.iter().copied().cycle().take(nv).collect(),
+        };
+        self.clip(&mut u);
+        let scale: Vec<f64> = (0..nv).map(|i| self.cost.u_scale[i % m]).collect();
+        let mut status = SolveStatus::MaxIterations;
+        let mut cost = f64::NAN;
+        let mut iterations = 0;
+        while iterations < s.max_iterations {
+            let ro = self
+                .linearized_rollout(model, x0, &u, u_prev)
+                .map_err(model_err)?;
+            cost = ro.cost;
+            iterations += 1;
+            let (h, g) = self.condense(&ro, &u, u_prev, n, m);
+            // Scaled variables v_i = u_i / s_i.
+            let mut hv = DMatrix::from_fn(nv, nv, |i, j| h[(i, j)] * scale[i] * scale[j]);
+            for i in 0..nv {
+                hv[(i, i)] += s.regularization;
+            }
+            let gv = DVector::from_fn(nv, |i, _| g[i] * scale[i]);
+            let lb: Vec<f64> = (0..nv)
+                .map(|i| ((self.u_min[i % m] - u[i]) / scale[i]).min(0.0))
+                .collect();
+            let ub: Vec<f64> = (0..nv)
+                .map(|i| ((self.u_max[i % m] - u[i]) / scale[i]).max(0.0))
+                .collect();
+            let dv = solve_box_qp(&hv, &gv, &lb, &ub).map_err(|status| ClassicalError::Qp {
+                step,
+                iteration: iterations - 1,
+                status,
+            })?;
+            let norm = dv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let slope: f64 = dv.iter().zip(gv.iter()).map(|(d, g)| d * g).sum();
+            if norm < s.tolerance || slope >= 0.0 {
+                // Nothing left to gain along the step (to first order).
+                status = SolveStatus::Converged;
+                break;
+            }
+            // Backtracking (Armijo) on the true horizon cost.
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            for _ in 0..=s.max_backtracks {
+                let mut trial: Vec<f64> =
+                    (0..nv).map(|i| u[i] + alpha * dv[i] * scale[i]).collect();
+                self.clip(&mut trial);
+                let jt = self
+                    .rollout_cost(model, x0, &trial, u_prev)
+                    .map_err(model_err)?;
+                if jt <= cost + s.armijo * alpha * slope {
+                    accepted = Some((trial, jt));
+                    break;
+                }
+                alpha *= s.backtrack;
+            }
+            match accepted {
+                Some((trial, jt)) => {
+                    u = trial;
+                    cost = jt;
+                    if alpha * norm < s.tolerance {
+                        status = SolveStatus::Converged;
+                        break;
+                    }
+                }
+                None => {
+                    status = if norm < 10.0 * s.tolerance {
+                        SolveStatus::Converged
+                    } else {
+                        SolveStatus::Stalled
+                    };
+                    break;
+                }
+            }
+        }
+        Ok((u, iterations, cost, status))
+    }
+
+    /// The Gauss-Newton QP in the unscaled increments d of U:
+    /// 0.5 d^T H d + g^T d, H = 2 (G^T W G + R + D^T Rd D), g = dJ/dU, where
+    /// G = dX/dU is the condensed sensitivity (block S_kj = d x_{k+1} / d u_j,
+    /// S_kk = B_k, S_kj = A_k S_{k-1,j}). The state part is assembled by the
+    /// backward recursion P_k = W_k + A_{k+1}^T P_{k+1} A_{k+1}, which gives
+    /// H_ij = 2 B_i^T P_i S_ij (i >= j) in O(N^2) small products, and the
+    /// gradient by the adjoint lambda_k = gx_k + A_{k+1}^T lambda_{k+1},
+    /// g_j = B_j^T lambda_j.
+    fn condense(
+        &self,
+        ro: &Rollout,
+        u: &[f64],
+        u_prev: &[f64],
+        n: usize,
+        m: usize,
+    ) -> (DMatrix<f64>, DVector<f64>) {
+        let nh = ro.x.len();
+        let nv = nh * m;
+        let wf = self.settings.terminal_weight;
+        // Stage weights (diagonal W_k = 2 w_k diag(q)) and state gradients.
+        let mut g = DVector::<f64>::zeros(nv);
+        let mut gx = Vec::with_capacity(nh);
+        let mut last = u_prev;
+        for k in 0..nh {
+            let w = if k + 1 == nh { wf } else { 1.0 };
+            let uk = &u[k * m..(k + 1) * m];
+            let du: Vec<f64> = uk.iter().zip(last).map(|(a, b)| a - b).collect();
+            let sg = self.cost.gradient(&ro.x[k], uk, &du);
+            gx.push(DVector::from_iterator(n, sg.dx.iter().map(|v| w * v)));
+            for j in 0..m {
+                g[k * m + j] += sg.du[j] + sg.ddu[j];
+                if k > 0 {
+                    g[(k - 1) * m + j] -= sg.ddu[j];
+                }
+            }
+            last = uk;
+        }
+        let weight = |k: usize| {
+            let w = if k + 1 == nh { wf } else { 1.0 };
+            DMatrix::from_diagonal(&DVector::from_iterator(
+                n,
+                self.cost.q.iter().map(|q| 2.0 * w * q),
+            ))
+        };
+        // Backward: P_k and lambda_k; BtP_k = B_k^T P_k.
+        let mut btp = vec![DMatrix::<f64>::zeros(m, n); nh];
+        let mut p = weight(nh - 1);
+        let mut lambda = gx[nh - 1].clone();
+        for k in (0..nh).rev() {
+            if k + 1 < nh {
+                p = weight(k) + ro.a[k + 1].tr_mul(&p) * &ro.a[k + 1];
+                lambda = &gx[k] + ro.a[k + 1].tr_mul(&lambda);
+            }
+            btp[k] = ro.b[k].tr_mul(&p);
+            let gk = ro.b[k].tr_mul(&lambda);
+            for j in 0..m {
+                g[k * m + j] += gk[j];
+            }
+        }
+        // Forward over columns j: S_ij for i >= j, H_ij = B_i^T P_i S_ij.
+        let mut h = DMatrix::<f64>::zeros(nv, nv);
+        for j in 0..nh {
+            let mut sij = ro.b[j].clone();
+            for (i, (a, btp)) in ro.a.iter().zip(&btp).enumerate().skip(j) {
+                if i > j {
+                    sij = a * &sij;
+                }
+                let block = btp * &sij;
+                h.view_mut((i * m, j * m), (m, m)).copy_from(&block);
+                if i > j {
+                    h.view_mut((j * m, i * m), (m, m))
+                        .copy_from(&block.transpose());
+                }
+            }
+        }
+        for k in 0..nh {
+            for j in 0..m {
+                let s2 = self.cost.u_scale[j].powi(2);
+                let (r, rd) = (2.0 * self.cost.r[j] / s2, 2.0 * self.cost.rd[j] / s2);
+                let i = k * m + j;
+                h[(i, i)] += r + rd;
+                if k > 0 {
+                    let p = i - m;
+                    h[(p, p)] += rd;
+                    h[(p, i)] -= rd;
+                    h[(i, p)] -= rd;
+                }
+            }
+        }
+        (h, g)
+    }
+}

@@ -1,0 +1,123 @@
+//! The box-constrained dense QP of one SQP iteration, solved by Clarabel:
+//!
+//! ```text
+//! minimise 0.5 d^T H d + g^T d   subject to   lb <= d <= ub
+//! ```
+//!
+//! with H (nv x nv, symmetric positive semidefinite) dense. In Clarabel's
+//! form the bounds are A d + s = b, s in the nonnegative cone, with
+//! A = [I; -I] (2 nv x nv) and b = [ub; -lb].
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
+};
+use nalgebra::{DMatrix, DVector};
+
+/// Why a QP was not solved: Clarabel's termination status, or the error it
+/// gave while setting the problem up.
+#[derive(Debug, Clone, PartialEq)]
+pub enum QpStatus {
+    /// Clarabel ran and stopped with this status (not `Solved`).
+    Solver(SolverStatus),
+    /// Clarabel refused the problem data or the settings.
+    Setup(String),
+}
+
+impl std::fmt::Display for QpStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            QpStatus::Solver(s) => write!(f, "{s}"),
+            QpStatus::Setup(e) => write!(f, "setup error: {e}"),
+        }
+    }
+}
+
+/// Solves the QP; returns d, or the status if Clarabel did not reach
+/// `Solved` (`AlmostSolved` is accepted too: the line search that follows
+/// checks the step on the true cost anyway).
+pub(crate) fn solve_box_qp(
+    h: &DMatrix<f64>,
+    g: &DVector<f64>,
+    lb: &[f64],
+    ub: &[f64],
+) -> Result<Vec<f64>, QpStatus> {
+    let nv = g.len();
+    let finite = h
+        .iter()
+        .chain(g.iter())
+        .chain(lb)
+        .chain(ub)
+        .all(|v| v.is_finite());
+    if !finite {
+        return Err(QpStatus::Setup("the QP data are not finite".into()));
+    }
+    // Upper triangle of H, column by column (Clarabel's convention).
+    let mut colptr = Vec::with_capacity(nv + 1);
+    let mut rowval = Vec::with_capacity(nv * (nv + 1) / 2);
+    let mut nzval = Vec::with_capacity(nv * (nv + 1) / 2);
+    colptr.push(0);
+    for j in 0..nv {
+        for i in 0..=j {
+            // Symmetrise (rounding can leave the two triangles a few ulps
+            // apart) and keep only structural nonzeros: decoupled plants
+            // (the three rooms, the tracking axes) give exact zeros, and a
+            // sparser KKT system factors faster.
+            let v = 0.5 * (h[(i, j)] + h[(j, i)]);
+            if v != 0.0 || i == j {
+                rowval.push(i);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let p = CscMatrix::new(nv, nv, colptr, rowval, nzval);
+    // A = [I; -I].
+    let a = CscMatrix::new(
+        2 * nv,
+        nv,
+        (0..=nv).map(|j| 2 * j).collect(),
+        (0..nv).flat_map(|j| [j, nv + j]).collect(),
+        (0..nv).flat_map(|_| [1.0, -1.0]).collect(),
+    );
+    let b: Vec<f64> = ub.iter().copied().chain(lb.iter().map(|l| -l)).collect();
+    let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(2 * nv)];
+    let settings = DefaultSettings {
+        verbose: false,
+        max_iter: 100,
+        // Bounds are never infinite here; presolve would only cost time.
+        presolve_enable: false,
+        iterative_refinement_enable: false,
+        ..DefaultSettings::default()
+    };
+    let mut solver = DefaultSolver::new(&p, g.as_slice(), &a, &b, &cones, settings)
+        .map_err(|e| QpStatus::Setup(e.to_string()))?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x.clone()),
+        status => Err(QpStatus::Solver(status)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_qp_hits_the_active_bound() {
+        // min (d0 - 2)^2 + (d1 + 0.5)^2 on [-1, 1]^2: d = (1, -0.5).
+        let h = DMatrix::from_row_slice(2, 2, &[2.0, 0.0, 0.0, 2.0]);
+        let g = DVector::from_vec(vec![-4.0, 1.0]);
+        let d = solve_box_qp(&h, &g, &[-1.0, -1.0], &[1.0, 1.0]).unwrap();
+        assert!((d[0] - 1.0).abs() < 1e-7, "{d:?}");
+        assert!((d[1] + 0.5).abs() < 1e-7, "{d:?}");
+    }
+
+    #[test]
+    fn non_finite_data_is_a_setup_error() {
+        let h = DMatrix::from_row_slice(1, 1, &[f64::NAN]);
+        let g = DVector::from_vec(vec![1.0]);
+        let err = solve_box_qp(&h, &g, &[-1.0], &[1.0]).unwrap_err();
+        assert!(err.to_string().contains("not finite"), "{err}");
+    }
+}

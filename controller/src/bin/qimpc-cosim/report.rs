@@ -1,12 +1,463 @@
-//! `qimpc-cosim report` (not yet built).
+//! `qimpc-cosim report`: every experiment in every mode over several seeds,
+//! side by side.
+//!
+//! Writes to `--out` (default `results/report/`):
+//! - `README.md`: one table (J_cl mean +- std over seeds, final error,
+//!   first step within 5%, bound violations, time outside the comfort band,
+//!   wall time per control step) and the settings used;
+//! - `<experiment>.svg`: the modes side by side (states with a cost weight
+//!   on top, controls below; mean over seeds with a +-1 std band);
+//! - `report.json`: every figure of the table, per seed and aggregated.
+//!
+//! A run that fails keeps its data: its figures cover the steps taken, the
+//! table marks it, and the command exits with 1 after writing everything.
 
+mod plot;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use qimpc::classical::experiments::{Experiment, IDS};
+use qimpc::classical::{Nmpc, NmpcSettings, closed_loop};
+use qimpc::cost::QuadraticCost;
+use serde::Serialize;
 
 /// Flags of `report`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Output folder (created if missing; its report files are replaced).
+    #[arg(long, default_value = "results/report")]
+    pub out: PathBuf,
+    /// Number of seeds: runs use seeds 0, 1, ..., seeds-1.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
+    pub seeds: u64,
+    /// Experiments to run, comma separated (default: all five).
+    #[arg(long, value_delimiter = ',')]
+    pub experiments: Vec<String>,
+    /// Modes to run, comma separated (default: all).
+    #[arg(long, value_delimiter = ',', value_enum)]
+    pub modes: Vec<Mode>,
+    /// Prediction horizon N of the horizon modes (receding, classical).
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=200))]
+    pub horizon: u64,
+    /// Relative threshold of "first step within": the first k with
+    /// ||x_k - x*|| <= threshold * ||x_0 - x*|| (states with a cost weight).
+    #[arg(long, default_value_t = 0.05)]
+    pub within: f64,
+}
+
+/// The modes compared in the report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum, Serialize)]
+pub enum Mode {
+    /// Classical NMPC (Gauss-Newton SQP, Clarabel).
+    #[value(name = "classical")]
+    #[serde(rename = "classical")]
+    Classical,
+}
+
+impl Mode {
+    /// Every mode, in table order.
+    const ALL: [Mode; 1] = [Mode::Classical];
+
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Classical => "classical",
+        }
+    }
+}
+
+/// One seed's closed loop, whatever the mode.
+#[derive(Debug, Clone)]
+struct Trajectory {
+    /// x_0 .. x_K (K = steps taken).
+    states: Vec<Vec<f64>>,
+    /// u_0 .. u_{K-1}.
+    controls: Vec<Vec<f64>>,
+    /// j(x_{k+1}, u_k, u_k - u_{k-1}).
+    stage_costs: Vec<f64>,
+    /// Wall time of each control step (s).
+    step_seconds: Vec<f64>,
+    /// Why the run stopped early, if it did.
+    failure: Option<String>,
+}
+
+/// The figures of one seed.
+#[derive(Debug, Clone, Serialize)]
+struct SeedFigures {
+    seed: u64,
+    j_cl: f64,
+    final_error: f64,
+    /// First step k with ||x_k - x*|| within the threshold; None if never.
+    first_within: Option<usize>,
+    bound_violations: usize,
+    /// Seconds outside the comfort band (room only).
+    outside_band_s: Option<f64>,
+    wall_ms_per_step: f64,
+    steps: usize,
+    failure: Option<String>,
+}
+
+/// Mean and population standard deviation.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Stat {
+    mean: f64,
+    std: f64,
+}
+
+impl Stat {
+    fn of(v: &[f64]) -> Stat {
+        let n = v.len().max(1) as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        Stat {
+            mean,
+            std: var.sqrt(),
+        }
+    }
+}
+
+/// One row of the table: an experiment in a mode, over the seeds.
+#[derive(Debug, Clone, Serialize)]
+struct Row {
+    experiment: String,
+    mode: &'static str,
+    j_cl: Stat,
+    final_error: Stat,
+    /// Mean over the seeds that got within; `within_seeds` says how many.
+    first_within: Option<Stat>,
+    within_seeds: usize,
+    bound_violations: usize,
+    outside_band_s: Option<Stat>,
+    wall_ms_per_step: Stat,
+    failed_seeds: usize,
+    seeds: Vec<SeedFigures>,
+}
+
+/// The comfort band of an experiment: (state indices, low, high).
+fn comfort_band(id: &str) -> Option<(Vec<usize>, f64, f64)> {
+    (id == "room").then(|| (vec![0, 1, 2], 20.0, 24.0))
+}
+
+/// ||x - x*|| over the states with a cost weight.
+fn error(cost: &QuadraticCost, x: &[f64]) -> f64 {
+    x.iter()
+        .zip(&cost.target)
+        .zip(&cost.q)
+        .filter(|(_, q)| **q != 0.0)
+        .map(|((x, t), _)| (x - t).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn figures(exp: &Experiment, seed: u64, tr: &Trajectory, within: f64) -> SeedFigures {
+    let e0 = error(&exp.cost, &tr.states[0]);
+    let first_within = tr
+        .states
+        .iter()
+        .position(|x| error(&exp.cost, x) <= within * e0);
+    let bound_violations = tr
+        .controls
+        .iter()
+        .flat_map(|u| u.iter().enumerate())
+        .filter(|(j, v)| !(exp.u_min[*j] <= **v && **v <= exp.u_max[*j]))
+        .count();
+    let outside_band_s = comfort_band(exp.id).map(|(idx, lo, hi)| {
+        let outside = tr.states[1..]
+            .iter()
+            .filter(|x| idx.iter().any(|&i| x[i] < lo || x[i] > hi))
+            .count();
+        outside as f64 * exp.dt
+    });
+    let steps = tr.controls.len();
+    SeedFigures {
+        seed,
+        j_cl: tr.stage_costs.iter().sum(),
+        final_error: error(&exp.cost, tr.states.last().unwrap_or(&exp.x0)),
+        first_within,
+        bound_violations,
+        outside_band_s,
+        wall_ms_per_step: 1e3 * tr.step_seconds.iter().sum::<f64>() / steps.max(1) as f64,
+        steps,
+        failure: tr.failure.clone(),
+    }
+}
+
+fn row(exp: &Experiment, mode: Mode, seeds: Vec<SeedFigures>) -> Row {
+    let col = |f: &dyn Fn(&SeedFigures) -> f64| Stat::of(&seeds.iter().map(f).collect::<Vec<_>>());
+    let within: Vec<f64> = seeds
+        .iter()
+        .filter_map(|s| s.first_within.map(|k| k as f64))
+        .collect();
+    let band: Vec<f64> = seeds.iter().filter_map(|s| s.outside_band_s).collect();
+    Row {
+        experiment: exp.id.to_string(),
+        mode: mode.name(),
+        j_cl: col(&|s| s.j_cl),
+        final_error: col(&|s| s.final_error),
+        first_within: (!within.is_empty()).then(|| Stat::of(&within)),
+        within_seeds: within.len(),
+        bound_violations: seeds.iter().map(|s| s.bound_violations).sum(),
+        outside_band_s: (!band.is_empty()).then(|| Stat::of(&band)),
+        wall_ms_per_step: col(&|s| s.wall_ms_per_step),
+        failed_seeds: seeds.iter().filter(|s| s.failure.is_some()).count(),
+        seeds,
+    }
+}
+
+/// The classical NMPC on the experiment's plant (the seed does not enter:
+/// the method is deterministic, and every seed gives the same trajectory).
+fn run_classical(exp: &Experiment, horizon: usize) -> anyhow::Result<Trajectory> {
+    let settings = NmpcSettings {
+        horizon,
+        ..NmpcSettings::default()
+    };
+    let mut nmpc = Nmpc::new(settings, exp.cost.clone(), &exp.u_min, &exp.u_max)
+        .with_context(|| format!("{}: classical settings", exp.id))?;
+    let (mut plant, mut model) = (exp.model(), exp.model());
+    let run = closed_loop(&mut nmpc, &mut plant, &mut model, exp.steps);
+    Ok(Trajectory {
+        states: run.states,
+        controls: run.controls,
+        stage_costs: run.stage_costs,
+        step_seconds: run.step_seconds,
+        failure: run.failure.map(|e| e.to_string()),
+    })
+}
+
+fn run_mode(exp: &Experiment, mode: Mode, _seed: u64, args: &Args) -> anyhow::Result<Trajectory> {
+    match mode {
+        Mode::Classical => run_classical(exp, args.horizon as usize),
+    }
+}
+
+fn fmt_stat(s: &Stat, digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, s.mean, digits, s.std)
+}
+
+fn table(rows: &[Row], seeds: u64, within: f64) -> String {
+    let mut t = String::new();
+    let pct = 100.0 * within;
+    let _ = writeln!(
+        t,
+        "| experiment | mode | J_cl | final error | first step within {pct}% | bound violations | outside comfort band (s) | wall time per step (ms) |"
+    );
+    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        let within = match &r.first_within {
+            None => "never".to_string(),
+            Some(s) if r.within_seeds as u64 == seeds => fmt_stat(s, 1),
+            Some(s) => format!("{} ({}/{seeds} seeds)", fmt_stat(s, 1), r.within_seeds),
+        };
+        let band = r
+            .outside_band_s
+            .as_ref()
+            .map_or("–".to_string(), |s| fmt_stat(s, 2));
+        let mut mode = r.mode.to_string();
+        if r.failed_seeds > 0 {
+            let _ = write!(mode, " (failed: {}/{seeds} seeds)", r.failed_seeds);
+        }
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.experiment,
+            mode,
+            fmt_stat(&r.j_cl, 4),
+            fmt_stat(&r.final_error, 4),
+            within,
+            r.bound_violations,
+            band,
+            fmt_stat(&r.wall_ms_per_step, 3),
+        );
+    }
+    t
+}
+
+/// Writes `text` to `path` through a temporary file and a rename.
+fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[derive(Serialize)]
+struct ReportJson<'a> {
+    seeds: u64,
+    horizon: u64,
+    within: f64,
+    plants: &'static str,
+    modes: Vec<&'static str>,
+    total_seconds: f64,
+    rows: &'a [Row],
+}
 
 /// Runs `report`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`report` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let start = Instant::now();
+    if !(args.within > 0.0 && args.within < 1.0) {
+        anyhow::bail!("--within must lie in (0, 1), got {}", args.within);
+    }
+    let ids: Vec<String> = if args.experiments.is_empty() {
+        IDS.iter().map(|s| s.to_string()).collect()
+    } else {
+        args.experiments.clone()
+    };
+    let experiments: Vec<Experiment> = ids
+        .iter()
+        .map(|id| {
+            Experiment::get(id).with_context(|| {
+                format!(
+                    "--experiments: no experiment `{id}` (known: {})",
+                    IDS.join(", ")
+                )
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let mut modes = if args.modes.is_empty() {
+        Mode::ALL.to_vec()
+    } else {
+        args.modes.clone()
+    };
+    modes.sort();
+    modes.dedup();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+
+    let mut rows = Vec::new();
+    let mut any_failed = false;
+    for exp in &experiments {
+        let mut per_mode = Vec::new();
+        for &mode in &modes {
+            let mut trajectories = Vec::new();
+            let mut seeds = Vec::new();
+            for seed in 0..args.seeds {
+                let tr = run_mode(exp, mode, seed, &args)?;
+                if let Some(f) = &tr.failure {
+                    any_failed = true;
+                    eprintln!("warning: {} {} seed {seed}: {f}", exp.id, mode.name());
+                }
+                seeds.push(figures(exp, seed, &tr, args.within));
+                trajectories.push(tr);
+            }
+            rows.push(row(exp, mode, seeds));
+            per_mode.push((mode.name(), trajectories));
+        }
+        let svg = plot::side_by_side(exp, &per_mode);
+        write_atomic(&args.out.join(format!("{}.svg", exp.id)), &svg)?;
+    }
+    let total = start.elapsed().as_secs_f64();
+
+    let mode_names: Vec<&'static str> = modes.iter().map(|m| m.name()).collect();
+    let json = ReportJson {
+        seeds: args.seeds,
+        horizon: args.horizon,
+        within: args.within,
+        plants: "closed-form explicit-Euler plants (qimpc::classical::experiments)",
+        modes: mode_names.clone(),
+        total_seconds: total,
+        rows: &rows,
+    };
+    write_atomic(
+        &args.out.join("report.json"),
+        &(serde_json::to_string_pretty(&json)? + "\n"),
+    )?;
+
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# QI-MPC against classical NMPC: all five experiments\n"
+    );
+    let _ = writeln!(
+        md,
+        "Regenerate with `cargo run --release -p qimpc --bin qimpc-cosim -- report` \
+         (this run: {total:.1} s). Modes: {}. Seeds 0..{}; horizon N = {} for the \
+         horizon modes. Plants: the explicit-Euler maps of `spec/plants.md` at their \
+         default starts and parameters (straight road), one substep per control step.\n",
+        mode_names.join(", "),
+        args.seeds,
+        args.horizon
+    );
+    md.push_str(&table(&rows, args.seeds, args.within));
+    let _ = writeln!(
+        md,
+        "\nJ_cl = sum_k j(x_(k+1), u_k, u_k - u_(k-1)) with u_(-1) = 0, mean ± population \
+         std over seeds. Final error = ||x_T - x*|| over the states with a cost weight. \
+         First step within: the first k with ||x_k - x*|| <= {}% of ||x_0 - x*|| (mean \
+         over the seeds that got there; `never` if none). Bound violations: applied \
+         control entries outside [u_min, u_max], summed over seeds. Comfort band: room, \
+         20..24 degC, time any room is outside it. Wall time: the controller's time per \
+         control step (the plant step excluded).\n",
+        100.0 * args.within
+    );
+    let _ = writeln!(md, "## Plots\n");
+    for exp in &experiments {
+        let _ = writeln!(md, "### {}\n\n![{}]({}.svg)\n", exp.id, exp.id, exp.id);
+    }
+    let _ = writeln!(md, "All figures, per seed: [`report.json`](report.json).");
+    write_atomic(&args.out.join("README.md"), &md)?;
+    println!("{}", table(&rows, args.seeds, args.within));
+    println!(
+        "wrote {} ({total:.1} s)",
+        args.out.join("README.md").display()
+    );
+    Ok(if any_failed {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn room_trajectory() -> (Experiment, Trajectory) {
+        let exp = Experiment::get("room").unwrap();
+        let tr = Trajectory {
+            states: vec![
+                vec![18.0, 20.0, 23.0],
+                vec![19.0, 21.0, 22.5],
+                vec![21.9, 22.0, 22.1],
+            ],
+            controls: vec![vec![10.0, 11.0, 0.0], vec![6.0, 6.0, -0.5]],
+            stage_costs: vec![1.5, 0.25],
+            step_seconds: vec![0.001, 0.003],
+            failure: None,
+        };
+        (exp, tr)
+    }
+
+    #[test]
+    fn seed_figures_follow_their_definitions() {
+        let (exp, tr) = room_trajectory();
+        let f = figures(&exp, 3, &tr, 0.05);
+        assert_eq!(f.seed, 3);
+        assert!((f.j_cl - 1.75).abs() < 1e-12);
+        // ||x_0 - x*|| = sqrt(16 + 4 + 1); x_2 is within 5% of it, x_1 is not.
+        assert_eq!(f.first_within, Some(2));
+        assert!((f.final_error - (0.01f64 + 0.0 + 0.01).sqrt()).abs() < 1e-12);
+        // 11 W > 10 W and -0.5 W < 0 W.
+        assert_eq!(f.bound_violations, 2);
+        // x_1 has T1 = 19 < 20: one step of 0.1 s outside the band.
+        assert!((f.outside_band_s.unwrap() - 0.1).abs() < 1e-12);
+        assert!((f.wall_ms_per_step - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn rows_aggregate_over_seeds_and_count_failures() {
+        let (exp, tr) = room_trajectory();
+        let mut failed = tr.clone();
+        failed.failure = Some("QP failed".into());
+        failed.stage_costs = vec![3.5, 0.25];
+        let seeds = vec![figures(&exp, 0, &tr, 0.05), figures(&exp, 1, &failed, 0.05)];
+        let r = row(&exp, Mode::Classical, seeds);
+        assert!((r.j_cl.mean - 2.75).abs() < 1e-12 && (r.j_cl.std - 1.0).abs() < 1e-12);
+        assert_eq!(r.failed_seeds, 1);
+        assert_eq!(r.bound_violations, 4);
+        let t = table(&[r], 2, 0.05);
+        assert!(t.contains("classical (failed: 1/2 seeds)"), "{t}");
+        assert!(t.contains("2.7500 ± 1.0000"), "{t}");
+    }
 }

@@ -2,6 +2,10 @@
 //!
 //! - [`abi`]: the C types and function signatures of `fmi2Functions.h`,
 //!   written once and shared by the export layer and the host.
+//! - [`desc`] (feature `host`): `modelDescription.xml`, parsed with
+//!   `fmi-schema` and a lenient fallback.
+//! - [`host`] (feature `host`): open a `.fmu`, load its library, drive
+//!   instances through a safe API.
 //!
 //! The export layer (feature `export`) turns a Rust plant into the 34
 //! `fmi2*` entry points of a Co-Simulation FMU plus its
@@ -10,3 +14,7 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+#[cfg(feature = "host")]
+pub mod desc;
+#[cfg(feature = "host")]
+pub mod host;

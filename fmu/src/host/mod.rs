@@ -1,0 +1,208 @@
+//! The host: load and drive any FMI 2.0 Co-Simulation FMU.
+//!
+//! ```no_run
+//! use fmu::host::{Fmu, StepOutcome};
+//!
+//! # fn main() -> Result<(), fmu::host::Error> {
+//! let fmu = Fmu::open("models/room.fmu")?; // unpacks, parses, dlopens
+//! let p = fmu.real_refs(&["P1", "P2", "P3"])?; // resolved once
+//! let t = fmu.real_refs(&["T1", "T2", "T3"])?;
+//! let mut inst = fmu.instantiate("room")?;
+//! inst.setup_experiment(None, 0.0, None)?;
+//! inst.enter_initialization_mode()?;
+//! inst.exit_initialization_mode()?;
+//! let mut temps = [0.0; 3];
+//! inst.set_real(&p, &[6.0, 6.0, 6.0])?;
+//! assert_eq!(inst.do_step(0.0, 0.1)?, StepOutcome::Done);
+//! inst.get_real(&t, &mut temps)?;
+//! # Ok(()) }
+//! ```
+//!
+//! Layers: [`Fmu`] is the unpacked archive (a private temporary directory),
+//! its [`ModelDescription`](crate::desc::ModelDescription) and its loaded
+//! library with all 34 entry points resolved. [`Instance`] is one
+//! `fmi2Component`; it holds an `Arc<Fmu>`, so the archive and library
+//! outlive every instance, and an [`FmuState`] holds the instance alive in
+//! turn. Every call that returns neither `fmi2OK` nor `fmi2Warning` becomes
+//! an [`Error::Call`] with the function name, the status and the FMU's last
+//! log lines.
+
+mod archive;
+mod instance;
+mod library;
+mod logger;
+
+use std::path::PathBuf;
+
+pub use archive::{Fmu, OpenOptions};
+pub use instance::{FmuState, Instance, InstanceOptions, Refs, StepOutcome};
+
+use crate::abi::fmi2Status;
+use crate::desc::DescError;
+
+/// The largest `modelDescription.xml` read from an archive (64 MiB).
+pub const MAX_DESCRIPTION_SIZE: u64 = 64 << 20;
+
+/// The default limit on the total unpacked size of an archive (1 GiB).
+pub const DEFAULT_MAX_UNPACKED_SIZE: u64 = 1 << 30;
+
+/// Everything that can go wrong while loading or driving an FMU.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file system operation failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The archive cannot be read (not a zip file, truncated, corrupt entry).
+    #[error("{path}: cannot read the archive{}: {message}", entry.as_ref().map(|e| format!(" (entry \"{e}\")")).unwrap_or_default())]
+    Archive {
+        /// The archive.
+        path: PathBuf,
+        /// The entry being read, if any.
+        entry: Option<String>,
+        /// What the zip reader said.
+        message: String,
+    },
+    /// An archive entry would be written outside the unpack directory.
+    #[error("unsafe archive entry \"{entry}\": {reason}")]
+    UnsafeEntry {
+        /// The entry's name as stored in the archive.
+        entry: String,
+        /// Why it is refused (absolute path, `..`, link leaving the directory).
+        reason: String,
+    },
+    /// The archive unpacks to more than the limit.
+    #[error("archive entry \"{entry}\" takes the unpacked size over the limit of {limit} bytes")]
+    TooLarge {
+        /// The entry that crossed the limit.
+        entry: String,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// The model description is missing or refused.
+    #[error(transparent)]
+    Description(#[from] DescError),
+    /// The FMU has no binary for this platform.
+    #[error("the FMU has no {expected} (platforms present: {present})")]
+    MissingBinary {
+        /// The path expected inside the FMU.
+        expected: String,
+        /// The platform folders found under `binaries/`.
+        present: String,
+    },
+    /// The shared library could not be loaded.
+    #[error("cannot load {path}: {message}")]
+    Load {
+        /// The library.
+        path: PathBuf,
+        /// What the dynamic loader said.
+        message: String,
+    },
+    /// Entry points are missing from the library.
+    #[error("{path} does not export {}", missing.join(", "))]
+    MissingSymbol {
+        /// The library.
+        path: PathBuf,
+        /// The missing `fmi2*` names.
+        missing: Vec<&'static str>,
+    },
+    /// `fmi2GetVersion` or `fmi2GetTypesPlatform` returned something else
+    /// than FMI 2.0 expects.
+    #[error("{function} returned \"{found}\", expected \"{expected}\"")]
+    Version {
+        /// The function.
+        function: &'static str,
+        /// What it returned.
+        found: String,
+        /// What FMI 2.0 requires.
+        expected: &'static str,
+    },
+    /// `fmi2Instantiate` returned NULL.
+    #[error(
+        "fmi2Instantiate returned NULL for instance \"{instance}\"{}",
+        fmt_log(log)
+    )]
+    Instantiate {
+        /// The instance name.
+        instance: String,
+        /// The FMU's last log lines.
+        log: Vec<String>,
+    },
+    /// An FMI call returned neither `fmi2OK` nor `fmi2Warning`.
+    #[error("{function} returned {}{}", status.name(), fmt_log(log))]
+    Call {
+        /// The FMI function.
+        function: &'static str,
+        /// Its status.
+        status: fmi2Status,
+        /// The FMU's last log lines.
+        log: Vec<String>,
+    },
+    /// The instance can no longer be called (after `fmi2Error` or `fmi2Fatal`).
+    #[error("instance \"{instance}\" is unusable after {after}; cannot call {function}")]
+    Unusable {
+        /// The instance name.
+        instance: String,
+        /// The status that made it unusable.
+        after: &'static str,
+        /// The call refused.
+        function: &'static str,
+    },
+    /// No variable of that name.
+    #[error("the FMU has no variable \"{0}\"")]
+    UnknownVariable(String),
+    /// The variable has another type than the value or handle.
+    #[error("variable \"{name}\" is {actual}, not {requested}")]
+    TypeMismatch {
+        /// The variable.
+        name: String,
+        /// Its declared type.
+        actual: &'static str,
+        /// The type asked for.
+        requested: &'static str,
+    },
+    /// The variable cannot be set (its causality, variability or the phase).
+    #[error("variable \"{name}\" cannot be set: {reason}")]
+    NotSettable {
+        /// The variable.
+        name: String,
+        /// Why not.
+        reason: String,
+    },
+    /// A value could not be parsed for a variable.
+    #[error("variable \"{name}\": {message}")]
+    BadValue {
+        /// The variable.
+        name: String,
+        /// What is wrong with the value.
+        message: String,
+    },
+    /// A slice has the wrong length for the handles.
+    #[error("{function}: {given} values for {expected} variables")]
+    Length {
+        /// The FMI function.
+        function: &'static str,
+        /// The number of handles.
+        expected: usize,
+        /// The slice length.
+        given: usize,
+    },
+    /// A handle or state belongs to another FMU or instance.
+    #[error("{0} belongs to another FMU or instance")]
+    Foreign(&'static str),
+    /// The FMU does not declare the capability.
+    #[error("the FMU does not support {0}")]
+    Unsupported(&'static str),
+}
+
+fn fmt_log(log: &[String]) -> String {
+    if log.is_empty() {
+        String::new()
+    } else {
+        format!("; FMU log: {}", log.join(" | "))
+    }
+}

@@ -1,0 +1,36 @@
+//! Compiles the foreign C FMU of `fixtures/foreign_fmu/` into shared
+//! libraries in OUT_DIR, for the host tests:
+//! - `FOREIGN_TANK_SO`: the complete FMU,
+//! - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn main() {
+    let src = "fixtures/foreign_fmu/foreign_tank.c";
+    println!("cargo:rerun-if-changed={src}");
+    println!("cargo:rerun-if-changed=build.rs");
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    let compiler = cc::Build::new().get_compiler();
+    for (env, file, defines) in [
+        ("FOREIGN_TANK_SO", "foreign_tank.so", &[][..]),
+        (
+            "FOREIGN_TANK_NO_CANCEL_SO",
+            "foreign_tank_no_cancel.so",
+            &["-DOMIT_CANCEL_STEP"][..],
+        ),
+    ] {
+        let lib = out.join(file);
+        let status = Command::new(compiler.path())
+            .args(["-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden"])
+            .args(defines)
+            .arg("-o")
+            .arg(&lib)
+            .arg(src)
+            .arg("-lm")
+            .status()
+            .expect("a C compiler (cc) is needed to build the foreign FMU fixture");
+        assert!(status.success(), "compiling {src} failed");
+        println!("cargo:rustc-env={env}={}", lib.display());
+    }
+}

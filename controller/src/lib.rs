@@ -6,12 +6,14 @@
 //!
 //! - [`model`]: the discrete-time prediction model every loop drives (one
 //!   communication step of a plant, with save/restore).
+//! - [`fmu_model`]: [`model::Model`] for any FMI 2.0 CS FMU (through `fmu::host`).
 //! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
 //! - [`policy`]: the differentiable policy interface the loops train.
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
 #![deny(missing_docs)]
 
 pub mod cost;
+pub mod fmu_model;
 pub mod model;
 pub mod policy;
 pub mod sensitivity;

@@ -10,3 +10,7 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+#[cfg(feature = "export")]
+pub mod export;
+#[cfg(feature = "pack")]
+pub mod pack;

@@ -6,6 +6,8 @@ use std::process::{Command, ExitCode};
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
+mod fmus;
+
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask")]
@@ -16,6 +18,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Task {
+    /// Build the plant libraries in release mode and write models/<id>.fmu.
+    Fmus,
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -28,6 +32,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Test { args } => test(&args),
+        Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,566 @@
+//! One FMU instance: its state machine, values, saved states and logger.
+//! Everything here works on Rust slices; `ffi` turns pointers into them.
+
+use std::ffi::CString;
+use std::fmt;
+
+use crate::abi::{fmi2CallbackFunctions, fmi2Status};
+
+use super::Plant;
+use super::integrate::{self, Method};
+use super::table::{Causality, Description, Role, Variability};
+
+/// The FMI 2.0 Co-Simulation instance states this layer distinguishes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// After `fmi2Instantiate` or `fmi2Reset`.
+    Instantiated,
+    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
+    InitializationMode,
+    /// Ready for `fmi2DoStep` (FMI's `slaveInitialized`/`stepComplete`).
+    StepComplete,
+    /// After `fmi2Terminate`.
+    Terminated,
+    /// After a failed step: only getters, `fmi2Reset` and `fmi2FreeInstance`.
+    Error,
+}
+
+impl fmt::Display for Mode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Instantiated => "instantiated",
+            Self::InitializationMode => "initialization mode",
+            Self::StepComplete => "step mode",
+            Self::Terminated => "terminated",
+            Self::Error => "error",
+        })
+    }
+}
+
+/// Modes in which values may be read.
+pub(crate) const READABLE: &[Mode] = &[
+    Mode::InitializationMode,
+    Mode::StepComplete,
+    Mode::Terminated,
+    Mode::Error,
+];
+/// Modes in which values may be written (per variable, see `check_set`).
+pub(crate) const WRITABLE: &[Mode] = &[
+    Mode::Instantiated,
+    Mode::InitializationMode,
+    Mode::StepComplete,
+];
+/// Modes in which FMU states may be taken, restored and serialized.
+pub(crate) const STATEFUL: &[Mode] = &[
+    Mode::Instantiated,
+    Mode::InitializationMode,
+    Mode::StepComplete,
+    Mode::Terminated,
+];
+/// Every mode.
+pub(crate) const ANY: &[Mode] = &[
+    Mode::Instantiated,
+    Mode::InitializationMode,
+    Mode::StepComplete,
+    Mode::Terminated,
+    Mode::Error,
+];
+
+/// The model data: exactly what an FMU state saves.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Data {
+    /// Current time.
+    pub time: f64,
+    /// Every Real variable by value reference (the Integer slot unused).
+    pub reals: Vec<f64>,
+    /// The `method` parameter.
+    pub method: i32,
+    /// Per input: the saturation warning was given.
+    pub warned: Vec<bool>,
+}
+
+impl Data {
+    pub fn initial(desc: &Description) -> Self {
+        let mut reals: Vec<f64> = desc
+            .variables
+            .iter()
+            .map(|v| v.start.unwrap_or(0.0))
+            .collect();
+        for i in 0..desc.nx {
+            reals[desc.vr_states() + i] = reals[desc.vr_starts() + i];
+        }
+        Self {
+            time: 0.0,
+            reals,
+            method: 0,
+            warned: vec![false; desc.nu],
+        }
+    }
+}
+
+/// Log categories, in the order of `LogCategories`.
+pub(crate) const CATEGORIES: [&str; 2] = ["logStatusWarning", "logStatusError"];
+
+/// One FMU instance.
+pub(crate) struct Instance {
+    pub desc: &'static Description,
+    pub name: CString,
+    pub callbacks: fmi2CallbackFunctions,
+    /// Which of [`CATEGORIES`] go to the logger.
+    pub categories: [bool; 2],
+    pub mode: Mode,
+    pub data: Data,
+    /// FMU states handed out by `fmi2GetFMUstate`/`fmi2DeSerializeFMUstate`
+    /// and not yet freed; owned by this instance.
+    pub saved: Vec<*mut Data>,
+}
+
+/// Calls a host logger with `"%s"` and the message as its argument.
+pub(crate) fn log_to(
+    callbacks: &fmi2CallbackFunctions,
+    instance: &CString,
+    status: fmi2Status,
+    category: &str,
+    message: &str,
+) {
+    let Some(logger) = callbacks.logger else {
+        return;
+    };
+    let category = CString::new(category).unwrap_or_default();
+    let message = CString::new(message.replace('\0', " ")).unwrap_or_default();
+    // SAFETY: the logger comes from the host's callback struct; every string
+    // is NUL-terminated and outlives the call; the format "%s" consumes
+    // exactly the one vararg passed.
+    unsafe {
+        logger(
+            callbacks.component_environment,
+            instance.as_ptr(),
+            status,
+            category.as_ptr(),
+            c"%s".as_ptr(),
+            message.as_ptr(),
+        );
+    }
+}
+
+impl Instance {
+    pub fn new(
+        desc: &'static Description,
+        name: CString,
+        callbacks: fmi2CallbackFunctions,
+    ) -> Self {
+        Self {
+            desc,
+            name,
+            callbacks,
+            categories: [true; 2],
+            mode: Mode::Instantiated,
+            data: Data::initial(desc),
+            saved: Vec::new(),
+        }
+    }
+
+    pub fn log_error(&self, message: &str) {
+        if self.categories[1] {
+            log_to(
+                &self.callbacks,
+                &self.name,
+                fmi2Status::fmi2Error,
+                CATEGORIES[1],
+                message,
+            );
+        }
+    }
+
+    pub fn log_warning(&self, message: &str) {
+        if self.categories[0] {
+            log_to(
+                &self.callbacks,
+                &self.name,
+                fmi2Status::fmi2Warning,
+                CATEGORIES[0],
+                message,
+            );
+        }
+    }
+
+    /// `fmi2SetDebugLogging`.
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Result<(), String> {
+        if categories.is_empty() {
+            self.categories = [on; 2];
+            return Ok(());
+        }
+        let mut which = Vec::new();
+        for c in categories {
+            match CATEGORIES.iter().position(|k| k == c) {
+                Some(i) => which.push(i),
+                None => {
+                    return Err(format!(
+                        "unknown log category `{c}` (known: {})",
+                        CATEGORIES.join(", ")
+                    ));
+                }
+            }
+        }
+        for i in which {
+            self.categories[i] = on;
+        }
+        Ok(())
+    }
+
+    /// Checks a value reference and returns its index.
+    fn variable(&self, vr: u32, integer: bool) -> Result<usize, String> {
+        let n = self.desc.variables.len();
+        let i = vr as usize;
+        let Some(v) = self.desc.variables.get(i) else {
+            return Err(format!(
+                "unknown value reference {vr} ({} has 0..={})",
+                self.desc.id,
+                n - 1
+            ));
+        };
+        if v.is_integer() != integer {
+            let ty = if v.is_integer() { "Integer" } else { "Real" };
+            return Err(format!(
+                "value reference {vr} is `{}`, an {ty} variable",
+                v.name
+            ));
+        }
+        Ok(i)
+    }
+
+    /// May variable `i` be set now? Also checks the value.
+    fn check_set(&self, i: usize, value: f64) -> Result<(), String> {
+        let v = &self.desc.variables[i];
+        let allowed = match (v.causality, v.variability, self.mode) {
+            (Causality::Output, _, _) => {
+                return Err(format!(
+                    "`{}` is an output (a state): set its start value `{}_start` instead",
+                    v.name, v.name
+                ));
+            }
+            (Causality::Input, _, _) => true,
+            (Causality::Parameter, Variability::Tunable, _) => true,
+            (Causality::Parameter, _, m) => m != Mode::StepComplete,
+        };
+        if !allowed {
+            return Err(format!(
+                "`{}` is a fixed parameter: it can be set only before fmi2ExitInitializationMode",
+                v.name
+            ));
+        }
+        if !value.is_finite() {
+            return Err(format!("`{}` cannot be set to {value}", v.name));
+        }
+        match v.role {
+            Role::Dt if value <= 0.0 => Err(format!("`dt` must be positive, not {value}")),
+            _ => Ok(()),
+        }
+    }
+
+    /// `fmi2GetReal`.
+    pub fn get_real(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), String> {
+        let idx = vrs
+            .iter()
+            .map(|&vr| self.variable(vr, false))
+            .collect::<Result<Vec<_>, _>>()?;
+        for (o, i) in out.iter_mut().zip(idx) {
+            *o = self.data.reals[i];
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetReal`: all values are checked before any is stored.
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        let mut idx = Vec::with_capacity(vrs.len());
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let i = self.variable(vr, false)?;
+            self.check_set(i, value)?;
+            idx.push(i);
+        }
+        let before_init_end = matches!(self.mode, Mode::Instantiated | Mode::InitializationMode);
+        for (i, &value) in idx.into_iter().zip(values) {
+            self.data.reals[i] = value;
+            if let Role::Start(s) = self.desc.variables[i].role {
+                if before_init_end {
+                    self.data.reals[self.desc.vr_states() + s] = value;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `fmi2GetInteger`.
+    pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), String> {
+        for &vr in vrs {
+            self.variable(vr, true)?;
+        }
+        out.fill(self.data.method);
+        Ok(())
+    }
+
+    /// `fmi2SetInteger`.
+    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), String> {
+        for (&vr, &value) in vrs.iter().zip(values) {
+            self.variable(vr, true)?;
+            if self.mode == Mode::StepComplete {
+                return Err(
+                    "`method` is a fixed parameter: it can be set only before fmi2ExitInitializationMode"
+                        .into(),
+                );
+            }
+            if Method::from_code(value).is_none() {
+                return Err(format!(
+                    "`method` must be 0 (explicit Euler) or 1 (RK4), not {value}"
+                ));
+            }
+        }
+        if let Some(&last) = values.last() {
+            self.data.method = last;
+        }
+        Ok(())
+    }
+
+    /// `fmi2DoStep`: integrates [t, t + h]. Returns `fmi2Warning` when an
+    /// input was saturated for the first time.
+    pub fn do_step<P: Plant>(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
+        let d = self.desc;
+        let now = self.data.time;
+        if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
+            return Err(format!(
+                "currentCommunicationPoint {t} is not the FMU's time {now}"
+            ));
+        }
+        let dt = self.data.reals[d.vr_dt()];
+        if !(h.is_finite() && h > 0.0) {
+            return Err(format!("communicationStepSize must be positive, not {h}"));
+        }
+        if integrate::substeps(h, dt).is_none() {
+            return Err(format!(
+                "h / dt = {h} / {dt} needs more than {} substeps",
+                integrate::MAX_SUBSTEPS
+            ));
+        }
+        let method = Method::from_code(self.data.method)
+            .ok_or_else(|| format!("invalid method {}", self.data.method))?;
+        let mut status = fmi2Status::fmi2OK;
+        let mut u = self.data.reals[d.vr_inputs()..d.vr_inputs() + d.nu].to_vec();
+        for (i, ui) in u.iter_mut().enumerate() {
+            let v = &d.variables[d.vr_inputs() + i];
+            let lo = v.min.unwrap_or(f64::NEG_INFINITY);
+            let hi = v.max.unwrap_or(f64::INFINITY);
+            let clamped = ui.clamp(lo, hi);
+            if clamped != *ui {
+                if !self.data.warned[i] {
+                    self.data.warned[i] = true;
+                    self.log_warning(&format!(
+                        "fmi2DoStep: input `{}` = {} lies outside [{lo}, {hi}]: saturated to {clamped} \
+                         (said once per input)",
+                        v.name, *ui
+                    ));
+                    status = fmi2Status::fmi2Warning;
+                }
+                *ui = clamped;
+            }
+        }
+        let mut x = self.data.reals[d.vr_states()..d.vr_states() + d.nx].to_vec();
+        let p = &self.data.reals[d.vr_params()..d.vr_params() + d.np];
+        match integrate::integrate::<P>(method, &mut x, &u, p, h, dt) {
+            Ok(()) => {
+                self.data.reals[d.vr_states()..d.vr_states() + d.nx].copy_from_slice(&x);
+                self.data.time = t + h;
+                Ok(status)
+            }
+            Err(bad) => {
+                self.mode = Mode::Error;
+                Err(format!(
+                    "state `{}` became {} while integrating [{t}, {}]",
+                    d.variables[d.vr_states() + bad].name,
+                    x[bad],
+                    t + h
+                ))
+            }
+        }
+    }
+
+    /// `fmi2Reset`: back to `Instantiated` with every value at its default.
+    pub fn reset(&mut self) {
+        self.mode = Mode::Instantiated;
+        self.data = Data::initial(self.desc);
+    }
+
+    /// Is `state` one this instance handed out and has not freed?
+    pub fn owns(&self, state: *mut Data) -> bool {
+        !state.is_null() && self.saved.contains(&state)
+    }
+
+    /// Stores `data` into `*slot`: in place if `*slot` is one of ours, else
+    /// as a new state. A foreign non-null `*slot` is an error.
+    pub fn store(&mut self, slot: &mut *mut Data, data: Data) -> Result<(), String> {
+        if slot.is_null() {
+            let p = Box::into_raw(Box::new(data));
+            self.saved.push(p);
+            *slot = p;
+            Ok(())
+        } else if self.owns(*slot) {
+            // SAFETY: `*slot` is in `saved`: it came from Box::into_raw above
+            // and has not been freed.
+            unsafe { **slot = data };
+            Ok(())
+        } else {
+            Err("the FMU state pointer is not one this instance created (or it was freed)".into())
+        }
+    }
+
+    /// A saved state, if it is ours.
+    pub fn saved_state(&self, state: *mut Data) -> Result<&Data, String> {
+        if self.owns(state) {
+            // SAFETY: owned states are live boxes (see `store`).
+            Ok(unsafe { &*state })
+        } else {
+            Err("the FMU state pointer is not one this instance created (or it was freed)".into())
+        }
+    }
+
+    /// Frees a saved state.
+    pub fn free_state(&mut self, state: *mut Data) -> Result<(), String> {
+        let Some(pos) = self.saved.iter().position(|&p| p == state) else {
+            return Err(
+                "the FMU state pointer is not one this instance created (or it was freed)".into(),
+            );
+        };
+        let p = self.saved.swap_remove(pos);
+        // SAFETY: `p` came from Box::into_raw in `store` and is removed from
+        // `saved` before being dropped, so it is dropped once.
+        drop(unsafe { Box::from_raw(p) });
+        Ok(())
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        for p in self.saved.drain(..) {
+            // SAFETY: see `free_state`; each pointer is in `saved` once.
+            drop(unsafe { Box::from_raw(p) });
+        }
+    }
+}
+
+/// Serialized FMU state: `MAGIC`, version (u32), GUID (u32 length + bytes),
+/// time (f64), method (i32), reals (u32 count + f64s), warned flags (u32
+/// count + one byte each); little-endian throughout.
+pub(crate) const MAGIC: &[u8; 8] = b"QIMPCFMU";
+/// The version of the serialized layout.
+pub(crate) const SERIAL_VERSION: u32 = 1;
+
+pub(crate) fn serialize(desc: &Description, data: &Data) -> Vec<u8> {
+    let mut b = Vec::with_capacity(64 + 8 * data.reals.len());
+    b.extend_from_slice(MAGIC);
+    b.extend_from_slice(&SERIAL_VERSION.to_le_bytes());
+    b.extend_from_slice(&(desc.guid.len() as u32).to_le_bytes());
+    b.extend_from_slice(desc.guid.as_bytes());
+    b.extend_from_slice(&data.time.to_le_bytes());
+    b.extend_from_slice(&data.method.to_le_bytes());
+    b.extend_from_slice(&(data.reals.len() as u32).to_le_bytes());
+    for r in &data.reals {
+        b.extend_from_slice(&r.to_le_bytes());
+    }
+    b.extend_from_slice(&(data.warned.len() as u32).to_le_bytes());
+    b.extend(data.warned.iter().map(|&w| u8::from(w)));
+    b
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let Some(end) = end else {
+            return Err(format!(
+                "serialized FMU state is truncated: {} bytes, {what} needs {n} more from byte {}",
+                self.bytes.len(),
+                self.at
+            ));
+        };
+        let s = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn u32(&mut self, what: &str) -> Result<u32, String> {
+        let s = self.take(4, what)?;
+        Ok(u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
+    }
+    fn f64(&mut self, what: &str) -> Result<f64, String> {
+        let s = self.take(8, what)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(s);
+        Ok(f64::from_le_bytes(a))
+    }
+}
+
+pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Data, String> {
+    let mut r = Reader { bytes, at: 0 };
+    if r.take(8, "the magic number")? != MAGIC {
+        return Err("not a serialized qimpc FMU state (bad magic number)".into());
+    }
+    let version = r.u32("the version")?;
+    if version != SERIAL_VERSION {
+        return Err(format!(
+            "serialized FMU state has version {version}; this FMU reads version {SERIAL_VERSION}"
+        ));
+    }
+    let n = r.u32("the GUID length")? as usize;
+    let guid = r.take(n, "the GUID")?;
+    if guid != desc.guid.as_bytes() {
+        return Err(format!(
+            "serialized FMU state belongs to another model (GUID {}, this is {} {})",
+            String::from_utf8_lossy(guid),
+            desc.id,
+            desc.guid
+        ));
+    }
+    let time = r.f64("the time")?;
+    let method = r.u32("the method")? as i32;
+    let n = r.u32("the value count")? as usize;
+    if n != desc.variables.len() {
+        return Err(format!(
+            "serialized FMU state has {n} values, {} has {}",
+            desc.id,
+            desc.variables.len()
+        ));
+    }
+    let mut reals = Vec::with_capacity(n);
+    for _ in 0..n {
+        reals.push(r.f64("the values")?);
+    }
+    let n = r.u32("the flag count")? as usize;
+    if n != desc.nu {
+        return Err(format!(
+            "serialized FMU state has {n} input flags, {} has {}",
+            desc.id, desc.nu
+        ));
+    }
+    let warned = r
+        .take(n, "the input flags")?
+        .iter()
+        .map(|&b| b != 0)
+        .collect();
+    if r.at != bytes.len() {
+        return Err(format!(
+            "serialized FMU state has {} trailing bytes",
+            bytes.len() - r.at
+        ));
+    }
+    if Method::from_code(method).is_none() || !time.is_finite() {
+        return Err("serialized FMU state is corrupt (method or time)".into());
+    }
+    Ok(Data {
+        time,
+        reals,
+        method,
+        warned,
+    })
+}

@@ -1,0 +1,255 @@
+//! `modelDescription.xml`, written from the variable list.
+//!
+//! Written by hand rather than with `fmi-schema`: the plant libraries would
+//! otherwise link an XML stack (hard-xml, chrono, semver, itertools) for one
+//! string, and `fmi-schema` 0.8 always writes `<Derivatives/>`, which the
+//! FMI 2.0 XSD rejects when empty (a Co-Simulation FMU without exposed
+//! derivatives has none). The integration tests read the result back with
+//! `fmi-schema` and check it with `fmpy validate`.
+
+use std::fmt::Write;
+
+use super::Plant;
+use super::table::{Causality, Description, Role};
+
+/// A unit: name, SI base-unit exponents, offset.
+type UnitDef = (&'static str, &'static [(&'static str, i32)], f64);
+
+/// The SI decomposition of the units the plants use (`UnitDefinitions`).
+const UNITS: &[UnitDef] = &[
+    ("1", &[], 0.0),
+    ("s", &[("s", 1)], 0.0),
+    ("m", &[("m", 1)], 0.0),
+    ("kg", &[("kg", 1)], 0.0),
+    ("rad", &[("rad", 1)], 0.0),
+    ("1/s", &[("s", -1)], 0.0),
+    ("1/m", &[("m", -1)], 0.0),
+    ("m2", &[("m", 2)], 0.0),
+    ("m/s", &[("m", 1), ("s", -1)], 0.0),
+    ("m/s2", &[("m", 1), ("s", -2)], 0.0),
+    ("rad/s", &[("s", -1), ("rad", 1)], 0.0),
+    ("kg/m3", &[("kg", 1), ("m", -3)], 0.0),
+    ("N", &[("kg", 1), ("m", 1), ("s", -2)], 0.0),
+    ("N.m", &[("kg", 1), ("m", 2), ("s", -2)], 0.0),
+    ("N.m.s", &[("kg", 1), ("m", 2), ("s", -1)], 0.0),
+    ("W", &[("kg", 1), ("m", 2), ("s", -3)], 0.0),
+    ("J/K", &[("kg", 1), ("m", 2), ("s", -2), ("K", -1)], 0.0),
+    ("K/W", &[("kg", -1), ("m", -2), ("s", 3), ("K", 1)], 0.0),
+    ("degC", &[("K", 1)], 273.15),
+];
+
+/// Escapes text for an XML attribute.
+fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for ch in s.chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(out, "&#{};", c as u32);
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// 128-bit FNV-1a.
+fn fnv1a128(bytes: &[u8]) -> u128 {
+    const OFFSET: u128 = 0x6c62272e07bb014262b821756295c58d;
+    const PRIME: u128 = 0x0000000001000000000000000000013b;
+    bytes
+        .iter()
+        .fold(OFFSET, |h, &b| (h ^ u128::from(b)).wrapping_mul(PRIME))
+}
+
+/// The GUID of a description text: a hash of it, written as
+/// `{8-4-4-4-12}` hex digits. Deterministic: the same text, the same GUID.
+pub fn guid_of(text: &str) -> String {
+    let h = format!("{:032x}", fnv1a128(text.as_bytes()));
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &h[0..8],
+        &h[8..12],
+        &h[12..16],
+        &h[16..20],
+        &h[20..32]
+    )
+}
+
+const GUID_PLACEHOLDER: &str = "@GUID@";
+
+/// Writes the XML and returns it with its GUID.
+pub(crate) fn write<P: Plant>(d: &Description) -> (String, String) {
+    let mut x = String::new();
+    let id = esc(P::ID);
+    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{id}\" guid=\"{GUID_PLACEHOLDER}\" \
+         description=\"{}\" generationTool=\"qimpc fmu::export\" \
+         variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">",
+        esc(P::DESCRIPTION)
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{id}\" needsExecutionTool=\"false\" \
+         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
+         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" \
+         canNotUseMemoryManagementFunctions=\"true\" canGetAndSetFMUstate=\"true\" \
+         canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"/>"
+    );
+    let mut units: Vec<&str> = d
+        .variables
+        .iter()
+        .map(|v| v.unit)
+        .filter(|u| !u.is_empty())
+        .collect();
+    units.sort_unstable();
+    units.dedup();
+    if !units.is_empty() {
+        x.push_str("  <UnitDefinitions>\n");
+        for unit in units {
+            match UNITS.iter().find(|(name, _, _)| *name == unit) {
+                Some((_, base, offset)) => {
+                    let mut attrs = String::new();
+                    for (b, e) in base.iter() {
+                        let _ = write!(attrs, " {b}=\"{e}\"");
+                    }
+                    if *offset != 0.0 {
+                        let _ = write!(attrs, " offset=\"{offset}\"");
+                    }
+                    let _ = writeln!(
+                        x,
+                        "    <Unit name=\"{}\"><BaseUnit{attrs}/></Unit>",
+                        esc(unit)
+                    );
+                }
+                None => {
+                    let _ = writeln!(x, "    <Unit name=\"{}\"/>", esc(unit));
+                }
+            }
+        }
+        x.push_str("  </UnitDefinitions>\n");
+    }
+    x.push_str("  <LogCategories>\n");
+    x.push_str("    <Category name=\"logStatusWarning\" description=\"inputs saturated to their bounds\"/>\n");
+    x.push_str(
+        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
+    );
+    x.push_str("  </LogCategories>\n");
+    let _ = writeln!(
+        x,
+        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
+        P::STOP_TIME,
+        P::STEP_SIZE
+    );
+    x.push_str("  <ModelVariables>\n");
+    for (vr, v) in d.variables.iter().enumerate() {
+        let _ = write!(
+            x,
+            "    <!-- index {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{vr}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
+            vr + 1,
+            esc(&v.name),
+            esc(&v.description),
+            v.causality.as_str(),
+            v.variability.as_str()
+        );
+        match v.causality {
+            Causality::Output => x.push_str(" initial=\"calculated\""),
+            Causality::Parameter => x.push_str(" initial=\"exact\""),
+            Causality::Input => {}
+        }
+        x.push('>');
+        let mut attrs = String::new();
+        if !v.unit.is_empty() {
+            let _ = write!(attrs, " unit=\"{}\"", esc(v.unit));
+        }
+        let num = |name: &str, value: Option<f64>, attrs: &mut String| {
+            if let Some(value) = value {
+                if v.is_integer() {
+                    let _ = write!(attrs, " {name}=\"{}\"", value as i64);
+                } else {
+                    let _ = write!(attrs, " {name}=\"{value}\"");
+                }
+            }
+        };
+        num("min", v.min, &mut attrs);
+        num("max", v.max, &mut attrs);
+        if !v.is_integer() {
+            num("nominal", v.nominal, &mut attrs);
+        }
+        num("start", v.start, &mut attrs);
+        let ty = if v.is_integer() { "Integer" } else { "Real" };
+        let _ = writeln!(x, "<{ty}{attrs}/></ScalarVariable>");
+    }
+    x.push_str("  </ModelVariables>\n");
+    x.push_str("  <ModelStructure>\n");
+    let outputs: Vec<(usize, usize)> = d
+        .variables
+        .iter()
+        .enumerate()
+        .filter_map(|(vr, v)| match v.role {
+            Role::State(i) => Some((vr + 1, d.vr_starts() + i + 1)),
+            _ => None,
+        })
+        .collect();
+    if !outputs.is_empty() {
+        // At a communication point the outputs (states) do not depend on the
+        // current inputs: no direct feed-through.
+        x.push_str("    <Outputs>\n");
+        for (index, _) in &outputs {
+            let _ = writeln!(x, "      <Unknown index=\"{index}\" dependencies=\"\"/>");
+        }
+        x.push_str("    </Outputs>\n");
+        // After initialization each state equals its `_start` parameter.
+        x.push_str("    <InitialUnknowns>\n");
+        for (index, start) in &outputs {
+            let _ = writeln!(
+                x,
+                "      <Unknown index=\"{index}\" dependencies=\"{start}\" dependenciesKind=\"dependent\"/>"
+            );
+        }
+        x.push_str("    </InitialUnknowns>\n");
+    }
+    x.push_str("  </ModelStructure>\n");
+    x.push_str("</fmiModelDescription>\n");
+    let guid = guid_of(&x);
+    (x.replacen(GUID_PLACEHOLDER, &guid, 1), guid)
+}
+
+/// The `modelDescription.xml` of plant `P`.
+pub fn model_description<P: Plant>() -> &'static str {
+    &super::description::<P>().xml
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn guid_is_deterministic_and_sensitive() {
+        assert_eq!(guid_of("abc"), guid_of("abc"));
+        assert_ne!(guid_of("abc"), guid_of("abd"));
+        let g = guid_of("");
+        assert_eq!(g.len(), 38);
+        assert!(g.starts_with('{') && g.ends_with('}'));
+    }
+
+    #[test]
+    fn escapes_markup() {
+        assert_eq!(esc("a<b & \"c\""), "a&lt;b &amp; &quot;c&quot;");
+    }
+
+    #[test]
+    fn every_unit_has_a_unique_name() {
+        let mut names: Vec<&str> = UNITS.iter().map(|u| u.0).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), UNITS.len());
+    }
+}

@@ -1,0 +1,208 @@
+//! The `.fmu` packager: a built plant library plus its
+//! `modelDescription.xml` as a zip archive.
+//!
+//! The XML comes from the library itself (the `qimpc_model_description`
+//! symbol that [`export_fmu!`](crate::export_fmu) emits), so the archive's
+//! description and GUID always match its binary. Layout:
+//!
+//! ```text
+//! <id>.fmu
+//! ├── modelDescription.xml
+//! └── binaries/linux64/<id>.so
+//! ```
+
+use std::ffi::{CStr, c_char};
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::abi::CS_FUNCTION_NAMES;
+
+/// What can go wrong while packaging.
+#[derive(Debug, thiserror::Error)]
+pub enum PackError {
+    /// The library could not be loaded.
+    #[error("cannot load {path}: {source}")]
+    Load {
+        /// The library.
+        path: PathBuf,
+        /// Why.
+        source: libloading::Error,
+    },
+    /// The library lacks an entry point.
+    #[error("{path} does not export {symbol}: is it built with fmu::export_fmu!?")]
+    MissingSymbol {
+        /// The library.
+        path: PathBuf,
+        /// The missing symbol.
+        symbol: String,
+    },
+    /// The description is unusable.
+    #[error("{path}: bad model description: {reason}")]
+    Description {
+        /// The library.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// Writing the archive failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The archive.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The zip writer failed.
+    #[error("cannot write {path}: {source}")]
+    Zip {
+        /// The archive.
+        path: PathBuf,
+        /// Why.
+        source: zip::result::ZipError,
+    },
+}
+
+/// The symbol that returns the description (not an FMI function).
+pub const DESCRIPTION_SYMBOL: &str = "qimpc_model_description";
+
+/// The platform folder of the binary inside the archive.
+pub const PLATFORM: &str = "linux64";
+
+fn load(library: &Path) -> Result<libloading::Library, PackError> {
+    // SAFETY: loading runs the library's initialisers; the plant libraries
+    // built by this workspace have none beyond the Rust runtime's.
+    unsafe { libloading::Library::new(library) }.map_err(|source| PackError::Load {
+        path: library.to_path_buf(),
+        source,
+    })
+}
+
+/// The FMI 2.0 Co-Simulation entry points (of [`CS_FUNCTION_NAMES`]) that
+/// `library` does not export.
+pub fn missing_entry_points(library: &Path) -> Result<Vec<&'static str>, PackError> {
+    let lib = load(library)?;
+    Ok(CS_FUNCTION_NAMES
+        .iter()
+        .copied()
+        .filter(|name| {
+            // SAFETY: only the address is looked up; the type is irrelevant.
+            unsafe { lib.get::<*const ()>(name.as_bytes()) }.is_err()
+        })
+        .collect())
+}
+
+/// Reads `modelDescription.xml` out of a plant library.
+pub fn model_description_of(library: &Path) -> Result<String, PackError> {
+    let lib = load(library)?;
+    // SAFETY: the symbol, emitted by `export_fmu!`, has exactly this type.
+    let f = unsafe { lib.get::<extern "C" fn() -> *const c_char>(DESCRIPTION_SYMBOL.as_bytes()) }
+        .map_err(|_| PackError::MissingSymbol {
+        path: library.to_path_buf(),
+        symbol: DESCRIPTION_SYMBOL.into(),
+    })?;
+    let p = f();
+    if p.is_null() {
+        return Err(PackError::Description {
+            path: library.to_path_buf(),
+            reason: "the library returned no description".into(),
+        });
+    }
+    // SAFETY: non-null, NUL-terminated, static in the library, which is still
+    // loaded; copied before it is unloaded.
+    let xml = unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned();
+    Ok(xml)
+}
+
+/// The value of attribute `name` on the first element `element` of `xml`
+/// (enough for the XML this crate writes).
+pub fn attribute(xml: &str, element: &str, name: &str) -> Option<String> {
+    let start = xml.find(&format!("<{element} "))?;
+    let end = start + xml[start..].find('>')?;
+    let tag = &xml[start..end];
+    let key = format!(" {name}=\"");
+    let at = tag.find(&key)? + key.len();
+    let len = tag[at..].find('"')?;
+    Some(tag[at..at + len].to_string())
+}
+
+/// Packages `library` as `out_dir/<modelIdentifier>.fmu` and returns the
+/// archive's path. Checks that all 34 entry points are exported.
+pub fn package(library: &Path, out_dir: &Path) -> Result<PathBuf, PackError> {
+    let missing = missing_entry_points(library)?;
+    if let Some(symbol) = missing.first() {
+        return Err(PackError::MissingSymbol {
+            path: library.to_path_buf(),
+            symbol: symbol.to_string(),
+        });
+    }
+    let xml = model_description_of(library)?;
+    let id = attribute(&xml, "CoSimulation", "modelIdentifier").ok_or_else(|| {
+        PackError::Description {
+            path: library.to_path_buf(),
+            reason: "no CoSimulation modelIdentifier".into(),
+        }
+    })?;
+    if id.is_empty() || id.contains(['/', '\\', '.']) {
+        return Err(PackError::Description {
+            path: library.to_path_buf(),
+            reason: format!("modelIdentifier `{id}` is not a plain file name"),
+        });
+    }
+    let binary = std::fs::read(library).map_err(|source| PackError::Io {
+        path: library.to_path_buf(),
+        source,
+    })?;
+    let out = out_dir.join(format!("{id}.fmu"));
+    let io = |source| PackError::Io {
+        path: out.clone(),
+        source,
+    };
+    std::fs::create_dir_all(out_dir).map_err(io)?;
+    // Write to a temporary name first so a reader never sees half an archive.
+    let tmp = out_dir.join(format!(".{id}.fmu.{}.tmp", std::process::id()));
+    let file = File::create(&tmp).map_err(io)?;
+    let zerr = |source| PackError::Zip {
+        path: out.clone(),
+        source,
+    };
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .last_modified_time(zip::DateTime::default())
+        .unix_permissions(0o644);
+    zip.start_file("modelDescription.xml", opts).map_err(zerr)?;
+    zip.write_all(xml.as_bytes()).map_err(io)?;
+    zip.start_file(
+        format!("binaries/{PLATFORM}/{id}.so"),
+        opts.unix_permissions(0o755),
+    )
+    .map_err(zerr)?;
+    zip.write_all(&binary).map_err(io)?;
+    zip.finish().map_err(zerr)?;
+    std::fs::rename(&tmp, &out).map_err(io)?;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn attribute_reads_the_first_matching_element() {
+        let xml = r#"<a x="1"><CoSimulation modelIdentifier="room" b="2"/><CoSimulation modelIdentifier="no"/></a>"#;
+        assert_eq!(
+            attribute(xml, "CoSimulation", "modelIdentifier").as_deref(),
+            Some("room")
+        );
+        assert_eq!(attribute(xml, "CoSimulation", "c"), None);
+        assert_eq!(attribute(xml, "Missing", "x"), None);
+    }
+
+    #[test]
+    fn a_missing_library_is_a_load_error() {
+        let err = model_description_of(Path::new("/nonexistent/libnothing.so")).unwrap_err();
+        assert!(matches!(err, PackError::Load { .. }), "{err}");
+        assert!(err.to_string().contains("/nonexistent/libnothing.so"));
+    }
+}

@@ -16,5 +16,9 @@
 pub mod abi;
 #[cfg(feature = "host")]
 pub mod desc;
+#[cfg(feature = "export")]
+pub mod export;
 #[cfg(feature = "host")]
 pub mod host;
+#[cfg(feature = "pack")]
+pub mod pack;

@@ -6,6 +6,7 @@
 //!
 //! - [`model`]: the discrete-time prediction model every loop drives (one
 //!   communication step of a plant, with save/restore).
+//! - [`fmu_model`]: [`model::Model`] for any FMI 2.0 CS FMU (through `fmu::host`).
 //! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
 //! - [`policy`]: the differentiable policy interface the loops train.
 //! - [`classical`]: the classical NMPC baseline (Gauss-Newton SQP, Clarabel).
@@ -14,6 +15,7 @@
 
 pub mod classical;
 pub mod cost;
+pub mod fmu_model;
 pub mod model;
 pub mod policy;
 pub mod sensitivity;

@@ -1,7 +1,73 @@
 //! Shared helpers for the integration tests in `tests/tests/`.
+//!
+//! - [`fmus`]: builds the five plant FMUs once per test binary (the same
+//!   code as `cargo xtask fmus`, in `target/fmus`) and returns their folder;
+//! - [`raw`]: calls a plant library through its C symbols, with a logger
+//!   that records what the FMU says;
+//! - [`fmpy_python`] and [`python`]: run fmpy.
 #![deny(missing_docs)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+pub mod raw;
+
+// The build-and-package step of `cargo xtask fmus`, shared verbatim.
+#[allow(dead_code)] // `task` serves only the xtask binary
+#[path = "../../xtask/src/fmus.rs"]
+mod fmus_task;
+
+/// The five plant identifiers (package name = lib name = model identifier).
+pub const PLANTS: [&str; 5] = fmus_task::PLANTS;
+
+/// Builds the plant libraries (release, `target/fmus`) and packages them,
+/// once per test binary; returns the folder holding `<id>.fmu`. Panics with
+/// the build error.
+pub fn fmus() -> &'static Path {
+    static DIR: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let root = workspace_root();
+        let out = fmus_task::target_dir(&root).join("models");
+        fmus_task::build(&root, &out)
+            .map(|_| out)
+            .map_err(|e| e.to_string())
+    })
+    .as_ref()
+    .unwrap_or_else(|e| panic!("building the plant FMUs failed: {e}"))
+}
+
+/// The packaged FMU of plant `id` (built on first use).
+pub fn fmu_file(id: &str) -> PathBuf {
+    fmus().join(format!("{id}.fmu"))
+}
+
+/// The release shared library of plant `id`, the one inside its FMU (built
+/// on first use).
+pub fn plant_library(id: &str) -> PathBuf {
+    fmus();
+    fmus_task::library(&workspace_root(), id)
+}
+
+/// Runs `script` with fmpy's python (`python -c script args...`) and
+/// returns its standard output; panics with its standard error on failure.
+pub fn python(script: &str, args: &[&str]) -> String {
+    let py = fmpy_python();
+    let out = Command::new(&py)
+        .arg("-c")
+        .arg(script)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", py.display()));
+    assert!(
+        out.status.success(),
+        "python failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("python prints UTF-8")
+}
 
 /// The workspace root.
 pub fn workspace_root() -> PathBuf {

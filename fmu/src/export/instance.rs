@@ -322,7 +322,8 @@ impl Instance {
     }
 
     /// `fmi2DoStep`: integrates [t, t + h]. Returns `fmi2Warning` when an
-    /// input was saturated for the first time.
+    /// input was saturated for the first time. On a non-finite state the
+    /// instance enters [`Mode::Error`] and keeps the values of time `t`.
     pub fn do_step<P: Plant>(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
         let d = self.desc;
         let now = self.data.time;

@@ -1,11 +1,16 @@
 //! `modelDescription.xml`, written from the variable list.
 //!
-//! Written by hand rather than with `fmi-schema`: the plant libraries would
-//! otherwise link an XML stack (hard-xml, chrono, semver, itertools) for one
-//! string, and `fmi-schema` 0.8 always writes `<Derivatives/>`, which the
-//! FMI 2.0 XSD rejects when empty (a Co-Simulation FMU without exposed
-//! derivatives has none). The integration tests read the result back with
-//! `fmi-schema` and check it with `fmpy validate`.
+//! Written by hand rather than with `fmi-schema` 0.8, which was checked
+//! first and is unusable here: its FMI 2.0 `ScalarVariable`/`Real` element
+//! has no `unit`, `min`, `max` or `nominal` attributes (only `start`,
+//! `declaredType`, `derivative`, `reinit`), so the input bounds and units
+//! of plants.md cannot be written with it; it always writes
+//! `<Derivatives/>`, which the FMI 2.0 XSD rejects when empty (a
+//! Co-Simulation FMU without exposed derivatives has none); and it would
+//! link an XML stack (hard-xml, chrono, semver, itertools) into every plant
+//! library for one string. The integration tests read the result back with
+//! `fmi-schema` and validate it with `fmpy validate` (XSD and model
+//! structure checks).
 
 use std::fmt::Write;
 

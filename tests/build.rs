@@ -1,7 +1,9 @@
 //! Compiles the foreign C FMU of `fixtures/foreign_fmu/` into shared
 //! libraries in OUT_DIR, for the host tests:
 //! - `FOREIGN_TANK_SO`: the complete FMU,
-//! - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`.
+//! - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`;
+//!
+//! and the tests' FMI logger (a C variadic function) as a static library.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -33,4 +35,9 @@ fn main() {
         assert!(status.success(), "compiling {src} failed");
         println!("cargo:rustc-env={env}={}", lib.display());
     }
+    println!("cargo::rerun-if-changed=c/test_logger.c");
+    cc::Build::new()
+        .file("c/test_logger.c")
+        .warnings(true)
+        .compile("qimpc_test_logger");
 }

@@ -23,6 +23,11 @@ use anyhow::Context as _;
 use qimpc::classical::experiments::{Experiment, IDS};
 use qimpc::classical::{Nmpc, NmpcSettings, closed_loop};
 use qimpc::cost::QuadraticCost;
+use qimpc::fmu_model::{FmuModel, FmuModelOptions};
+use qimpc::model::Model;
+use std::sync::Arc;
+
+use fmu::host::Fmu;
 use serde::Serialize;
 
 /// Flags of `report`.
@@ -43,10 +48,46 @@ pub struct Args {
     /// Prediction horizon N of the horizon modes (receding, classical).
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=200))]
     pub horizon: u64,
+    /// Plants: `fmu` (the plant FMUs `<models>/<id>.fmu`, as `cargo xtask
+    /// fmus` writes them) or `euler` (the closed-form explicit-Euler maps of
+    /// spec/plants.md, no FMU needed).
+    #[arg(long, value_enum, default_value = "fmu")]
+    pub plants: Plants,
+    /// Folder of the plant FMUs (with `--plants fmu`).
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
     /// Relative threshold of "first step within": the first k with
     /// ||x_k - x*|| <= threshold * ||x_0 - x*|| (states with a cost weight).
     #[arg(long, default_value_t = 0.05)]
     pub within: f64,
+}
+
+/// Where the plants come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Plants {
+    /// The plant FMUs (plant and prediction model: two instances).
+    Fmu,
+    /// The closed-form explicit-Euler maps.
+    Euler,
+}
+
+/// One experiment and its plant.
+struct Setup {
+    exp: Experiment,
+    /// The opened FMU (with `--plants fmu`).
+    fmu: Option<Arc<Fmu>>,
+}
+
+impl Setup {
+    fn fmu_model(&self, fmu: &Arc<Fmu>) -> anyhow::Result<FmuModel> {
+        FmuModel::new(
+            fmu,
+            self.exp.states,
+            self.exp.controls,
+            FmuModelOptions::default(),
+        )
+        .with_context(|| format!("{}: cannot instantiate the FMU", self.exp.id))
+    }
 }
 
 /// The modes compared in the report.
@@ -207,17 +248,21 @@ fn row(exp: &Experiment, mode: Mode, seeds: Vec<SeedFigures>) -> Row {
     }
 }
 
-/// The classical NMPC on the experiment's plant (the seed does not enter:
-/// the method is deterministic, and every seed gives the same trajectory).
-fn run_classical(exp: &Experiment, horizon: usize) -> anyhow::Result<Trajectory> {
+/// The classical NMPC on `plant`, predicting with `model` (the seed does
+/// not enter: the method is deterministic).
+fn run_classical<P: Model, M: Model>(
+    exp: &Experiment,
+    plant: &mut P,
+    model: &mut M,
+    horizon: usize,
+) -> anyhow::Result<Trajectory> {
     let settings = NmpcSettings {
         horizon,
         ..NmpcSettings::default()
     };
     let mut nmpc = Nmpc::new(settings, exp.cost.clone(), &exp.u_min, &exp.u_max)
         .with_context(|| format!("{}: classical settings", exp.id))?;
-    let (mut plant, mut model) = (exp.model(), exp.model());
-    let run = closed_loop(&mut nmpc, &mut plant, &mut model, exp.steps);
+    let run = closed_loop(&mut nmpc, plant, model, exp.steps);
     Ok(Trajectory {
         states: run.states,
         controls: run.controls,
@@ -227,9 +272,15 @@ fn run_classical(exp: &Experiment, horizon: usize) -> anyhow::Result<Trajectory>
     })
 }
 
-fn run_mode(exp: &Experiment, mode: Mode, _seed: u64, args: &Args) -> anyhow::Result<Trajectory> {
-    match mode {
-        Mode::Classical => run_classical(exp, args.horizon as usize),
+fn run_mode(setup: &Setup, mode: Mode, _seed: u64, args: &Args) -> anyhow::Result<Trajectory> {
+    let exp = &setup.exp;
+    let horizon = args.horizon as usize;
+    match (&setup.fmu, mode) {
+        (Some(fmu), Mode::Classical) => {
+            let (mut plant, mut model) = (setup.fmu_model(fmu)?, setup.fmu_model(fmu)?);
+            run_classical(exp, &mut plant, &mut model, horizon)
+        }
+        (None, Mode::Classical) => run_classical(exp, &mut exp.model(), &mut exp.model(), horizon),
     }
 }
 
@@ -287,7 +338,7 @@ struct ReportJson<'a> {
     seeds: u64,
     horizon: u64,
     within: f64,
-    plants: &'static str,
+    plants: String,
     modes: Vec<&'static str>,
     total_seconds: f64,
     rows: &'a [Row],
@@ -304,15 +355,32 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         args.experiments.clone()
     };
-    let experiments: Vec<Experiment> = ids
+    let setups: Vec<Setup> = ids
         .iter()
         .map(|id| {
-            Experiment::get(id).with_context(|| {
+            let exp = Experiment::get(id).with_context(|| {
                 format!(
                     "--experiments: no experiment `{id}` (known: {})",
                     IDS.join(", ")
                 )
-            })
+            })?;
+            let fmu = match args.plants {
+                Plants::Euler => None,
+                Plants::Fmu => {
+                    let path = args.models.join(format!("{id}.fmu"));
+                    if !path.is_file() {
+                        anyhow::bail!(
+                            "{} not found: build the plant FMUs with `cargo xtask fmus` \
+                             (or pass --models DIR, or --plants euler)",
+                            path.display()
+                        );
+                    }
+                    let fmu = Fmu::open(&path)
+                        .with_context(|| format!("cannot open {}", path.display()))?;
+                    Some(fmu)
+                }
+            };
+            Ok(Setup { exp, fmu })
         })
         .collect::<anyhow::Result<_>>()?;
     let mut modes = if args.modes.is_empty() {
@@ -327,13 +395,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 
     let mut rows = Vec::new();
     let mut any_failed = false;
-    for exp in &experiments {
+    for setup in &setups {
+        let exp = &setup.exp;
         let mut per_mode = Vec::new();
         for &mode in &modes {
             let mut trajectories = Vec::new();
             let mut seeds = Vec::new();
             for seed in 0..args.seeds {
-                let tr = run_mode(exp, mode, seed, &args)?;
+                let tr = run_mode(setup, mode, seed, &args)?;
                 if let Some(f) = &tr.failure {
                     any_failed = true;
                     eprintln!("warning: {} {} seed {seed}: {f}", exp.id, mode.name());
@@ -349,12 +418,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let total = start.elapsed().as_secs_f64();
 
+    let plants_text = match args.plants {
+        Plants::Fmu => format!(
+            "the plant FMUs {}/<id>.fmu (plant and prediction model: two instances)",
+            args.models.display()
+        ),
+        Plants::Euler => "the closed-form explicit-Euler maps of spec/plants.md".to_string(),
+    };
     let mode_names: Vec<&'static str> = modes.iter().map(|m| m.name()).collect();
     let json = ReportJson {
         seeds: args.seeds,
         horizon: args.horizon,
         within: args.within,
-        plants: "closed-form explicit-Euler plants (qimpc::classical::experiments)",
+        plants: plants_text.clone(),
         modes: mode_names.clone(),
         total_seconds: total,
         rows: &rows,
@@ -371,10 +447,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     );
     let _ = writeln!(
         md,
-        "Regenerate with `cargo run --release -p qimpc --bin qimpc-cosim -- report` \
-         (this run: {total:.1} s). Modes: {}. Seeds 0..{}; horizon N = {} for the \
-         horizon modes. Plants: the explicit-Euler maps of `spec/plants.md` at their \
-         default starts and parameters (straight road), one substep per control step.\n",
+        "Regenerate with `cargo xtask fmus && cargo run --release -p qimpc --bin \
+         qimpc-cosim -- report` (this run: {total:.1} s). Modes: {}. Seeds 0..{}; \
+         horizon N = {} for the horizon modes. Plants: {plants_text}, at their default \
+         starts and parameters (straight road), explicit Euler with one substep per \
+         control step.\n",
         mode_names.join(", "),
         args.seeds,
         args.horizon
@@ -392,7 +469,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         100.0 * args.within
     );
     let _ = writeln!(md, "## Plots\n");
-    for exp in &experiments {
+    for Setup { exp, .. } in &setups {
         let _ = writeln!(md, "### {}\n\n![{}]({}.svg)\n", exp.id, exp.id, exp.id);
     }
     let _ = writeln!(md, "All figures, per seed: [`report.json`](report.json).");

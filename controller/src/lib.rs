@@ -9,9 +9,13 @@
 //! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
 //! - [`policy`]: the differentiable policy interface the loops train.
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
+//! - [`optim`]: SGD with momentum, Adam, RMSprop (as PennyLane), schedules, clipping.
+//! - [`mpc`]: the `online` and `receding` loops.
 #![deny(missing_docs)]
 
 pub mod cost;
 pub mod model;
+pub mod mpc;
+pub mod optim;
 pub mod policy;
 pub mod sensitivity;

@@ -1,0 +1,351 @@
+//! The QI-MPC loops of algorithm.md §5: [`online`] (the paper's Algorithm 1)
+//! and [`receding`] (the default: a horizon-N rollout on the prediction
+//! model, differentiated by backpropagation, warm-started between steps).
+//!
+//! Both drive the plant one communication step at a time and record, per
+//! control step k, the measured x_k, the applied u_k, x_{k+1} and the stage
+//! cost j(x_{k+1}, u_k, u_k - u_{k-1}) whose sum is the closed-loop cost
+//! J_cl. The plant and the prediction model are two [`Model`] objects (by
+//! default two instances of the same FMU). A failing step ends the run and
+//! the trajectory up to it is kept ([`Outcome`]).
+
+pub mod online;
+pub mod receding;
+
+pub use online::{OnlineSettings, online};
+pub use receding::{RecedingSettings, receding};
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+
+use crate::cost::QuadraticCost;
+use crate::model::{Model, ModelError};
+use crate::sensitivity::{Differences, FdSettings};
+
+/// What every loop needs to know about the plant and its cost.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// The stage cost j(x, u, du).
+    pub cost: QuadraticCost,
+    /// u_{-1}: the inputs' start values (0 for every plant here).
+    pub u_start: Vec<f64>,
+    /// Number of control steps T.
+    pub steps: usize,
+    /// Communication step (s): one control step.
+    pub dt: f64,
+    /// Start time (s).
+    pub t0: f64,
+    /// lambda_theta: weight of ||theta||^2 in the training loss (never in J_cl).
+    pub lambda_theta: f64,
+    /// Finite-difference settings for the model's sensitivities.
+    pub fd: FdSettings,
+}
+
+impl Problem {
+    /// The error ||x - x*|| over the states that carry a cost weight.
+    pub fn error(&self, x: &[f64]) -> f64 {
+        error(&self.cost, x)
+    }
+}
+
+/// ||x - x*|| over the states with a non-zero weight q_i.
+pub fn error(cost: &QuadraticCost, x: &[f64]) -> f64 {
+    x.iter()
+        .zip(&cost.target)
+        .zip(&cost.q)
+        .filter(|(_, q)| **q != 0.0)
+        .map(|((x, t), _)| (x - t) * (x - t))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// One control step as it happened on the plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRecord {
+    /// k.
+    pub step: usize,
+    /// t_k (s).
+    pub time: f64,
+    /// Measured x_k.
+    pub x: Vec<f64>,
+    /// Applied u_k.
+    pub u: Vec<f64>,
+    /// x_{k+1} measured after the step.
+    pub x_next: Vec<f64>,
+    /// j(x_{k+1}, u_k, u_k - u_{k-1}): the closed-loop cost's term.
+    pub stage_cost: f64,
+    /// The training loss of the last optimiser step taken at k (online: J_k
+    /// plus the parameter penalty; receding: J(theta) over the horizon).
+    pub training_loss: f64,
+    /// Its gradient in theta (before clipping).
+    pub grad: Vec<f64>,
+    /// theta after the optimiser steps of control step k.
+    pub params_after: Vec<f64>,
+    /// Wall time of the whole control step (s).
+    pub wall_seconds: f64,
+}
+
+/// Where a run failed.
+#[derive(Debug, thiserror::Error)]
+#[error("control step {step}: {role}: {source}")]
+pub struct LoopError {
+    /// The control step k at which it failed.
+    pub step: usize,
+    /// "plant" or "prediction model".
+    pub role: &'static str,
+    /// The model's error (for an FMU it names the call).
+    #[source]
+    pub source: ModelError,
+}
+
+/// What a loop returns: the trajectory so far and, if it stopped early
+/// because something failed, why.
+#[derive(Debug)]
+pub struct Outcome {
+    /// Initial state x_0.
+    pub x0: Vec<f64>,
+    /// One record per control step taken (all of them unless `error`).
+    pub records: Vec<StepRecord>,
+    /// theta at the end.
+    pub theta: Vec<f64>,
+    /// Closed-loop cost of each episode (online with episodes > 1; one entry
+    /// otherwise). The records hold the last episode.
+    pub episode_costs: Vec<f64>,
+    /// Set when the run failed.
+    pub error: Option<LoopError>,
+}
+
+impl Outcome {
+    /// J_cl: the sum of the recorded stage costs.
+    pub fn closed_loop_cost(&self) -> f64 {
+        self.records.iter().map(|r| r.stage_cost).sum()
+    }
+
+    /// The last measured state.
+    pub fn final_state(&self) -> &[f64] {
+        self.records.last().map_or(&self.x0, |r| &r.x_next)
+    }
+}
+
+pub(crate) fn plant_err(step: usize) -> impl Fn(ModelError) -> LoopError {
+    move |source| LoopError {
+        step,
+        role: "plant",
+        source,
+    }
+}
+
+pub(crate) fn model_err(step: usize) -> impl Fn(ModelError) -> LoopError {
+    move |source| LoopError {
+        step,
+        role: "prediction model",
+        source,
+    }
+}
+
+/// B = d x_{k+1} / d u_k at (x, u) by finite differences of the model, with
+/// x_{k+1} itself. Only the controls are perturbed (2m + 1 steps central,
+/// m + 1 forward); the model is saved before and restored after.
+pub fn input_jacobian<M: Model>(
+    model: &mut M,
+    x: &[f64],
+    u: &[f64],
+    fd: &FdSettings,
+) -> Result<(Vec<f64>, DMatrix<f64>), ModelError> {
+    let saved = model.save()?;
+    let mut eval = |uv: &[f64]| -> Result<Vec<f64>, ModelError> {
+        model.set_state(x)?;
+        model.step(uv)
+    };
+    let inner = (|| {
+        let x_next = eval(u)?;
+        let mut b = DMatrix::zeros(x.len(), u.len());
+        for j in 0..u.len() {
+            let h = fd.rel_step * u[j].abs().max(fd.u_nominal[j]);
+            let mut up = u.to_vec();
+            up[j] = u[j] + h;
+            let p = eval(&up)?;
+            let col: Vec<f64> = match fd.scheme {
+                Differences::Central => {
+                    up[j] = u[j] - h;
+                    let q = eval(&up)?;
+                    p.iter().zip(&q).map(|(p, q)| (p - q) / (2.0 * h)).collect()
+                }
+                Differences::Forward => p.iter().zip(&x_next).map(|(p, f)| (p - f) / h).collect(),
+            };
+            b.set_column(j, &nalgebra::DVector::from_vec(col));
+        }
+        Ok((x_next, b))
+    })();
+    model.restore(&saved)?;
+    inner
+}
+
+/// Elapsed seconds since `start`.
+pub(crate) fn seconds(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64()
+}
+
+/// du = u - u_prev.
+pub(crate) fn diff(u: &[f64], prev: &[f64]) -> Vec<f64> {
+    u.iter().zip(prev).map(|(a, b)| a - b).collect()
+}
+
+#[cfg(test)]
+pub(crate) mod testing {
+    //! A small differentiable policy and Euler closures of the plants.
+
+    use crate::cost::QuadraticCost;
+    use crate::policy::{Policy, PolicyVjp};
+    use crate::sensitivity::FdSettings;
+
+    use super::Problem;
+
+    /// u_j = lo_j + (hi_j - lo_j) (tanh(sum_i W_ji xh_i + b_j) + 1) / 2, with
+    /// xh = (x - offset) / scale and theta = (W row-major, b): bounded like
+    /// the VQC's `scale` map.
+    pub struct TanhPolicy {
+        pub n: usize,
+        pub offset: f64,
+        pub scale: f64,
+        pub lo: Vec<f64>,
+        pub hi: Vec<f64>,
+        pub calls: u64,
+    }
+
+    impl TanhPolicy {
+        fn pre(&self, x: &[f64], theta: &[f64], j: usize) -> f64 {
+            let w = &theta[j * self.n..(j + 1) * self.n];
+            let b = theta[self.lo.len() * self.n + j];
+            w.iter()
+                .zip(x)
+                .map(|(w, x)| w * (x - self.offset) / self.scale)
+                .sum::<f64>()
+                + b
+        }
+    }
+
+    impl Policy for TanhPolicy {
+        fn n_params(&self) -> usize {
+            self.lo.len() * (self.n + 1)
+        }
+        fn n_controls(&self) -> usize {
+            self.lo.len()
+        }
+        fn act(&mut self, x: &[f64], theta: &[f64]) -> Vec<f64> {
+            self.calls += 1;
+            (0..self.lo.len())
+                .map(|j| {
+                    let t = self.pre(x, theta, j).tanh();
+                    self.lo[j] + (self.hi[j] - self.lo[j]) * (t + 1.0) / 2.0
+                })
+                .collect()
+        }
+        fn vjp(&mut self, x: &[f64], theta: &[f64], w: &[f64]) -> PolicyVjp {
+            let u = self.act(x, theta);
+            let (m, n) = (self.lo.len(), self.n);
+            let mut dtheta = vec![0.0; self.n_params()];
+            let mut dx = vec![0.0; n];
+            for j in 0..m {
+                let t = self.pre(x, theta, j).tanh();
+                let g = w[j] * (self.hi[j] - self.lo[j]) / 2.0 * (1.0 - t * t);
+                for i in 0..n {
+                    dtheta[j * n + i] += g * (x[i] - self.offset) / self.scale;
+                    dx[i] += g * theta[j * n + i] / self.scale;
+                }
+                dtheta[m * n + j] += g;
+            }
+            PolicyVjp { u, dtheta, dx }
+        }
+        fn executions(&self) -> u64 {
+            self.calls
+        }
+    }
+
+    /// The room (plants.md §2), explicit Euler with dt = 0.1.
+    pub fn room_step(x: &[f64], u: &[f64]) -> Vec<f64> {
+        (0..3)
+            .map(|i| x[i] + 0.1 * ((15.0 - x[i]) / 0.5 + u[i] + 5.0 + 3.0))
+            .collect()
+    }
+
+    pub fn room_problem(steps: usize) -> Problem {
+        Problem {
+            cost: QuadraticCost {
+                target: vec![22.0; 3],
+                q: vec![1.0; 3],
+                r: vec![0.01; 3],
+                rd: vec![0.005; 3],
+                u_scale: vec![10.0; 3],
+            },
+            u_start: vec![0.0; 3],
+            steps,
+            dt: 0.1,
+            t0: 0.0,
+            lambda_theta: 0.0,
+            fd: FdSettings::new(3, 3),
+        }
+    }
+
+    pub fn room_policy() -> TanhPolicy {
+        TanhPolicy {
+            n: 3,
+            offset: 22.0,
+            scale: 5.0,
+            lo: vec![0.0; 3],
+            hi: vec![10.0; 3],
+            calls: 0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::FnModel;
+
+    #[test]
+    fn input_jacobian_of_the_room_is_dt_and_leaves_the_model_alone() {
+        let mut m = FnModel::new(
+            testing::room_step,
+            vec![1.0; 3],
+            &["a", "b", "c"],
+            &["p", "q", "r"],
+        );
+        let (x1, b) = input_jacobian(
+            &mut m,
+            &[18.0, 20.0, 23.0],
+            &[1.0, 2.0, 3.0],
+            &FdSettings::new(3, 3),
+        )
+        .unwrap();
+        assert_eq!(m.state().unwrap(), vec![1.0; 3]);
+        assert_eq!(
+            x1,
+            testing::room_step(&[18.0, 20.0, 23.0], &[1.0, 2.0, 3.0])
+        );
+        for i in 0..3 {
+            for j in 0..3 {
+                let want = if i == j { 0.1 } else { 0.0 };
+                assert!(
+                    (b[(i, j)] - want).abs() < 1e-8,
+                    "B[{i},{j}] = {}",
+                    b[(i, j)]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn error_counts_only_weighted_states() {
+        let c = QuadraticCost {
+            target: vec![0.0, 0.0],
+            q: vec![0.0, 1.0],
+            r: vec![],
+            rd: vec![],
+            u_scale: vec![],
+        };
+        assert_eq!(error(&c, &[5.0, -3.0]), 3.0);
+    }
+}

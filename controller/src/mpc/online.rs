@@ -1,0 +1,294 @@
+//! `online`: Algorithm 1 of the paper.
+//!
+//! At control step k: u_k = pi(x_k; theta_k); step the plant to x_{k+1};
+//! J_k = j(x_{k+1}, u_k, u_k - u_{k-1}); one optimiser step on
+//! dJ_k/dtheta = (B^T dj/dx + dj/du + dj/d(du))^T du_k/dtheta
+//! (+ 2 lambda_theta theta), with B = df/du of the step just taken, from the
+//! prediction model by finite differences.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::{LoopError, Outcome, Problem, StepRecord, diff, input_jacobian, model_err, plant_err};
+use crate::model::Model;
+use crate::optim::Optimizer;
+use crate::policy::Policy;
+
+/// Settings of `online` mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OnlineSettings {
+    /// Passes over the whole run, each from the initial state, keeping theta.
+    /// Default 1.
+    #[serde(default = "one")]
+    pub episodes: usize,
+    /// Stop early once ||x - x*|| < tolerance (in the states' units); 0 never
+    /// stops. Default 0.
+    #[serde(default)]
+    pub tolerance: f64,
+}
+
+fn one() -> usize {
+    1
+}
+
+impl Default for OnlineSettings {
+    fn default() -> Self {
+        Self {
+            episodes: 1,
+            tolerance: 0.0,
+        }
+    }
+}
+
+/// Runs `online` mode from the plant's current state with parameters `theta`.
+/// `on_step` is called after every control step (for a progress bar).
+#[allow(clippy::too_many_arguments)]
+pub fn online<P: Model, M: Model, Pi: Policy + ?Sized>(
+    plant: &mut P,
+    model: &mut M,
+    policy: &mut Pi,
+    theta: Vec<f64>,
+    opt: &mut dyn Optimizer,
+    problem: &Problem,
+    settings: &OnlineSettings,
+    on_step: &mut dyn FnMut(usize),
+) -> Outcome {
+    let mut out = Outcome {
+        x0: Vec::new(),
+        records: Vec::new(),
+        theta,
+        episode_costs: Vec::new(),
+        error: None,
+    };
+    if let Err(e) = run(
+        plant, model, policy, opt, problem, settings, on_step, &mut out,
+    ) {
+        out.error = Some(e);
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
+    plant: &mut P,
+    model: &mut M,
+    policy: &mut Pi,
+    opt: &mut dyn Optimizer,
+    problem: &Problem,
+    settings: &OnlineSettings,
+    on_step: &mut dyn FnMut(usize),
+    out: &mut Outcome,
+) -> Result<(), LoopError> {
+    out.x0 = plant.state().map_err(plant_err(0))?;
+    let start = if settings.episodes > 1 {
+        Some(plant.save().map_err(plant_err(0))?)
+    } else {
+        None
+    };
+    let cost = &problem.cost;
+    let lambda = problem.lambda_theta;
+    for episode in 0..settings.episodes.max(1) {
+        if episode > 0 {
+            if let Some(s) = &start {
+                plant.restore(s).map_err(plant_err(0))?;
+            }
+            out.episode_costs.push(out.closed_loop_cost());
+            out.records.clear();
+        }
+        let mut x = out.x0.clone();
+        let mut u_prev = problem.u_start.clone();
+        for k in 0..problem.steps {
+            let t_start = Instant::now();
+            let theta = &mut out.theta;
+            let u = policy.act(&x, theta);
+            let x_next = plant.step(&u).map_err(plant_err(k))?;
+            let du = diff(&u, &u_prev);
+            let stage_cost = cost.stage(&x_next, &u, &du);
+            let (_, b) = input_jacobian(model, &x, &u, &problem.fd).map_err(model_err(k))?;
+            let g = cost.gradient(&x_next, &u, &du);
+            let w: Vec<f64> = (0..u.len())
+                .map(|j| {
+                    (0..x.len()).map(|i| b[(i, j)] * g.dx[i]).sum::<f64>() + g.du[j] + g.ddu[j]
+                })
+                .collect();
+            let vjp = policy.vjp(&x, theta, &w);
+            let norm2: f64 = theta.iter().map(|t| t * t).sum();
+            let grad: Vec<f64> = vjp
+                .dtheta
+                .iter()
+                .zip(theta.iter())
+                .map(|(d, t)| d + 2.0 * lambda * t)
+                .collect();
+            opt.step(theta, &grad);
+            out.records.push(StepRecord {
+                step: k,
+                time: problem.t0 + k as f64 * problem.dt,
+                x: x.clone(),
+                u: u.clone(),
+                x_next: x_next.clone(),
+                stage_cost,
+                training_loss: stage_cost + lambda * norm2,
+                grad,
+                params_after: theta.clone(),
+                wall_seconds: super::seconds(t_start),
+            });
+            on_step(k);
+            let done = settings.tolerance > 0.0 && problem.error(&x_next) < settings.tolerance;
+            x = x_next;
+            u_prev = u;
+            if done {
+                break;
+            }
+        }
+    }
+    out.episode_costs.push(out.closed_loop_cost());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{FnModel, ModelError};
+    use crate::mpc::testing::*;
+    use crate::optim::OptimizerConfig;
+
+    type Plant = FnModel<fn(&[f64], &[f64]) -> Vec<f64>>;
+
+    fn room() -> Plant {
+        FnModel::new(
+            room_step as fn(&[f64], &[f64]) -> Vec<f64>,
+            vec![18.0, 20.0, 23.0],
+            &["T1", "T2", "T3"],
+            &["P1", "P2", "P3"],
+        )
+    }
+
+    #[test]
+    fn online_gradient_is_the_exact_one_step_gradient() {
+        // With B exact (0.1 I for the room), the recorded gradient must equal
+        // the finite difference of J_0(theta) = j(f(x0, pi(x0)), pi(x0), pi(x0)).
+        let problem = room_problem(1);
+        let mut policy = room_policy();
+        let theta: Vec<f64> = (0..12).map(|j| 0.01 * (j as f64) - 0.05).collect();
+        let mut opt = OptimizerConfig::default().build(12);
+        let out = online(
+            &mut room(),
+            &mut room(),
+            &mut policy,
+            theta.clone(),
+            opt.as_mut(),
+            &problem,
+            &OnlineSettings::default(),
+            &mut |_| {},
+        );
+        assert!(out.error.is_none());
+        let x0 = [18.0, 20.0, 23.0];
+        let mut j0 = |th: &[f64]| {
+            let u = policy.act(&x0, th);
+            problem.cost.stage(&room_step(&x0, &u), &u, &u)
+        };
+        let rec = &out.records[0];
+        for p in 0..12 {
+            let mut tp = theta.clone();
+            tp[p] += 1e-6;
+            let mut tm = theta.clone();
+            tm[p] -= 1e-6;
+            let fd = (j0(&tp) - j0(&tm)) / 2e-6;
+            assert!(
+                (fd - rec.grad[p]).abs() < 1e-5,
+                "param {p}: {fd} vs {}",
+                rec.grad[p]
+            );
+        }
+        assert_eq!(rec.stage_cost, j0(&theta));
+        assert_ne!(out.theta, theta);
+    }
+
+    #[test]
+    fn online_learns_to_heat_the_room() {
+        let problem = room_problem(200);
+        let mut policy = room_policy();
+        let mut cfg = OptimizerConfig::default();
+        cfg.set_lr(0.05);
+        let mut opt = cfg.build(12);
+        let out = online(
+            &mut room(),
+            &mut room(),
+            &mut policy,
+            vec![0.0; 12],
+            opt.as_mut(),
+            &problem,
+            &OnlineSettings::default(),
+            &mut |_| {},
+        );
+        assert_eq!(out.records.len(), 200);
+        let err0 = problem.error(&out.x0);
+        let err_end = problem.error(out.final_state());
+        assert!(err_end < 0.2 * err0, "{err0} -> {err_end}");
+    }
+
+    #[test]
+    fn episodes_restart_and_tolerance_stops_early() {
+        let problem = room_problem(200);
+        let mut policy = room_policy();
+        let mut opt = OptimizerConfig::default().build(12);
+        let settings = OnlineSettings {
+            episodes: 3,
+            tolerance: 0.5,
+        };
+        let out = online(
+            &mut room(),
+            &mut room(),
+            &mut policy,
+            vec![0.0; 12],
+            opt.as_mut(),
+            &problem,
+            &settings,
+            &mut |_| {},
+        );
+        assert_eq!(out.episode_costs.len(), 3);
+        assert!(out.records.len() < 200, "stopped early");
+        assert_eq!(out.records[0].x, vec![18.0, 20.0, 23.0]);
+        assert!(problem.error(out.final_state()) < 0.5);
+    }
+
+    #[test]
+    fn a_failing_plant_keeps_the_trajectory_so_far() {
+        let problem = room_problem(20);
+        let mut n = 0;
+        let mut plant = FnModel::new(
+            move |x: &[f64], u: &[f64]| {
+                n += 1;
+                if n > 5 {
+                    vec![f64::NAN; 3]
+                } else {
+                    room_step(x, u)
+                }
+            },
+            vec![18.0, 20.0, 23.0],
+            &["T1", "T2", "T3"],
+            &["P1", "P2", "P3"],
+        );
+        let mut opt = OptimizerConfig::default().build(12);
+        let out = online(
+            &mut plant,
+            &mut room(),
+            &mut room_policy(),
+            vec![0.0; 12],
+            opt.as_mut(),
+            &problem,
+            &OnlineSettings::default(),
+            &mut |_| {},
+        );
+        assert_eq!(out.records.len(), 5);
+        let err = out.error.unwrap();
+        assert_eq!(err.step, 5);
+        assert!(matches!(err.source, ModelError::NonFinite { .. }));
+        assert!(
+            err.to_string().contains("control step 5: plant: state T1"),
+            "{err}"
+        );
+    }
+}

@@ -1,0 +1,343 @@
+//! `receding` (the default mode): MPC with the VQC as the decision variable.
+//!
+//! At control step t, from the measured x_t, `iterations` optimiser steps are
+//! taken on
+//!
+//!   J(theta) = sum_{k<N} j(x_{k+1}, u_k, u_k - u_{k-1}) + (w_f - 1) s(x_N)
+//!              (+ lambda_theta ||theta||^2),
+//!
+//! with x_0 = x_t, u_k = pi(x_k; theta), x_{k+1} = f(x_k, u_k) rolled out on
+//! the prediction model and u_{-1} the control applied at t-1. dJ/dtheta is
+//! backpropagated through the rollout: each stage is linearised once
+//! (A_k, B_k by finite differences, the model saved and restored around it),
+//! and the adjoint
+//!
+//!   g_k      = B_k^T l_{k+1} + dj_k/du + dj_k/d(du) - dj_{k+1}/d(du)
+//!   l_k      = A_k^T l_{k+1} + (du_k/dx_k)^T g_k + dj_{k-1}/dx
+//!   dJ/dth  += (du_k/dtheta)^T g_k
+//!
+//! runs from l_N = dj_{N-1}/dx + (w_f - 1) ds/dx. theta is warm-started from
+//! step t-1; the plant then gets pi(x_t; theta).
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use super::{LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err};
+use crate::model::{Model, ModelError};
+use crate::optim::Optimizer;
+use crate::policy::Policy;
+use crate::sensitivity::linearize;
+
+/// Settings of `receding` mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecedingSettings {
+    /// Prediction horizon N (control steps). Default 10.
+    #[serde(default = "ten")]
+    pub horizon: usize,
+    /// Optimiser steps per control step. Default 10.
+    #[serde(default = "ten")]
+    pub iterations: usize,
+    /// Terminal weight w_f on s(x_N) (1: no extra weight). Default 1.
+    #[serde(default = "unit")]
+    pub terminal_weight: f64,
+    /// Reset the optimiser's moments and schedule at every control step
+    /// (theta itself is always warm-started). Default false.
+    #[serde(default)]
+    pub reset_optimizer: bool,
+}
+
+fn ten() -> usize {
+    10
+}
+fn unit() -> f64 {
+    1.0
+}
+
+impl Default for RecedingSettings {
+    fn default() -> Self {
+        Self {
+            horizon: 10,
+            iterations: 10,
+            terminal_weight: 1.0,
+            reset_optimizer: false,
+        }
+    }
+}
+
+/// J(theta) over the horizon from `x0` (with u_{-1} = `u_prev`) and its
+/// gradient, by backpropagation through a rollout on `model`.
+pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
+    model: &mut M,
+    policy: &mut Pi,
+    x0: &[f64],
+    u_prev: &[f64],
+    theta: &[f64],
+    problem: &Problem,
+    settings: &RecedingSettings,
+) -> Result<(f64, Vec<f64>), ModelError> {
+    let cost = &problem.cost;
+    let n_hor = settings.horizon;
+    let mut xs = Vec::with_capacity(n_hor + 1);
+    let mut us: Vec<Vec<f64>> = Vec::with_capacity(n_hor);
+    let mut lins: Vec<(DMatrix<f64>, DMatrix<f64>)> = Vec::with_capacity(n_hor);
+    xs.push(x0.to_vec());
+    for k in 0..n_hor {
+        let u = policy.act(&xs[k], theta);
+        let lin = linearize(model, &xs[k], &u, &problem.fd)?;
+        xs.push(lin.x_next);
+        lins.push((lin.a, lin.b));
+        us.push(u);
+    }
+    let du = |k: usize| -> Vec<f64> {
+        if k == 0 {
+            diff(&us[0], u_prev)
+        } else {
+            diff(&us[k], &us[k - 1])
+        }
+    };
+    let mut j = 0.0;
+    let grads: Vec<_> = (0..n_hor)
+        .map(|k| {
+            let d = du(k);
+            j += cost.stage(&xs[k + 1], &us[k], &d);
+            cost.gradient(&xs[k + 1], &us[k], &d)
+        })
+        .collect();
+    let wf = settings.terminal_weight - 1.0;
+    j += wf * cost.state_term(&xs[n_hor]);
+    let norm2: f64 = theta.iter().map(|t| t * t).sum();
+    j += problem.lambda_theta * norm2;
+    let mut grad: Vec<f64> = theta
+        .iter()
+        .map(|t| 2.0 * problem.lambda_theta * t)
+        .collect();
+    if n_hor == 0 {
+        return Ok((j, grad));
+    }
+    let n = x0.len();
+    let m = u_prev.len();
+    let terminal = cost.state_gradient(&xs[n_hor]);
+    let mut lam: Vec<f64> = (0..n)
+        .map(|i| grads[n_hor - 1].dx[i] + wf * terminal[i])
+        .collect();
+    for k in (0..n_hor).rev() {
+        let (a, b) = &lins[k];
+        let w: Vec<f64> = (0..m)
+            .map(|c| {
+                let mut v = grads[k].du[c] + grads[k].ddu[c];
+                if k + 1 < n_hor {
+                    v -= grads[k + 1].ddu[c];
+                }
+                v + (0..n).map(|i| b[(i, c)] * lam[i]).sum::<f64>()
+            })
+            .collect();
+        let vjp = policy.vjp(&xs[k], theta, &w);
+        grad.iter_mut().zip(&vjp.dtheta).for_each(|(g, d)| *g += d);
+        if k == 0 {
+            break;
+        }
+        lam = (0..n)
+            .map(|c| {
+                (0..n).map(|i| a[(i, c)] * lam[i]).sum::<f64>() + vjp.dx[c] + grads[k - 1].dx[c]
+            })
+            .collect();
+    }
+    Ok((j, grad))
+}
+
+/// Runs `receding` mode from the plant's current state with parameters
+/// `theta`. `on_step` is called after every control step.
+#[allow(clippy::too_many_arguments)]
+pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
+    plant: &mut P,
+    model: &mut M,
+    policy: &mut Pi,
+    theta: Vec<f64>,
+    opt: &mut dyn Optimizer,
+    problem: &Problem,
+    settings: &RecedingSettings,
+    on_step: &mut dyn FnMut(usize),
+) -> Outcome {
+    let mut out = Outcome {
+        x0: Vec::new(),
+        records: Vec::new(),
+        theta,
+        episode_costs: Vec::new(),
+        error: None,
+    };
+    if let Err(e) = run(
+        plant, model, policy, opt, problem, settings, on_step, &mut out,
+    ) {
+        out.error = Some(e);
+    }
+    out.episode_costs = vec![out.closed_loop_cost()];
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
+    plant: &mut P,
+    model: &mut M,
+    policy: &mut Pi,
+    opt: &mut dyn Optimizer,
+    problem: &Problem,
+    settings: &RecedingSettings,
+    on_step: &mut dyn FnMut(usize),
+    out: &mut Outcome,
+) -> Result<(), LoopError> {
+    out.x0 = plant.state().map_err(plant_err(0))?;
+    let mut x = out.x0.clone();
+    let mut u_prev = problem.u_start.clone();
+    for k in 0..problem.steps {
+        let t_start = Instant::now();
+        if settings.reset_optimizer {
+            opt.reset();
+        }
+        let (mut loss, mut grad) = (f64::NAN, vec![0.0; out.theta.len()]);
+        if settings.iterations > 0 {
+            let snapshot = model.save().map_err(model_err(k))?;
+            for _ in 0..settings.iterations {
+                model.restore(&snapshot).map_err(model_err(k))?;
+                let (j, g) =
+                    horizon_gradient(model, policy, &x, &u_prev, &out.theta, problem, settings)
+                        .map_err(model_err(k))?;
+                opt.step(&mut out.theta, &g);
+                (loss, grad) = (j, g);
+            }
+            model.restore(&snapshot).map_err(model_err(k))?;
+        }
+        let u = policy.act(&x, &out.theta);
+        let x_next = plant.step(&u).map_err(plant_err(k))?;
+        let stage_cost = problem.cost.stage(&x_next, &u, &diff(&u, &u_prev));
+        out.records.push(StepRecord {
+            step: k,
+            time: problem.t0 + k as f64 * problem.dt,
+            x: x.clone(),
+            u: u.clone(),
+            x_next: x_next.clone(),
+            stage_cost,
+            training_loss: loss,
+            grad,
+            params_after: out.theta.clone(),
+            wall_seconds: super::seconds(t_start),
+        });
+        on_step(k);
+        x = x_next;
+        u_prev = u;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::FnModel;
+    use crate::mpc::testing::*;
+    use crate::optim::{OptimizerConfig, Schedule};
+
+    type Plant = FnModel<fn(&[f64], &[f64]) -> Vec<f64>>;
+
+    fn room() -> Plant {
+        FnModel::new(
+            room_step as fn(&[f64], &[f64]) -> Vec<f64>,
+            vec![18.0, 20.0, 23.0],
+            &["T1", "T2", "T3"],
+            &["P1", "P2", "P3"],
+        )
+    }
+
+    /// J(theta) by a plain forward rollout, for the gradient check.
+    fn horizon_cost(
+        policy: &mut TanhPolicy,
+        x0: &[f64],
+        u_prev: &[f64],
+        theta: &[f64],
+        problem: &Problem,
+        wf: f64,
+        n: usize,
+    ) -> f64 {
+        let (mut x, mut up, mut j) = (x0.to_vec(), u_prev.to_vec(), 0.0);
+        for _ in 0..n {
+            let u = policy.act(&x, theta);
+            x = room_step(&x, &u);
+            j += problem.cost.stage(&x, &u, &diff(&u, &up));
+            up = u;
+        }
+        j + (wf - 1.0) * problem.cost.state_term(&x)
+            + problem.lambda_theta * theta.iter().map(|t| t * t).sum::<f64>()
+    }
+
+    #[test]
+    fn backpropagated_gradient_matches_finite_differences() {
+        let mut problem = room_problem(1);
+        problem.lambda_theta = 0.01;
+        let settings = RecedingSettings {
+            horizon: 7,
+            terminal_weight: 3.0,
+            ..RecedingSettings::default()
+        };
+        let mut policy = room_policy();
+        let theta: Vec<f64> = (0..12).map(|j| 0.03 * (j as f64) - 0.2).collect();
+        let (x0, up) = ([19.0, 21.5, 23.0], [2.0, 5.0, 1.0]);
+        let (j, g) = horizon_gradient(
+            &mut room(),
+            &mut policy,
+            &x0,
+            &up,
+            &theta,
+            &problem,
+            &settings,
+        )
+        .unwrap();
+        let j_ref = horizon_cost(&mut policy, &x0, &up, &theta, &problem, 3.0, 7);
+        assert!((j - j_ref).abs() < 1e-9, "{j} vs {j_ref}");
+        for p in 0..12 {
+            let mut tp = theta.clone();
+            tp[p] += 1e-6;
+            let mut tm = theta.clone();
+            tm[p] -= 1e-6;
+            let fd = (horizon_cost(&mut policy, &x0, &up, &tp, &problem, 3.0, 7)
+                - horizon_cost(&mut policy, &x0, &up, &tm, &problem, 3.0, 7))
+                / 2e-6;
+            assert!(
+                (fd - g[p]).abs() < 1e-5 * (1.0 + fd.abs()),
+                "param {p}: {fd} vs {}",
+                g[p]
+            );
+        }
+    }
+
+    #[test]
+    fn receding_settles_the_room_at_22() {
+        let problem = room_problem(200);
+        let cfg = OptimizerConfig {
+            schedule: Schedule::Constant { lr: 0.1 },
+            ..OptimizerConfig::default()
+        };
+        let mut opt = cfg.build(12);
+        let settings = RecedingSettings {
+            horizon: 10,
+            iterations: 5,
+            ..RecedingSettings::default()
+        };
+        let mut plant = room();
+        let out = receding(
+            &mut plant,
+            &mut room(),
+            &mut room_policy(),
+            vec![0.0; 12],
+            opt.as_mut(),
+            &problem,
+            &settings,
+            &mut |_| {},
+        );
+        assert!(out.error.is_none());
+        assert_eq!(out.records.len(), 200);
+        let x = out.final_state();
+        assert!(x.iter().all(|t| (t - 22.0).abs() < 0.1), "{x:?}");
+        assert_eq!(plant.state().unwrap(), x);
+    }
+}

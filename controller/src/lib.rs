@@ -11,11 +11,15 @@
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
 //! - [`optim`]: SGD with momentum, Adam, RMSprop (as PennyLane), schedules, clipping.
 //! - [`mpc`]: the `online` and `receding` loops.
+//! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
+//! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
 #![deny(missing_docs)]
 
 pub mod cost;
+pub mod experiment;
 pub mod model;
 pub mod mpc;
 pub mod optim;
 pub mod policy;
+pub mod report;
 pub mod sensitivity;

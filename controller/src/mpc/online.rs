@@ -27,6 +27,10 @@ pub struct OnlineSettings {
     /// stops. Default 0.
     #[serde(default)]
     pub tolerance: f64,
+    /// An optimiser for this mode only (the paper's), replacing the
+    /// experiment's `optimizer` when given. Default none.
+    #[serde(default)]
+    pub optimizer: Option<crate::optim::OptimizerConfig>,
 }
 
 fn one() -> usize {
@@ -38,6 +42,7 @@ impl Default for OnlineSettings {
         Self {
             episodes: 1,
             tolerance: 0.0,
+            optimizer: None,
         }
     }
 }
@@ -237,6 +242,7 @@ mod tests {
         let settings = OnlineSettings {
             episodes: 3,
             tolerance: 0.5,
+            optimizer: None,
         };
         let out = online(
             &mut room(),

@@ -1,0 +1,334 @@
+//! What a run reports (algorithm.md §6), written to its output folder:
+//!
+//! - `trajectory.csv`: `seed,step,time,<states>,<controls>,stage_cost,training_loss`.
+//!   Row k (0 <= k < T) holds the measured x_k, the control u_k applied
+//!   over [t_k, t_k+1), the stage cost j(x_{k+1}, u_k, du_k) and the training
+//!   loss; a last row k = T holds x_T with the other fields empty.
+//! - `summary.json`: per seed and mean/std over seeds ([`Summary`]).
+//! - `states.svg`, `controls.svg`, `loss.svg`: mean over seeds with +-1 std
+//!   bands ([`plot`]).
+//! - `circuit.txt` when the caller has a drawing of the circuit.
+//!
+//! Every file is written atomically: a temporary file in the same folder,
+//! then a rename.
+
+pub mod plot;
+mod summary;
+
+pub use summary::{SeedSummary, Stat, Summary, summarize};
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+use crate::cost::QuadraticCost;
+use crate::experiment::Band;
+use crate::mpc::Outcome;
+
+/// What the reports need to know about the plant and the run.
+#[derive(Debug, Clone)]
+pub struct RunMeta {
+    /// Plant id.
+    pub id: String,
+    /// Mode name (`online`, `receding`, `classical`).
+    pub mode: String,
+    /// State names.
+    pub states: Vec<String>,
+    /// Control names.
+    pub controls: Vec<String>,
+    /// Lower control bounds.
+    pub u_min: Vec<f64>,
+    /// Upper control bounds.
+    pub u_max: Vec<f64>,
+    /// The stage cost (its target and weights).
+    pub cost: QuadraticCost,
+    /// Comfort bands as (state index, band).
+    pub comfort: Vec<(usize, Band)>,
+    /// Communication step (s).
+    pub dt: f64,
+}
+
+/// One seed's run.
+#[derive(Debug)]
+pub struct SeedRun {
+    /// The seed.
+    pub seed: u64,
+    /// What the loop returned.
+    pub outcome: Outcome,
+    /// Circuit executions of the policy.
+    pub executions: u64,
+    /// Wall time of the whole run (s).
+    pub wall_seconds: f64,
+}
+
+/// Writes `bytes` to `path` atomically (temporary file beside it, then
+/// rename), creating the folder if needed.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir)?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn push_row(out: &mut String, fields: &[String]) {
+    out.push_str(&fields.join(","));
+    out.push('\n');
+}
+
+fn num(v: f64) -> String {
+    format!("{v}")
+}
+
+/// The text of `trajectory.csv` for all seeds (in seed order).
+pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
+    let mut out = String::new();
+    let mut header = vec!["seed".to_string(), "step".into(), "time".into()];
+    header.extend(meta.states.iter().cloned());
+    header.extend(meta.controls.iter().cloned());
+    header.extend(["stage_cost".to_string(), "training_loss".into()]);
+    push_row(&mut out, &header);
+    for run in runs {
+        let o = &run.outcome;
+        for r in &o.records {
+            let mut row = vec![run.seed.to_string(), r.step.to_string(), num(r.time)];
+            row.extend(r.x.iter().copied().map(num));
+            row.extend(r.u.iter().copied().map(num));
+            row.extend([num(r.stage_cost), num(r.training_loss)]);
+            push_row(&mut out, &row);
+        }
+        let (k, t) = o
+            .records
+            .last()
+            .map_or((0, 0.0), |r| (r.step + 1, r.time + meta.dt));
+        let mut row = vec![run.seed.to_string(), k.to_string(), num(t)];
+        row.extend(o.final_state().iter().copied().map(num));
+        row.extend(std::iter::repeat_n(String::new(), meta.controls.len() + 2));
+        push_row(&mut out, &row);
+    }
+    out
+}
+
+/// Writes every report file into `dir`; returns the summary.
+pub fn write_all(
+    dir: &Path,
+    meta: &RunMeta,
+    runs: &[SeedRun],
+    circuit: Option<&str>,
+) -> std::io::Result<Summary> {
+    let summary = summarize(meta, runs);
+    write_atomic(
+        &dir.join("trajectory.csv"),
+        trajectory_csv(meta, runs).as_bytes(),
+    )?;
+    let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
+    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
+    for (name, svg) in plot::all(meta, runs) {
+        write_atomic(&dir.join(name), svg.as_bytes())?;
+    }
+    if let Some(text) = circuit {
+        write_atomic(&dir.join("circuit.txt"), text.as_bytes())?;
+    }
+    Ok(summary)
+}
+
+/// A one-screen table of the summary.
+pub fn table(s: &Summary) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "{} ({}), {} seed(s), {} steps of {} s",
+        s.id, s.mode, s.seeds, s.steps, s.dt
+    );
+    let _ = writeln!(
+        t,
+        "{:>6} {:>12} {:>11} {:>9} {:>10} {:>12} {:>12}  status",
+        "seed", "J_cl", "final err", "5% step", "viol.", "us/step", "executions"
+    );
+    for p in &s.per_seed {
+        let _ = writeln!(
+            t,
+            "{:>6} {:>12.4} {:>11.4} {:>9} {:>10} {:>12.1} {:>12}  {}",
+            p.seed,
+            p.j_cl,
+            p.final_error,
+            p.first_within_5pct
+                .map_or("-".to_string(), |k| k.to_string()),
+            p.bound_violations,
+            p.wall_seconds_per_step * 1e6,
+            p.circuit_executions,
+            if p.failed { "FAILED" } else { "ok" }
+        );
+    }
+    let stat = |name: &str| {
+        s.stats.get(name).copied().unwrap_or(Stat {
+            mean: f64::NAN,
+            std: f64::NAN,
+        })
+    };
+    let (j, e) = (stat("j_cl"), stat("final_error"));
+    let _ = writeln!(
+        t,
+        "{:>6} {:>12} {:>11}",
+        "mean",
+        format!("{:.4}", j.mean),
+        format!("{:.4}", e.mean)
+    );
+    let _ = writeln!(
+        t,
+        "{:>6} {:>12} {:>11}",
+        "std",
+        format!("{:.4}", j.std),
+        format!("{:.4}", e.std)
+    );
+    if let Some(c) = s.stats.get("time_outside_comfort") {
+        let _ = writeln!(
+            t,
+            "time outside the comfort band: {:.2} s (std {:.2})",
+            c.mean, c.std
+        );
+    }
+    if s.failed {
+        for p in s.per_seed.iter().filter(|p| p.failed) {
+            let _ = writeln!(
+                t,
+                "seed {} failed: {}",
+                p.seed,
+                p.error.as_deref().unwrap_or("?")
+            );
+        }
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpc::StepRecord;
+
+    pub(crate) fn meta() -> RunMeta {
+        RunMeta {
+            id: "toy".into(),
+            mode: "online".into(),
+            states: vec!["T".into()],
+            controls: vec!["P".into()],
+            u_min: vec![0.0],
+            u_max: vec![10.0],
+            cost: QuadraticCost {
+                target: vec![22.0],
+                q: vec![1.0],
+                r: vec![0.0],
+                rd: vec![0.0],
+                u_scale: vec![10.0],
+            },
+            comfort: vec![(
+                0,
+                Band {
+                    min: 20.0,
+                    max: 24.0,
+                },
+            )],
+            dt: 0.5,
+        }
+    }
+
+    pub(crate) fn run(seed: u64, xs: &[f64], us: &[f64]) -> SeedRun {
+        let records = us
+            .iter()
+            .enumerate()
+            .map(|(k, u)| StepRecord {
+                step: k,
+                time: k as f64 * 0.5,
+                x: vec![xs[k]],
+                u: vec![*u],
+                x_next: vec![xs[k + 1]],
+                stage_cost: (xs[k + 1] - 22.0).powi(2),
+                training_loss: 1.0 + k as f64,
+                grad: vec![],
+                params_after: vec![0.5],
+                wall_seconds: 1e-5,
+            })
+            .collect();
+        SeedRun {
+            seed,
+            outcome: Outcome {
+                x0: vec![xs[0]],
+                records,
+                theta: vec![0.5],
+                episode_costs: vec![],
+                error: None,
+            },
+            executions: 7,
+            wall_seconds: 1e-4,
+        }
+    }
+
+    #[test]
+    fn csv_has_one_row_per_step_plus_the_final_state() {
+        let text = trajectory_csv(&meta(), &[run(3, &[18.0, 21.0, 22.5], &[10.0, 6.0])]);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "seed,step,time,T,P,stage_cost,training_loss");
+        assert_eq!(lines[1], "3,0,0,18,10,1,1");
+        assert_eq!(lines[2], "3,1,0.5,21,6,0.25,2");
+        assert_eq!(lines[3], "3,2,1,22.5,,,");
+        assert_eq!(lines.len(), 4);
+    }
+
+    #[test]
+    fn atomic_write_replaces_the_file_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("qimpc-atomic-{}", std::process::id()));
+        let path = dir.join("a.txt");
+        write_atomic(&path, b"one").unwrap();
+        write_atomic(&path, b"two").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "two");
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn write_all_writes_every_file_and_a_table() {
+        let dir = std::env::temp_dir().join(format!("qimpc-report-{}", std::process::id()));
+        let runs = [
+            run(0, &[18.0, 21.0, 22.5], &[10.0, 6.0]),
+            run(1, &[18.0, 20.0, 22.0], &[10.0, 11.0]),
+        ];
+        let s = write_all(&dir, &meta(), &runs, Some("q0: ─RY─")).unwrap();
+        for f in [
+            "trajectory.csv",
+            "summary.json",
+            "states.svg",
+            "controls.svg",
+            "loss.svg",
+            "circuit.txt",
+        ] {
+            assert!(dir.join(f).exists(), "{f}");
+        }
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(json["per_seed"][1]["bound_violations"], 1);
+        assert_eq!(json["failed"], false);
+        let t = table(&s);
+        assert!(t.lines().count() < 25 && t.contains("J_cl"), "{t}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -9,9 +9,16 @@
 //! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
 //! - [`policy`]: the differentiable policy interface the loops train.
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
+//! - [`sim`]: the state-vector simulator (2^n amplitudes, qubit 0 = most
+//!   significant bit) and its gate kernels.
+//! - [`circuit`]: the variational circuit, its gradients and its drawing.
+//! - [`shots`]: shot counts from Hoeffding's bound.
 #![deny(missing_docs)]
 
+pub mod circuit;
 pub mod cost;
 pub mod model;
 pub mod policy;
 pub mod sensitivity;
+pub mod shots;
+pub mod sim;

@@ -1,0 +1,286 @@
+//! Gradients of the readouts: adjoint, parameter-shift, finite differences.
+//!
+//! All three differentiate per angle slot and then gather into d/dparams
+//! and d/dxh (an input's slots add up, weighted by their coefficient).
+//!
+//! The adjoint sweep keeps, per single-qubit block, only the 2x2 matrix
+//! R = sum psi_pair lam_pair^H of the block's output: the derivative of
+//! every rotation inside the block is Im Tr(P R) at that rotation, and R moves
+//! through a gate G as G^H R G. A block therefore costs one pass over the
+//! state (accumulate R and undo the block on psi and lam together), however
+//! many rotations it fuses.
+
+use std::f64::consts::FRAC_PI_2;
+
+use serde::{Deserialize, Serialize};
+
+use super::{Axis, Circuit, CircuitError, Gate, Op, Slot, Workspace, check_len, gate_matrix};
+use crate::sim::kernels::{self, mat_dagger, mat_mul};
+use crate::sim::sample::ShotRng;
+
+/// How gradients of the readouts are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradientMethod {
+    /// One forward and one backward sweep (exact expectations only).
+    #[default]
+    Adjoint,
+    /// Two circuits per angle shifted by +-pi/2; works with shots.
+    ParameterShift,
+    /// Central differences with step 1e-5 (for tests).
+    FiniteDifference,
+}
+
+/// Step of [`GradientMethod::FiniteDifference`].
+pub const FD_STEP: f64 = 1e-5;
+
+/// Readouts and their full Jacobians.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Jacobian {
+    /// <Z_w> for each readout.
+    pub expvals: Vec<f64>,
+    /// `d_params[w][j]` = d<Z_w>/dparams_j.
+    pub d_params: Vec<Vec<f64>>,
+    /// `d_x[w][i]` = d<Z_w>/dxh_i.
+    pub d_x: Vec<Vec<f64>>,
+}
+
+impl GradientMethod {
+    /// Circuit executions one gradient (VJP) of `circuit` costs, the
+    /// forward pass included.
+    pub fn executions(self, circuit: &Circuit) -> u64 {
+        match self {
+            GradientMethod::Adjoint => 1,
+            _ => 1 + 2 * circuit.n_angles() as u64,
+        }
+    }
+}
+
+impl Circuit {
+    /// The adjoint vector-Jacobian product: one forward and one backward
+    /// sweep give the readouts `z` and the gradients of sum_w cot_w <Z_w>
+    /// in the parameters (`d_params`) and in the inputs xh (`d_x`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        params: &[f64],
+        cot: &[f64],
+        z: &mut [f64],
+        d_params: &mut [f64],
+        d_x: &mut [f64],
+    ) -> Result<(), CircuitError> {
+        let mut rng = <ShotRng as rand::SeedableRng>::seed_from_u64(0);
+        self.vjp_with(
+            ws,
+            GradientMethod::Adjoint,
+            x,
+            params,
+            cot,
+            0,
+            &mut rng,
+            z,
+            d_params,
+            d_x,
+        )
+    }
+
+    /// The VJP by any method; with `shots > 0` the readouts and the shifted
+    /// circuits are sampled (adjoint then refuses: it needs exact states).
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp_with(
+        &self,
+        ws: &mut Workspace,
+        method: GradientMethod,
+        x: &[f64],
+        params: &[f64],
+        cot: &[f64],
+        shots: u64,
+        rng: &mut ShotRng,
+        z: &mut [f64],
+        d_params: &mut [f64],
+        d_x: &mut [f64],
+    ) -> Result<(), CircuitError> {
+        let m = self.n_readouts();
+        check_len("cotangent", m, cot.len())?;
+        check_len("readouts out", m, z.len())?;
+        check_len("d_params", self.n_params(), d_params.len())?;
+        check_len("d_x", self.n_inputs(), d_x.len())?;
+        if shots > 0 && method == GradientMethod::Adjoint {
+            return Err(CircuitError::Invalid {
+                field: "gradient",
+                reason: "adjoint needs exact expectations (shots = 0); use parameter-shift".into(),
+            });
+        }
+        self.set_angles(ws, x, params)?;
+        self.run_angles(ws, false);
+        self.readout(ws, shots, rng, z);
+        match method {
+            GradientMethod::Adjoint => self.adjoint_slots(ws, cot),
+            GradientMethod::ParameterShift | GradientMethod::FiniteDifference => {
+                let mut dslot = std::mem::take(&mut ws.dslot);
+                self.shifted_slots(ws, method, shots, rng, |s, dz| {
+                    dslot[s] = dz.iter().zip(cot).map(|(d, c)| d * c).sum();
+                });
+                ws.dslot = dslot;
+            }
+        }
+        self.gather(&ws.dslot, d_params, d_x);
+        Ok(())
+    }
+
+    /// Readouts and full Jacobians in the parameters and inputs. Adjoint
+    /// costs one forward and one backward sweep per readout.
+    pub fn jacobian(
+        &self,
+        ws: &mut Workspace,
+        method: GradientMethod,
+        x: &[f64],
+        params: &[f64],
+        shots: u64,
+        rng: &mut ShotRng,
+    ) -> Result<Jacobian, CircuitError> {
+        let m = self.n_readouts();
+        if shots > 0 && method == GradientMethod::Adjoint {
+            return Err(CircuitError::Invalid {
+                field: "gradient",
+                reason: "adjoint needs exact expectations (shots = 0); use parameter-shift".into(),
+            });
+        }
+        self.set_angles(ws, x, params)?;
+        self.run_angles(ws, false);
+        let mut expvals = vec![0.0; m];
+        self.readout(ws, shots, rng, &mut expvals);
+        let mut d_slots = vec![vec![0.0; self.slots.len()]; m];
+        match method {
+            GradientMethod::Adjoint => {
+                if ws.saved.len() != ws.psi.len() {
+                    ws.saved = ws.psi.clone();
+                } else {
+                    ws.saved.copy_from_slice(&ws.psi);
+                }
+                let mut cot = vec![0.0; m];
+                for (w, row) in d_slots.iter_mut().enumerate() {
+                    ws.psi.copy_from_slice(&ws.saved);
+                    cot.iter_mut()
+                        .enumerate()
+                        .for_each(|(k, c)| *c = f64::from(k == w));
+                    self.adjoint_slots(ws, &cot);
+                    row.copy_from_slice(&ws.dslot);
+                }
+            }
+            _ => self.shifted_slots(ws, method, shots, rng, |s, dz| {
+                for (row, d) in d_slots.iter_mut().zip(dz) {
+                    row[s] = *d;
+                }
+            }),
+        }
+        let mut d_params = vec![vec![0.0; self.n_params()]; m];
+        let mut d_x = vec![vec![0.0; self.n_inputs()]; m];
+        for ((ds, dp), dx) in d_slots.iter().zip(&mut d_params).zip(&mut d_x) {
+            self.gather(ds, dp, dx);
+        }
+        Ok(Jacobian {
+            expvals,
+            d_params,
+            d_x,
+        })
+    }
+
+    /// d/dparams and d/dxh from per-slot derivatives.
+    fn gather(&self, dslot: &[f64], d_params: &mut [f64], d_x: &mut [f64]) {
+        for (d, &s) in d_params.iter_mut().zip(&self.param_slot) {
+            *d = dslot[s];
+        }
+        d_x.iter_mut().for_each(|d| *d = 0.0);
+        for (s, slot) in self.slots.iter().enumerate() {
+            if let Slot::Input { i, coef, .. } = *slot {
+                d_x[i] += coef * dslot[s];
+            }
+        }
+    }
+
+    /// The backward sweep after a forward pass (ws.psi final, ws.mats set):
+    /// ws.dslot[s] = d(sum_w cot_w <Z_w>)/d(angle s). Leaves psi and lam at
+    /// the start of the circuit.
+    fn adjoint_slots(&self, ws: &mut Workspace, cot: &[f64]) {
+        let n = self.n_qubits();
+        let Workspace {
+            psi,
+            lam,
+            tmp,
+            mats,
+            dslot,
+            angles,
+            ..
+        } = ws;
+        kernels::apply_weighted_z(psi, lam, n, &self.spec().readout_qubits, cot);
+        dslot.iter_mut().for_each(|d| *d = 0.0);
+        for op in self.ops.iter().rev() {
+            match *op {
+                Op::Block(b) => {
+                    let blk = &self.blocks[b];
+                    let inv = mat_dagger(&mats[b]);
+                    let mut r = kernels::adjoint_block_step(psi, lam, n, blk.qubit, &inv);
+                    for &g in blk.gates.iter().rev() {
+                        if let Gate::R(axis, s) = g {
+                            // Im Tr(P R)
+                            dslot[s] += match axis {
+                                Axis::Z => (r[0][0] - r[1][1]).im,
+                                Axis::X => (r[1][0] + r[0][1]).im,
+                                Axis::Y => (r[0][1] - r[1][0]).re,
+                            };
+                        }
+                        let gm = gate_matrix(g, angles);
+                        r = mat_mul(&mat_dagger(&gm), &mat_mul(&r, &gm));
+                    }
+                }
+                Op::Cnot(c, t) => {
+                    kernels::apply_cnot(psi, n, c, t);
+                    kernels::apply_cnot(lam, n, c, t);
+                }
+                Op::Entangle(p) => {
+                    kernels::apply_entangler(psi, tmp, n, p, true);
+                    std::mem::swap(psi, tmp);
+                    kernels::apply_entangler(lam, tmp, n, p, true);
+                    std::mem::swap(lam, tmp);
+                }
+            }
+        }
+    }
+
+    /// Calls `f(slot, dz)` with d<Z>/d(angle slot) for every slot, by the
+    /// shift rule (exact: (f(a+s) - f(a-s)) / (2 sin s), s = pi/2) or by
+    /// central differences. ws.angles must be set.
+    fn shifted_slots(
+        &self,
+        ws: &mut Workspace,
+        method: GradientMethod,
+        shots: u64,
+        rng: &mut ShotRng,
+        mut f: impl FnMut(usize, &[f64]),
+    ) {
+        let (step, denom) = match method {
+            GradientMethod::FiniteDifference => (FD_STEP, 2.0 * FD_STEP),
+            _ => (FRAC_PI_2, 2.0),
+        };
+        let mut plus = std::mem::take(&mut ws.zbuf);
+        let mut minus = std::mem::take(&mut ws.zbuf2);
+        for s in 0..self.slots.len() {
+            ws.shifted.copy_from_slice(&ws.angles);
+            ws.shifted[s] += step;
+            self.run_angles(ws, true);
+            self.readout(ws, shots, rng, &mut plus);
+            ws.shifted[s] -= 2.0 * step;
+            self.run_angles(ws, true);
+            self.readout(ws, shots, rng, &mut minus);
+            for (p, mi) in plus.iter_mut().zip(&minus) {
+                *p = (*p - mi) / denom;
+            }
+            f(s, &plus);
+        }
+        ws.zbuf = plus;
+        ws.zbuf2 = minus;
+    }
+}

@@ -1,0 +1,571 @@
+//! The variational circuit of algorithm.md section 1, compiled onto the
+//! state-vector simulator.
+//!
+//! A [`CircuitSpec`] (serde) names the encoding, the number of layers L, the
+//! entangler, the `reupload` option and the readout qubits; [`Circuit::new`]
+//! validates it and compiles it into single-qubit blocks (each the fused
+//! product of the consecutive rotations on one qubit) and entangling layers.
+//!
+//! - Inputs: the normalised state xh, encoded on qubits 0..n_inputs-1.
+//! - Parameters: L x n x 3, flattened j = 3 (l n + q) + k with k = 0 phi,
+//!   1 theta, 2 omega of Rot(phi, theta, omega) = RZ(omega) RY(theta) RZ(phi).
+//! - Readouts: <Z_w> for `readout_qubits` in the order given.
+//!
+//! Every rotation of the circuit owns an angle *slot*: a parameter, or an
+//! affine function coef xh_i + bias of one input. Gradients are computed per
+//! slot and then gathered into d/dparams and d/dxh, so the adjoint method
+//! differentiates in the trainable angles and in the encoded state in the
+//! same backward sweep. Evaluation reuses a [`Workspace`] (no allocation on
+//! the hot path).
+//!
+//! ```
+//! use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler};
+//! let spec = CircuitSpec {
+//!     n_qubits: 2, layers: 1, encoding: Encoding::HadamardRy,
+//!     entangler: Entangler::Ring, reupload: false, n_inputs: 2,
+//!     readout_qubits: vec![0],
+//! };
+//! let circuit = Circuit::new(&spec).unwrap();
+//! let mut ws = circuit.workspace().unwrap();
+//! let (mut z, mut dp, mut dx) = ([0.0], vec![0.0; 6], [0.0; 2]);
+//! circuit.vjp(&mut ws, &[0.1, 0.2], &[0.3; 6], &[1.0], &mut z, &mut dp, &mut dx).unwrap();
+//! ```
+
+mod draw;
+mod grad;
+
+use std::f64::consts::PI;
+
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+use crate::sim::kernels::{self, EntanglerPerm, Mat2};
+use crate::sim::sample::{ShotRng, sample_expval_z};
+use crate::sim::{self, SimError};
+
+pub use grad::{GradientMethod, Jacobian};
+
+/// How the inputs xh are written onto the qubits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Encoding {
+    /// RY(pi xh), then RX(pi (xh + 1/2)), then RZ(pi xh / 2) (the paper's).
+    #[default]
+    Rxyz,
+    /// H, then RY(xh) (the paper's pendulum).
+    HadamardRy,
+    /// RY(pi xh) alone.
+    Ry,
+}
+
+/// The CNOT pattern after each layer of rotations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Entangler {
+    /// CNOT(0,1), ..., CNOT(n-2,n-1), CNOT(n-1,0); only CNOT(0,1) at n = 2;
+    /// nothing at n = 1.
+    #[default]
+    Ring,
+    /// The ring without the closing CNOT(n-1, 0).
+    Chain,
+    /// No entangling gates.
+    None,
+}
+
+/// A declarative circuit description (algorithm.md section 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CircuitSpec {
+    /// Number of qubits n (>= 1).
+    pub n_qubits: usize,
+    /// Number of layers L (>= 1).
+    pub layers: usize,
+    /// The encoding (default `rxyz`).
+    #[serde(default)]
+    pub encoding: Encoding,
+    /// The entangler (default `ring`).
+    #[serde(default)]
+    pub entangler: Entangler,
+    /// Repeat the encoding before every layer after the first (default off).
+    #[serde(default)]
+    pub reupload: bool,
+    /// Number of encoded inputs, on qubits 0..n_inputs-1 (<= n_qubits).
+    pub n_inputs: usize,
+    /// The qubits read out as <Z_w>, distinct, in output order.
+    pub readout_qubits: Vec<usize>,
+}
+
+/// Errors of circuit construction and evaluation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CircuitError {
+    /// The description is invalid; names the field.
+    #[error("invalid circuit: `{field}`: {reason}")]
+    Invalid {
+        /// The field at fault.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An argument has the wrong length.
+    #[error("wrong length of `{what}`: expected {expected}, got {got}")]
+    Shape {
+        /// The argument at fault.
+        what: &'static str,
+        /// The length the circuit needs.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// A non-finite input or parameter.
+    #[error("`{what}[{index}]` is not finite ({value})")]
+    NotFinite {
+        /// The argument at fault.
+        what: &'static str,
+        /// Its index.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The state does not fit in memory.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+/// A rotation axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+/// Where a rotation angle comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Slot {
+    /// params[j].
+    Param(usize),
+    /// coef xh[i] + bias.
+    Input { i: usize, coef: f64, bias: f64 },
+}
+
+/// One gate of a single-qubit block.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Gate {
+    H,
+    /// exp(-i angle P / 2) with the angle in slot `usize`.
+    R(Axis, usize),
+}
+
+/// One step of the compiled circuit.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Op {
+    /// Consecutive single-qubit gates on one qubit; index into `blocks`.
+    Block(usize),
+    Cnot(usize, usize),
+    Entangle(EntanglerPerm),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Block {
+    pub qubit: usize,
+    pub gates: Vec<Gate>,
+}
+
+/// A validated, compiled circuit. Cheap to share; evaluation state lives in
+/// a [`Workspace`].
+#[derive(Debug, Clone)]
+pub struct Circuit {
+    spec: CircuitSpec,
+    pub(crate) slots: Vec<Slot>,
+    pub(crate) blocks: Vec<Block>,
+    pub(crate) ops: Vec<Op>,
+    /// slot of each parameter
+    pub(crate) param_slot: Vec<usize>,
+    /// the leading blocks, one per qubit 0..n-1, that act on |0...0>
+    prefix: usize,
+    /// 2^(max readout + 1): size of the readout marginal
+    marginal_len: usize,
+}
+
+/// Reusable buffers for evaluating one [`Circuit`].
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub(crate) psi: Vec<Complex64>,
+    pub(crate) lam: Vec<Complex64>,
+    pub(crate) tmp: Vec<Complex64>,
+    pub(crate) saved: Vec<Complex64>,
+    pub(crate) angles: Vec<f64>,
+    pub(crate) shifted: Vec<f64>,
+    pub(crate) mats: Vec<Mat2>,
+    pub(crate) dslot: Vec<f64>,
+    pub(crate) zbuf: Vec<f64>,
+    pub(crate) zbuf2: Vec<f64>,
+    pub(crate) vecs: Vec<[Complex64; 2]>,
+    pub(crate) marginal: Vec<f64>,
+    pub(crate) cdf: Vec<f64>,
+}
+
+fn invalid(field: &'static str, reason: impl Into<String>) -> CircuitError {
+    CircuitError::Invalid {
+        field,
+        reason: reason.into(),
+    }
+}
+
+pub(crate) fn check_len(
+    what: &'static str,
+    expected: usize,
+    got: usize,
+) -> Result<(), CircuitError> {
+    if expected == got {
+        Ok(())
+    } else {
+        Err(CircuitError::Shape {
+            what,
+            expected,
+            got,
+        })
+    }
+}
+
+fn check_finite(what: &'static str, v: &[f64]) -> Result<(), CircuitError> {
+    match v.iter().position(|a| !a.is_finite()) {
+        Some(index) => Err(CircuitError::NotFinite {
+            what,
+            index,
+            value: v[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+impl CircuitSpec {
+    /// Checks the description, naming the field at fault.
+    pub fn validate(&self) -> Result<(), CircuitError> {
+        let n = self.n_qubits;
+        if n == 0 {
+            return Err(invalid("n_qubits", "must be at least 1"));
+        }
+        if n > sim::MAX_QUBITS {
+            return Err(invalid(
+                "n_qubits",
+                format!("{n} is more than the {} qubits supported", sim::MAX_QUBITS),
+            ));
+        }
+        if self.layers == 0 {
+            return Err(invalid("layers", "must be at least 1"));
+        }
+        if self.n_inputs > n {
+            return Err(invalid(
+                "n_inputs",
+                format!("{} inputs do not fit on {n} qubits", self.n_inputs),
+            ));
+        }
+        if self.readout_qubits.is_empty() {
+            return Err(invalid("readout_qubits", "at least one readout is needed"));
+        }
+        for (k, &w) in self.readout_qubits.iter().enumerate() {
+            if w >= n {
+                return Err(invalid(
+                    "readout_qubits",
+                    format!("qubit {w} does not exist on {n} qubits"),
+                ));
+            }
+            if self.readout_qubits[..k].contains(&w) {
+                return Err(invalid(
+                    "readout_qubits",
+                    format!("qubit {w} is listed twice"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of trainable parameters, 3 n L.
+    pub fn n_params(&self) -> usize {
+        3 * self.n_qubits * self.layers
+    }
+}
+
+impl Circuit {
+    /// Validates and compiles a description. Fails with
+    /// [`SimError::TooManyQubits`] when the buffers would not fit in memory.
+    pub fn new(spec: &CircuitSpec) -> Result<Self, CircuitError> {
+        spec.validate()?;
+        let n = spec.n_qubits;
+        // psi, lam and a scratch buffer are live together.
+        sim::check_fits(n, 3)?;
+        let mut slots = Vec::new();
+        let mut blocks = Vec::new();
+        let mut ops = Vec::new();
+        let mut param_slot = vec![0; spec.n_params()];
+        for l in 0..spec.layers {
+            for q in 0..n {
+                let mut gates = Vec::new();
+                if (l == 0 || spec.reupload) && q < spec.n_inputs {
+                    let mut input = |gates: &mut Vec<Gate>, axis, coef, bias| {
+                        slots.push(Slot::Input { i: q, coef, bias });
+                        gates.push(Gate::R(axis, slots.len() - 1));
+                    };
+                    match spec.encoding {
+                        Encoding::Rxyz => {
+                            input(&mut gates, Axis::Y, PI, 0.0);
+                            input(&mut gates, Axis::X, PI, PI / 2.0);
+                            input(&mut gates, Axis::Z, PI / 2.0, 0.0);
+                        }
+                        Encoding::HadamardRy => {
+                            gates.push(Gate::H);
+                            input(&mut gates, Axis::Y, 1.0, 0.0);
+                        }
+                        Encoding::Ry => input(&mut gates, Axis::Y, PI, 0.0),
+                    }
+                }
+                for (k, axis) in [Axis::Z, Axis::Y, Axis::Z].into_iter().enumerate() {
+                    let j = 3 * (l * n + q) + k;
+                    slots.push(Slot::Param(j));
+                    param_slot[j] = slots.len() - 1;
+                    gates.push(Gate::R(axis, slots.len() - 1));
+                }
+                blocks.push(Block { qubit: q, gates });
+                ops.push(Op::Block(blocks.len() - 1));
+            }
+            match (spec.entangler, n) {
+                (_, 1) | (Entangler::None, _) => {}
+                (_, 2) => ops.push(Op::Cnot(0, 1)),
+                (Entangler::Chain, _) => ops.push(Op::Entangle(EntanglerPerm::Chain)),
+                (Entangler::Ring, _) => ops.push(Op::Entangle(EntanglerPerm::Ring)),
+            }
+        }
+        let wmax = spec.readout_qubits.iter().copied().max().unwrap_or(0);
+        Ok(Circuit {
+            spec: spec.clone(),
+            slots,
+            blocks,
+            ops,
+            param_slot,
+            prefix: n,
+            marginal_len: 1 << (wmax + 1),
+        })
+    }
+
+    /// The description this circuit was built from.
+    pub fn spec(&self) -> &CircuitSpec {
+        &self.spec
+    }
+
+    /// Number of qubits n.
+    pub fn n_qubits(&self) -> usize {
+        self.spec.n_qubits
+    }
+
+    /// Number of trainable parameters 3 n L.
+    pub fn n_params(&self) -> usize {
+        self.param_slot.len()
+    }
+
+    /// Number of encoded inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.spec.n_inputs
+    }
+
+    /// Number of readouts.
+    pub fn n_readouts(&self) -> usize {
+        self.spec.readout_qubits.len()
+    }
+
+    /// Number of rotation angles (parameters plus encoding rotations): a
+    /// parameter-shift gradient executes the circuit twice per angle.
+    pub fn n_angles(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Allocates the buffers for evaluating this circuit.
+    pub fn workspace(&self) -> Result<Workspace, CircuitError> {
+        let n = self.n_qubits();
+        let zeros = || sim::alloc_zeroed(n);
+        let m = self.n_readouts();
+        Ok(Workspace {
+            psi: zeros()?,
+            lam: zeros()?,
+            tmp: zeros()?,
+            saved: Vec::new(),
+            angles: vec![0.0; self.slots.len()],
+            shifted: vec![0.0; self.slots.len()],
+            mats: vec![kernels::mat_identity(); self.blocks.len()],
+            dslot: vec![0.0; self.slots.len()],
+            zbuf: vec![0.0; m],
+            zbuf2: vec![0.0; m],
+            vecs: vec![[Complex64::new(0.0, 0.0); 2]; n],
+            marginal: vec![0.0; self.marginal_len],
+            cdf: vec![0.0; self.marginal_len],
+        })
+    }
+
+    pub(crate) fn check_ws(&self, ws: &Workspace) -> Result<(), CircuitError> {
+        check_len("workspace", 1 << self.n_qubits(), ws.psi.len())?;
+        check_len("workspace angles", self.slots.len(), ws.angles.len())
+    }
+
+    /// Checks x and params and writes every rotation angle into ws.angles.
+    pub(crate) fn set_angles(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        params: &[f64],
+    ) -> Result<(), CircuitError> {
+        self.check_ws(ws)?;
+        self.fill_angles(&mut ws.angles, x, params)
+    }
+
+    fn fill_angles(
+        &self,
+        angles: &mut [f64],
+        x: &[f64],
+        params: &[f64],
+    ) -> Result<(), CircuitError> {
+        check_len("x", self.n_inputs(), x.len())?;
+        check_len("params", self.n_params(), params.len())?;
+        check_finite("x", x)?;
+        check_finite("params", params)?;
+        for (a, s) in angles.iter_mut().zip(&self.slots) {
+            *a = match *s {
+                Slot::Param(j) => params[j],
+                Slot::Input { i, coef, bias } => coef * x[i] + bias,
+            };
+        }
+        Ok(())
+    }
+
+    /// Runs the circuit with the angles `angles` (one per slot) into ws.psi,
+    /// leaving the fused block matrices in ws.mats.
+    pub(crate) fn run_angles(&self, ws: &mut Workspace, use_shifted: bool) {
+        let n = self.n_qubits();
+        let Workspace {
+            psi,
+            tmp,
+            angles,
+            shifted,
+            mats,
+            vecs,
+            ..
+        } = ws;
+        let angles: &[f64] = if use_shifted { shifted } else { angles };
+        for (m, b) in mats.iter_mut().zip(&self.blocks) {
+            *m = block_matrix(b, angles);
+        }
+        for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
+            let Op::Block(b) = *op else {
+                unreachable!("the first n ops are blocks")
+            };
+            *v = [mats[b][0][0], mats[b][1][0]];
+        }
+        kernels::product_state(psi, n, vecs);
+        for op in &self.ops[self.prefix..] {
+            match *op {
+                Op::Block(b) => kernels::apply_mat2(psi, n, self.blocks[b].qubit, &mats[b]),
+                Op::Cnot(c, t) => kernels::apply_cnot(psi, n, c, t),
+                Op::Entangle(p) => {
+                    kernels::apply_entangler(psi, tmp, n, p, false);
+                    std::mem::swap(psi, tmp);
+                }
+            }
+        }
+    }
+
+    /// The final state for inputs x and parameters (a copy; for tests and
+    /// the CLI).
+    pub fn state(&self, x: &[f64], params: &[f64]) -> Result<Vec<Complex64>, CircuitError> {
+        let mut ws = self.workspace()?;
+        self.set_angles(&mut ws, x, params)?;
+        self.run_angles(&mut ws, false);
+        Ok(ws.psi)
+    }
+
+    /// Exact readouts <Z_w> into `out` (one forward pass).
+    pub fn expvals(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        params: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), CircuitError> {
+        check_len("out", self.n_readouts(), out.len())?;
+        self.set_angles(ws, x, params)?;
+        self.run_angles(ws, false);
+        kernels::expval_z_many(&ws.psi, self.n_qubits(), &self.spec.readout_qubits, out);
+        Ok(())
+    }
+
+    /// Readouts estimated from `shots` samples (exact when `shots == 0`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn expvals_sampled(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        params: &[f64],
+        shots: u64,
+        rng: &mut ShotRng,
+        out: &mut [f64],
+    ) -> Result<(), CircuitError> {
+        check_len("out", self.n_readouts(), out.len())?;
+        self.set_angles(ws, x, params)?;
+        self.run_angles(ws, false);
+        self.readout(ws, shots, rng, out);
+        Ok(())
+    }
+
+    /// Readouts of ws.psi, exact or sampled.
+    pub(crate) fn readout(
+        &self,
+        ws: &mut Workspace,
+        shots: u64,
+        rng: &mut ShotRng,
+        out: &mut [f64],
+    ) {
+        let n = self.n_qubits();
+        if shots == 0 {
+            kernels::expval_z_many(&ws.psi, n, &self.spec.readout_qubits, out);
+        } else {
+            sample_expval_z(
+                &ws.psi,
+                n,
+                &self.spec.readout_qubits,
+                shots,
+                rng,
+                &mut ws.marginal,
+                &mut ws.cdf,
+                out,
+            );
+        }
+    }
+
+    /// Draws the circuit as text in the style of PennyLane's `qml.draw`,
+    /// angles rounded to `decimals` (None: gate names only).
+    pub fn draw(
+        &self,
+        x: &[f64],
+        params: &[f64],
+        decimals: Option<usize>,
+    ) -> Result<String, CircuitError> {
+        let mut angles = vec![0.0; self.slots.len()];
+        self.fill_angles(&mut angles, x, params)?;
+        Ok(draw::draw(self, &angles, decimals))
+    }
+}
+
+pub(crate) fn gate_matrix(g: Gate, angles: &[f64]) -> Mat2 {
+    match g {
+        Gate::H => kernels::mat_h(),
+        Gate::R(Axis::X, s) => kernels::mat_rx(angles[s]),
+        Gate::R(Axis::Y, s) => kernels::mat_ry(angles[s]),
+        Gate::R(Axis::Z, s) => kernels::mat_rz(angles[s]),
+    }
+}
+
+fn block_matrix(b: &Block, angles: &[f64]) -> Mat2 {
+    let mut m = kernels::mat_identity();
+    for &g in &b.gates {
+        m = kernels::mat_mul(&gate_matrix(g, angles), &m);
+    }
+    m
+}

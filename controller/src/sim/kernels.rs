@@ -1,0 +1,550 @@
+//! Stateless gate kernels over a state slice of length 2^n.
+//!
+//! Every kernel takes `(state, n, wires..., angles...)`; qubit q is bit
+//! `n - 1 - q` of an index (qubit 0 most significant, PennyLane's order).
+//! Gate matrices and signs are PennyLane's:
+//!
+//! - RX(a) = exp(-i a X/2) = [[c, -i s], [-i s, c]], c = cos(a/2), s = sin(a/2)
+//! - RY(a) = exp(-i a Y/2) = [[c, -s], [s, c]]
+//! - RZ(a) = exp(-i a Z/2) = diag(e^{-i a/2}, e^{+i a/2})
+//! - Rot(phi, theta, omega) = RZ(omega) RY(theta) RZ(phi) (RZ(phi) first)
+//! - H = [[1, 1], [1, -1]] / sqrt 2
+//! - CNOT(c, t) flips t where c is 1; CZ(c, t) negates |11>.
+//!
+//! The kernels do not check lengths beyond debug assertions: callers (the
+//! circuit) validate the shapes once.
+
+use num_complex::Complex64;
+
+/// A 2x2 complex matrix, row major: `m[row][col]`.
+pub type Mat2 = [[Complex64; 2]; 2];
+
+const ZERO: Complex64 = Complex64::new(0.0, 0.0);
+const ONE: Complex64 = Complex64::new(1.0, 0.0);
+
+#[inline]
+fn c(re: f64, im: f64) -> Complex64 {
+    Complex64::new(re, im)
+}
+
+/// The identity.
+pub fn mat_identity() -> Mat2 {
+    [[ONE, ZERO], [ZERO, ONE]]
+}
+
+/// Hadamard.
+pub fn mat_h() -> Mat2 {
+    let r = std::f64::consts::FRAC_1_SQRT_2;
+    [[c(r, 0.0), c(r, 0.0)], [c(r, 0.0), c(-r, 0.0)]]
+}
+
+/// Pauli X.
+pub fn mat_x() -> Mat2 {
+    [[ZERO, ONE], [ONE, ZERO]]
+}
+
+/// RX(theta) = exp(-i theta X / 2).
+pub fn mat_rx(theta: f64) -> Mat2 {
+    let (s, co) = (theta / 2.0).sin_cos();
+    [[c(co, 0.0), c(0.0, -s)], [c(0.0, -s), c(co, 0.0)]]
+}
+
+/// RY(theta) = exp(-i theta Y / 2).
+pub fn mat_ry(theta: f64) -> Mat2 {
+    let (s, co) = (theta / 2.0).sin_cos();
+    [[c(co, 0.0), c(-s, 0.0)], [c(s, 0.0), c(co, 0.0)]]
+}
+
+/// RZ(theta) = exp(-i theta Z / 2).
+pub fn mat_rz(theta: f64) -> Mat2 {
+    let (s, co) = (theta / 2.0).sin_cos();
+    [[c(co, -s), ZERO], [ZERO, c(co, s)]]
+}
+
+/// Rot(phi, theta, omega) = RZ(omega) RY(theta) RZ(phi), fused.
+pub fn mat_rot(phi: f64, theta: f64, omega: f64) -> Mat2 {
+    let (s, co) = (theta / 2.0).sin_cos();
+    let p = (phi + omega) / 2.0;
+    let q = (phi - omega) / 2.0;
+    let ep = Complex64::from_polar(1.0, p);
+    let eq = Complex64::from_polar(1.0, q);
+    [[ep.conj() * co, -eq * s], [eq.conj() * s, ep * co]]
+}
+
+/// The matrix product a b (b acts first).
+pub fn mat_mul(a: &Mat2, b: &Mat2) -> Mat2 {
+    let mut r = [[ZERO; 2]; 2];
+    for (i, row) in r.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = a[i][0] * b[0][j] + a[i][1] * b[1][j];
+        }
+    }
+    r
+}
+
+/// The conjugate transpose.
+pub fn mat_dagger(a: &Mat2) -> Mat2 {
+    [
+        [a[0][0].conj(), a[1][0].conj()],
+        [a[0][1].conj(), a[1][1].conj()],
+    ]
+}
+
+#[inline]
+fn bit(n: usize, q: usize) -> usize {
+    debug_assert!(q < n, "qubit {q} out of range for {n} qubits");
+    n - 1 - q
+}
+
+/// Applies a 2x2 matrix to `target` (the fast kernel all rotations use).
+pub fn apply_mat2(state: &mut [Complex64], n: usize, target: usize, m: &Mat2) {
+    debug_assert_eq!(state.len(), 1 << n);
+    let half = 1usize << bit(n, target);
+    let [[m00, m01], [m10, m11]] = *m;
+    for chunk in state.chunks_exact_mut(2 * half) {
+        let (lo, hi) = chunk.split_at_mut(half);
+        for (a, b) in lo.iter_mut().zip(hi.iter_mut()) {
+            let (x, y) = (*a, *b);
+            *a = m00 * x + m01 * y;
+            *b = m10 * x + m11 * y;
+        }
+    }
+}
+
+/// Applies a diagonal gate diag(d0, d1) to `target`.
+pub fn apply_diag(state: &mut [Complex64], n: usize, target: usize, d0: Complex64, d1: Complex64) {
+    let half = 1usize << bit(n, target);
+    for chunk in state.chunks_exact_mut(2 * half) {
+        let (lo, hi) = chunk.split_at_mut(half);
+        lo.iter_mut().for_each(|a| *a *= d0);
+        hi.iter_mut().for_each(|b| *b *= d1);
+    }
+}
+
+/// The dense reference kernel: out[i] = sum_b m[bit_i][b] state[i with the
+/// target bit set to b], computed out of place by plain index arithmetic.
+/// Slow; tests compare the fast kernels against it.
+pub fn apply_dense_reference(state: &mut [Complex64], n: usize, target: usize, m: &Mat2) {
+    let mask = 1usize << bit(n, target);
+    let old = state.to_vec();
+    for (i, out) in state.iter_mut().enumerate() {
+        let row = usize::from(i & mask != 0);
+        *out = m[row][0] * old[i & !mask] + m[row][1] * old[i | mask];
+    }
+}
+
+/// Hadamard on `target`.
+pub fn apply_h(state: &mut [Complex64], n: usize, target: usize) {
+    apply_mat2(state, n, target, &mat_h());
+}
+
+/// Pauli X on `target` (a swap of amplitude pairs).
+pub fn apply_x(state: &mut [Complex64], n: usize, target: usize) {
+    let half = 1usize << bit(n, target);
+    for chunk in state.chunks_exact_mut(2 * half) {
+        let (lo, hi) = chunk.split_at_mut(half);
+        lo.swap_with_slice(hi);
+    }
+}
+
+/// RX(theta) on `target`.
+pub fn apply_rx(state: &mut [Complex64], n: usize, target: usize, theta: f64) {
+    apply_mat2(state, n, target, &mat_rx(theta));
+}
+
+/// RY(theta) on `target`.
+pub fn apply_ry(state: &mut [Complex64], n: usize, target: usize, theta: f64) {
+    apply_mat2(state, n, target, &mat_ry(theta));
+}
+
+/// RZ(theta) on `target` (diagonal).
+pub fn apply_rz(state: &mut [Complex64], n: usize, target: usize, theta: f64) {
+    let m = mat_rz(theta);
+    apply_diag(state, n, target, m[0][0], m[1][1]);
+}
+
+/// Rot(phi, theta, omega) = RZ(omega) RY(theta) RZ(phi) on `target`, as one
+/// fused 2x2 pass.
+pub fn apply_rot(
+    state: &mut [Complex64],
+    n: usize,
+    target: usize,
+    phi: f64,
+    theta: f64,
+    omega: f64,
+) {
+    apply_mat2(state, n, target, &mat_rot(phi, theta, omega));
+}
+
+/// Calls `f(i)` for every index whose bits `p_hi` and `p_lo` are both 0
+/// (p_hi > p_lo), in increasing order.
+#[inline]
+fn for_each_00(n: usize, p_hi: usize, p_lo: usize, mut f: impl FnMut(usize)) {
+    debug_assert!(p_hi > p_lo);
+    let len = 1usize << n;
+    let (h, l) = (1usize << p_hi, 1usize << p_lo);
+    let mut a = 0;
+    while a < len {
+        let mut b = a;
+        while b < a + h {
+            for i in b..b + l {
+                f(i);
+            }
+            b += 2 * l;
+        }
+        a += 2 * h;
+    }
+}
+
+/// CNOT with `control` and `target` (distinct qubits).
+pub fn apply_cnot(state: &mut [Complex64], n: usize, control: usize, target: usize) {
+    assert_ne!(control, target, "CNOT needs two distinct qubits");
+    let (pc, pt) = (bit(n, control), bit(n, target));
+    let (cm, tm) = (1usize << pc, 1usize << pt);
+    for_each_00(n, pc.max(pt), pc.min(pt), |i| {
+        state.swap(i | cm, i | cm | tm)
+    });
+}
+
+/// CZ on two distinct qubits (symmetric).
+pub fn apply_cz(state: &mut [Complex64], n: usize, a: usize, b: usize) {
+    assert_ne!(a, b, "CZ needs two distinct qubits");
+    let (pa, pb) = (bit(n, a), bit(n, b));
+    let both = (1usize << pa) | (1usize << pb);
+    for_each_00(n, pa.max(pb), pa.min(pb), |i| {
+        state[i | both] = -state[i | both]
+    });
+}
+
+/// <Z_w> for every wire in `wires` in one pass; `out[k]` for `wires[k]`.
+///
+/// The state is summed in contiguous chunks inside which every readout bit
+/// is constant, so the cost is one pass plus 2^(max wire + 1) tiny updates.
+pub fn expval_z_many(state: &[Complex64], n: usize, wires: &[usize], out: &mut [f64]) {
+    debug_assert_eq!(wires.len(), out.len());
+    out.iter_mut().for_each(|o| *o = 0.0);
+    let Some(&wmax) = wires.iter().max() else {
+        return;
+    };
+    let chunk = 1usize << bit(n, wmax);
+    for (ci, ch) in state.chunks_exact(chunk).enumerate() {
+        let p: f64 = ch.iter().map(|a| a.norm_sqr()).sum();
+        let idx = ci * chunk;
+        for (o, &w) in out.iter_mut().zip(wires) {
+            if idx >> bit(n, w) & 1 == 0 {
+                *o += p;
+            } else {
+                *o -= p;
+            }
+        }
+    }
+}
+
+/// Marginal probabilities of the top `k` qubits 0..k-1: `out[b]` for the
+/// k-bit pattern b (qubit 0 its most significant bit); `out.len() == 2^k`.
+pub fn marginal_top(state: &[Complex64], n: usize, out: &mut [f64]) {
+    let k = out.len().trailing_zeros() as usize;
+    debug_assert!(k <= n && out.len() == 1 << k);
+    let chunk = 1usize << (n - k);
+    for (o, ch) in out.iter_mut().zip(state.chunks_exact(chunk)) {
+        *o = ch.iter().map(|a| a.norm_sqr()).sum();
+    }
+}
+
+/// lam = (sum_k weights[k] Z_{wires[k]}) psi, in one pass.
+pub fn apply_weighted_z(
+    psi: &[Complex64],
+    lam: &mut [Complex64],
+    n: usize,
+    wires: &[usize],
+    weights: &[f64],
+) {
+    let Some(&wmax) = wires.iter().max() else {
+        lam.iter_mut().for_each(|l| *l = ZERO);
+        return;
+    };
+    let chunk = 1usize << bit(n, wmax);
+    for (ci, (pc, lc)) in psi
+        .chunks_exact(chunk)
+        .zip(lam.chunks_exact_mut(chunk))
+        .enumerate()
+    {
+        let idx = ci * chunk;
+        let f: f64 = wires
+            .iter()
+            .zip(weights)
+            .map(|(&w, &c)| if idx >> bit(n, w) & 1 == 0 { c } else { -c })
+            .sum();
+        for (l, p) in lc.iter_mut().zip(pc) {
+            *l = p * f;
+        }
+    }
+}
+
+/// Writes the product state v_0 (x) v_1 (x) ... (x) v_{n-1} (qubit 0 most
+/// significant) into `state`, in one doubling pass.
+pub fn product_state(state: &mut [Complex64], n: usize, vecs: &[[Complex64; 2]]) {
+    debug_assert_eq!(vecs.len(), n);
+    debug_assert_eq!(state.len(), 1 << n);
+    state[0] = ONE;
+    let mut len = 1usize;
+    for v in vecs {
+        // Expand in place from the back: new[2i + b] = old[i] v[b].
+        for i in (0..len).rev() {
+            let a = state[i];
+            state[2 * i] = a * v[0];
+            state[2 * i + 1] = a * v[1];
+        }
+        len *= 2;
+    }
+}
+
+/// The backward step of the adjoint method for one single-qubit block on
+/// `target`, in one pass: returns R = sum over pairs of psi_pair lam_pair^H
+/// (the 2x2 matrix from which every derivative inside the block follows),
+/// then applies `inv` (the block's inverse) to both `psi` and `lam`.
+pub fn adjoint_block_step(
+    psi: &mut [Complex64],
+    lam: &mut [Complex64],
+    n: usize,
+    target: usize,
+    inv: &Mat2,
+) -> Mat2 {
+    let half = 1usize << bit(n, target);
+    let [[m00, m01], [m10, m11]] = *inv;
+    let (mut r00, mut r01, mut r10, mut r11) = (ZERO, ZERO, ZERO, ZERO);
+    for (pc, lc) in psi
+        .chunks_exact_mut(2 * half)
+        .zip(lam.chunks_exact_mut(2 * half))
+    {
+        let (p0, p1) = pc.split_at_mut(half);
+        let (l0, l1) = lc.split_at_mut(half);
+        for (((a0, a1), b0), b1) in p0
+            .iter_mut()
+            .zip(p1.iter_mut())
+            .zip(l0.iter_mut())
+            .zip(l1.iter_mut())
+        {
+            let (x0, x1, y0, y1) = (*a0, *a1, *b0, *b1);
+            let (c0, c1) = (y0.conj(), y1.conj());
+            r00 += x0 * c0;
+            r01 += x0 * c1;
+            r10 += x1 * c0;
+            r11 += x1 * c1;
+            *a0 = m00 * x0 + m01 * x1;
+            *a1 = m10 * x0 + m11 * x1;
+            *b0 = m00 * y0 + m01 * y1;
+            *b1 = m10 * y0 + m11 * y1;
+        }
+    }
+    [[r00, r01], [r10, r11]]
+}
+
+/// The GF(2) index map of an entangling layer of CNOTs (see
+/// [`apply_entangler`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EntanglerPerm {
+    /// CNOT(0,1), CNOT(1,2), ..., CNOT(n-2,n-1).
+    Chain,
+    /// The chain followed by CNOT(n-1, 0) (n >= 3).
+    Ring,
+}
+
+#[inline]
+fn gray(i: usize) -> usize {
+    i ^ (i >> 1)
+}
+
+#[inline]
+fn gray_inv(mut i: usize) -> usize {
+    let mut s = 1;
+    while s < usize::BITS {
+        i ^= i >> s;
+        s <<= 1;
+    }
+    i
+}
+
+/// Applies a whole chain or ring of CNOTs (or its inverse) as one gather
+/// pass from `src` into `dst`.
+///
+/// The chain maps the basis state b to its prefix parity (the inverse Gray
+/// code, since qubit k-1 is the next higher bit of qubit k), so
+/// dst[c] = src[c ^ (c >> 1)]; the ring's closing CNOT(n-1, 0) flips the top
+/// bit where the lowest bit is set. Equal to the CNOT sequence (tested).
+pub fn apply_entangler(
+    src: &[Complex64],
+    dst: &mut [Complex64],
+    n: usize,
+    perm: EntanglerPerm,
+    inverse: bool,
+) {
+    debug_assert_eq!(src.len(), 1 << n);
+    debug_assert_eq!(dst.len(), 1 << n);
+    let top = 1usize << (n - 1);
+    let t = |d: usize| d ^ ((d & 1) * top);
+    match (perm, inverse) {
+        (EntanglerPerm::Chain, false) => {
+            for (c, o) in dst.iter_mut().enumerate() {
+                *o = src[gray(c)];
+            }
+        }
+        (EntanglerPerm::Chain, true) => {
+            for (b, o) in dst.iter_mut().enumerate() {
+                *o = src[gray_inv(b)];
+            }
+        }
+        (EntanglerPerm::Ring, false) => {
+            for (d, o) in dst.iter_mut().enumerate() {
+                *o = src[gray(t(d))];
+            }
+        }
+        (EntanglerPerm::Ring, true) => {
+            for (b, o) in dst.iter_mut().enumerate() {
+                *o = src[t(gray_inv(b))];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_state(n: usize, seed: u64) -> Vec<Complex64> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut v: Vec<Complex64> = (0..1 << n)
+            .map(|_| c(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5))
+            .collect();
+        let nr = crate::sim::norm_sqr(&v).sqrt();
+        v.iter_mut().for_each(|a| *a /= nr);
+        v
+    }
+
+    fn close(a: &[Complex64], b: &[Complex64], tol: f64) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).norm() < tol)
+    }
+
+    #[test]
+    fn fast_kernels_match_the_dense_reference() {
+        let n = 5;
+        for target in 0..n {
+            for (k, theta) in [0.3, -1.7, 2.9].into_iter().enumerate() {
+                let base = random_state(n, 10 * target as u64 + k as u64);
+                type Kernel = fn(&mut [Complex64], usize, usize, f64);
+                let cases: [(Kernel, Mat2); 3] = [
+                    (apply_rx, mat_rx(theta)),
+                    (apply_ry, mat_ry(theta)),
+                    (apply_rz, mat_rz(theta)),
+                ];
+                for (kernel, m) in cases {
+                    let (mut fast, mut slow) = (base.clone(), base.clone());
+                    kernel(&mut fast, n, target, theta);
+                    apply_dense_reference(&mut slow, n, target, &m);
+                    assert!(close(&fast, &slow, 1e-14));
+                    assert!((crate::sim::norm_sqr(&fast) - 1.0).abs() < 1e-13);
+                }
+                let (mut fast, mut slow) = (base.clone(), base.clone());
+                apply_rot(&mut fast, n, target, theta, 0.7 * theta, -0.4);
+                let m = mat_mul(
+                    &mat_rz(-0.4),
+                    &mat_mul(&mat_ry(0.7 * theta), &mat_rz(theta)),
+                );
+                apply_dense_reference(&mut slow, n, target, &m);
+                assert!(close(&fast, &slow, 1e-14));
+                let (mut fast, mut slow) = (base.clone(), base.clone());
+                apply_h(&mut fast, n, target);
+                apply_dense_reference(&mut slow, n, target, &mat_h());
+                assert!(close(&fast, &slow, 1e-14));
+                let (mut fast, mut slow) = (base.clone(), base.clone());
+                apply_x(&mut fast, n, target);
+                apply_dense_reference(&mut slow, n, target, &mat_x());
+                assert!(close(&fast, &slow, 0.0 + 1e-15));
+            }
+        }
+    }
+
+    #[test]
+    fn cnot_and_cz_act_on_basis_states() {
+        let n = 3;
+        for b in 0..8usize {
+            for (ctl, tgt) in [(0, 1), (1, 0), (0, 2), (2, 0), (1, 2), (2, 1)] {
+                let mut s = vec![ZERO; 8];
+                s[b] = ONE;
+                apply_cnot(&mut s, n, ctl, tgt);
+                let cb = b >> (n - 1 - ctl) & 1;
+                let expect = b ^ (cb << (n - 1 - tgt));
+                assert_eq!(s[expect], ONE, "CNOT({ctl},{tgt}) on |{b:03b}>");
+                let mut s = vec![ZERO; 8];
+                s[b] = ONE;
+                apply_cz(&mut s, n, ctl, tgt);
+                let tb = b >> (n - 1 - tgt) & 1;
+                let sign = if cb == 1 && tb == 1 { -1.0 } else { 1.0 };
+                assert_eq!(s[b], c(sign, 0.0));
+            }
+        }
+    }
+
+    #[test]
+    fn entangler_permutation_equals_the_cnot_sequence() {
+        for n in 2..=7 {
+            let base = random_state(n, n as u64);
+            let mut seq = base.clone();
+            for q in 0..n - 1 {
+                apply_cnot(&mut seq, n, q, q + 1);
+            }
+            let mut out = vec![ZERO; 1 << n];
+            apply_entangler(&base, &mut out, n, EntanglerPerm::Chain, false);
+            assert!(close(&out, &seq, 1e-15), "chain n={n}");
+            let mut back = vec![ZERO; 1 << n];
+            apply_entangler(&out, &mut back, n, EntanglerPerm::Chain, true);
+            assert!(close(&back, &base, 1e-15));
+            if n >= 3 {
+                apply_cnot(&mut seq, n, n - 1, 0);
+                apply_entangler(&base, &mut out, n, EntanglerPerm::Ring, false);
+                assert!(close(&out, &seq, 1e-15), "ring n={n}");
+                apply_entangler(&out, &mut back, n, EntanglerPerm::Ring, true);
+                assert!(close(&back, &base, 1e-15));
+            }
+        }
+    }
+
+    #[test]
+    fn expvals_marginals_and_product_states() {
+        let n = 4;
+        let s = random_state(n, 7);
+        let wires = [0, 2, 3];
+        let mut z = [0.0; 3];
+        expval_z_many(&s, n, &wires, &mut z);
+        for (k, &w) in wires.iter().enumerate() {
+            let direct: f64 = s
+                .iter()
+                .enumerate()
+                .map(|(i, a)| {
+                    if i >> (n - 1 - w) & 1 == 0 {
+                        a.norm_sqr()
+                    } else {
+                        -a.norm_sqr()
+                    }
+                })
+                .sum();
+            assert!((z[k] - direct).abs() < 1e-14);
+        }
+        let mut m = [0.0; 4];
+        marginal_top(&s, n, &mut m);
+        assert!((m[1] - s[4..8].iter().map(|a| a.norm_sqr()).sum::<f64>()).abs() < 1e-15);
+        // product state equals gates on |0000>
+        let mats = [mat_rx(0.3), mat_h(), mat_rot(0.1, 0.2, 0.3), mat_ry(-1.0)];
+        let vecs: Vec<[Complex64; 2]> = mats.iter().map(|m| [m[0][0], m[1][0]]).collect();
+        let mut p = vec![ZERO; 16];
+        product_state(&mut p, n, &vecs);
+        let mut g = vec![ZERO; 16];
+        g[0] = ONE;
+        for (q, m) in mats.iter().enumerate() {
+            apply_mat2(&mut g, n, q, m);
+        }
+        assert!(close(&p, &g, 1e-15));
+    }
+}

@@ -1,0 +1,117 @@
+//! A state-vector simulator for n qubits.
+//!
+//! The state is a slice of 2^n [`Complex64`] amplitudes in PennyLane's wire
+//! order: qubit 0 is the most significant bit of a basis-state index, so
+//! qubit q is bit `n - 1 - q` and |q0 q1 ... q_{n-1}> has index
+//! `q0 2^{n-1} + ... + q_{n-1}`.
+//!
+//! [`kernels`] holds stateless gate kernels over such a slice
+//! (`apply_rx(state, n, target, theta)`), [`sample`] the seeded shot
+//! sampling. [`alloc_state`] refuses a qubit count whose state would not fit
+//! in memory with an error instead of aborting.
+//!
+//! ```
+//! use qimpc::sim::{alloc_state, kernels};
+//! let mut psi = alloc_state(2).unwrap(); // |00>
+//! kernels::apply_h(&mut psi, 2, 0);
+//! kernels::apply_cnot(&mut psi, 2, 0, 1); // Bell state
+//! let mut z = [0.0; 2];
+//! kernels::expval_z_many(&psi, 2, &[0, 1], &mut z);
+//! assert!(z[0].abs() < 1e-15 && z[1].abs() < 1e-15);
+//! ```
+
+pub mod kernels;
+pub mod sample;
+
+pub use num_complex::Complex64;
+
+/// The largest qubit count accepted at all (2^40 amplitudes = 16 TiB).
+pub const MAX_QUBITS: usize = 40;
+
+/// Errors of the simulator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The state vector of `n_qubits` would not fit in memory.
+    #[error(
+        "a state of {n_qubits} qubits needs {needed} bytes (2^{n_qubits} amplitudes of 16 bytes), \
+         more than the {available} bytes available"
+    )]
+    TooManyQubits {
+        /// The requested qubit count.
+        n_qubits: usize,
+        /// Bytes one state vector needs (saturating).
+        needed: u128,
+        /// Bytes the allocator or the system reported available.
+        available: u128,
+    },
+    /// A circuit needs at least one qubit.
+    #[error("the number of qubits must be at least 1")]
+    NoQubits,
+}
+
+/// Bytes of one state vector of `n` qubits.
+pub fn state_bytes(n: usize) -> u128 {
+    if n >= 120 { u128::MAX } else { 16u128 << n }
+}
+
+/// Memory the system reports available (`MemAvailable` of /proc/meminfo),
+/// if it can be read.
+fn mem_available() -> Option<u128> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Checks that `copies` state vectors of `n` qubits fit in memory.
+pub fn check_fits(n: usize, copies: usize) -> Result<(), SimError> {
+    if n == 0 {
+        return Err(SimError::NoQubits);
+    }
+    let needed = state_bytes(n).saturating_mul(copies.max(1) as u128);
+    let available = if n > MAX_QUBITS {
+        0
+    } else {
+        mem_available().unwrap_or(isize::MAX as u128)
+    };
+    if n > MAX_QUBITS || needed > available {
+        return Err(SimError::TooManyQubits {
+            n_qubits: n,
+            needed,
+            available,
+        });
+    }
+    Ok(())
+}
+
+/// Allocates |0...0> on `n` qubits, or says why it cannot.
+pub fn alloc_state(n: usize) -> Result<Vec<Complex64>, SimError> {
+    let mut psi = alloc_zeroed(n)?;
+    psi[0] = Complex64::new(1.0, 0.0);
+    Ok(psi)
+}
+
+/// Allocates 2^n zero amplitudes with a fallible reservation.
+pub fn alloc_zeroed(n: usize) -> Result<Vec<Complex64>, SimError> {
+    check_fits(n, 1)?;
+    let len = 1usize << n;
+    let mut v = Vec::new();
+    v.try_reserve_exact(len)
+        .map_err(|_| SimError::TooManyQubits {
+            n_qubits: n,
+            needed: state_bytes(n),
+            available: 0,
+        })?;
+    v.resize(len, Complex64::new(0.0, 0.0));
+    Ok(v)
+}
+
+/// The squared norm sum |a_i|^2.
+pub fn norm_sqr(state: &[Complex64]) -> f64 {
+    state.iter().map(|a| a.norm_sqr()).sum()
+}
+
+/// <a|b> = sum conj(a_i) b_i.
+pub fn inner(a: &[Complex64], b: &[Complex64]) -> Complex64 {
+    a.iter().zip(b).map(|(x, y)| x.conj() * y).sum()
+}

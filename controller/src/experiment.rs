@@ -23,6 +23,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::circuit::{Encoding, Entangler, GradientMethod};
 use crate::cost::QuadraticCost;
 use crate::mpc::{OnlineSettings, RecedingSettings};
 use crate::optim::OptimizerConfig;
@@ -90,32 +91,6 @@ pub enum Mode {
     Classical,
 }
 
-/// How xh is written into the circuit (algorithm.md §1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Encoding {
-    /// RY(pi x), RX(pi (x + 1/2)), RZ(pi x / 2).
-    #[default]
-    Rxyz,
-    /// H, RY(x).
-    HadamardRy,
-    /// RY(pi x).
-    Ry,
-}
-
-/// The entangling pattern after each layer.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Entangler {
-    /// CNOT(0,1) ... CNOT(n-1,0).
-    #[default]
-    Ring,
-    /// The ring without CNOT(n-1,0).
-    Chain,
-    /// No entangler.
-    None,
-}
-
 /// From readout z in [-1, 1] to the control u in [u_min, u_max].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -125,19 +100,6 @@ pub enum ActionMap {
     Scale,
     /// u = clip(z, u_min, u_max) (the paper's).
     Clip,
-}
-
-/// How the circuit is differentiated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Gradient {
-    /// One forward and one backward sweep (exact expectation values only).
-    #[default]
-    Adjoint,
-    /// Two shifted circuits per parameter (works with shots).
-    ParameterShift,
-    /// Finite differences (tests).
-    FiniteDifference,
 }
 
 /// Initial parameters theta_0 of each seed.
@@ -209,7 +171,7 @@ pub struct PolicySettings {
     pub shots: u64,
     /// Circuit gradient. Default `adjoint`.
     #[serde(default)]
-    pub gradient: Gradient,
+    pub gradient: GradientMethod,
     /// Initial parameters. Default uniform in [-0.1, 0.1).
     #[serde(default)]
     pub init: Init,
@@ -235,7 +197,7 @@ impl Default for PolicySettings {
             scale: Vec::new(),
             map: ActionMap::default(),
             shots: 0,
-            gradient: Gradient::default(),
+            gradient: GradientMethod::default(),
             init: Init::default(),
         }
     }
@@ -459,7 +421,7 @@ impl Experiment {
                 "every scale must be finite and non-zero",
             ));
         }
-        if p.shots > 0 && p.gradient == Gradient::Adjoint {
+        if p.shots > 0 && p.gradient == GradientMethod::Adjoint {
             return Err(invalid(
                 "policy.gradient",
                 "adjoint needs exact expectation values (shots = 0); use parameter-shift with shots",

@@ -13,8 +13,13 @@
 //! - [`mpc`]: the `online` and `receding` loops.
 //! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
 //! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
+//! - [`sim`]: the state-vector simulator (2^n amplitudes, qubit 0 = most
+//!   significant bit) and its gate kernels.
+//! - [`circuit`]: the variational circuit, its gradients and its drawing.
+//! - [`shots`]: shot counts from Hoeffding's bound.
 #![deny(missing_docs)]
 
+pub mod circuit;
 pub mod cost;
 pub mod experiment;
 pub mod model;
@@ -23,3 +28,5 @@ pub mod optim;
 pub mod policy;
 pub mod report;
 pub mod sensitivity;
+pub mod shots;
+pub mod sim;

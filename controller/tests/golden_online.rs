@@ -1,0 +1,425 @@
+//! Reproduces `../shared/golden/online.json` (PennyLane): ten control steps
+//! of `online` mode on each plant and action map, with the plant as an
+//! explicit-Euler closure and its sensitivity df/du by finite differences.
+//! Every recorded quantity must agree to 1e-6 (absolute).
+
+use std::path::PathBuf;
+
+use qimpc::cost::QuadraticCost;
+use qimpc::model::FnModel;
+use qimpc::mpc::{OnlineSettings, Problem, online};
+use qimpc::optim::{Clip, OptimizerConfig, Rule, Schedule};
+use qimpc::policy::Policy;
+use qimpc::sensitivity::FdSettings;
+use serde_json::Value;
+
+mod policy {
+    //! The golden cases' policy: encode (x - offset)/scale, the circuit,
+    //! then the action map.
+    use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, Workspace};
+    use qimpc::policy::{Policy, PolicyVjp};
+
+    pub struct Golden {
+        pub circuit: Circuit,
+        pub ws: Workspace,
+        pub encoded: Vec<usize>,
+        pub offset: Vec<f64>,
+        pub scale: Vec<f64>,
+        pub lo: Vec<f64>,
+        pub hi: Vec<f64>,
+        pub clip: bool,
+        pub n_states: usize,
+        pub calls: u64,
+    }
+
+    impl Golden {
+        #[allow(clippy::too_many_arguments)]
+        pub fn new(
+            qubits: usize,
+            encoding: Encoding,
+            encoded: Vec<usize>,
+            offset: Vec<f64>,
+            scale: Vec<f64>,
+            lo: Vec<f64>,
+            hi: Vec<f64>,
+            clip: bool,
+            n_states: usize,
+        ) -> Self {
+            let circuit = Circuit::new(&CircuitSpec {
+                n_qubits: qubits,
+                layers: 2,
+                encoding,
+                entangler: Entangler::Ring,
+                reupload: false,
+                n_inputs: encoded.len(),
+                readout_qubits: (0..lo.len()).collect(),
+            })
+            .unwrap();
+            let ws = circuit.workspace().unwrap();
+            Self {
+                circuit,
+                ws,
+                encoded,
+                offset,
+                scale,
+                lo,
+                hi,
+                clip,
+                n_states,
+                calls: 0,
+            }
+        }
+
+        fn xh(&self, x: &[f64]) -> Vec<f64> {
+            self.encoded
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| (x[i] - self.offset[k]) / self.scale[k])
+                .collect()
+        }
+
+        pub fn map(&self, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
+            z.iter()
+                .enumerate()
+                .map(|(j, &z)| {
+                    let (lo, hi) = (self.lo[j], self.hi[j]);
+                    if self.clip {
+                        let inside = (lo..=hi).contains(&z);
+                        (z.clamp(lo, hi), if inside { 1.0 } else { 0.0 })
+                    } else {
+                        (lo + (z + 1.0) / 2.0 * (hi - lo), (hi - lo) / 2.0)
+                    }
+                })
+                .unzip()
+        }
+    }
+
+    impl Policy for Golden {
+        fn n_params(&self) -> usize {
+            self.circuit.n_params()
+        }
+        fn n_controls(&self) -> usize {
+            self.lo.len()
+        }
+        fn act(&mut self, x: &[f64], theta: &[f64]) -> Vec<f64> {
+            self.calls += 1;
+            let mut z = vec![0.0; self.lo.len()];
+            let xh = self.xh(x);
+            self.circuit
+                .expvals(&mut self.ws, &xh, theta, &mut z)
+                .unwrap();
+            self.map(&z).0
+        }
+        fn vjp(&mut self, x: &[f64], theta: &[f64], w: &[f64]) -> PolicyVjp {
+            self.calls += 1;
+            let m = self.lo.len();
+            let xh = self.xh(x);
+            let mut z = vec![0.0; m];
+            self.circuit
+                .expvals(&mut self.ws, &xh, theta, &mut z)
+                .unwrap();
+            let (u, dudz) = self.map(&z);
+            let cot: Vec<f64> = (0..m).map(|j| w[j] * dudz[j]).collect();
+            let mut dtheta = vec![0.0; theta.len()];
+            let mut dxh = vec![0.0; xh.len()];
+            self.circuit
+                .vjp(
+                    &mut self.ws,
+                    &xh,
+                    theta,
+                    &cot,
+                    &mut z,
+                    &mut dtheta,
+                    &mut dxh,
+                )
+                .unwrap();
+            let mut dx = vec![0.0; self.n_states];
+            for (k, &i) in self.encoded.iter().enumerate() {
+                dx[i] += dxh[k] / self.scale[k];
+            }
+            PolicyVjp { u, dtheta, dx }
+        }
+        fn executions(&self) -> u64 {
+            self.calls
+        }
+    }
+}
+
+fn golden() -> Value {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/golden/online.json");
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn vec_of(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+type Step = fn(&[f64], &[f64]) -> Vec<f64>;
+
+fn euler(dt: f64, x: &[f64], dx: &[f64]) -> Vec<f64> {
+    x.iter().zip(dx).map(|(x, d)| x + dt * d).collect()
+}
+
+fn tracking(x: &[f64], u: &[f64]) -> Vec<f64> {
+    let d: Vec<f64> = (0..3).map(|i| 0.1 * (u[i] - x[i])).collect();
+    euler(1.0, x, &d)
+}
+fn room(x: &[f64], u: &[f64]) -> Vec<f64> {
+    let d: Vec<f64> = (0..3)
+        .map(|i| ((15.0 - x[i]) / 0.5 + u[i] + 5.0 + 3.0) / 1.0)
+        .collect();
+    euler(0.1, x, &d)
+}
+fn vehicle(x: &[f64], u: &[f64]) -> Vec<f64> {
+    let (v, psi) = (x[1], x[3]);
+    let (m, l, g, cd, rho, a, cr) = (1500.0, 2.5, 9.81, 0.3, 1.225, 2.5, 0.01);
+    let d = [
+        v * psi.cos(),
+        (u[0] - 0.5 * cd * rho * a * v * v.abs() - cr * m * g * (v / 0.01).tanh()) / m,
+        v * psi.sin(),
+        v * u[1].tan() / l,
+    ];
+    euler(0.1, x, &d)
+}
+fn pendulum(x: &[f64], u: &[f64]) -> Vec<f64> {
+    let d = [x[1], -9.81 * x[0].sin() + u[0]];
+    euler(0.05, x, &d)
+}
+fn double_pendulum(x: &[f64], u: &[f64]) -> Vec<f64> {
+    let (t1, w1, t2, w2) = (x[0], x[1], x[2], x[3]);
+    let (m1, m2, l1, l2, g) = (1.0, 1.0, 1.0, 1.0, 9.81);
+    let c12 = (t1 - t2).cos();
+    let s12 = (t1 - t2).sin();
+    let (a, b, d) = ((m1 + m2) * l1 * l1, m2 * l1 * l2 * c12, m2 * l2 * l2);
+    let c1 = m2 * l1 * l2 * s12 * w2 * w2 + (m1 + m2) * g * l1 * t1.sin();
+    let c2 = -m2 * l1 * l2 * s12 * w1 * w1 + m2 * g * l2 * t2.sin();
+    let (r1, r2) = (u[0] - c1, u[1] - c2);
+    let det = a * d - b * b;
+    let dd1 = (d * r1 - b * r2) / det;
+    let dd2 = (a * r2 - b * r1) / det;
+    euler(0.05, x, &[w1, dd1, w2, dd2])
+}
+
+struct Plant {
+    step: Step,
+    states: &'static [&'static str],
+    controls: &'static [&'static str],
+    cost: QuadraticCost,
+}
+
+fn plant(id: &str) -> Plant {
+    match id {
+        "tracking" => Plant {
+            step: tracking,
+            states: &["x1", "x2", "x3"],
+            controls: &["u1", "u2", "u3"],
+            cost: QuadraticCost {
+                target: vec![0.6, -0.4, 0.8],
+                q: vec![1.0; 3],
+                r: vec![0.0; 3],
+                rd: vec![0.0; 3],
+                u_scale: vec![1.0; 3],
+            },
+        },
+        "room" => Plant {
+            step: room,
+            states: &["T1", "T2", "T3"],
+            controls: &["P1", "P2", "P3"],
+            cost: QuadraticCost {
+                target: vec![22.0; 3],
+                q: vec![1.0; 3],
+                r: vec![0.01; 3],
+                rd: vec![0.005; 3],
+                u_scale: vec![10.0; 3],
+            },
+        },
+        "vehicle" => Plant {
+            step: vehicle,
+            states: &["s", "v", "y", "psi"],
+            controls: &["F", "delta"],
+            cost: QuadraticCost {
+                target: vec![0.0; 4],
+                q: vec![0.0, 0.0, 1.0, 1.0],
+                r: vec![0.1, 0.1],
+                rd: vec![0.01, 0.01],
+                u_scale: vec![3000.0, 0.5],
+            },
+        },
+        "pendulum" => Plant {
+            step: pendulum,
+            states: &["theta", "omega"],
+            controls: &["tau"],
+            cost: QuadraticCost {
+                target: vec![0.0; 2],
+                q: vec![1.0; 2],
+                r: vec![0.05],
+                rd: vec![0.0],
+                u_scale: vec![2.0],
+            },
+        },
+        "double_pendulum" => Plant {
+            step: double_pendulum,
+            states: &["theta1", "omega1", "theta2", "omega2"],
+            controls: &["tau1", "tau2"],
+            cost: QuadraticCost {
+                target: vec![0.79, 0.0, 0.52, 0.0],
+                q: vec![1.0; 4],
+                r: vec![0.1, 0.1],
+                rd: vec![0.0, 0.0],
+                u_scale: vec![25.0, 25.0],
+            },
+        },
+        other => panic!("unknown plant {other}"),
+    }
+}
+
+fn optimizer(case: &Value) -> OptimizerConfig {
+    if case["plant"] == "pendulum" {
+        OptimizerConfig {
+            rule: Rule::Sgd { momentum: 0.85 },
+            schedule: Schedule::Exponential {
+                lr: 0.3,
+                decay: 0.95,
+                floor: 0.01,
+            },
+            clip: Clip::Value { max: 0.5 },
+        }
+    } else {
+        OptimizerConfig {
+            rule: Rule::Adam {
+                beta1: 0.9,
+                beta2: 0.999,
+                eps: 1e-8,
+            },
+            schedule: Schedule::Constant { lr: 0.05 },
+            clip: Clip::None,
+        }
+    }
+}
+
+fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!(
+            (g - w).abs() <= tol,
+            "{what}[{i}]: {g} vs {w} (diff {:e})",
+            (g - w).abs()
+        );
+    }
+}
+
+#[test]
+fn online_mode_reproduces_the_pennylane_golden_trajectories() {
+    let g = golden();
+    let cases = g["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 10);
+    for case in cases {
+        let id = case["id"].as_str().unwrap();
+        let p = plant(case["plant"].as_str().unwrap());
+        let states: Vec<String> = p.states.iter().map(|s| s.to_string()).collect();
+        let encoded: Vec<usize> = case["encoded_states"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| {
+                states
+                    .iter()
+                    .position(|n| n == s.as_str().unwrap())
+                    .unwrap()
+            })
+            .collect();
+        let encoding = serde_json::from_value(case["encoding"].clone()).unwrap();
+        let clip = case["action_map"] == "clip";
+        let mut policy = policy::Golden::new(
+            case["n_qubits"].as_u64().unwrap() as usize,
+            encoding,
+            encoded,
+            vec_of(&case["offset"]),
+            vec_of(&case["scale"]),
+            vec_of(&case["u_min"]),
+            vec_of(&case["u_max"]),
+            clip,
+            states.len(),
+        );
+        let x0 = vec_of(&case["x0"]);
+        let mut plant_model = FnModel::new(p.step, x0.clone(), p.states, p.controls);
+        let mut pred_model = FnModel::new(p.step, x0.clone(), p.states, p.controls);
+        let (n, m) = (p.states.len(), p.controls.len());
+        let problem = Problem {
+            cost: p.cost.clone(),
+            u_start: vec_of(&case["u_prev_initial"]),
+            steps: 10,
+            dt: 0.1,
+            t0: 0.0,
+            lambda_theta: case["lambda_theta"].as_f64().unwrap(),
+            fd: FdSettings::new(n, m),
+        };
+        let theta0 = vec_of(&case["initial_params"]);
+        assert_eq!(theta0.len(), policy.n_params(), "{id}");
+        let mut opt = optimizer(case).build(theta0.len());
+        let out = online(
+            &mut plant_model,
+            &mut pred_model,
+            &mut policy,
+            theta0,
+            opt.as_mut(),
+            &problem,
+            &OnlineSettings::default(),
+            &mut |_| {},
+        );
+        assert!(out.error.is_none(), "{id}: {:?}", out.error);
+        let steps = case["steps"].as_array().unwrap();
+        assert_eq!(out.records.len(), steps.len(), "{id}");
+        for (rec, want) in out.records.iter().zip(steps) {
+            let k = rec.step;
+            let tol = 1e-6;
+            assert_close(
+                &format!("{id} step {k} x"),
+                &rec.x,
+                &vec_of(&want["x"]),
+                tol,
+            );
+            assert_close(
+                &format!("{id} step {k} u"),
+                &rec.u,
+                &vec_of(&want["u"]),
+                tol,
+            );
+            let (u_from_z, _) = policy.map(&vec_of(&want["z"]));
+            assert_close(&format!("{id} step {k} map(z)"), &rec.u, &u_from_z, tol);
+            assert_close(
+                &format!("{id} step {k} x_next"),
+                &rec.x_next,
+                &vec_of(&want["x_next"]),
+                tol,
+            );
+            assert_close(
+                &format!("{id} step {k} stage_cost"),
+                &[rec.stage_cost, rec.training_loss],
+                &[
+                    want["stage_cost"].as_f64().unwrap(),
+                    want["training_loss"].as_f64().unwrap(),
+                ],
+                tol,
+            );
+            assert_close(
+                &format!("{id} step {k} grad"),
+                &rec.grad,
+                &vec_of(&want["grad"]),
+                tol,
+            );
+            assert_close(
+                &format!("{id} step {k} params_after"),
+                &rec.params_after,
+                &vec_of(&want["params_after"]),
+                tol,
+            );
+        }
+    }
+}

@@ -13,6 +13,7 @@
 //!   significant bit) and its gate kernels.
 //! - [`circuit`]: the variational circuit, its gradients and its drawing.
 //! - [`shots`]: shot counts from Hoeffding's bound.
+//! - [`vqc`]: the VQC policy (normalisation, action maps, chain rule).
 #![deny(missing_docs)]
 
 pub mod circuit;
@@ -22,3 +23,4 @@ pub mod policy;
 pub mod sensitivity;
 pub mod shots;
 pub mod sim;
+pub mod vqc;

@@ -102,8 +102,40 @@ impl Circuit {
         d_params: &mut [f64],
         d_x: &mut [f64],
     ) -> Result<(), CircuitError> {
+        check_len("cotangent", self.n_readouts(), cot.len())?;
+        self.vjp_from_readouts(
+            ws,
+            method,
+            x,
+            params,
+            shots,
+            rng,
+            z,
+            |_, c| c.copy_from_slice(cot),
+            d_params,
+            d_x,
+        )
+    }
+
+    /// The VJP whose cotangent depends on the readouts (an action map's
+    /// derivative): one forward pass gives `z`, `cot_of(z, cot)` fills the
+    /// cotangent, then the gradient of sum_w cot_w <Z_w> is computed (one
+    /// backward sweep with adjoint).
+    #[allow(clippy::too_many_arguments)]
+    pub fn vjp_from_readouts(
+        &self,
+        ws: &mut Workspace,
+        method: GradientMethod,
+        x: &[f64],
+        params: &[f64],
+        shots: u64,
+        rng: &mut ShotRng,
+        z: &mut [f64],
+        cot_of: impl FnOnce(&[f64], &mut [f64]),
+        d_params: &mut [f64],
+        d_x: &mut [f64],
+    ) -> Result<(), CircuitError> {
         let m = self.n_readouts();
-        check_len("cotangent", m, cot.len())?;
         check_len("readouts out", m, z.len())?;
         check_len("d_params", self.n_params(), d_params.len())?;
         check_len("d_x", self.n_inputs(), d_x.len())?;
@@ -116,16 +148,19 @@ impl Circuit {
         self.set_angles(ws, x, params)?;
         self.run_angles(ws, false);
         self.readout(ws, shots, rng, z);
+        let mut cot = std::mem::take(&mut ws.cot);
+        cot_of(z, &mut cot);
         match method {
-            GradientMethod::Adjoint => self.adjoint_slots(ws, cot),
+            GradientMethod::Adjoint => self.adjoint_slots(ws, &cot),
             GradientMethod::ParameterShift | GradientMethod::FiniteDifference => {
                 let mut dslot = std::mem::take(&mut ws.dslot);
                 self.shifted_slots(ws, method, shots, rng, |s, dz| {
-                    dslot[s] = dz.iter().zip(cot).map(|(d, c)| d * c).sum();
+                    dslot[s] = dz.iter().zip(&cot).map(|(d, c)| d * c).sum();
                 });
                 ws.dslot = dslot;
             }
         }
+        ws.cot = cot;
         self.gather(&ws.dslot, d_params, d_x);
         Ok(())
     }

@@ -1,0 +1,543 @@
+//! The VQC policy u = map(<Z_w>(encode(xh), theta)) of algorithm.md
+//! sections 1-3, implementing [`Policy`].
+//!
+//! # Configuration ([`VqcConfig`], serde, `deny_unknown_fields`)
+//!
+//! | field | meaning | default |
+//! |---|---|---|
+//! | `n_qubits` | qubits n | required |
+//! | `layers` | layers L of Rot + entangler | 2 |
+//! | `encoding` | `rxyz`, `hadamard-ry`, `ry` | `rxyz` |
+//! | `entangler` | `ring`, `chain`, `none` | `ring` |
+//! | `reupload` | repeat the encoding before every layer after the first | false |
+//! | `encoded_states` | indices into the plant state x, encoded on qubits 0.. in this order | required |
+//! | `offset`, `scale` | xh_i = (x[encoded_states[i]] - offset_i) / scale_i; empty = 0 and 1 | empty |
+//! | `action_map` | `scale`: u = u_min + (z+1)/2 (u_max-u_min); `clip`: u = clip(z, u_min, u_max) | `scale` |
+//! | `u_min`, `u_max` | control bounds, one per control; m = their length, readouts are qubits 0..m-1 | required |
+//! | `shots` | 0 = exact expectations; M > 0 = M samples per circuit execution | 0 |
+//! | `gradient` | `adjoint`, `parameter-shift`, `finite-difference`; absent = adjoint when exact, parameter-shift with shots | absent |
+//! | `seed` | seed of the ChaCha generator of the shots | 0 |
+//!
+//! Parameters theta are flattened j = 3 (l n + q) + k (k: phi, theta, omega
+//! of Rot), `3 n L` in all. The VJP returns w^T du/dtheta and w^T du/dx with
+//! one entry per plant state (0 for states that are not encoded); `clip`
+//! has derivative 0 where the clip is active (as autograd through np.clip),
+//! `scale` has (u_max - u_min)/2 everywhere. Either map keeps every applied
+//! control inside [u_min, u_max].
+//!
+//! ```
+//! use qimpc::policy::Policy;
+//! use qimpc::vqc::{VqcConfig, VqcPolicy};
+//! let cfg = VqcConfig::new(2, vec![0, 1], vec![-2.0], vec![2.0]);
+//! let mut pi = VqcPolicy::new(cfg).unwrap();
+//! let theta = vec![0.1; pi.n_params()];
+//! let g = pi.vjp(&[1.0, 0.0], &theta, &[1.0]);
+//! assert!(g.u[0].abs() <= 2.0 && g.dx.len() == 2);
+//! ```
+
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::circuit::{
+    Circuit, CircuitError, CircuitSpec, Encoding, Entangler, GradientMethod, Workspace,
+};
+use crate::policy::{Policy, PolicyVjp};
+use crate::sim::sample::ShotRng;
+
+/// Map from readouts z in [-1, 1] to controls in [u_min, u_max].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActionMap {
+    /// u = u_min + (z + 1)/2 (u_max - u_min).
+    #[default]
+    Scale,
+    /// u = clip(z, u_min, u_max) (the paper's).
+    Clip,
+}
+
+fn default_layers() -> usize {
+    2
+}
+
+/// Configuration of a [`VqcPolicy`] (see the module docs for every field).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VqcConfig {
+    /// Number of qubits n.
+    pub n_qubits: usize,
+    /// Number of layers L (default 2).
+    #[serde(default = "default_layers")]
+    pub layers: usize,
+    /// Encoding of xh (default `rxyz`).
+    #[serde(default)]
+    pub encoding: Encoding,
+    /// Entangler after each layer (default `ring`).
+    #[serde(default)]
+    pub entangler: Entangler,
+    /// Re-encode before every layer after the first (default false).
+    #[serde(default)]
+    pub reupload: bool,
+    /// Indices into the plant state of the encoded states, in qubit order.
+    pub encoded_states: Vec<usize>,
+    /// Offsets of the normalisation, one per encoded state (empty: 0).
+    #[serde(default)]
+    pub offset: Vec<f64>,
+    /// Scales of the normalisation, one per encoded state (empty: 1).
+    #[serde(default)]
+    pub scale: Vec<f64>,
+    /// The action map (default `scale`).
+    #[serde(default)]
+    pub action_map: ActionMap,
+    /// Lower control bounds, one per control.
+    pub u_min: Vec<f64>,
+    /// Upper control bounds, one per control.
+    pub u_max: Vec<f64>,
+    /// Shots per circuit execution (0 = exact, the default).
+    #[serde(default)]
+    pub shots: u64,
+    /// Gradient method (default: adjoint if exact, parameter-shift if shots).
+    #[serde(default)]
+    pub gradient: Option<GradientMethod>,
+    /// Seed of the shot generator (default 0).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl VqcConfig {
+    /// A config with the defaults: L = 2, `rxyz`, `ring`, no reupload,
+    /// offset 0, scale 1, `scale` map, exact, adjoint, seed 0.
+    pub fn new(
+        n_qubits: usize,
+        encoded_states: Vec<usize>,
+        u_min: Vec<f64>,
+        u_max: Vec<f64>,
+    ) -> Self {
+        VqcConfig {
+            n_qubits,
+            layers: default_layers(),
+            encoding: Encoding::default(),
+            entangler: Entangler::default(),
+            reupload: false,
+            encoded_states,
+            offset: Vec::new(),
+            scale: Vec::new(),
+            action_map: ActionMap::default(),
+            u_min,
+            u_max,
+            shots: 0,
+            gradient: None,
+            seed: 0,
+        }
+    }
+
+    /// Number of controls m.
+    pub fn n_controls(&self) -> usize {
+        self.u_min.len()
+    }
+
+    /// The circuit this config describes (readouts 0..m-1).
+    pub fn circuit_spec(&self) -> CircuitSpec {
+        CircuitSpec {
+            n_qubits: self.n_qubits,
+            layers: self.layers,
+            encoding: self.encoding,
+            entangler: self.entangler,
+            reupload: self.reupload,
+            n_inputs: self.encoded_states.len(),
+            readout_qubits: (0..self.n_controls()).collect(),
+        }
+    }
+
+    /// The gradient method in effect.
+    pub fn gradient_method(&self) -> GradientMethod {
+        self.gradient.unwrap_or(if self.shots == 0 {
+            GradientMethod::Adjoint
+        } else {
+            GradientMethod::ParameterShift
+        })
+    }
+
+    /// Checks the config, naming the field at fault.
+    pub fn validate(&self) -> Result<(), VqcError> {
+        let bad = |field: &'static str, reason: String| Err(VqcError::Config { field, reason });
+        if self.n_qubits == 0 || self.n_qubits > crate::sim::MAX_QUBITS {
+            return bad(
+                "n_qubits",
+                format!("{} is not in 1..={}", self.n_qubits, crate::sim::MAX_QUBITS),
+            );
+        }
+        let k = self.encoded_states.len();
+        if k > self.n_qubits {
+            return bad(
+                "encoded_states",
+                format!("{k} encoded states do not fit on {} qubits", self.n_qubits),
+            );
+        }
+        for (i, s) in self.encoded_states.iter().enumerate() {
+            if self.encoded_states[..i].contains(s) {
+                return bad("encoded_states", format!("state {s} is listed twice"));
+            }
+        }
+        if !self.offset.is_empty() && self.offset.len() != k {
+            return bad(
+                "offset",
+                format!("has {} entries for {k} encoded states", self.offset.len()),
+            );
+        }
+        if let Some(o) = self.offset.iter().find(|o| !o.is_finite()) {
+            return bad("offset", format!("{o} is not finite"));
+        }
+        if !self.scale.is_empty() && self.scale.len() != k {
+            return bad(
+                "scale",
+                format!("has {} entries for {k} encoded states", self.scale.len()),
+            );
+        }
+        if let Some(s) = self.scale.iter().find(|s| !s.is_finite() || **s == 0.0) {
+            return bad("scale", format!("{s} is not a finite non-zero number"));
+        }
+        let m = self.u_min.len();
+        if m == 0 {
+            return bad("u_min", "at least one control is needed".into());
+        }
+        if m > self.n_qubits {
+            return bad(
+                "u_min",
+                format!(
+                    "{m} controls need {m} readout qubits, only {} qubits",
+                    self.n_qubits
+                ),
+            );
+        }
+        if self.u_max.len() != m {
+            return bad(
+                "u_max",
+                format!("has {} entries, u_min has {m}", self.u_max.len()),
+            );
+        }
+        for (i, (lo, hi)) in self.u_min.iter().zip(&self.u_max).enumerate() {
+            if !lo.is_finite() {
+                return bad("u_min", format!("u_min[{i}] = {lo} is not finite"));
+            }
+            if !hi.is_finite() || hi <= lo {
+                return bad(
+                    "u_max",
+                    format!("u_max[{i}] = {hi} is not a finite number above u_min[{i}] = {lo}"),
+                );
+            }
+        }
+        if self.shots > 0 && self.gradient == Some(GradientMethod::Adjoint) {
+            return bad(
+                "gradient",
+                "adjoint needs exact expectations (shots = 0); use parameter-shift".into(),
+            );
+        }
+        self.circuit_spec().validate().map_err(map_circuit_field)
+    }
+}
+
+fn map_circuit_field(e: CircuitError) -> VqcError {
+    match e {
+        CircuitError::Invalid { field, reason } => VqcError::Config {
+            field: match field {
+                "n_inputs" => "encoded_states",
+                "readout_qubits" => "u_min",
+                f => f,
+            },
+            reason,
+        },
+        e => VqcError::Circuit(e),
+    }
+}
+
+/// u_c and du_c/dz_c for readout z of control c.
+#[inline]
+fn map_one(cfg: &VqcConfig, c: usize, z: f64) -> (f64, f64) {
+    let (lo, hi) = (cfg.u_min[c], cfg.u_max[c]);
+    match cfg.action_map {
+        ActionMap::Scale => {
+            let u = lo + (z + 1.0) / 2.0 * (hi - lo);
+            (u.clamp(lo, hi), (hi - lo) / 2.0)
+        }
+        ActionMap::Clip => {
+            let u = z.clamp(lo, hi);
+            (u, f64::from(u != lo && u != hi))
+        }
+    }
+}
+
+/// Errors of the VQC policy.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VqcError {
+    /// The config is invalid; names the field.
+    #[error("invalid VQC config: `{field}`: {reason}")]
+    Config {
+        /// The field at fault.
+        field: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The plant state is too short for `encoded_states`.
+    #[error("plant state has {len} entries but encoded_states refers to state {index}")]
+    StateTooShort {
+        /// Length of x.
+        len: usize,
+        /// The largest encoded index.
+        index: usize,
+    },
+    /// A circuit error (lengths of theta or w, non-finite values, memory).
+    #[error(transparent)]
+    Circuit(#[from] CircuitError),
+}
+
+/// Controls with their Jacobians.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyJacobian {
+    /// The controls u.
+    pub u: Vec<f64>,
+    /// `du_dtheta[c][j]`.
+    pub du_dtheta: Vec<Vec<f64>>,
+    /// `du_dx[c][s]`, one column per plant state.
+    pub du_dx: Vec<Vec<f64>>,
+}
+
+/// The variational-circuit policy (see the module docs).
+#[derive(Debug, Clone)]
+pub struct VqcPolicy {
+    cfg: VqcConfig,
+    circuit: Circuit,
+    ws: Workspace,
+    rng: ShotRng,
+    executions: u64,
+    offset: Vec<f64>,
+    scale: Vec<f64>,
+    xh: Vec<f64>,
+    z: Vec<f64>,
+    dxh: Vec<f64>,
+}
+
+impl VqcPolicy {
+    /// Validates the config and builds the circuit and its buffers.
+    pub fn new(cfg: VqcConfig) -> Result<Self, VqcError> {
+        cfg.validate()?;
+        let circuit = Circuit::new(&cfg.circuit_spec()).map_err(map_circuit_field)?;
+        let ws = circuit.workspace()?;
+        let k = cfg.encoded_states.len();
+        let m = cfg.n_controls();
+        let offset = if cfg.offset.is_empty() {
+            vec![0.0; k]
+        } else {
+            cfg.offset.clone()
+        };
+        let scale = if cfg.scale.is_empty() {
+            vec![1.0; k]
+        } else {
+            cfg.scale.clone()
+        };
+        Ok(VqcPolicy {
+            rng: ShotRng::seed_from_u64(cfg.seed),
+            circuit,
+            ws,
+            executions: 0,
+            offset,
+            scale,
+            xh: vec![0.0; k],
+            z: vec![0.0; m],
+            dxh: vec![0.0; k],
+            cfg,
+        })
+    }
+
+    /// The config.
+    pub fn config(&self) -> &VqcConfig {
+        &self.cfg
+    }
+
+    /// The compiled circuit.
+    pub fn circuit(&self) -> &Circuit {
+        &self.circuit
+    }
+
+    /// Restarts the shot generator from `seed`.
+    pub fn reseed(&mut self, seed: u64) {
+        self.rng = ShotRng::seed_from_u64(seed);
+    }
+
+    /// xh_i = (x[encoded_states[i]] - offset_i) / scale_i.
+    pub fn normalise(&self, x: &[f64], xh: &mut [f64]) -> Result<(), VqcError> {
+        if let Some(&index) = self.cfg.encoded_states.iter().max() {
+            if index >= x.len() {
+                return Err(VqcError::StateTooShort {
+                    len: x.len(),
+                    index,
+                });
+            }
+        }
+        crate::circuit::check_len("xh", self.cfg.encoded_states.len(), xh.len())?;
+        for (i, (&s, h)) in self
+            .cfg
+            .encoded_states
+            .iter()
+            .zip(xh.iter_mut())
+            .enumerate()
+        {
+            *h = (x[s] - self.offset[i]) / self.scale[i];
+        }
+        Ok(())
+    }
+
+    fn load_xh(&mut self, x: &[f64]) -> Result<(), VqcError> {
+        let mut xh = std::mem::take(&mut self.xh);
+        let r = self.normalise(x, &mut xh);
+        self.xh = xh;
+        r
+    }
+
+    /// The action map applied to readouts z, with du_c/dz_c.
+    pub fn map_action(&self, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        z.iter()
+            .enumerate()
+            .map(|(c, &zc)| map_one(&self.cfg, c, zc))
+            .unzip()
+    }
+
+    /// The readouts z = <Z_w>, w = 0..m-1 (sampled when `shots > 0`); one
+    /// circuit execution.
+    pub fn readouts(&mut self, x: &[f64], theta: &[f64]) -> Result<Vec<f64>, VqcError> {
+        self.load_xh(x)?;
+        let mut z = vec![0.0; self.z.len()];
+        self.circuit.expvals_sampled(
+            &mut self.ws,
+            &self.xh,
+            theta,
+            self.cfg.shots,
+            &mut self.rng,
+            &mut z,
+        )?;
+        self.executions += 1;
+        Ok(z)
+    }
+
+    /// u = pi(x; theta), or an error naming the bad argument.
+    pub fn try_act(&mut self, x: &[f64], theta: &[f64]) -> Result<Vec<f64>, VqcError> {
+        let z = self.readouts(x, theta)?;
+        Ok(z.iter()
+            .enumerate()
+            .map(|(c, &zc)| map_one(&self.cfg, c, zc).0)
+            .collect())
+    }
+
+    /// u with w^T du/dtheta and w^T du/dx, or an error naming the bad
+    /// argument.
+    pub fn try_vjp(&mut self, x: &[f64], theta: &[f64], w: &[f64]) -> Result<PolicyVjp, VqcError> {
+        crate::circuit::check_len("w", self.z.len(), w.len())?;
+        self.load_xh(x)?;
+        let mut u = vec![0.0; w.len()];
+        let mut dtheta = vec![0.0; self.circuit.n_params()];
+        let method = self.cfg.gradient_method();
+        let (cfg, circuit, ws, rng) = (&self.cfg, &self.circuit, &mut self.ws, &mut self.rng);
+        circuit.vjp_from_readouts(
+            ws,
+            method,
+            &self.xh,
+            theta,
+            cfg.shots,
+            rng,
+            &mut self.z,
+            |z, cot| {
+                for c in 0..z.len() {
+                    let (uc, du) = map_one(cfg, c, z[c]);
+                    u[c] = uc;
+                    cot[c] = w[c] * du;
+                }
+            },
+            &mut dtheta,
+            &mut self.dxh,
+        )?;
+        self.executions += method.executions(&self.circuit);
+        let mut dx = vec![0.0; x.len()];
+        for (i, &s) in self.cfg.encoded_states.iter().enumerate() {
+            dx[s] = self.dxh[i] / self.scale[i];
+        }
+        Ok(PolicyVjp { u, dtheta, dx })
+    }
+
+    /// u with the full Jacobians du/dtheta and du/dx (one backward sweep per
+    /// control with adjoint).
+    pub fn try_jacobian(&mut self, x: &[f64], theta: &[f64]) -> Result<PolicyJacobian, VqcError> {
+        self.load_xh(x)?;
+        let method = self.cfg.gradient_method();
+        let jac = self.circuit.jacobian(
+            &mut self.ws,
+            method,
+            &self.xh,
+            theta,
+            self.cfg.shots,
+            &mut self.rng,
+        )?;
+        self.executions += method.executions(&self.circuit);
+        let (u, du) = self.map_action(&jac.expvals);
+        let du_dtheta = jac
+            .d_params
+            .iter()
+            .zip(&du)
+            .map(|(row, d)| row.iter().map(|v| v * d).collect())
+            .collect();
+        let du_dx = jac
+            .d_x
+            .iter()
+            .zip(&du)
+            .map(|(row, d)| {
+                let mut full = vec![0.0; x.len()];
+                for (i, &s) in self.cfg.encoded_states.iter().enumerate() {
+                    full[s] = row[i] * d / self.scale[i];
+                }
+                full
+            })
+            .collect();
+        Ok(PolicyJacobian {
+            u,
+            du_dtheta,
+            du_dx,
+        })
+    }
+
+    /// The circuit drawn for state x and parameters theta (`qml.draw` style).
+    pub fn draw(
+        &self,
+        x: &[f64],
+        theta: &[f64],
+        decimals: Option<usize>,
+    ) -> Result<String, VqcError> {
+        let mut xh = vec![0.0; self.xh.len()];
+        self.normalise(x, &mut xh)?;
+        Ok(self.circuit.draw(&xh, theta, decimals)?)
+    }
+}
+
+/// The trait methods panic with the error message on a wrong length of x,
+/// theta or w or on non-finite values (programming errors of the caller);
+/// use [`VqcPolicy::try_act`] and [`VqcPolicy::try_vjp`] to get the error.
+impl Policy for VqcPolicy {
+    fn n_params(&self) -> usize {
+        self.circuit.n_params()
+    }
+
+    fn n_controls(&self) -> usize {
+        self.cfg.n_controls()
+    }
+
+    fn act(&mut self, x: &[f64], theta: &[f64]) -> Vec<f64> {
+        self.try_act(x, theta)
+            .unwrap_or_else(|e| panic!("VqcPolicy::act: {e}"))
+    }
+
+    fn vjp(&mut self, x: &[f64], theta: &[f64], w: &[f64]) -> PolicyVjp {
+        self.try_vjp(x, theta, w)
+            .unwrap_or_else(|e| panic!("VqcPolicy::vjp: {e}"))
+    }
+
+    fn executions(&self) -> u64 {
+        self.executions
+    }
+}

@@ -28,6 +28,7 @@ use crate::cost::QuadraticCost;
 use crate::mpc::{OnlineSettings, RecedingSettings};
 use crate::optim::OptimizerConfig;
 use crate::sensitivity::Differences;
+pub use crate::vqc::ActionMap;
 
 /// What can be wrong with an experiment.
 #[derive(Debug, thiserror::Error)]
@@ -89,17 +90,6 @@ pub enum Mode {
     Receding,
     /// The classical NMPC baseline (decision variables: the N controls).
     Classical,
-}
-
-/// From readout z in [-1, 1] to the control u in [u_min, u_max].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum ActionMap {
-    /// u = u_min + (z + 1)/2 (u_max - u_min) (default).
-    #[default]
-    Scale,
-    /// u = clip(z, u_min, u_max) (the paper's).
-    Clip,
 }
 
 /// Initial parameters theta_0 of each seed.

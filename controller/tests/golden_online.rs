@@ -11,139 +11,8 @@ use qimpc::mpc::{OnlineSettings, Problem, online};
 use qimpc::optim::{Clip, OptimizerConfig, Rule, Schedule};
 use qimpc::policy::Policy;
 use qimpc::sensitivity::FdSettings;
+use qimpc::vqc::{ActionMap, VqcConfig, VqcPolicy};
 use serde_json::Value;
-
-mod policy {
-    //! The golden cases' policy: encode (x - offset)/scale, the circuit,
-    //! then the action map.
-    use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, Workspace};
-    use qimpc::policy::{Policy, PolicyVjp};
-
-    pub struct Golden {
-        pub circuit: Circuit,
-        pub ws: Workspace,
-        pub encoded: Vec<usize>,
-        pub offset: Vec<f64>,
-        pub scale: Vec<f64>,
-        pub lo: Vec<f64>,
-        pub hi: Vec<f64>,
-        pub clip: bool,
-        pub n_states: usize,
-        pub calls: u64,
-    }
-
-    impl Golden {
-        #[allow(clippy::too_many_arguments)]
-        pub fn new(
-            qubits: usize,
-            encoding: Encoding,
-            encoded: Vec<usize>,
-            offset: Vec<f64>,
-            scale: Vec<f64>,
-            lo: Vec<f64>,
-            hi: Vec<f64>,
-            clip: bool,
-            n_states: usize,
-        ) -> Self {
-            let circuit = Circuit::new(&CircuitSpec {
-                n_qubits: qubits,
-                layers: 2,
-                encoding,
-                entangler: Entangler::Ring,
-                reupload: false,
-                n_inputs: encoded.len(),
-                readout_qubits: (0..lo.len()).collect(),
-            })
-            .unwrap();
-            let ws = circuit.workspace().unwrap();
-            Self {
-                circuit,
-                ws,
-                encoded,
-                offset,
-                scale,
-                lo,
-                hi,
-                clip,
-                n_states,
-                calls: 0,
-            }
-        }
-
-        fn xh(&self, x: &[f64]) -> Vec<f64> {
-            self.encoded
-                .iter()
-                .enumerate()
-                .map(|(k, &i)| (x[i] - self.offset[k]) / self.scale[k])
-                .collect()
-        }
-
-        pub fn map(&self, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
-            z.iter()
-                .enumerate()
-                .map(|(j, &z)| {
-                    let (lo, hi) = (self.lo[j], self.hi[j]);
-                    if self.clip {
-                        let inside = (lo..=hi).contains(&z);
-                        (z.clamp(lo, hi), if inside { 1.0 } else { 0.0 })
-                    } else {
-                        (lo + (z + 1.0) / 2.0 * (hi - lo), (hi - lo) / 2.0)
-                    }
-                })
-                .unzip()
-        }
-    }
-
-    impl Policy for Golden {
-        fn n_params(&self) -> usize {
-            self.circuit.n_params()
-        }
-        fn n_controls(&self) -> usize {
-            self.lo.len()
-        }
-        fn act(&mut self, x: &[f64], theta: &[f64]) -> Vec<f64> {
-            self.calls += 1;
-            let mut z = vec![0.0; self.lo.len()];
-            let xh = self.xh(x);
-            self.circuit
-                .expvals(&mut self.ws, &xh, theta, &mut z)
-                .unwrap();
-            self.map(&z).0
-        }
-        fn vjp(&mut self, x: &[f64], theta: &[f64], w: &[f64]) -> PolicyVjp {
-            self.calls += 1;
-            let m = self.lo.len();
-            let xh = self.xh(x);
-            let mut z = vec![0.0; m];
-            self.circuit
-                .expvals(&mut self.ws, &xh, theta, &mut z)
-                .unwrap();
-            let (u, dudz) = self.map(&z);
-            let cot: Vec<f64> = (0..m).map(|j| w[j] * dudz[j]).collect();
-            let mut dtheta = vec![0.0; theta.len()];
-            let mut dxh = vec![0.0; xh.len()];
-            self.circuit
-                .vjp(
-                    &mut self.ws,
-                    &xh,
-                    theta,
-                    &cot,
-                    &mut z,
-                    &mut dtheta,
-                    &mut dxh,
-                )
-                .unwrap();
-            let mut dx = vec![0.0; self.n_states];
-            for (k, &i) in self.encoded.iter().enumerate() {
-                dx[i] += dxh[k] / self.scale[k];
-            }
-            PolicyVjp { u, dtheta, dx }
-        }
-        fn executions(&self) -> u64 {
-            self.calls
-        }
-    }
-}
 
 fn golden() -> Value {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/golden/online.json");
@@ -334,19 +203,23 @@ fn online_mode_reproduces_the_pennylane_golden_trajectories() {
                     .unwrap()
             })
             .collect();
-        let encoding = serde_json::from_value(case["encoding"].clone()).unwrap();
-        let clip = case["action_map"] == "clip";
-        let mut policy = policy::Golden::new(
+        let mut cfg = VqcConfig::new(
             case["n_qubits"].as_u64().unwrap() as usize,
-            encoding,
             encoded,
-            vec_of(&case["offset"]),
-            vec_of(&case["scale"]),
             vec_of(&case["u_min"]),
             vec_of(&case["u_max"]),
-            clip,
-            states.len(),
         );
+        cfg.encoding = serde_json::from_value(case["encoding"].clone()).unwrap();
+        cfg.offset = vec_of(&case["offset"]);
+        cfg.scale = vec_of(&case["scale"]);
+        cfg.action_map = if case["action_map"] == "clip" {
+            ActionMap::Clip
+        } else {
+            ActionMap::Scale
+        };
+        assert_eq!(case["layers"], 2);
+        assert_eq!(case["entangler"], "ring");
+        let mut policy = VqcPolicy::new(cfg).unwrap();
         let x0 = vec_of(&case["x0"]);
         let mut plant_model = FnModel::new(p.step, x0.clone(), p.states, p.controls);
         let mut pred_model = FnModel::new(p.step, x0.clone(), p.states, p.controls);
@@ -391,7 +264,7 @@ fn online_mode_reproduces_the_pennylane_golden_trajectories() {
                 &vec_of(&want["u"]),
                 tol,
             );
-            let (u_from_z, _) = policy.map(&vec_of(&want["z"]));
+            let (u_from_z, _) = policy.map_action(&vec_of(&want["z"]));
             assert_close(&format!("{id} step {k} map(z)"), &rec.u, &u_from_z, tol);
             assert_close(
                 &format!("{id} step {k} x_next"),

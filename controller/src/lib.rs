@@ -8,6 +8,7 @@
 //!   communication step of a plant, with save/restore).
 //! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
 //! - [`policy`]: the differentiable policy interface the loops train.
+//! - [`classical`]: the classical NMPC baseline (Gauss-Newton SQP, Clarabel).
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
 //! - [`optim`]: SGD with momentum, Adam, RMSprop (as PennyLane), schedules, clipping.
 //! - [`mpc`]: the `online` and `receding` loops.
@@ -21,6 +22,7 @@
 #![deny(missing_docs)]
 
 pub mod circuit;
+pub mod classical;
 pub mod cost;
 pub mod experiment;
 pub mod model;

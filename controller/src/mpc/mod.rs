@@ -11,6 +11,7 @@
 
 pub mod online;
 pub mod receding;
+pub mod runner;
 
 pub use online::{OnlineSettings, online};
 pub use receding::{RecedingSettings, receding};

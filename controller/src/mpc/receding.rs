@@ -47,6 +47,10 @@ pub struct RecedingSettings {
     /// (theta itself is always warm-started). Default false.
     #[serde(default)]
     pub reset_optimizer: bool,
+    /// Optimiser steps at the first control step instead of `iterations`
+    /// (an initial solve from theta_0; 0: `iterations`). Default 0.
+    #[serde(default)]
+    pub warmup_iterations: usize,
 }
 
 fn ten() -> usize {
@@ -63,6 +67,7 @@ impl Default for RecedingSettings {
             iterations: 10,
             terminal_weight: 1.0,
             reset_optimizer: false,
+            warmup_iterations: 0,
         }
     }
 }
@@ -197,9 +202,14 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
             opt.reset();
         }
         let (mut loss, mut grad) = (f64::NAN, vec![0.0; out.theta.len()]);
-        if settings.iterations > 0 {
+        let iterations = if k == 0 && settings.warmup_iterations > 0 {
+            settings.warmup_iterations
+        } else {
+            settings.iterations
+        };
+        if iterations > 0 {
             let snapshot = model.save().map_err(model_err(k))?;
-            for _ in 0..settings.iterations {
+            for _ in 0..iterations {
                 model.restore(&snapshot).map_err(model_err(k))?;
                 let (j, g) =
                     horizon_gradient(model, policy, &x, &u_prev, &out.theta, problem, settings)

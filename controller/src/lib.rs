@@ -11,11 +11,28 @@
 //! - [`policy`]: the differentiable policy interface the loops train.
 //! - [`classical`]: the classical NMPC baseline (Gauss-Newton SQP, Clarabel).
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
+//! - [`optim`]: SGD with momentum, Adam, RMSprop (as PennyLane), schedules, clipping.
+//! - [`mpc`]: the `online` and `receding` loops.
+//! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
+//! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
+//! - [`sim`]: the state-vector simulator (2^n amplitudes, qubit 0 = most
+//!   significant bit) and its gate kernels.
+//! - [`circuit`]: the variational circuit, its gradients and its drawing.
+//! - [`shots`]: shot counts from Hoeffding's bound.
+//! - [`vqc`]: the VQC policy (normalisation, action maps, chain rule).
 #![deny(missing_docs)]
 
+pub mod circuit;
 pub mod classical;
 pub mod cost;
+pub mod experiment;
 pub mod fmu_model;
 pub mod model;
+pub mod mpc;
+pub mod optim;
 pub mod policy;
+pub mod report;
 pub mod sensitivity;
+pub mod shots;
+pub mod sim;
+pub mod vqc;

@@ -19,15 +19,16 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::Context as _;
-use qimpc::classical::experiments::{Experiment, IDS};
-use qimpc::classical::{Nmpc, NmpcSettings, closed_loop};
-use qimpc::cost::QuadraticCost;
-use qimpc::fmu_model::{FmuModel, FmuModelOptions};
-use qimpc::model::Model;
 use std::sync::Arc;
 
+use anyhow::Context as _;
 use fmu::host::Fmu;
+use qimpc::classical::experiments::{Experiment, IDS};
+use qimpc::cost::QuadraticCost;
+use qimpc::experiment::{ActionMap, Experiment as Config, Mode as LoopMode};
+use qimpc::fmu_model::{FmuModel, FmuModelOptions};
+use qimpc::mpc::runner::{Plan, PlantInfo, run_seeds};
+use qimpc::report::SeedRun;
 use serde::Serialize;
 
 /// Flags of `report`.
@@ -45,15 +46,17 @@ pub struct Args {
     /// Modes to run, comma separated (default: all).
     #[arg(long, value_delimiter = ',', value_enum)]
     pub modes: Vec<Mode>,
-    /// Prediction horizon N of the horizon modes (receding, classical).
-    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..=200))]
-    pub horizon: u64,
+    /// Prediction horizon N of the horizon modes (receding, classical);
+    /// default: each experiment's `receding.horizon`.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=200))]
+    pub horizon: Option<u64>,
     /// Plants: `fmu` (the plant FMUs `<models>/<id>.fmu`, as `cargo xtask
     /// fmus` writes them) or `euler` (the closed-form explicit-Euler maps of
     /// spec/plants.md, no FMU needed).
     #[arg(long, value_enum, default_value = "fmu")]
     pub plants: Plants,
-    /// Folder of the plant FMUs (with `--plants fmu`).
+    /// Folder of the experiment configs `<id>.toml` and (with `--plants
+    /// fmu`) the plant FMUs `<id>.fmu`.
     #[arg(long, default_value = "models")]
     pub models: PathBuf,
     /// Relative threshold of "first step within": the first k with
@@ -71,28 +74,94 @@ pub enum Plants {
     Euler,
 }
 
-/// One experiment and its plant.
+/// One experiment: the spec's plant data, its config and its plant.
 struct Setup {
+    /// The plant as spec/plants.md gives it (names, bounds, cost, x_0).
     exp: Experiment,
+    /// `models/<id>.toml`: the policy, optimisers and horizons of the modes.
+    config: Config,
+    /// The plant's description for the runner.
+    info: PlantInfo,
     /// The opened FMU (with `--plants fmu`).
     fmu: Option<Arc<Fmu>>,
 }
 
-impl Setup {
-    fn fmu_model(&self, fmu: &Arc<Fmu>) -> anyhow::Result<FmuModel> {
-        FmuModel::new(
-            fmu,
-            self.exp.states,
-            self.exp.controls,
-            FmuModelOptions::default(),
-        )
-        .with_context(|| format!("{}: cannot instantiate the FMU", self.exp.id))
+fn fmu_model(fmu: &Arc<Fmu>, exp: &Experiment) -> Result<FmuModel, qimpc::model::ModelError> {
+    FmuModel::new(fmu, exp.states, exp.controls, FmuModelOptions::default())
+}
+
+/// The runner's view of a plant FMU: names, bounds and nominals from its
+/// model description and one instance of it.
+fn fmu_info(fmu: &Arc<Fmu>, exp: &Experiment) -> anyhow::Result<PlantInfo> {
+    let m =
+        fmu_model(fmu, exp).with_context(|| format!("{}: cannot instantiate the FMU", exp.id))?;
+    let md = fmu.description();
+    let de = md.default_experiment.clone().unwrap_or_default();
+    let h = m.step_size();
+    let t0 = de.start_time.unwrap_or(0.0);
+    let steps = de.stop_time.map(|t1| ((t1 - t0) / h).round() as usize);
+    let u_start = exp
+        .controls
+        .iter()
+        .map(|c| match md.variable(c).and_then(|v| v.start.clone()) {
+            Some(fmu::desc::Value::Real(v)) => v,
+            _ => 0.0,
+        })
+        .collect();
+    Ok(PlantInfo {
+        id: exp.id.to_string(),
+        states: exp.states.iter().map(|s| s.to_string()).collect(),
+        controls: exp.controls.iter().map(|s| s.to_string()).collect(),
+        bounds: m
+            .control_bounds()
+            .iter()
+            .map(|(a, b)| (Some(*a), Some(*b)))
+            .collect(),
+        x_nominal: m.state_nominals().to_vec(),
+        u_nominal: m.control_nominals().to_vec(),
+        u_start,
+        steps,
+        step_size: Some(h),
+        start_time: t0,
+    })
+}
+
+/// The runner's view of a closed-form plant.
+fn euler_info(exp: &Experiment) -> PlantInfo {
+    PlantInfo {
+        id: exp.id.to_string(),
+        states: exp.states.iter().map(|s| s.to_string()).collect(),
+        controls: exp.controls.iter().map(|s| s.to_string()).collect(),
+        bounds: exp
+            .u_min
+            .iter()
+            .zip(&exp.u_max)
+            .map(|(a, b)| (Some(*a), Some(*b)))
+            .collect(),
+        x_nominal: vec![1.0; exp.states.len()],
+        u_nominal: vec![1.0; exp.controls.len()],
+        u_start: vec![0.0; exp.controls.len()],
+        steps: Some(exp.steps),
+        step_size: Some(exp.dt),
+        start_time: 0.0,
     }
 }
 
 /// The modes compared in the report.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum, Serialize)]
 pub enum Mode {
+    /// The paper's Algorithm 1 with its action map, clip(z, u_min, u_max).
+    #[value(name = "online+clip")]
+    #[serde(rename = "online+clip")]
+    OnlineClip,
+    /// Algorithm 1 with the scale action map.
+    #[value(name = "online+scale")]
+    #[serde(rename = "online+scale")]
+    OnlineScale,
+    /// Receding-horizon QI-MPC (the experiment's action map).
+    #[value(name = "receding")]
+    #[serde(rename = "receding")]
+    Receding,
     /// Classical NMPC (Gauss-Newton SQP, Clarabel).
     #[value(name = "classical")]
     #[serde(rename = "classical")]
@@ -101,10 +170,18 @@ pub enum Mode {
 
 impl Mode {
     /// Every mode, in table order.
-    const ALL: [Mode; 1] = [Mode::Classical];
+    const ALL: [Mode; 4] = [
+        Mode::OnlineClip,
+        Mode::OnlineScale,
+        Mode::Receding,
+        Mode::Classical,
+    ];
 
     fn name(self) -> &'static str {
         match self {
+            Mode::OnlineClip => "online+clip",
+            Mode::OnlineScale => "online+scale",
+            Mode::Receding => "receding",
             Mode::Classical => "classical",
         }
     }
@@ -165,6 +242,8 @@ impl Stat {
 struct Row {
     experiment: String,
     mode: &'static str,
+    /// Horizon N (horizon modes only).
+    horizon: Option<usize>,
     j_cl: Stat,
     final_error: Stat,
     /// Mean over the seeds that got within; `within_seeds` says how many.
@@ -236,6 +315,7 @@ fn row(exp: &Experiment, mode: Mode, seeds: Vec<SeedFigures>) -> Row {
     Row {
         experiment: exp.id.to_string(),
         mode: mode.name(),
+        horizon: None,
         j_cl: col(&|s| s.j_cl),
         final_error: col(&|s| s.final_error),
         first_within: (!within.is_empty()).then(|| Stat::of(&within)),
@@ -248,40 +328,83 @@ fn row(exp: &Experiment, mode: Mode, seeds: Vec<SeedFigures>) -> Row {
     }
 }
 
-/// The classical NMPC on `plant`, predicting with `model` (the seed does
-/// not enter: the method is deterministic).
-fn run_classical<P: Model, M: Model>(
-    exp: &Experiment,
-    plant: &mut P,
-    model: &mut M,
-    horizon: usize,
-) -> anyhow::Result<Trajectory> {
-    let settings = NmpcSettings {
-        horizon,
-        ..NmpcSettings::default()
+/// The experiment's config set to `mode`, resolved against the plant.
+fn plan(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<Plan> {
+    let mut cfg = setup.config.clone();
+    cfg.mode = match mode {
+        Mode::OnlineClip | Mode::OnlineScale => LoopMode::Online,
+        Mode::Receding => LoopMode::Receding,
+        Mode::Classical => LoopMode::Classical,
     };
-    let mut nmpc = Nmpc::new(settings, exp.cost.clone(), &exp.u_min, &exp.u_max)
-        .with_context(|| format!("{}: classical settings", exp.id))?;
-    let run = closed_loop(&mut nmpc, plant, model, exp.steps);
-    Ok(Trajectory {
-        states: run.states,
-        controls: run.controls,
-        stage_costs: run.stage_costs,
-        step_seconds: run.step_seconds,
-        failure: run.failure.map(|e| e.to_string()),
-    })
+    match mode {
+        Mode::OnlineClip => cfg.policy.map = ActionMap::Clip,
+        Mode::OnlineScale => cfg.policy.map = ActionMap::Scale,
+        Mode::Receding | Mode::Classical => {}
+    }
+    if let Some(h) = args.horizon {
+        cfg.receding.horizon = h as usize;
+    }
+    let id = &setup.exp.id;
+    let plan = Plan::new(cfg, setup.info.clone())
+        .with_context(|| format!("{}/{id}.toml", args.models.display()))?;
+    // Every mode is scored on the cost of spec/plants.md.
+    if plan.resolved.cost != setup.exp.cost {
+        anyhow::bail!(
+            "{}/{id}.toml: its stage cost {:?} is not the one of spec/plants.md {:?}",
+            args.models.display(),
+            plan.resolved.cost,
+            setup.exp.cost
+        );
+    }
+    if plan.problem.steps != setup.exp.steps {
+        anyhow::bail!(
+            "{id}: {} control steps, spec/plants.md has {}",
+            plan.problem.steps,
+            setup.exp.steps
+        );
+    }
+    Ok(plan)
 }
 
-fn run_mode(setup: &Setup, mode: Mode, _seed: u64, args: &Args) -> anyhow::Result<Trajectory> {
-    let exp = &setup.exp;
-    let horizon = args.horizon as usize;
-    match (&setup.fmu, mode) {
-        (Some(fmu), Mode::Classical) => {
-            let (mut plant, mut model) = (setup.fmu_model(fmu)?, setup.fmu_model(fmu)?);
-            run_classical(exp, &mut plant, &mut model, horizon)
-        }
-        (None, Mode::Classical) => run_classical(exp, &mut exp.model(), &mut exp.model(), horizon),
+/// One seed's outcome as a trajectory.
+fn trajectory(exp: &Experiment, run: SeedRun) -> Trajectory {
+    let o = run.outcome;
+    let x0 = if o.x0.is_empty() {
+        exp.x0.clone()
+    } else {
+        o.x0
+    };
+    Trajectory {
+        states: std::iter::once(x0)
+            .chain(o.records.iter().map(|r| r.x_next.clone()))
+            .collect(),
+        controls: o.records.iter().map(|r| r.u.clone()).collect(),
+        stage_costs: o.records.iter().map(|r| r.stage_cost).collect(),
+        step_seconds: o.records.iter().map(|r| r.wall_seconds).collect(),
+        failure: o.error.map(|e| e.to_string()),
     }
+}
+
+/// Runs seeds 0..K of `mode` (in parallel), each on its own plant and
+/// prediction-model instances.
+fn run_mode(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<(Vec<Trajectory>, usize)> {
+    let plan = plan(setup, mode, args)?;
+    let horizon = plan.experiment.receding.horizon;
+    let exp = &setup.exp;
+    let seeds = args.seeds as usize;
+    let runs = match &setup.fmu {
+        Some(fmu) => run_seeds(
+            &plan,
+            seeds,
+            |_| Ok((fmu_model(fmu, exp)?, fmu_model(fmu, exp)?)),
+            &|| {},
+        ),
+        None => run_seeds(&plan, seeds, |_| Ok((exp.model(), exp.model())), &|| {}),
+    };
+    Ok((
+        runs.into_iter().map(|r| trajectory(exp, r)).collect(),
+        horizon,
+    ))
 }
 
 fn fmt_stat(s: &Stat, digits: usize) -> String {
@@ -307,6 +430,9 @@ fn table(rows: &[Row], seeds: u64, within: f64) -> String {
             .as_ref()
             .map_or("–".to_string(), |s| fmt_stat(s, 2));
         let mut mode = r.mode.to_string();
+        if let Some(n) = r.horizon {
+            let _ = write!(mode, " (N = {n})");
+        }
         if r.failed_seeds > 0 {
             let _ = write!(mode, " (failed: {}/{seeds} seeds)", r.failed_seeds);
         }
@@ -336,7 +462,6 @@ fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
 #[derive(Serialize)]
 struct ReportJson<'a> {
     seeds: u64,
-    horizon: u64,
     within: f64,
     plants: String,
     modes: Vec<&'static str>,
@@ -364,8 +489,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     IDS.join(", ")
                 )
             })?;
-            let fmu = match args.plants {
-                Plants::Euler => None,
+            let toml = args.models.join(format!("{id}.toml"));
+            let config = Config::load(&toml)?;
+            let (fmu, info) = match args.plants {
+                Plants::Euler => (None, euler_info(&exp)),
                 Plants::Fmu => {
                     let path = args.models.join(format!("{id}.fmu"));
                     if !path.is_file() {
@@ -377,10 +504,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     }
                     let fmu = Fmu::open(&path)
                         .with_context(|| format!("cannot open {}", path.display()))?;
-                    Some(fmu)
+                    let info = fmu_info(&fmu, &exp)?;
+                    (Some(fmu), info)
                 }
             };
-            Ok(Setup { exp, fmu })
+            Ok(Setup {
+                exp,
+                config,
+                info,
+                fmu,
+            })
         })
         .collect::<anyhow::Result<_>>()?;
     let mut modes = if args.modes.is_empty() {
@@ -399,18 +532,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let exp = &setup.exp;
         let mut per_mode = Vec::new();
         for &mode in &modes {
-            let mut trajectories = Vec::new();
+            let started = Instant::now();
+            let (trajectories, horizon) = run_mode(setup, mode, &args)?;
             let mut seeds = Vec::new();
-            for seed in 0..args.seeds {
-                let tr = run_mode(setup, mode, seed, &args)?;
+            for (seed, tr) in trajectories.iter().enumerate() {
                 if let Some(f) = &tr.failure {
                     any_failed = true;
                     eprintln!("warning: {} {} seed {seed}: {f}", exp.id, mode.name());
                 }
-                seeds.push(figures(exp, seed, &tr, args.within));
-                trajectories.push(tr);
+                seeds.push(figures(exp, seed as u64, tr, args.within));
             }
-            rows.push(row(exp, mode, seeds));
+            eprintln!(
+                "{} {}: {:.1} s",
+                exp.id,
+                mode.name(),
+                started.elapsed().as_secs_f64()
+            );
+            let mut r = row(exp, mode, seeds);
+            r.horizon = matches!(mode, Mode::Receding | Mode::Classical).then_some(horizon);
+            rows.push(r);
             per_mode.push((mode.name(), trajectories));
         }
         let svg = plot::side_by_side(exp, &per_mode);
@@ -428,7 +568,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mode_names: Vec<&'static str> = modes.iter().map(|m| m.name()).collect();
     let json = ReportJson {
         seeds: args.seeds,
-        horizon: args.horizon,
         within: args.within,
         plants: plants_text.clone(),
         modes: mode_names.clone(),
@@ -448,13 +587,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let _ = writeln!(
         md,
         "Regenerate with `cargo xtask fmus && cargo run --release -p qimpc --bin \
-         qimpc-cosim -- report` (this run: {total:.1} s). Modes: {}. Seeds 0..{}; \
-         horizon N = {} for the horizon modes. Plants: {plants_text}, at their default \
-         starts and parameters (straight road), explicit Euler with one substep per \
-         control step.\n",
+         qimpc-cosim -- report` (this run: {total:.1} s). Modes: {}. Seeds 0..{} \
+         (the seed draws the circuit's initial parameters; the classical mode is \
+         deterministic). Settings of each experiment: `{}/<id>.toml` (horizon N as \
+         shown{}). Plants: {plants_text}, at their default starts and parameters \
+         (straight road), explicit Euler with one substep per control step.\n",
         mode_names.join(", "),
-        args.seeds,
+        args.seeds - 1,
+        args.models.display(),
         args.horizon
+            .map_or(String::new(), |h| format!(", set by --horizon {h}")),
     );
     md.push_str(&table(&rows, args.seeds, args.within));
     let _ = writeln!(

@@ -160,7 +160,7 @@ where
     let mut chart = ChartBuilder::on(area)
         .margin(8)
         .caption(format!("{mode}: {}", p.title), ("sans-serif", 14))
-        .x_label_area_size(28)
+        .x_label_area_size(36)
         .y_label_area_size(48)
         .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))?;
     chart

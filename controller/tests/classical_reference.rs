@@ -322,3 +322,30 @@ fn model_failure_is_reported_with_its_step_and_keeps_the_data() {
     assert_eq!(run.controls.len(), 3);
     assert_eq!(run.states.len(), 4);
 }
+
+#[test]
+fn qp_failure_is_an_error_with_step_and_status() {
+    // A model whose sensitivity overflows the QP (B = 1e200: H = inf) at
+    // the third control step; the first two steps are ordinary.
+    let cost = quadratic(&[0.5], &[1.0], &[0.1], &[0.0], &[1.0]);
+    let gain = |x: &[f64]| if x[0] > 0.1 { 1e200 } else { 1.0 };
+    let f = move |x: &[f64], u: &[f64]| vec![0.5 * x[0] + 0.1 * gain(x) * u[0]];
+    let mut plant = FnModel::new(f, vec![0.0], &["x"], &["u"]);
+    let mut prediction = FnModel::new(f, vec![0.0], &["x"], &["u"]);
+    let settings = NmpcSettings {
+        horizon: 3,
+        ..NmpcSettings::default()
+    };
+    let mut nmpc = Nmpc::new(settings, cost, &[-1.0], &[1.0]).unwrap();
+    let run = closed_loop(&mut nmpc, &mut plant, &mut prediction, 5);
+    let Some(err @ ClassicalError::Qp { step, status, .. }) = &run.failure else {
+        panic!("expected a QP failure, got {:?}", run.failure);
+    };
+    assert!(*step >= 1, "{err}");
+    assert!(status.to_string().contains("not finite"), "{err}");
+    let text = err.to_string();
+    assert!(text.contains(&format!("control step {step}")) && text.contains("solver status"));
+    // The steps before the failure are kept.
+    assert_eq!(run.controls.len(), *step);
+    assert_eq!(run.states.len(), step + 1);
+}

@@ -16,7 +16,7 @@ use crate::sensitivity::{Differences, FdSettings, linearize};
 pub struct NmpcSettings {
     /// Prediction horizon N, control steps (default 20).
     pub horizon: usize,
-    /// Most SQP iterations per control step (default 25).
+    /// Most SQP iterations (QPs) per control step (default 25).
     pub max_iterations: usize,
     /// Converged when the accepted step, in scaled controls u_j / s_j, is
     /// below this in the max norm (default 1e-6).
@@ -108,7 +108,8 @@ pub enum SolveStatus {
 pub struct ControlStep {
     /// The control to apply, u_0 of the solution (inside the bounds).
     pub u: Vec<f64>,
-    /// SQP iterations taken (QPs solved).
+    /// SQP iterations taken (QPs solved; 0 when the warm start already
+    /// passed the first-order test).
     pub iterations: usize,
     /// The horizon cost J(U) of the solution on the prediction model.
     pub cost: f64,
@@ -368,7 +369,6 @@ impl Nmpc {
                 .linearized_rollout(model, x0, &u, u_prev)
                 .map_err(model_err)?;
             cost = ro.cost;
-            iterations += 1;
             let (h, g) = self.condense(&ro, &u, u_prev, n, m);
             // Scaled variables v_i = u_i / s_i.
             let mut hv = DMatrix::from_fn(nv, nv, |i, j| h[(i, j)] * scale[i] * scale[j]);
@@ -382,6 +382,19 @@ impl Nmpc {
             let ub: Vec<f64> = (0..nv)
                 .map(|i| ((self.u_max[i % m] - u[i]) / scale[i]).max(0.0))
                 .collect();
+            // Cheap first-order test before the QP: the projected
+            // diagonal-Newton step -g_i / H_ii clipped to the box. It is zero
+            // exactly at a KKT point; below the tolerance, the QP would only
+            // confirm convergence.
+            let diag_step = (0..nv).fold(0.0f64, |acc, i| {
+                let d = -gv[i] / hv[(i, i)].max(f64::MIN_POSITIVE);
+                acc.max(d.clamp(lb[i], ub[i]).abs())
+            });
+            if diag_step < s.tolerance {
+                status = SolveStatus::Converged;
+                break;
+            }
+            iterations += 1;
             let dv = solve_box_qp(&hv, &gv, &lb, &ub).map_err(|status| ClassicalError::Qp {
                 step,
                 iteration: iterations - 1,

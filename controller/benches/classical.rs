@@ -5,10 +5,14 @@
 //! Each plant is first driven 10 steps in closed loop so that the step
 //! measured is a warm-started one from a state in the middle of the run, as
 //! in every step of a run but the first; `cold` measures the first step
-//! (no warm start) too.
+//! (no warm start) too. When the plant FMUs have been built into
+//! `models/` (`cargo xtask fmus`), `<id>/fmu-warm` measures the same warm
+//! step with the FMU as the prediction model (save/restore, `set_state`
+//! through the `<state>_start` parameters).
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use qimpc::classical::{Nmpc, NmpcSettings, experiments::Experiment};
+use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::model::Model;
 
 fn control_step(c: &mut Criterion) {
@@ -42,6 +46,26 @@ fn control_step(c: &mut Criterion) {
             b.iter_batched(
                 || nmpc.clone(),
                 |mut nmpc| nmpc.control(&mut model, &x, &u).unwrap(),
+                BatchSize::SmallInput,
+            )
+        });
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../models")
+            .join(format!("{}.fmu", e.id));
+        if !path.is_file() {
+            eprintln!(
+                "note: {} not built, no FMU benchmark (cargo xtask fmus)",
+                path.display()
+            );
+            continue;
+        }
+        let fmu = fmu::host::Fmu::open(&path).unwrap();
+        let mut fmu_model =
+            FmuModel::new(&fmu, e.states, e.controls, FmuModelOptions::default()).unwrap();
+        group.bench_function(format!("{}/fmu-warm", e.id), |b| {
+            b.iter_batched(
+                || nmpc.clone(),
+                |mut nmpc| nmpc.control(&mut fmu_model, &x, &u).unwrap(),
                 BatchSize::SmallInput,
             )
         });

@@ -91,3 +91,13 @@ fn double_pendulum_fmu_within_one_percent_of_casadi() {
 fn vehicle_fmu_within_one_percent_of_casadi_at_n10() {
     check("vehicle", 10, 2.33180);
 }
+
+#[test]
+fn pendulum_fmu_within_one_percent_of_casadi_at_n10() {
+    check("pendulum", 10, 128.322);
+}
+
+#[test]
+fn tracking_fmu_within_one_percent_of_casadi() {
+    check("tracking", 20, 2.63008);
+}

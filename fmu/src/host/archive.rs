@@ -196,6 +196,54 @@ impl Fmu {
     }
 }
 
+/// The platforms an FMU (archive or folder) has binaries for, as fmpy's
+/// `supported_platforms` lists them: the folders under `binaries/` holding a
+/// file, and `c-code` when `sources/` has a `.c` file. Nothing is unpacked.
+pub fn platforms(path: &Path) -> Result<Vec<String>, Error> {
+    let names: Vec<String> = if path.is_dir() {
+        let mut names = vec![];
+        let mut stack = vec![PathBuf::new()];
+        while let Some(rel) = stack.pop() {
+            let dir = path.join(&rel);
+            for e in fs::read_dir(&dir).map_err(|e| io_err(&dir, e))? {
+                let e = e.map_err(|e| io_err(&dir, e))?;
+                let r = rel.join(e.file_name());
+                if e.path().is_dir() {
+                    stack.push(r);
+                } else {
+                    names.push(r.to_string_lossy().replace('\\', "/"));
+                }
+            }
+        }
+        names
+    } else {
+        let file = fs::File::open(path).map_err(|e| io_err(path, e))?;
+        let zip = zip::ZipArchive::new(file).map_err(|e| Error::Archive {
+            path: path.to_path_buf(),
+            entry: None,
+            message: e.to_string(),
+        })?;
+        zip.file_names().map(str::to_string).collect()
+    };
+    let mut out: Vec<String> = vec![];
+    if names
+        .iter()
+        .any(|n| n.starts_with("sources/") && n.ends_with(".c"))
+    {
+        out.push("c-code".into());
+    }
+    for n in &names {
+        let parts: Vec<&str> = n.split('/').collect();
+        if parts.len() == 3 && parts[0] == "binaries" && !parts[2].is_empty() {
+            let p = parts[1].to_string();
+            if !out.contains(&p) {
+                out.push(p);
+            }
+        }
+    }
+    Ok(out)
+}
+
 fn io_err(path: impl Into<PathBuf>, source: io::Error) -> Error {
     Error::Io {
         path: path.into(),

@@ -536,6 +536,43 @@ impl Instance {
         }
     }
 
+    /// `fmi2SetReal` on raw value references (inside the crate only).
+    pub(crate) fn set_real_vrs(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), Error> {
+        debug_assert_eq!(vrs.len(), values.len());
+        let f = self.fns().set_real;
+        let mut raw = self.inner.lock();
+        self.usable(&raw, "fmi2SetReal", false)?;
+        // SAFETY: live component; both arrays have `len` elements.
+        let s = unsafe { f(raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check(&mut raw, "fmi2SetReal", s)
+    }
+
+    /// `fmi2SetInteger` on raw value references (inside the crate only).
+    pub(crate) fn set_integer_vrs(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), Error> {
+        debug_assert_eq!(vrs.len(), values.len());
+        let f = self.fns().set_integer;
+        let mut raw = self.inner.lock();
+        self.usable(&raw, "fmi2SetInteger", false)?;
+        // SAFETY: live component; both arrays have `len` elements.
+        let s = unsafe { f(raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check(&mut raw, "fmi2SetInteger", s)
+    }
+
+    /// `fmi2SetBoolean` on raw value references (inside the crate only).
+    pub(crate) fn set_boolean_vrs(
+        &mut self,
+        vrs: &[u32],
+        values: &[fmi2Boolean],
+    ) -> Result<(), Error> {
+        debug_assert_eq!(vrs.len(), values.len());
+        let f = self.fns().set_boolean;
+        let mut raw = self.inner.lock();
+        self.usable(&raw, "fmi2SetBoolean", false)?;
+        // SAFETY: live component; both arrays have `len` elements.
+        let s = unsafe { f(raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check(&mut raw, "fmi2SetBoolean", s)
+    }
+
     /// `fmi2SetReal` through pre-resolved handles.
     pub fn set_real(&mut self, refs: &Refs<f64>, values: &[f64]) -> Result<(), Error> {
         self.own(refs)?;

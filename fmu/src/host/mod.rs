@@ -31,11 +31,15 @@ mod archive;
 mod instance;
 mod library;
 mod logger;
+mod simulate;
+mod table;
 
 use std::path::PathBuf;
 
-pub use archive::{Fmu, OpenOptions};
+pub use archive::{Fmu, OpenOptions, platforms};
 pub use instance::{FmuState, Instance, InstanceOptions, Refs, StepOutcome};
+pub use simulate::{InputTable, SimulateOptions, SimulationResult, simulate};
+pub use table::{read_csv, write_csv};
 
 use crate::abi::fmi2Status;
 use crate::desc::DescError;
@@ -179,6 +183,14 @@ pub enum Error {
         /// The variable.
         name: String,
         /// What is wrong with the value.
+        message: String,
+    },
+    /// A CSV table cannot be read.
+    #[error("{path}: {message}")]
+    Table {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
         message: String,
     },
     /// A slice has the wrong length for the handles.

@@ -1,12 +1,173 @@
-//! `qimpc-cosim info` (not yet built).
+//! `qimpc-cosim info`: what an FMU declares, laid out like `fmpy info`.
 
+use std::fmt::Write as _;
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use anyhow::Context;
+use fmu::desc::{Causality, ModelDescription};
 
 /// Flags of `info`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+#[command(after_help = "\
+Reads only modelDescription.xml and the archive listing: nothing is unpacked \
+or loaded. Prints the model, its Co-Simulation capabilities, the default \
+experiment and the variables with causality, start value, unit and bounds.
+
+Example:
+  qimpc-cosim info models/room.fmu")]
+pub struct Args {
+    /// The FMU: a .fmu archive or an extracted folder.
+    pub fmu: PathBuf,
+    /// List the variables of every causality (default: parameters, inputs, outputs).
+    #[arg(long)]
+    pub all: bool,
+}
+
+fn opt<T: std::fmt::Display>(v: &Option<T>) -> String {
+    v.as_ref().map(|v| v.to_string()).unwrap_or_default()
+}
+
+/// The text `info` prints.
+pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String {
+    let mut s = String::new();
+    let mut types = vec![];
+    if md.has_model_exchange {
+        types.push("Model Exchange");
+    }
+    types.push("Co-Simulation");
+    let _ = writeln!(s, "\nModel Info\n");
+    let rows: [(&str, String); 10] = [
+        ("FMI Version", md.fmi_version.clone()),
+        ("FMI Type", types.join(", ")),
+        ("Model Name", md.model_name.clone()),
+        ("Description", opt(&md.description)),
+        ("Platforms", platforms.join(", ")),
+        (
+            "Continuous States",
+            md.number_of_continuous_states.to_string(),
+        ),
+        ("Event Indicators", opt(&md.number_of_event_indicators)),
+        ("Variables", md.variables.len().to_string()),
+        ("Generation Tool", opt(&md.generation_tool)),
+        ("Generation Date", opt(&md.generation_date_and_time)),
+    ];
+    for (k, v) in rows {
+        let _ = writeln!(s, "  {k:<18} {v}");
+    }
+
+    let cs = &md.co_simulation;
+    let _ = writeln!(s, "\nCo-Simulation\n");
+    let caps: [(&str, String); 11] = [
+        ("Model Identifier", cs.model_identifier.clone()),
+        ("GUID", md.guid.clone()),
+        (
+            "Variable Step Size",
+            cs.can_handle_variable_communication_step_size.to_string(),
+        ),
+        (
+            "Get/Set FMU State",
+            cs.can_get_and_set_fmu_state.to_string(),
+        ),
+        ("Serialize State", cs.can_serialize_fmu_state.to_string()),
+        (
+            "Dir. Derivatives",
+            cs.provides_directional_derivative.to_string(),
+        ),
+        ("Interpolate Inputs", cs.can_interpolate_inputs.to_string()),
+        (
+            "Output Der. Order",
+            cs.max_output_derivative_order.to_string(),
+        ),
+        ("Asynchronous", cs.can_run_asynchronuously.to_string()),
+        (
+            "Once per Process",
+            cs.can_be_instantiated_only_once_per_process.to_string(),
+        ),
+        ("Execution Tool", cs.needs_execution_tool.to_string()),
+    ];
+    for (k, v) in caps {
+        let _ = writeln!(s, "  {k:<18} {v}");
+    }
+    if let Some(reason) = &md.schema_fallback {
+        let _ = writeln!(
+            s,
+            "  (read leniently: fmi-schema refused the raw description: {reason})"
+        );
+    }
+
+    if let Some(ex) = &md.default_experiment {
+        let _ = writeln!(s, "\nDefault Experiment\n");
+        for (k, v) in [
+            ("Start Time", ex.start_time),
+            ("Stop Time", ex.stop_time),
+            ("Tolerance", ex.tolerance),
+            ("Step Size", ex.step_size),
+        ] {
+            if let Some(v) = v {
+                let _ = writeln!(s, "  {k:<18} {v}");
+            }
+        }
+    }
+
+    let shown: &[Causality] = if all {
+        &[
+            Causality::Parameter,
+            Causality::CalculatedParameter,
+            Causality::Input,
+            Causality::Output,
+            Causality::Local,
+            Causality::Independent,
+        ]
+    } else {
+        &[Causality::Parameter, Causality::Input, Causality::Output]
+    };
+    let names: Vec<&str> = shown.iter().map(|c| c.name()).collect();
+    let _ = writeln!(s, "\nVariables ({})\n", names.join(", "));
+    let _ = writeln!(
+        s,
+        "  {:<18} {:<12} {:<8} {:>23}  {:<8} {:>10} {:>10}  Description",
+        "Name", "Causality", "Type", "Start Value", "Unit", "Min", "Max"
+    );
+    for v in md.variables.iter().filter(|v| shown.contains(&v.causality)) {
+        let mut name = v.name.clone();
+        if name.chars().count() > 18 {
+            let tail: String = name
+                .chars()
+                .rev()
+                .take(15)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect();
+            name = format!("...{tail}");
+        }
+        let _ = writeln!(
+            s,
+            "  {:<18} {:<12} {:<8} {:>23}  {:<8} {:>10} {:>10}  {}",
+            name,
+            v.causality.name(),
+            v.ty.name(),
+            opt(&v.start),
+            opt(&v.unit),
+            opt(&v.min),
+            opt(&v.max),
+            opt(&v.description)
+        );
+    }
+    s
+}
 
 /// Runs `info`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`info` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let md = ModelDescription::read(&args.fmu).with_context(|| {
+        format!(
+            "cannot read the model description of {}",
+            args.fmu.display()
+        )
+    })?;
+    let platforms = fmu::host::platforms(&args.fmu)
+        .with_context(|| format!("cannot list {}", args.fmu.display()))?;
+    print!("{}", render(&md, &platforms, args.all));
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,510 @@
+//! An fmpy-compatible co-simulation run: `fmpy.simulate_fmu` for FMI 2.0
+//! Co-Simulation, step for step.
+//!
+//! The communication points, the input interpolation and the recorded
+//! columns follow fmpy 0.3 (`simulation.py`, `simulateCS`, `Input`,
+//! `Recorder`), so that the same FMU with the same input table gives the
+//! same numbers:
+//! - points t_k = start + k * interval (not accumulated), the last one
+//!   clipped to the stop time when the FMU can vary its step, shortened to
+//!   input events (repeated time stamps, changes of discrete inputs);
+//! - continuous Real inputs interpolated linearly as
+//!   `w0 * v0 + w1 * v1` with `w0 = (t1 - t) / (t1 - t0)`, `w1 = 1 - w0`;
+//!   discrete ones (and tunable parameters in the table) held;
+//! - `fmi2Discard` with `fmi2Terminated`: record at the last successful
+//!   time and stop; without it, the step is repeated;
+//! - columns: time, then the Real, Integer (and Enumeration), Boolean
+//!   variables, each group in description order.
+
+use std::sync::Arc;
+
+use crate::desc::{Causality, Value, VarType, Variability};
+
+use super::{Error, Fmu, InstanceOptions, StepOutcome};
+
+/// A table of input signals: `time` and one column per variable.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct InputTable {
+    /// The variable names of the columns.
+    pub names: Vec<String>,
+    /// The time stamps, non-decreasing (a repeated stamp is an event).
+    pub time: Vec<f64>,
+    /// `columns[j][i]`: variable j at `time[i]`.
+    pub columns: Vec<Vec<f64>>,
+}
+
+/// What to simulate; `None` fields default as in fmpy.
+#[derive(Debug, Clone, Default)]
+pub struct SimulateOptions {
+    /// Default: `DefaultExperiment` startTime, else 0.
+    pub start_time: Option<f64>,
+    /// Default: `DefaultExperiment` stopTime, else start + 1.
+    pub stop_time: Option<f64>,
+    /// The communication step / output interval. Default: `DefaultExperiment`
+    /// stepSize (doubled until at most 1000 steps), else fmpy's
+    /// `auto_interval`.
+    pub output_interval: Option<f64>,
+    /// Default: `DefaultExperiment` tolerance.
+    pub relative_tolerance: Option<f64>,
+    /// Start values and parameters as `(name, text)`, parsed for each
+    /// variable's type and set before initialization.
+    pub start_values: Vec<(String, String)>,
+    /// Input signals.
+    pub input: Option<InputTable>,
+    /// The variables to record (default: all outputs).
+    pub output_variables: Option<Vec<String>>,
+    /// `loggingOn` of `fmi2Instantiate`.
+    pub logging_on: bool,
+}
+
+/// The recorded trajectories.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationResult {
+    /// The column names after `time`.
+    pub names: Vec<String>,
+    /// The rows: time, then one value per name.
+    pub rows: Vec<(f64, Vec<Value>)>,
+    /// Non-fatal remarks (missing inputs, the FMU terminating early).
+    pub warnings: Vec<String>,
+}
+
+/// `math.isclose` with its defaults (relative 1e-9, absolute 0).
+fn isclose(a: f64, b: f64) -> bool {
+    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+}
+
+/// fmpy's `auto_interval`: a round interval dividing t into 500..1000 steps.
+fn auto_interval(t: f64) -> f64 {
+    let mut h = 10f64.powf(t.log10().round_ties_even() - 3.0);
+    let n = t / h;
+    if n >= 2500.0 {
+        h *= 5.0;
+    } else if n >= 2000.0 {
+        h *= 4.0;
+    } else if n >= 1000.0 {
+        h *= 2.0;
+    } else if n <= 200.0 {
+        h /= 5.0;
+    } else if n <= 250.0 {
+        h /= 4.0;
+    } else if n <= 500.0 {
+        h /= 2.0;
+    }
+    h
+}
+
+/// One group of inputs set together.
+struct InputGroup {
+    ty: VarType,
+    vrs: Vec<u32>,
+    /// Column indices into the table.
+    cols: Vec<usize>,
+}
+
+struct Inputs {
+    table: InputTable,
+    events: Vec<f64>,
+    continuous: Option<InputGroup>,
+    discrete: Vec<InputGroup>,
+}
+
+impl Inputs {
+    fn new(table: InputTable, fmu: &Fmu, warnings: &mut Vec<String>) -> Result<Self, Error> {
+        let md = fmu.description();
+        let bad = |m: String| Error::BadValue {
+            name: "input table".into(),
+            message: m,
+        };
+        if table.columns.len() != table.names.len() {
+            return Err(bad("column count differs from the header".into()));
+        }
+        if let Some(c) = table
+            .columns
+            .iter()
+            .position(|c| c.len() != table.time.len())
+        {
+            return Err(bad(format!(
+                "column \"{}\" has a different length",
+                table.names[c]
+            )));
+        }
+        if let Some(i) = table
+            .time
+            .windows(2)
+            .position(|w| w[1] < w[0] || w[1].is_nan() || w[0].is_nan())
+        {
+            return Err(bad(format!(
+                "time is not non-decreasing at row {} ({} after {})",
+                i + 2,
+                table.time[i + 1],
+                table.time[i]
+            )));
+        }
+        for name in &table.names {
+            let v = md
+                .variable(name)
+                .ok_or_else(|| Error::UnknownVariable(name.clone()))?;
+            if v.causality != Causality::Input && v.variability != Variability::Tunable {
+                return Err(Error::NotSettable {
+                    name: name.clone(),
+                    reason: format!(
+                        "an input table can set inputs and tunable parameters, not a {} {}",
+                        v.variability, v.causality
+                    ),
+                });
+            }
+            if v.ty == VarType::String {
+                return Err(bad(format!(
+                    "\"{name}\" is a String; the table holds numbers"
+                )));
+            }
+        }
+        let mut continuous = InputGroup {
+            ty: VarType::Real,
+            vrs: vec![],
+            cols: vec![],
+        };
+        let mut discrete: Vec<InputGroup> = vec![];
+        let mut discrete_cols = vec![];
+        for v in &md.variables {
+            if v.causality != Causality::Input && v.variability != Variability::Tunable {
+                continue;
+            }
+            let Some(col) = table.names.iter().position(|n| *n == v.name) else {
+                if v.causality == Causality::Input {
+                    warnings.push(format!("missing input for variable \"{}\"", v.name));
+                }
+                continue;
+            };
+            let is_continuous = v.ty == VarType::Real
+                && !matches!(v.variability, Variability::Discrete | Variability::Tunable);
+            if is_continuous {
+                continuous.vrs.push(v.value_reference);
+                continuous.cols.push(col);
+            } else {
+                let ty = if v.ty == VarType::Enumeration {
+                    VarType::Integer
+                } else {
+                    v.ty
+                };
+                discrete_cols.push(col);
+                match discrete.iter_mut().find(|g| g.ty == ty) {
+                    Some(g) => {
+                        g.vrs.push(v.value_reference);
+                        g.cols.push(col);
+                    }
+                    None => discrete.push(InputGroup {
+                        ty,
+                        vrs: vec![v.value_reference],
+                        cols: vec![col],
+                    }),
+                }
+            }
+        }
+        // Events: repeated time stamps, and changes of discrete signals.
+        let t = &table.time;
+        let mut events = vec![f64::INFINITY];
+        if t.len() >= 2 {
+            for i in 0..t.len() - 1 {
+                if t[i + 1] == t[i] {
+                    events.push(t[i]);
+                }
+            }
+            for &c in &discrete_cols {
+                let y = &table.columns[c];
+                for i in 0..y.len() - 1 {
+                    if y[i + 1] != y[i] {
+                        events.push(t[i + 1]);
+                    }
+                }
+            }
+        }
+        events.sort_by(f64::total_cmp);
+        events.dedup();
+        Ok(Self {
+            table,
+            events,
+            continuous: (!continuous.vrs.is_empty()).then_some(continuous),
+            discrete,
+        })
+    }
+
+    fn next_event(&self, time: f64) -> f64 {
+        self.events
+            .iter()
+            .copied()
+            .find(|&e| e > time && !isclose(e, time))
+            .unwrap_or(f64::INFINITY)
+    }
+
+    /// fmpy's `Input.interpolate` for one column.
+    fn value(&self, col: usize, time: f64, discrete: bool, after_event: bool) -> f64 {
+        let t = &self.table.time;
+        let y = &self.table.columns[col];
+        if t.len() < 2 {
+            return y[0];
+        }
+        let i0 = t.partition_point(|&ti| ti < time);
+        if i0 == 0 {
+            return y[0];
+        }
+        if i0 == t.len() {
+            return y[t.len() - 1];
+        }
+        if discrete {
+            let mut i = i0 - 1;
+            if after_event {
+                while i + 1 < t.len() && (t[i + 1] < time || isclose(time, t[i + 1])) {
+                    i += 1;
+                }
+            }
+            return y[i];
+        }
+        if isclose(time, t[i0]) && i0 < t.len() - 1 && isclose(t[i0], t[i0 + 1]) {
+            let mut i = i0;
+            if after_event {
+                while i < t.len() - 1 && isclose(t[i], t[i + 1]) {
+                    i += 1;
+                }
+            }
+            return y[i];
+        }
+        let (i0, i1) = (i0 - 1, i0);
+        let w0 = (t[i1] - time) / (t[i1] - t[i0]);
+        let w1 = 1.0 - w0;
+        w0 * y[i0] + w1 * y[i1]
+    }
+
+    fn apply(&self, inst: &mut super::Instance, time: f64, after_event: bool) -> Result<(), Error> {
+        if self.table.time.is_empty() {
+            return Ok(());
+        }
+        if let Some(g) = &self.continuous {
+            let values: Vec<f64> = g
+                .cols
+                .iter()
+                .map(|&c| self.value(c, time, false, after_event))
+                .collect();
+            inst.set_real_vrs(&g.vrs, &values)?;
+        }
+        for g in &self.discrete {
+            let values: Vec<f64> = g
+                .cols
+                .iter()
+                .map(|&c| self.value(c, time, true, after_event))
+                .collect();
+            match g.ty {
+                VarType::Real => inst.set_real_vrs(&g.vrs, &values)?,
+                VarType::Boolean => {
+                    let v: Vec<i32> = values.iter().map(|&x| x as i32).collect();
+                    inst.set_boolean_vrs(&g.vrs, &v)?
+                }
+                _ => {
+                    let v: Vec<i32> = values.iter().map(|&x| x as i32).collect();
+                    inst.set_integer_vrs(&g.vrs, &v)?
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Simulates `fmu` as `fmpy.simulate_fmu` does for Co-Simulation.
+pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationResult, Error> {
+    let md = fmu.description();
+    let de = md.default_experiment.clone().unwrap_or_default();
+    let start = options.start_time.or(de.start_time).unwrap_or(0.0);
+    let stop = options.stop_time.or(de.stop_time).unwrap_or(start + 1.0);
+    let tolerance = options.relative_tolerance.or(de.tolerance);
+    let interval = match options.output_interval {
+        Some(h) => h,
+        None => match de.step_size {
+            Some(mut h) => {
+                while (stop - start) / h > 1000.0 {
+                    h *= 2.0;
+                }
+                h
+            }
+            None => auto_interval(stop - start),
+        },
+    };
+    if !(interval > 0.0 && interval.is_finite()) {
+        return Err(Error::BadValue {
+            name: "step".into(),
+            message: format!("the output interval {interval} is not positive"),
+        });
+    }
+    if stop < start || stop.is_nan() {
+        return Err(Error::BadValue {
+            name: "stop time".into(),
+            message: format!("{stop} is before the start time {start}"),
+        });
+    }
+
+    // What to record: Real, Integer/Enumeration, Boolean, in model order.
+    let wanted: Vec<String> = match &options.output_variables {
+        Some(names) => {
+            for n in names {
+                let v = md
+                    .variable(n)
+                    .ok_or_else(|| Error::UnknownVariable(n.clone()))?;
+                if v.ty == VarType::String {
+                    return Err(Error::TypeMismatch {
+                        name: n.clone(),
+                        actual: "String",
+                        requested: "a Real, Integer or Boolean to record",
+                    });
+                }
+            }
+            names.clone()
+        }
+        None => md
+            .variables_with(Causality::Output)
+            .filter(|v| v.ty != VarType::String)
+            .map(|v| v.name.clone())
+            .collect(),
+    };
+    let pick = |types: &[VarType]| -> Vec<String> {
+        md.variables
+            .iter()
+            .filter(|v| v.name != "time" && types.contains(&v.ty) && wanted.contains(&v.name))
+            .map(|v| v.name.clone())
+            .collect()
+    };
+    let real_names = pick(&[VarType::Real]);
+    let int_names = pick(&[VarType::Integer, VarType::Enumeration]);
+    let bool_names = pick(&[VarType::Boolean]);
+    let reals = fmu.real_refs(&real_names)?;
+    let ints = fmu.integer_refs(&int_names)?;
+    let bools = fmu.boolean_refs(&bool_names)?;
+
+    let mut warnings = vec![];
+    let inputs = options
+        .input
+        .clone()
+        .map(|t| Inputs::new(t, fmu, &mut warnings))
+        .transpose()?;
+
+    let mut inst = fmu.instantiate_with(
+        &md.co_simulation.model_identifier,
+        &InstanceOptions {
+            logging_on: options.logging_on,
+            visible: false,
+        },
+    )?;
+    let mut time = start;
+    inst.setup_experiment(tolerance, time, Some(stop))?;
+    for (name, text) in &options.start_values {
+        inst.set_value_str(name, text)?;
+    }
+    inst.enter_initialization_mode()?;
+    if let Some(inp) = &inputs {
+        inp.apply(&mut inst, time, false)?;
+    }
+    inst.exit_initialization_mode()?;
+
+    let mut rows = vec![];
+    let (mut rbuf, mut ibuf, mut bbuf) = (
+        vec![0.0; reals.len()],
+        vec![0; ints.len()],
+        vec![false; bools.len()],
+    );
+    let mut sample = |inst: &mut super::Instance, time: f64| -> Result<(), Error> {
+        inst.get_real(&reals, &mut rbuf)?;
+        inst.get_integer(&ints, &mut ibuf)?;
+        inst.get_boolean(&bools, &mut bbuf)?;
+        let mut row = Vec::with_capacity(rbuf.len() + ibuf.len() + bbuf.len());
+        row.extend(rbuf.iter().map(|&x| Value::Real(x)));
+        row.extend(ibuf.iter().map(|&x| Value::Integer(x)));
+        row.extend(bbuf.iter().map(|&x| Value::Boolean(x)));
+        rows.push((time, row));
+        Ok(())
+    };
+    sample(&mut inst, time)?;
+
+    let variable_step = md.co_simulation.can_handle_variable_communication_step_size;
+    let mut n_steps: u64 = 0;
+    let mut discards = 0u32;
+    loop {
+        if time > stop || isclose(time, stop) {
+            break;
+        }
+        let next_regular = start + (n_steps + 1) as f64 * interval;
+        let mut next = next_regular;
+        let next_event = inputs
+            .as_ref()
+            .map_or(f64::INFINITY, |i| i.next_event(time));
+        if variable_step && next > next_event && !isclose(next, next_event) {
+            next = next_event;
+        }
+        if next > stop && !isclose(next, stop) {
+            if variable_step {
+                next = stop;
+            } else {
+                break;
+            }
+        }
+        let h = next - time;
+        if let Some(inp) = &inputs {
+            inp.apply(&mut inst, time, true)?;
+        }
+        match inst.do_step(time, h)? {
+            StepOutcome::Done => {
+                time = next;
+                discards = 0;
+            }
+            StepOutcome::Discarded => {
+                discards += 1;
+                if discards > 100 {
+                    return Err(Error::Call {
+                        function: "fmi2DoStep",
+                        status: crate::abi::fmi2Status::fmi2Discard,
+                        log: inst.last_log(),
+                    });
+                }
+            }
+            StepOutcome::Terminated {
+                last_successful_time,
+            } => {
+                time = last_successful_time;
+                sample(&mut inst, time)?;
+                warnings.push(format!("the FMU terminated the simulation at t = {time}"));
+                break;
+            }
+        }
+        sample(&mut inst, time)?;
+        if isclose(time, next_regular) {
+            n_steps += 1;
+        }
+    }
+    inst.terminate()?;
+
+    let mut names = real_names;
+    names.extend(int_names);
+    names.extend(bool_names);
+    Ok(SimulationResult {
+        names,
+        rows,
+        warnings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_interval_matches_fmpy() {
+        // fmpy.util.auto_interval(1.0) == 0.002, (10.0) == 0.02, (2.5) == 0.005
+        assert_eq!(auto_interval(1.0), 0.002);
+        assert_eq!(auto_interval(10.0), 0.02);
+        assert!((auto_interval(2.5) - 0.005).abs() < 1e-18);
+    }
+
+    #[test]
+    fn isclose_is_relative() {
+        assert!(isclose(1.0, 1.0 + 1e-12));
+        assert!(!isclose(1.0, 1.0 + 1e-6));
+        assert!(!isclose(0.0, 1e-300));
+    }
+}

@@ -156,10 +156,6 @@ fn bad_descriptions_are_refused_clearly() {
     );
     let me = FOREIGN_XML
         .replace("<CoSimulation", "<ModelExchange")
-        .replace(
-            "canSerializeFMUstate=\"true\"/>",
-            "canSerializeFMUstate=\"true\"/>",
-        )
         .replace("canHandleVariableCommunicationStepSize=\"true\"", "");
     let e = with_xml(d, "me", &me);
     assert!(e.contains("no <CoSimulation> element"), "{e}");

@@ -10,7 +10,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{LoopError, Outcome, Problem, StepRecord, diff, input_jacobian, model_err, plant_err};
+use super::{
+    LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, stage_jacobians, sync,
+};
 use crate::model::Model;
 use crate::optim::Optimizer;
 use crate::policy::Policy;
@@ -111,7 +113,10 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
             let x_next = plant.step(&u).map_err(plant_err(k))?;
             let du = diff(&u, &u_prev);
             let stage_cost = cost.stage(&x_next, &u, &du);
-            let (_, b) = input_jacobian(model, &x, &u, &problem.fd).map_err(model_err(k))?;
+            sync(model, &x).map_err(model_err(k))?;
+            let b = stage_jacobians(model, &x, &u, &problem.fd, false)
+                .map_err(model_err(k))?
+                .b;
             let g = cost.gradient(&x_next, &u, &du);
             let w: Vec<f64> = (0..u.len())
                 .map(|j| {

@@ -24,11 +24,12 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use super::{LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err};
+use super::{
+    LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, stage_jacobians, sync,
+};
 use crate::model::{Model, ModelError};
 use crate::optim::Optimizer;
 use crate::policy::Policy;
-use crate::sensitivity::linearize;
 
 /// Settings of `receding` mode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,7 +74,8 @@ impl Default for RecedingSettings {
 }
 
 /// J(theta) over the horizon from `x0` (with u_{-1} = `u_prev`) and its
-/// gradient, by backpropagation through a rollout on `model`.
+/// gradient, by backpropagation through a rollout on `model`, which must be
+/// in state `x0` and is left in x_N.
 pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     model: &mut M,
     policy: &mut Pi,
@@ -91,9 +93,9 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     xs.push(x0.to_vec());
     for k in 0..n_hor {
         let u = policy.act(&xs[k], theta);
-        let lin = linearize(model, &xs[k], &u, &problem.fd)?;
+        let lin = stage_jacobians(model, &xs[k], &u, &problem.fd, true)?;
         xs.push(lin.x_next);
-        lins.push((lin.a, lin.b));
+        lins.push((lin.a.unwrap_or_else(|| DMatrix::zeros(0, 0)), lin.b));
         us.push(u);
     }
     let du = |k: usize| -> Vec<f64> {
@@ -207,8 +209,9 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
         } else {
             settings.iterations
         };
+        sync(model, &x).map_err(model_err(k))?;
+        let snapshot = model.save().map_err(model_err(k))?;
         if iterations > 0 {
-            let snapshot = model.save().map_err(model_err(k))?;
             for _ in 0..iterations {
                 model.restore(&snapshot).map_err(model_err(k))?;
                 let (j, g) =
@@ -217,10 +220,12 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
                 opt.step(&mut out.theta, &g);
                 (loss, grad) = (j, g);
             }
-            model.restore(&snapshot).map_err(model_err(k))?;
         }
         let u = policy.act(&x, &out.theta);
         let x_next = plant.step(&u).map_err(plant_err(k))?;
+        // Keep the model in lockstep with the plant (then the next sync is free).
+        model.restore(&snapshot).map_err(model_err(k))?;
+        model.step(&u).map_err(model_err(k))?;
         let stage_cost = problem.cost.stage(&x_next, &u, &diff(&u, &u_prev));
         out.records.push(StepRecord {
             step: k,
@@ -292,8 +297,10 @@ mod tests {
         let mut policy = room_policy();
         let theta: Vec<f64> = (0..12).map(|j| 0.03 * (j as f64) - 0.2).collect();
         let (x0, up) = ([19.0, 21.5, 23.0], [2.0, 5.0, 1.0]);
+        let mut model = room();
+        model.set_state(&x0).unwrap();
         let (j, g) = horizon_gradient(
-            &mut room(),
+            &mut model,
             &mut policy,
             &x0,
             &up,

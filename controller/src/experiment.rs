@@ -193,6 +193,28 @@ impl Default for PolicySettings {
     }
 }
 
+/// A parameter value as written in TOML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ParamValue {
+    /// `true` / `false`.
+    Bool(bool),
+    /// A number.
+    Number(f64),
+    /// A string.
+    Text(String),
+}
+
+impl std::fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ParamValue::Bool(b) => write!(f, "{b}"),
+            ParamValue::Number(v) => write!(f, "{v}"),
+            ParamValue::Text(t) => write!(f, "{t}"),
+        }
+    }
+}
+
 /// A band [min, max] (state units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -271,6 +293,18 @@ pub struct Experiment {
     /// Communication step (s). Default: the FMU's stepSize.
     #[serde(default)]
     pub step_size: Option<f64>,
+    /// The plant's states, by name (Real outputs of the FMU). Default: every
+    /// Real output.
+    #[serde(default)]
+    pub states: Vec<String>,
+    /// The controls, by name (Real inputs of the FMU). Default: every Real
+    /// input.
+    #[serde(default)]
+    pub controls: Vec<String>,
+    /// Parameters set on the plant (and on the prediction model when it is
+    /// the same FMU) before initialization: name = value.
+    #[serde(default)]
+    pub parameters: BTreeMap<String, ParamValue>,
     /// Per-control bounds overriding the FMU's min/max (control units).
     #[serde(default)]
     pub bounds: BTreeMap<String, Band>,

@@ -95,6 +95,11 @@ fn num(v: f64) -> String {
     format!("{v}")
 }
 
+/// Times rounded to 1e-9 s so that k dt prints as 19.9, not 19.900000000000002.
+fn time(v: f64) -> String {
+    num((v * 1e9).round() / 1e9)
+}
+
 /// The text of `trajectory.csv` for all seeds (in seed order).
 pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
     let mut out = String::new();
@@ -106,7 +111,7 @@ pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
     for run in runs {
         let o = &run.outcome;
         for r in &o.records {
-            let mut row = vec![run.seed.to_string(), r.step.to_string(), num(r.time)];
+            let mut row = vec![run.seed.to_string(), r.step.to_string(), time(r.time)];
             row.extend(r.x.iter().copied().map(num));
             row.extend(r.u.iter().copied().map(num));
             row.extend([num(r.stage_cost), num(r.training_loss)]);
@@ -116,7 +121,7 @@ pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
             .records
             .last()
             .map_or((0, 0.0), |r| (r.step + 1, r.time + meta.dt));
-        let mut row = vec![run.seed.to_string(), k.to_string(), num(t)];
+        let mut row = vec![run.seed.to_string(), k.to_string(), time(t)];
         row.extend(o.final_state().iter().copied().map(num));
         row.extend(std::iter::repeat_n(String::new(), meta.controls.len() + 2));
         push_row(&mut out, &row);

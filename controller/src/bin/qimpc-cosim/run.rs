@@ -1,12 +1,538 @@
-//! `qimpc-cosim run` (not yet built).
+//! `qimpc-cosim --fmu plant.fmu`: train a VQC policy in closed loop with a
+//! plant FMU and write trajectories, a summary and plots.
+//!
+//! In three steps: the flags are parsed ([`Args`]); the experiment is
+//! loaded (`<fmu stem>.toml` beside the FMU, or `--config`) and every flag
+//! applied on top of it ([`experiment`]); the FMUs are opened, described
+//! and the plan run for every seed in parallel ([`run`]).
 
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 
-/// Flags of `run`.
-#[derive(Debug, clap::Args)]
-pub struct Args {}
+use anyhow::{Context, bail};
+use fmu::desc::{Causality, ModelDescription, Value, VarType};
+use fmu::host::Fmu;
+use qimpc::experiment::{ActionMap, Experiment, GradientMethod, Mode};
+use qimpc::fmu_model::{FmuModel, FmuModelOptions};
+use qimpc::mpc::runner::{Plan, PlantInfo, mode_name, run_seeds};
+use qimpc::optim::Rule;
+use qimpc::report;
 
-/// Runs `run`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`run` is not implemented yet")
+/// The action map, as a flag value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MapArg {
+    /// u = u_min + (z + 1)/2 (u_max - u_min).
+    Scale,
+    /// u = clip(z, u_min, u_max) (the paper's).
+    Clip,
+}
+
+/// The optimiser, as a flag value (its hyper-parameters keep their defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OptimizerArg {
+    /// Adam (0.9, 0.999, 1e-8).
+    Adam,
+    /// SGD with momentum 0.9.
+    Sgd,
+    /// RMSprop (decay 0.9).
+    Rmsprop,
+}
+
+/// Flags of the main job (no subcommand).
+#[derive(Debug, Default, clap::Args)]
+#[command(after_help = "\
+Examples:
+  qimpc-cosim --fmu models/room.fmu
+  qimpc-cosim --fmu models/room.fmu --mode online --map clip --seeds 5
+  qimpc-cosim --fmu tank.fmu --states x --controls u --target x=2 --mode online
+
+Settings come from <fmu stem>.toml beside the FMU (or --config); every flag \
+overrides its setting. Exit status: 0 done, 1 the run failed (partial \
+results are written), 2 bad input.")]
+pub struct Args {
+    /// The plant: an FMI 2.0 Co-Simulation FMU (.fmu or extracted folder).
+    #[arg(long, value_name = "FMU")]
+    pub fmu: Option<PathBuf>,
+    /// The experiment TOML (default: <fmu stem>.toml beside the FMU, if any).
+    #[arg(long, value_name = "TOML")]
+    pub config: Option<PathBuf>,
+    /// A different FMU as the prediction model (default: a second instance of the plant).
+    #[arg(long, value_name = "FMU")]
+    pub model: Option<PathBuf>,
+    /// The loop.
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// Prediction horizon N (receding, classical).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Optimiser steps per control step (receding).
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Circuit layers L.
+    #[arg(long)]
+    pub layers: Option<usize>,
+    /// Qubits n.
+    #[arg(long)]
+    pub qubits: Option<usize>,
+    /// Action map from readouts to controls.
+    #[arg(long, value_enum)]
+    pub map: Option<MapArg>,
+    /// Shots per circuit execution (0: exact expectation values).
+    #[arg(long, conflicts_with_all = ["epsilon", "delta"])]
+    pub shots: Option<u64>,
+    /// Accuracy of each readout: shots from Hoeffding's bound (with --delta).
+    #[arg(long, requires = "delta")]
+    pub epsilon: Option<f64>,
+    /// Failure probability of --epsilon.
+    #[arg(long, requires = "epsilon")]
+    pub delta: Option<f64>,
+    /// Number of seeds, run in parallel.
+    #[arg(long)]
+    pub seeds: Option<usize>,
+    /// The optimiser's update rule.
+    #[arg(long, value_enum)]
+    pub optimizer: Option<OptimizerArg>,
+    /// Initial learning rate.
+    #[arg(long)]
+    pub lr: Option<f64>,
+    /// Control steps T (default: the FMU's stopTime / stepSize).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Episodes of online mode.
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Output folder (default: results/<id>/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// The controls: Real inputs of the FMU, comma separated (default: all).
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub controls: Vec<String>,
+    /// The states: Real outputs of the FMU, comma separated (default: all).
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub states: Vec<String>,
+    /// Targets as name=value,... (replaces the config's targets).
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub target: Vec<String>,
+    /// FMU parameters as name=value,... set before initialization.
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub param: Vec<String>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Parses `name=value`.
+fn name_value(s: &str, flag: &str) -> anyhow::Result<(String, String)> {
+    let (k, v) = s
+        .split_once('=')
+        .with_context(|| format!("{flag}: `{s}` is not name=value"))?;
+    Ok((k.trim().to_string(), v.trim().to_string()))
+}
+
+/// Loads the experiment for `fmu` and applies the flags.
+pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option<PathBuf>)> {
+    let config = match &args.config {
+        Some(c) => Some(c.clone()),
+        None => {
+            let beside = fmu.with_extension("toml");
+            beside.is_file().then_some(beside)
+        }
+    };
+    let mut e = match &config {
+        Some(path) => Experiment::load(path)?,
+        None => Experiment::default(),
+    };
+    if e.id.is_empty() {
+        e.id = fmu
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "plant".into());
+    }
+    if let Some(m) = args.mode {
+        e.mode = m;
+    }
+    if let Some(h) = args.horizon {
+        e.receding.horizon = h;
+    }
+    if let Some(i) = args.iterations {
+        e.receding.iterations = i;
+        e.receding.warmup_iterations = e.receding.warmup_iterations.max(i);
+    }
+    if let Some(l) = args.layers {
+        e.policy.layers = l;
+    }
+    if let Some(q) = args.qubits {
+        e.policy.qubits = q;
+    }
+    if let Some(m) = args.map {
+        e.policy.map = match m {
+            MapArg::Scale => ActionMap::Scale,
+            MapArg::Clip => ActionMap::Clip,
+        };
+    }
+    let shots = match (args.shots, args.epsilon, args.delta) {
+        (Some(s), _, _) => Some(s),
+        (None, Some(eps), Some(delta)) => {
+            Some(qimpc::shots::hoeffding_shots(eps, delta).context("--epsilon/--delta")?)
+        }
+        _ => None,
+    };
+    if let Some(s) = shots {
+        e.policy.shots = s;
+        if s > 0 && e.policy.gradient == GradientMethod::Adjoint {
+            e.policy.gradient = GradientMethod::ParameterShift;
+        }
+    }
+    if let Some(k) = args.seeds {
+        e.seeds = k;
+    }
+    if let Some(t) = args.steps {
+        e.steps = Some(t);
+    }
+    if let Some(n) = args.episodes {
+        e.online.episodes = n;
+    }
+    let opt = match (e.mode, &mut e.online.optimizer) {
+        (Mode::Online, Some(o)) => o,
+        _ => &mut e.optimizer,
+    };
+    if let Some(rule) = args.optimizer {
+        opt.rule = match rule {
+            OptimizerArg::Adam => Rule::default(),
+            OptimizerArg::Sgd => Rule::Sgd { momentum: 0.9 },
+            OptimizerArg::Rmsprop => Rule::Rmsprop {
+                decay: 0.9,
+                eps: 1e-8,
+            },
+        };
+    }
+    if let Some(lr) = args.lr {
+        opt.set_lr(lr);
+    }
+    if !args.states.is_empty() {
+        e.states = args.states.clone();
+    }
+    if !args.controls.is_empty() {
+        e.controls = args.controls.clone();
+    }
+    if !args.target.is_empty() {
+        e.cost.target = BTreeMap::new();
+        for t in &args.target {
+            let (k, v) = name_value(t, "--target")?;
+            let v: f64 = v
+                .parse()
+                .with_context(|| format!("--target: `{v}` (for {k}) is not a number"))?;
+            e.cost.target.insert(k, v);
+        }
+    }
+    for p in &args.param {
+        let (k, v) = name_value(p, "--param")?;
+        let value = match v.as_str() {
+            "true" => qimpc::experiment::ParamValue::Bool(true),
+            "false" => qimpc::experiment::ParamValue::Bool(false),
+            _ => match v.parse::<f64>() {
+                Ok(x) => qimpc::experiment::ParamValue::Number(x),
+                Err(_) => qimpc::experiment::ParamValue::Text(v),
+            },
+        };
+        e.parameters.insert(k, value);
+    }
+    e.validate()?;
+    Ok((e, config))
+}
+
+fn real_names(md: &ModelDescription, causality: Causality) -> Vec<String> {
+    md.variables_with(causality)
+        .filter(|v| v.ty == VarType::Real)
+        .map(|v| v.name.clone())
+        .collect()
+}
+
+/// The FMU's inputs and outputs, for error messages.
+fn interface(md: &ModelDescription) -> String {
+    let list = |c| {
+        let v: Vec<String> = md
+            .variables_with(c)
+            .map(|v| format!("{} ({})", v.name, v.ty.name()))
+            .collect();
+        if v.is_empty() {
+            "none".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
+    format!(
+        "{}'s inputs: {}; outputs: {}",
+        md.model_name,
+        list(Causality::Input),
+        list(Causality::Output)
+    )
+}
+
+/// Describes the plant FMU for the experiment: names checked, bounds,
+/// nominals and the default experiment read.
+pub fn plant_info(md: &ModelDescription, e: &Experiment) -> anyhow::Result<PlantInfo> {
+    let pick = |given: &[String], causality: Causality, kind: &str, flag: &str| {
+        let all = real_names(md, causality);
+        if given.is_empty() {
+            if all.is_empty() {
+                bail!(
+                    "the FMU has no Real {kind}s to use as {flag}; {}",
+                    interface(md)
+                );
+            }
+            return Ok(all);
+        }
+        for name in given {
+            if !all.contains(name) {
+                bail!(
+                    "{flag}: `{name}` is not a Real {kind} of the FMU; {}",
+                    interface(md)
+                );
+            }
+        }
+        Ok(given.to_vec())
+    };
+    let states = pick(&e.states, Causality::Output, "output", "--states")?;
+    let controls = pick(&e.controls, Causality::Input, "input", "--controls")?;
+    if e.cost.target.is_empty() && e.mode != Mode::Classical {
+        bail!(
+            "no target: give --target name=value,... for some of the states ({}); {}",
+            states.join(", "),
+            interface(md)
+        );
+    }
+    for name in e.cost.target.keys() {
+        if !states.contains(name) {
+            bail!(
+                "--target: `{name}` is not one of the states ({}); {}",
+                states.join(", "),
+                interface(md)
+            );
+        }
+    }
+    let var = |n: &String| md.variable(n).expect("checked above");
+    let de = md.default_experiment.clone().unwrap_or_default();
+    let start = de.start_time.unwrap_or(0.0);
+    let steps = match (de.stop_time, de.step_size) {
+        (Some(stop), Some(h)) if h > 0.0 => Some(((stop - start) / h).round().max(1.0) as usize),
+        _ => None,
+    };
+    Ok(PlantInfo {
+        id: e.id.clone(),
+        bounds: controls.iter().map(|c| (var(c).min, var(c).max)).collect(),
+        x_nominal: states
+            .iter()
+            .map(|s| var(s).nominal.unwrap_or(1.0))
+            .collect(),
+        u_nominal: controls
+            .iter()
+            .map(|c| {
+                let v = var(c);
+                v.nominal.unwrap_or_else(|| match (v.min, v.max) {
+                    (Some(a), Some(b)) => a.abs().max(b.abs()).max(1e-12),
+                    _ => 1.0,
+                })
+            })
+            .collect(),
+        u_start: controls
+            .iter()
+            .map(|c| match var(c).start {
+                Some(Value::Real(v)) => v,
+                _ => 0.0,
+            })
+            .collect(),
+        steps,
+        step_size: de.step_size,
+        start_time: start,
+        states,
+        controls,
+    })
+}
+
+/// The experiment's parameters as typed FMU values.
+fn parameters(md: &ModelDescription, e: &Experiment) -> anyhow::Result<Vec<(String, Value)>> {
+    e.parameters
+        .iter()
+        .map(|(name, v)| {
+            let var = md
+                .variable(name)
+                .with_context(|| format!("parameters: the FMU has no variable `{name}`"))?;
+            let value = Value::parse(var.ty, &v.to_string())
+                .map_err(|err| anyhow::anyhow!("parameters.{name}: {err}"))?;
+            Ok((name.clone(), value))
+        })
+        .collect()
+}
+
+fn open(path: &Path) -> anyhow::Result<Arc<Fmu>> {
+    Fmu::open(path).with_context(|| format!("cannot open {}", path.display()))
+}
+
+fn install_logger(quiet: bool) {
+    struct Stderr;
+    impl log::Log for Stderr {
+        fn enabled(&self, m: &log::Metadata<'_>) -> bool {
+            m.level() <= log::Level::Warn
+        }
+        fn log(&self, r: &log::Record<'_>) {
+            if self.enabled(r.metadata()) {
+                let level = if r.level() == log::Level::Error {
+                    "error"
+                } else {
+                    "warning"
+                };
+                eprintln!("{level}: {}", r.args());
+            }
+        }
+        fn flush(&self) {}
+    }
+    static LOGGER: Stderr = Stderr;
+    if log::set_logger(&LOGGER).is_ok() {
+        log::set_max_level(if quiet {
+            log::LevelFilter::Error
+        } else {
+            log::LevelFilter::Warn
+        });
+    }
+}
+
+/// Runs the main job.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let Some(fmu_path) = args.fmu.clone() else {
+        bail!("no plant: give --fmu plant.fmu (or a subcommand; see --help)");
+    };
+    install_logger(args.quiet);
+    let (experiment, config) = experiment(&args, &fmu_path)?;
+    let plant_fmu = open(&fmu_path)?;
+    let md = plant_fmu.description();
+    let info = plant_info(md, &experiment)?;
+    let params = parameters(md, &experiment)?;
+    let model_fmu = match &args.model {
+        Some(p) => open(p)?,
+        None => plant_fmu.clone(),
+    };
+    let mmd = model_fmu.description();
+    if !mmd.co_simulation.can_get_and_set_fmu_state {
+        bail!(
+            "the prediction model {} cannot get and set its FMU state (canGetAndSetFMUstate is false): \
+             give --model with an FMU that can",
+            mmd.model_name
+        );
+    }
+    for (what, d) in [("plant", md), ("prediction model", mmd)] {
+        if d.co_simulation.can_be_instantiated_only_once_per_process
+            && (args.model.is_none() || experiment.seeds > 1)
+        {
+            bail!(
+                "the {what} FMU {} can be instantiated only once per process; the run needs one plant and one model instance per seed",
+                d.model_name
+            );
+        }
+    }
+    let model_params = if args.model.is_some() {
+        Vec::new()
+    } else {
+        params.clone()
+    };
+    let seeds = experiment.seeds;
+    let plan = Plan::new(experiment, info)?;
+    let dt = plan.problem.dt;
+    let start = plan.info.start_time;
+    let states: Vec<String> = plan.info.states.clone();
+    let controls: Vec<String> = plan.info.controls.clone();
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join(&plan.experiment.id));
+    if !args.quiet {
+        eprintln!(
+            "{} ({}): {} seed(s) x {} steps{}; writing {}",
+            plan.experiment.id,
+            mode_name(plan.experiment.mode),
+            seeds,
+            plan.problem.steps,
+            config
+                .map(|c| format!(", config {}", c.display()))
+                .unwrap_or_default(),
+            out_dir.display()
+        );
+    }
+    let total = (seeds * plan.problem.steps) as u64;
+    let bar = if args.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(total);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} steps {elapsed} (eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let make = |seed: u64| {
+        let s: Vec<&str> = states.iter().map(String::as_str).collect();
+        let c: Vec<&str> = controls.iter().map(String::as_str).collect();
+        let options = |name: String, parameters: Vec<(String, Value)>| FmuModelOptions {
+            step_size: Some(dt),
+            start_time: Some(start),
+            parameters,
+            instance_name: Some(name),
+        };
+        let plant = FmuModel::new(
+            &plant_fmu,
+            &s,
+            &c,
+            options(format!("plant{seed}"), params.clone()),
+        )?;
+        let model = FmuModel::new(
+            &model_fmu,
+            &s,
+            &c,
+            options(format!("model{seed}"), model_params.clone()),
+        )?;
+        Ok((plant, model))
+    };
+    let runs = run_seeds(&plan, seeds, make, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let circuit = runs.first().and_then(|r| {
+        let theta = if r.outcome.theta.is_empty() {
+            plan.initial_params(r.seed)
+        } else {
+            r.outcome.theta.clone()
+        };
+        let x = if r.outcome.x0.is_empty() {
+            return None;
+        } else {
+            &r.outcome.x0
+        };
+        let policy = plan.policy(r.seed).ok()?;
+        policy.draw(x, &theta, Some(2)).ok()
+    });
+    let circuit = if plan.experiment.mode == Mode::Classical {
+        None
+    } else {
+        circuit
+    };
+    let summary = report::write_all(&out_dir, &plan.meta(), &runs, circuit.as_deref())
+        .with_context(|| format!("cannot write the results to {}", out_dir.display()))?;
+    print!("{}", report::table(&summary));
+    println!("results in {}", out_dir.display());
+    if summary.failed {
+        for r in &runs {
+            if let Some(e) = &r.outcome.error {
+                eprintln!("error: seed {}: {e}", r.seed);
+            }
+        }
+        eprintln!(
+            "error: the run failed; the results up to the failure are in {}",
+            out_dir.display()
+        );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -275,7 +275,7 @@ impl Default for SensitivitySettings {
 }
 
 /// One experiment: plant, policy, cost, optimiser, loop.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Experiment {
     /// The plant's id (names the output folder `results/<id>/`).
@@ -333,6 +333,13 @@ pub struct Experiment {
 
 fn one() -> usize {
     1
+}
+
+impl Default for Experiment {
+    /// Every field at its serde default (as an empty TOML file).
+    fn default() -> Self {
+        toml::from_str("").expect("every field has a default")
+    }
 }
 
 /// An experiment checked against a plant: everything by index.
@@ -685,6 +692,16 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
         assert_eq!(r.cost.u_scale, vec![10.0; 3]);
         assert_eq!(r.encoded, vec![0, 1, 2]);
         assert_eq!(r.comfort.len(), 1);
+    }
+
+    #[test]
+    fn the_default_is_the_empty_file() {
+        let e = Experiment::default();
+        assert_eq!(
+            (e.seeds, e.mode, e.receding.horizon),
+            (1, Mode::Receding, 10)
+        );
+        assert!(e.validate().is_ok());
     }
 
     #[test]

@@ -159,7 +159,6 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
     }
     if let Some(i) = args.iterations {
         e.receding.iterations = i;
-        e.receding.warmup_iterations = e.receding.warmup_iterations.max(i);
     }
     if let Some(l) = args.layers {
         e.policy.layers = l;

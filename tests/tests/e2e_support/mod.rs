@@ -1,0 +1,168 @@
+//! Shared helpers of the `e2e_*` tests: the plant FMUs (built once per test
+//! process), the `qimpc-cosim` binary, and reading `trajectory.csv` back.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use qimpc_integration::workspace_root;
+
+#[path = "../../../xtask/src/fmus.rs"]
+#[allow(dead_code)]
+mod fmus;
+
+/// The five plant FMUs, built and packaged once per test process, with the
+/// experiment TOMLs of `models/` copied beside them.
+pub fn plant_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let root = workspace_root();
+        let out = fmus::target_dir(&root).join("e2e-tests");
+        fmus::build(&root, &out).expect("building the plant FMUs");
+        for id in fmus::PLANTS {
+            let toml = root.join("models").join(format!("{id}.toml"));
+            std::fs::copy(&toml, out.join(format!("{id}.toml")))
+                .unwrap_or_else(|e| panic!("copying {}: {e}", toml.display()));
+        }
+        out
+    })
+}
+
+/// `<plant_dir>/<id>.fmu`.
+pub fn plant(id: &str) -> PathBuf {
+    plant_dir().join(format!("{id}.fmu"))
+}
+
+/// The ids of the five plants.
+pub const PLANTS: [&str; 5] = fmus::PLANTS;
+
+/// The `qimpc-cosim` binary that `cargo test --workspace` built beside this
+/// test executable (target/<profile>/qimpc-cosim).
+pub fn cosim() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let dir = exe.parent().unwrap().parent().unwrap();
+    let bin = dir.join(format!("qimpc-cosim{}", std::env::consts::EXE_SUFFIX));
+    let hint = "run the tests with `cargo test --workspace`, or `cargo build -p qimpc` first";
+    let built = std::fs::metadata(&bin)
+        .and_then(|m| m.modified())
+        .unwrap_or_else(|_| panic!("{} not found: {hint}", bin.display()));
+    if let Some(newer) =
+        newest_source(&workspace_root().join("controller/src")).filter(|(t, _)| *t > built)
+    {
+        panic!(
+            "{} is older than {}: {hint}",
+            bin.display(),
+            newer.1.display()
+        );
+    }
+    bin
+}
+
+/// The most recently modified file under `dir`.
+fn newest_source(dir: &Path) -> Option<(std::time::SystemTime, PathBuf)> {
+    let mut newest: Option<(std::time::SystemTime, PathBuf)> = None;
+    for entry in std::fs::read_dir(dir).ok()?.flatten() {
+        let path = entry.path();
+        let candidate = if path.is_dir() {
+            newest_source(&path)
+        } else {
+            entry
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .map(|t| (t, path))
+        };
+        if let Some(c) = candidate
+            && newest.as_ref().is_none_or(|n| c.0 > n.0)
+        {
+            newest = Some(c);
+        }
+    }
+    newest
+}
+
+/// Runs `qimpc-cosim` with `args`.
+pub fn run(args: &[&str]) -> Output {
+    Command::new(cosim())
+        .args(args)
+        .arg("--quiet")
+        .output()
+        .expect("running qimpc-cosim")
+}
+
+/// Runs and asserts success, returning stdout.
+pub fn run_ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "qimpc-cosim {args:?} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// `trajectory.csv` read back: the header and the rows as strings.
+pub struct Trajectory {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+}
+
+impl Trajectory {
+    pub fn read(dir: &Path) -> Self {
+        let text = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+        let mut lines = text.lines();
+        let header = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect();
+        Self { header, rows }
+    }
+
+    pub fn col(&self, name: &str) -> usize {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header))
+    }
+
+    /// The values of a column (None where the field is empty).
+    pub fn values(&self, name: &str) -> Vec<Option<f64>> {
+        let c = self.col(name);
+        self.rows
+            .iter()
+            .map(|r| (!r[c].is_empty()).then(|| r[c].parse().unwrap()))
+            .collect()
+    }
+}
+
+/// `summary.json` as JSON.
+pub fn read_summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The (min, max) of each Real input of the FMU.
+pub fn input_bounds(fmu: &Path) -> Vec<(String, f64, f64)> {
+    let md = fmu::desc::ModelDescription::read(fmu).unwrap();
+    md.variables_with(fmu::desc::Causality::Input)
+        .filter(|v| v.ty == fmu::desc::VarType::Real)
+        .map(|v| (v.name.clone(), v.min.unwrap(), v.max.unwrap()))
+        .collect()
+}
+
+/// A fresh temporary folder.
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().unwrap()
+}
+
+/// The path as a &str.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}

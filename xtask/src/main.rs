@@ -6,6 +6,7 @@ use std::process::{Command, ExitCode};
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
+mod demo;
 mod fmus;
 
 /// Project tasks for qimpc.
@@ -20,6 +21,12 @@ struct Cli {
 enum Task {
     /// Build the plant libraries in release mode and write models/<id>.fmu.
     Fmus,
+    /// Package the FMUs if needed and run `qimpc-cosim --fmu models/room.fmu`.
+    Demo {
+        /// Extra flags for qimpc-cosim.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -33,6 +40,7 @@ fn main() -> ExitCode {
     let result = match cli.task {
         Task::Test { args } => test(&args),
         Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
+        Task::Demo { args } => demo::task(&root(), &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,71 @@
+//! `cargo xtask demo`: the README's first command. Packages the plant FMUs
+//! into `models/` when they are missing or older than their sources, then
+//! runs `qimpc-cosim --fmu models/room.fmu` (release build) with the
+//! defaults of `models/room.toml`: receding-horizon QI-MPC on the
+//! three-room building, 5 seeds, results in `results/room/`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::SystemTime;
+
+use anyhow::Context;
+
+use crate::fmus;
+
+/// The newest modification time of any file under `dir`.
+fn newest(dir: &Path) -> Option<SystemTime> {
+    let mut best = None;
+    for entry in std::fs::read_dir(dir).ok()?.flatten() {
+        let p = entry.path();
+        let t = if p.is_dir() {
+            newest(&p)
+        } else {
+            entry.metadata().and_then(|m| m.modified()).ok()
+        };
+        best = best.max(t);
+    }
+    best
+}
+
+/// Whether `models/<id>.fmu` must be (re)built.
+fn stale(root: &Path) -> bool {
+    let sources = [root.join("plants"), root.join("fmu").join("src")]
+        .iter()
+        .filter_map(|d| newest(d))
+        .max();
+    fmus::PLANTS.iter().any(|id| {
+        let fmu: PathBuf = root.join("models").join(format!("{id}.fmu"));
+        match std::fs::metadata(&fmu).and_then(|m| m.modified()) {
+            Ok(t) => sources.is_some_and(|s| s > t),
+            Err(_) => true,
+        }
+    })
+}
+
+/// The task; `args` go to `qimpc-cosim` after the defaults.
+pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
+    if stale(root) {
+        eprintln!("packaging the plant FMUs into models/");
+        for fmu in fmus::build(root, &root.join("models")).map_err(|e| anyhow::anyhow!(e))? {
+            eprintln!("  {}", fmu.display());
+        }
+    }
+    let status = Command::new(env!("CARGO"))
+        .current_dir(root)
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "-p",
+            "qimpc",
+            "--bin",
+            "qimpc-cosim",
+            "--",
+        ])
+        .args(["--fmu", "models/room.fmu"])
+        .args(args)
+        .status()
+        .context("could not start cargo run")?;
+    anyhow::ensure!(status.success(), "qimpc-cosim failed with {status}");
+    Ok(())
+}

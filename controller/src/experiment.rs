@@ -193,6 +193,28 @@ impl Default for PolicySettings {
     }
 }
 
+/// A parameter value as written in TOML.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ParamValue {
+    /// `true` / `false`.
+    Bool(bool),
+    /// A number.
+    Number(f64),
+    /// A string.
+    Text(String),
+}
+
+impl std::fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ParamValue::Bool(b) => write!(f, "{b}"),
+            ParamValue::Number(v) => write!(f, "{v}"),
+            ParamValue::Text(t) => write!(f, "{t}"),
+        }
+    }
+}
+
 /// A band [min, max] (state units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -253,7 +275,7 @@ impl Default for SensitivitySettings {
 }
 
 /// One experiment: plant, policy, cost, optimiser, loop.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Experiment {
     /// The plant's id (names the output folder `results/<id>/`).
@@ -271,6 +293,18 @@ pub struct Experiment {
     /// Communication step (s). Default: the FMU's stepSize.
     #[serde(default)]
     pub step_size: Option<f64>,
+    /// The plant's states, by name (Real outputs of the FMU). Default: every
+    /// Real output.
+    #[serde(default)]
+    pub states: Vec<String>,
+    /// The controls, by name (Real inputs of the FMU). Default: every Real
+    /// input.
+    #[serde(default)]
+    pub controls: Vec<String>,
+    /// Parameters set on the plant (and on the prediction model when it is
+    /// the same FMU) before initialization: name = value.
+    #[serde(default)]
+    pub parameters: BTreeMap<String, ParamValue>,
     /// Per-control bounds overriding the FMU's min/max (control units).
     #[serde(default)]
     pub bounds: BTreeMap<String, Band>,
@@ -299,6 +333,13 @@ pub struct Experiment {
 
 fn one() -> usize {
     1
+}
+
+impl Default for Experiment {
+    /// Every field at its serde default (as an empty TOML file).
+    fn default() -> Self {
+        toml::from_str("").expect("every field has a default")
+    }
 }
 
 /// An experiment checked against a plant: everything by index.
@@ -651,6 +692,16 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
         assert_eq!(r.cost.u_scale, vec![10.0; 3]);
         assert_eq!(r.encoded, vec![0, 1, 2]);
         assert_eq!(r.comfort.len(), 1);
+    }
+
+    #[test]
+    fn the_default_is_the_empty_file() {
+        let e = Experiment::default();
+        assert_eq!(
+            (e.seeds, e.mode, e.receding.horizon),
+            (1, Mode::Receding, 10)
+        );
+        assert!(e.validate().is_ok());
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! Compiles the foreign C FMU of `fixtures/foreign_fmu/` into shared
 //! libraries in OUT_DIR, for the host tests:
 //! - `FOREIGN_TANK_SO`: the complete FMU,
-//! - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`.
+//! - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`,
+//! - `FOREIGN_TANK_BAD_PLATFORM_SO`: one whose `fmi2GetTypesPlatform` is wrong.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -18,6 +19,11 @@ fn main() {
             "FOREIGN_TANK_NO_CANCEL_SO",
             "foreign_tank_no_cancel.so",
             &["-DOMIT_CANCEL_STEP"][..],
+        ),
+        (
+            "FOREIGN_TANK_BAD_PLATFORM_SO",
+            "foreign_tank_bad_platform.so",
+            &["-DBAD_PLATFORM"][..],
         ),
     ] {
         let lib = out.join(file);

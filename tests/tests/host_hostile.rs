@@ -207,6 +207,18 @@ fn a_missing_symbol_is_named() {
         "{e}"
     );
 
+    let path = package_foreign(
+        dir.path(),
+        "badplatform",
+        FOREIGN_XML,
+        FOREIGN_BAD_PLATFORM_SO,
+    );
+    let e = open_err(&path);
+    assert!(
+        e.contains("fmi2GetTypesPlatform returned \"win32-ish\", expected \"default\""),
+        "{e}"
+    );
+
     // Not a shared library at all.
     let path = dir.path().join("junk.fmu");
     write_zip(

@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 pub const FOREIGN_SO: &str = env!("FOREIGN_TANK_SO");
 /// The same library without `fmi2CancelStep`.
 pub const FOREIGN_NO_CANCEL_SO: &str = env!("FOREIGN_TANK_NO_CANCEL_SO");
+/// The same library with a wrong `fmi2GetTypesPlatform`.
+pub const FOREIGN_BAD_PLATFORM_SO: &str = env!("FOREIGN_TANK_BAD_PLATFORM_SO");
 /// Its hand-written description (VendorAnnotations, tool attributes, ...).
 pub const FOREIGN_XML: &str = include_str!("../../fixtures/foreign_fmu/modelDescription.xml");
 

@@ -171,3 +171,47 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     print!("{}", render(&md, &platforms, args.all));
     Ok(ExitCode::SUCCESS)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const XML: &str = r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{g}" description="demo">
+  <CoSimulation modelIdentifier="m" canGetAndSetFMUstate="true"/>
+  <DefaultExperiment startTime="0" stopTime="3" stepSize="0.5"/>
+  <ModelVariables>
+    <ScalarVariable name="u" valueReference="0" causality="input"><Real start="0" min="-2" max="2" unit="N"/></ScalarVariable>
+    <ScalarVariable name="a_rather_long_variable_name" valueReference="1" causality="output" initial="calculated"><Real/></ScalarVariable>
+    <ScalarVariable name="hidden" valueReference="2" causality="local"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure/>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn info_lists_model_capabilities_experiment_and_variables() {
+        let md = ModelDescription::parse(XML).unwrap();
+        let text = render(&md, &["linux64".into()], false);
+        for needle in [
+            "Model Name         m",
+            "Platforms          linux64",
+            "Get/Set FMU State  true",
+            "Serialize State    false",
+            "Stop Time          3",
+            "Step Size          0.5",
+            "Variables (parameter, input, output)",
+            "...g_variable_name",
+        ] {
+            assert!(text.contains(needle), "{needle:?} missing in\n{text}");
+        }
+        let u = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("u "))
+            .unwrap();
+        assert!(
+            u.contains("input") && u.contains(" N ") && u.contains("-2") && u.contains(" 2"),
+            "{u}"
+        );
+        assert!(!text.contains("hidden"));
+        assert!(render(&md, &[], true).contains("hidden"));
+    }
+}

@@ -137,3 +137,43 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    #[test]
+    fn flags_parse_like_fmpy() {
+        let cli = Cli::try_parse_from([
+            "simulate",
+            "room.fmu",
+            "--stop-time",
+            "5",
+            "--start-values",
+            "T_out=10",
+            "dt=0.05",
+            "--output-variables",
+            "T1",
+        ])
+        .unwrap();
+        assert_eq!(cli.args.stop_time, Some(5.0));
+        assert_eq!(
+            cli.args.start_values,
+            [
+                ("T_out".to_string(), "10".to_string()),
+                ("dt".into(), "0.05".into())
+            ]
+        );
+        assert_eq!(cli.args.output_variables, Some(vec!["T1".to_string()]));
+        let e =
+            Cli::try_parse_from(["simulate", "room.fmu", "--start-values", "T_out"]).unwrap_err();
+        assert!(e.to_string().contains("\"T_out\" is not NAME=VALUE"), "{e}");
+    }
+}

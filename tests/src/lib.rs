@@ -4,13 +4,19 @@
 //!   code as `cargo xtask fmus`, in `target/fmus`) and returns their folder;
 //! - [`raw`]: calls a plant library through its C symbols, with a logger
 //!   that records what the FMU says;
+//! - [`check`]: plant checks generic over the plant type (tables against
+//!   plants.md, fmpy against the Rust integration, convergence orders);
 //! - [`fmpy_python`] and [`python`]: run fmpy.
+//!
+//! Each plant crate exports the `fmi2*` symbols, so a test binary may use at
+//! most one of them (a binary links only the crates it references).
 #![deny(missing_docs)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
+pub mod check;
 pub mod raw;
 
 // The build-and-package step of `cargo xtask fmus`, shared verbatim.

@@ -113,6 +113,9 @@ pub(crate) struct Instance {
     /// FMU states handed out by `fmi2GetFMUstate`/`fmi2DeSerializeFMUstate`
     /// and not yet freed; owned by this instance.
     pub saved: Vec<*mut Data>,
+    /// Work space of `fmi2DoStep`: inputs, states, 5 stages (no allocation
+    /// per step).
+    work: Vec<f64>,
 }
 
 /// Calls a host logger with `"%s"` and the message as its argument.
@@ -157,6 +160,7 @@ impl Instance {
             mode: Mode::Instantiated,
             data: Data::initial(desc),
             saved: Vec::new(),
+            work: vec![0.0; desc.nu + 6 * desc.nx],
         }
     }
 
@@ -167,18 +171,6 @@ impl Instance {
                 &self.name,
                 fmi2Status::fmi2Error,
                 CATEGORIES[1],
-                message,
-            );
-        }
-    }
-
-    pub fn log_warning(&self, message: &str) {
-        if self.categories[0] {
-            log_to(
-                &self.callbacks,
-                &self.name,
-                fmi2Status::fmi2Warning,
-                CATEGORIES[0],
                 message,
             );
         }
@@ -345,7 +337,9 @@ impl Instance {
         let method = Method::from_code(self.data.method)
             .ok_or_else(|| format!("invalid method {}", self.data.method))?;
         let mut status = fmi2Status::fmi2OK;
-        let mut u = self.data.reals[d.vr_inputs()..d.vr_inputs() + d.nu].to_vec();
+        let (u, rest) = self.work.split_at_mut(d.nu);
+        let (x, scratch) = rest.split_at_mut(d.nx);
+        u.copy_from_slice(&self.data.reals[d.vr_inputs()..d.vr_inputs() + d.nu]);
         for (i, ui) in u.iter_mut().enumerate() {
             let v = &d.variables[d.vr_inputs() + i];
             let lo = v.min.unwrap_or(f64::NEG_INFINITY);
@@ -354,21 +348,29 @@ impl Instance {
             if clamped != *ui {
                 if !self.data.warned[i] {
                     self.data.warned[i] = true;
-                    self.log_warning(&format!(
-                        "fmi2DoStep: input `{}` = {} lies outside [{lo}, {hi}]: saturated to {clamped} \
-                         (said once per input)",
-                        v.name, *ui
-                    ));
+                    if self.categories[0] {
+                        log_to(
+                            &self.callbacks,
+                            &self.name,
+                            fmi2Status::fmi2Warning,
+                            CATEGORIES[0],
+                            &format!(
+                                "fmi2DoStep: input `{}` = {} lies outside [{lo}, {hi}]: saturated to {clamped} \
+                                 (said once per input)",
+                                v.name, *ui
+                            ),
+                        );
+                    }
                     status = fmi2Status::fmi2Warning;
                 }
                 *ui = clamped;
             }
         }
-        let mut x = self.data.reals[d.vr_states()..d.vr_states() + d.nx].to_vec();
+        x.copy_from_slice(&self.data.reals[d.vr_states()..d.vr_states() + d.nx]);
         let p = &self.data.reals[d.vr_params()..d.vr_params() + d.np];
-        match integrate::integrate::<P>(method, &mut x, &u, p, h, dt) {
+        match integrate::integrate_in::<P>(method, x, u, p, h, dt, scratch) {
             Ok(()) => {
-                self.data.reals[d.vr_states()..d.vr_states() + d.nx].copy_from_slice(&x);
+                self.data.reals[d.vr_states()..d.vr_states() + d.nx].copy_from_slice(x);
                 self.data.time = t + h;
                 Ok(status)
             }

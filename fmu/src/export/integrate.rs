@@ -64,11 +64,24 @@ pub fn integrate<P: Plant>(
     h: f64,
     dt: f64,
 ) -> Result<(), usize> {
+    let mut scratch = vec![0.0; 5 * x.len()];
+    integrate_in::<P>(method, x, u, p, h, dt, &mut scratch)
+}
+
+/// [`integrate`] with caller-provided scratch space of `5 * x.len()`.
+pub(crate) fn integrate_in<P: Plant>(
+    method: Method,
+    x: &mut [f64],
+    u: &[f64],
+    p: &[f64],
+    h: f64,
+    dt: f64,
+    scratch: &mut [f64],
+) -> Result<(), usize> {
     let n = substeps(h, dt).expect("step size and dt checked by the caller");
     let hs = h / n as f64;
     let nx = x.len();
-    let mut scratch = vec![0.0; 5 * nx];
-    let (k1, rest) = scratch.split_at_mut(nx);
+    let (k1, rest) = scratch[..5 * nx].split_at_mut(nx);
     let (k2, rest) = rest.split_at_mut(nx);
     let (k3, rest) = rest.split_at_mut(nx);
     let (k4, tmp) = rest.split_at_mut(nx);

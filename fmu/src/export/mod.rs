@@ -407,3 +407,6 @@ macro_rules! export_fmu {
         };
     };
 }
+
+#[cfg(test)]
+mod tests;

@@ -4,18 +4,13 @@
 
 mod host_support;
 
-#[path = "../../xtask/src/fmus.rs"]
-#[allow(dead_code)]
-mod fmus;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
 
 use fmu::desc::Causality;
 use fmu::host::{Fmu, SimulateOptions};
 use host_support::*;
-use qimpc_integration::{fmpy_python, workspace_root};
+use qimpc_integration::{PLANTS, fmpy_python, fmu_file};
 
 const FMPY_SCRIPT: &str = r#"
 import sys, json
@@ -124,14 +119,9 @@ fn foreign_fmu_matches_fmpy_with_events_and_discrete_inputs() {
     compare(&fmu, None, 0.05, 2.0, &[("x_start", "3.5")]);
 }
 
-/// The five plant FMUs, built once per test process.
-fn plant_fmus() -> &'static [PathBuf] {
-    static FMUS: OnceLock<Vec<PathBuf>> = OnceLock::new();
-    FMUS.get_or_init(|| {
-        let root = workspace_root();
-        let out = fmus::target_dir(&root).join("host-tests");
-        fmus::build(&root, &out).expect("building the plant FMUs")
-    })
+/// The five plant FMUs (built once per test binary by the plants' helper).
+fn plant_fmus() -> Vec<PathBuf> {
+    PLANTS.iter().map(|id| fmu_file(id)).collect()
 }
 
 /// An input table over the default experiment: every Real input swept
@@ -169,7 +159,7 @@ fn the_five_plants_match_fmpy() {
     let fmus = plant_fmus();
     assert_eq!(fmus.len(), 5);
     let dir = tempfile::tempdir().unwrap();
-    for fmu in fmus {
+    for fmu in &fmus {
         let (csv, step, stop) = plant_inputs(fmu, dir.path());
         compare(fmu, Some(&csv), step, stop, &[]);
     }
@@ -189,11 +179,7 @@ fn the_five_plants_match_fmpy() {
 fn the_plants_drive_an_fmu_model() {
     use qimpc::fmu_model::{FmuModel, FmuModelOptions};
     use qimpc::model::Model;
-    let room = plant_fmus()
-        .iter()
-        .find(|p| p.ends_with("room.fmu"))
-        .unwrap();
-    let fmu = Fmu::open(room).unwrap();
+    let fmu = Fmu::open(fmu_file("room")).unwrap();
     let mut m = FmuModel::new(
         &fmu,
         &["T1", "T2", "T3"],

@@ -52,6 +52,12 @@ fn steps_saves_restores_and_sets_the_state() {
     m.set_state(&[3.0]).unwrap();
     assert_eq!(m.state().unwrap(), [3.0]);
     assert_eq!(m.step(&[0.0]).unwrap(), [euler(3.0, 0.25, 0.0, 0.1)]);
+
+    // A snapshot from before the reset still restores, time included.
+    m.restore(&snap).unwrap();
+    assert!((m.time() - 0.1).abs() < 1e-15);
+    assert_eq!(m.step(&[-1.0]).unwrap(), x2);
+    assert!(m.instance_mut().is_stepping());
 }
 
 #[test]

@@ -145,6 +145,9 @@ impl std::fmt::Debug for Instance {
 pub struct FmuState {
     ptr: fmi2FMUstate,
     inner: Arc<Inner>,
+    /// The phase the instance was in when the state was taken; restoring
+    /// the state restores it.
+    phase: Phase,
 }
 
 // SAFETY: the state is only passed to the FMU under the instance mutex.
@@ -757,6 +760,7 @@ impl Instance {
         Ok(FmuState {
             ptr,
             inner: self.inner.clone(),
+            phase: raw.phase,
         })
     }
 
@@ -771,10 +775,14 @@ impl Instance {
         self.usable(&raw, "fmi2GetFMUstate", false)?;
         // SAFETY: live component and one of its states.
         let s = unsafe { f(raw.comp, &mut state.ptr) };
-        self.check(&mut raw, "fmi2GetFMUstate", s)
+        self.check(&mut raw, "fmi2GetFMUstate", s)?;
+        state.phase = raw.phase;
+        Ok(())
     }
 
-    /// `fmi2SetFMUstate`: restores a state taken from this instance.
+    /// `fmi2SetFMUstate`: restores a state taken from this instance, and the
+    /// phase (initialized or not) it was taken in. Allowed after
+    /// `fmi2Error`, so that a failed rollout can be undone.
     pub fn set_fmu_state(&mut self, state: &FmuState) -> Result<(), Error> {
         if !Arc::ptr_eq(&state.inner, &self.inner) {
             return Err(Error::Foreign("FMU state"));
@@ -785,9 +793,7 @@ impl Instance {
         // SAFETY: live component and one of its states.
         let s = unsafe { f(raw.comp, state.ptr) };
         self.check(&mut raw, "fmi2SetFMUstate", s)?;
-        if raw.phase == Phase::Failed {
-            raw.phase = Phase::Stepping;
-        }
+        raw.phase = state.phase;
         Ok(())
     }
 
@@ -844,9 +850,11 @@ impl Instance {
             )
         };
         self.check(&mut raw, "fmi2DeSerializeFMUstate", s)?;
+        // A serialized state is taken from an initialized instance.
         Ok(FmuState {
             ptr,
             inner: self.inner.clone(),
+            phase: Phase::Stepping,
         })
     }
 }

@@ -308,6 +308,19 @@ fn do_step_fatal_makes_the_instance_unusable_without_aborting() {
 }
 
 #[test]
+fn a_status_outside_the_enumeration_is_an_error() {
+    let (_dir, mut inst) = failing(5);
+    let e = inst.do_step(0.1, 0.1).unwrap_err().to_string();
+    assert!(
+        e.contains("fmi2DoStep returned 42, which is not an fmi2Status"),
+        "{e}"
+    );
+    assert!(e.contains("bogus status at t=0.1 (fail_mode=5)"), "{e}");
+    let e = inst.do_step(0.2, 0.1).unwrap_err().to_string();
+    assert!(e.contains("unusable after fmi2Error"), "{e}");
+}
+
+#[test]
 fn a_nan_output_is_passed_through_as_nan() {
     // The host reports values as the FMU gives them; FmuModel turns a
     // non-finite state into ModelError::NonFinite (see host_fmu_model.rs).

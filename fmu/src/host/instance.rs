@@ -1,6 +1,6 @@
 //! A safe Co-Simulation instance.
 
-use std::ffi::{CStr, CString, c_char, c_void};
+use std::ffi::{CStr, CString, c_char, c_int, c_void};
 use std::marker::PhantomData;
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -10,6 +10,33 @@ use crate::desc::{Causality, Initial, Value, VarType, Variability, Variable};
 use super::Error;
 use super::archive::Fmu;
 use super::logger::{LogEnv, qimpc_fmu_logger};
+
+/// Calls an FMI function declared to return `fmi2Status`, reading the
+/// status as the C `int` it is, so that an out-of-range value from a broken
+/// FMU becomes an error rather than an invalid Rust enum.
+///
+/// The arguments are first checked against the declared signature (in a
+/// branch that never runs); the call then goes through the same parameter
+/// types with `c_int` as the return type. The caller guarantees what the
+/// FMI function needs (a live component, valid pointers).
+macro_rules! fmi_call {
+    ($f:expr; $($arg:expr),* $(,)?) => {{
+        let f = $f;
+        #[allow(unreachable_code, unused_unsafe, clippy::diverging_sub_expression)]
+        if false {
+            // SAFETY: never runs; type-checks the arguments only.
+            let _ = unsafe { f($($arg),*) };
+        }
+        // SAFETY: the same function pointer with the same parameters (their
+        // types are inferred from the checked arguments); the C ABI returns
+        // the enum `fmi2Status` as an `int`.
+        #[allow(clippy::missing_transmute_annotations)]
+        let g: unsafe extern "C" fn($(fmi_call!(@ty $arg)),*) -> std::ffi::c_int = unsafe { std::mem::transmute(f) };
+        // SAFETY: guaranteed by the caller (see the comment at each use).
+        unsafe { g($($arg),*) }
+    }};
+    (@ty $x:expr) => { _ };
+}
 
 /// Options of `fmi2Instantiate`.
 #[derive(Debug, Clone, Default)]
@@ -113,7 +140,7 @@ impl Drop for Inner {
         let raw = self.raw.get_mut().unwrap_or_else(|e| e.into_inner());
         if matches!(raw.phase, Phase::Initializing | Phase::Stepping) {
             // SAFETY: a live component in a phase where fmi2Terminate is allowed.
-            let _ = unsafe { (fns.terminate)(raw.comp) };
+            let _ = fmi_call!(fns.terminate; raw.comp);
         }
         if raw.phase != Phase::Fatal {
             // SAFETY: the component is live, freed once, and no FmuState of it
@@ -167,7 +194,7 @@ impl Drop for FmuState {
         if raw.phase != Phase::Fatal {
             let mut ptr = self.ptr;
             // SAFETY: a state of this live component, freed once.
-            let _ = unsafe { (self.inner.fmu.library().fns.free_fmu_state)(raw.comp, &mut ptr) };
+            let _ = fmi_call!(self.inner.fmu.library().fns.free_fmu_state; raw.comp, &mut ptr);
         }
     }
 }
@@ -263,14 +290,26 @@ impl Instance {
         })
     }
 
-    /// Turns a status into a result, recording `fmi2Error`/`fmi2Fatal`.
-    fn check(
+    /// Reads a raw status: an out-of-range value makes the instance failed.
+    fn status(
         &self,
         raw: &mut Raw,
         function: &'static str,
-        status: fmi2Status,
-    ) -> Result<(), Error> {
-        match status {
+        status: c_int,
+    ) -> Result<fmi2Status, Error> {
+        fmi2Status::from_raw(status).ok_or_else(|| {
+            raw.phase = Phase::Failed;
+            Error::BadStatus {
+                function,
+                raw: status,
+                log: self.inner.log.last_lines(),
+            }
+        })
+    }
+
+    /// Turns a raw status into a result, recording `fmi2Error`/`fmi2Fatal`.
+    fn check(&self, raw: &mut Raw, function: &'static str, status: c_int) -> Result<(), Error> {
+        match self.status(raw, function, status)? {
             fmi2Status::fmi2OK | fmi2Status::fmi2Warning => Ok(()),
             s => {
                 if s == fmi2Status::fmi2Error {
@@ -304,9 +343,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetDebugLogging", false)?;
         // SAFETY: live component; `ptrs` holds `len` valid C strings.
-        let s = unsafe {
-            (self.fns().set_debug_logging)(raw.comp, on as fmi2Boolean, ptrs.len(), ptrs.as_ptr())
-        };
+        let s = fmi_call!(self.fns().set_debug_logging; raw.comp, on as fmi2Boolean, ptrs.len(), ptrs.as_ptr());
         self.check(&mut raw, "fmi2SetDebugLogging", s)
     }
 
@@ -320,16 +357,15 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetupExperiment", false)?;
         // SAFETY: live component, plain values.
-        let s = unsafe {
-            (self.fns().setup_experiment)(
-                raw.comp,
-                tolerance.is_some() as fmi2Boolean,
-                tolerance.unwrap_or(0.0),
-                start_time,
-                stop_time.is_some() as fmi2Boolean,
-                stop_time.unwrap_or(0.0),
-            )
-        };
+        let s = fmi_call!(
+            self.fns().setup_experiment;
+            raw.comp,
+            tolerance.is_some() as fmi2Boolean,
+            tolerance.unwrap_or(0.0),
+            start_time,
+            stop_time.is_some() as fmi2Boolean,
+            stop_time.unwrap_or(0.0),
+        );
         self.check(&mut raw, "fmi2SetupExperiment", s)
     }
 
@@ -343,7 +379,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, function, allowed_after_error)?;
         // SAFETY: live component.
-        let s = unsafe { f(raw.comp) };
+        let s = fmi_call!(f; raw.comp);
         self.check(&mut raw, function, s)?;
         raw.phase = next;
         Ok(())
@@ -452,18 +488,18 @@ impl Instance {
             Value::Real(x) => {
                 // SAFETY: live component, one value reference and one value
                 // that outlive the call.
-                let s = unsafe { (fns.set_real)(raw.comp, vr.as_ptr(), 1, x) };
+                let s = fmi_call!(fns.set_real; raw.comp, vr.as_ptr(), 1, x);
                 ("fmi2SetReal", s)
             }
             Value::Integer(x) => {
                 // SAFETY: as above.
-                let s = unsafe { (fns.set_integer)(raw.comp, vr.as_ptr(), 1, x) };
+                let s = fmi_call!(fns.set_integer; raw.comp, vr.as_ptr(), 1, x);
                 ("fmi2SetInteger", s)
             }
             Value::Boolean(x) => {
                 let b = *x as fmi2Boolean;
                 // SAFETY: as above.
-                let s = unsafe { (fns.set_boolean)(raw.comp, vr.as_ptr(), 1, &b) };
+                let s = fmi_call!(fns.set_boolean; raw.comp, vr.as_ptr(), 1, &b);
                 ("fmi2SetBoolean", s)
             }
             Value::String(x) => {
@@ -473,7 +509,7 @@ impl Instance {
                 })?;
                 let p = c.as_ptr();
                 // SAFETY: as above; the string outlives the call.
-                let s = unsafe { (fns.set_string)(raw.comp, vr.as_ptr(), 1, &p) };
+                let s = fmi_call!(fns.set_string; raw.comp, vr.as_ptr(), 1, &p);
                 ("fmi2SetString", s)
             }
         };
@@ -502,28 +538,28 @@ impl Instance {
             VarType::Real => {
                 let mut x = 0.0;
                 // SAFETY: live component; one reference, one output slot.
-                let s = unsafe { (fns.get_real)(raw.comp, vr.as_ptr(), 1, &mut x) };
+                let s = fmi_call!(fns.get_real; raw.comp, vr.as_ptr(), 1, &mut x);
                 self.check(&mut raw, "fmi2GetReal", s)
                     .map(|_| Value::Real(x))
             }
             VarType::Integer | VarType::Enumeration => {
                 let mut x = 0;
                 // SAFETY: as above.
-                let s = unsafe { (fns.get_integer)(raw.comp, vr.as_ptr(), 1, &mut x) };
+                let s = fmi_call!(fns.get_integer; raw.comp, vr.as_ptr(), 1, &mut x);
                 self.check(&mut raw, "fmi2GetInteger", s)
                     .map(|_| Value::Integer(x))
             }
             VarType::Boolean => {
                 let mut x = 0;
                 // SAFETY: as above.
-                let s = unsafe { (fns.get_boolean)(raw.comp, vr.as_ptr(), 1, &mut x) };
+                let s = fmi_call!(fns.get_boolean; raw.comp, vr.as_ptr(), 1, &mut x);
                 self.check(&mut raw, "fmi2GetBoolean", s)
                     .map(|_| Value::Boolean(x != 0))
             }
             VarType::String => {
                 let mut p: fmi2String = std::ptr::null();
                 // SAFETY: as above.
-                let s = unsafe { (fns.get_string)(raw.comp, vr.as_ptr(), 1, &mut p) };
+                let s = fmi_call!(fns.get_string; raw.comp, vr.as_ptr(), 1, &mut p);
                 self.check(&mut raw, "fmi2GetString", s)?;
                 let text = if p.is_null() {
                     String::new()
@@ -546,7 +582,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetReal", false)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        let s = fmi_call!(f; raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetReal", s)
     }
 
@@ -557,7 +593,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetInteger", false)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        let s = fmi_call!(f; raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetInteger", s)
     }
 
@@ -572,7 +608,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetBoolean", false)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        let s = fmi_call!(f; raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetBoolean", s)
     }
 
@@ -590,7 +626,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetReal", false)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, refs.vrs.as_ptr(), values.len(), values.as_ptr()) };
+        let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), values.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetReal", s)
     }
 
@@ -608,7 +644,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2GetReal", true)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, refs.vrs.as_ptr(), out.len(), out.as_mut_ptr()) };
+        let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), out.len(), out.as_mut_ptr());
         self.check(&mut raw, "fmi2GetReal", s)
     }
 
@@ -626,7 +662,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetInteger", false)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, refs.vrs.as_ptr(), values.len(), values.as_ptr()) };
+        let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), values.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetInteger", s)
     }
 
@@ -644,7 +680,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2GetInteger", true)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, refs.vrs.as_ptr(), out.len(), out.as_mut_ptr()) };
+        let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), out.len(), out.as_mut_ptr());
         self.check(&mut raw, "fmi2GetInteger", s)
     }
 
@@ -663,7 +699,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetBoolean", false)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, refs.vrs.as_ptr(), buf.len(), buf.as_ptr()) };
+        let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), buf.len(), buf.as_ptr());
         self.check(&mut raw, "fmi2SetBoolean", s)
     }
 
@@ -682,7 +718,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2GetBoolean", true)?;
         // SAFETY: live component; both arrays have `len` elements.
-        let s = unsafe { f(raw.comp, refs.vrs.as_ptr(), buf.len(), buf.as_mut_ptr()) };
+        let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), buf.len(), buf.as_mut_ptr());
         self.check(&mut raw, "fmi2GetBoolean", s)?;
         for (o, b) in out.iter_mut().zip(buf) {
             *o = b != 0;
@@ -702,7 +738,8 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2DoStep", false)?;
         // SAFETY: live component, plain values.
-        let s = unsafe { (fns.do_step)(raw.comp, t, h, FMI2_FALSE) };
+        let raw_status = fmi_call!(fns.do_step; raw.comp, t, h, FMI2_FALSE);
+        let s = self.status(&mut raw, "fmi2DoStep", raw_status)?;
         if s != fmi2Status::fmi2Discard {
             if s == fmi2Status::fmi2Pending {
                 return Err(Error::Call {
@@ -712,23 +749,19 @@ impl Instance {
                 });
             }
             return self
-                .check(&mut raw, "fmi2DoStep", s)
+                .check(&mut raw, "fmi2DoStep", raw_status)
                 .map(|_| StepOutcome::Done);
         }
         let mut terminated: fmi2Boolean = FMI2_FALSE;
         // SAFETY: live component; one output slot.
-        let s = unsafe {
-            (fns.get_boolean_status)(raw.comp, fmi2StatusKind::fmi2Terminated, &mut terminated)
-        };
+        let s = fmi_call!(fns.get_boolean_status; raw.comp, fmi2StatusKind::fmi2Terminated, &mut terminated);
         self.check(&mut raw, "fmi2GetBooleanStatus", s)?;
         if terminated == FMI2_FALSE {
             return Ok(StepOutcome::Discarded);
         }
         let mut last = t;
         // SAFETY: live component; one output slot.
-        let s = unsafe {
-            (fns.get_real_status)(raw.comp, fmi2StatusKind::fmi2LastSuccessfulTime, &mut last)
-        };
+        let s = fmi_call!(fns.get_real_status; raw.comp, fmi2StatusKind::fmi2LastSuccessfulTime, &mut last);
         self.check(&mut raw, "fmi2GetRealStatus", s)?;
         Ok(StepOutcome::Terminated {
             last_successful_time: last,
@@ -755,7 +788,7 @@ impl Instance {
         self.usable(&raw, "fmi2GetFMUstate", false)?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: live component; a NULL state asks the FMU for a new one.
-        let s = unsafe { f(raw.comp, &mut ptr) };
+        let s = fmi_call!(f; raw.comp, &mut ptr);
         self.check(&mut raw, "fmi2GetFMUstate", s)?;
         Ok(FmuState {
             ptr,
@@ -774,7 +807,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2GetFMUstate", false)?;
         // SAFETY: live component and one of its states.
-        let s = unsafe { f(raw.comp, &mut state.ptr) };
+        let s = fmi_call!(f; raw.comp, &mut state.ptr);
         self.check(&mut raw, "fmi2GetFMUstate", s)?;
         state.phase = raw.phase;
         Ok(())
@@ -791,7 +824,7 @@ impl Instance {
         let mut raw = self.inner.lock();
         self.usable(&raw, "fmi2SetFMUstate", true)?;
         // SAFETY: live component and one of its states.
-        let s = unsafe { f(raw.comp, state.ptr) };
+        let s = fmi_call!(f; raw.comp, state.ptr);
         self.check(&mut raw, "fmi2SetFMUstate", s)?;
         raw.phase = state.phase;
         Ok(())
@@ -813,18 +846,11 @@ impl Instance {
         self.usable(&raw, "fmi2SerializeFMUstate", false)?;
         let mut size = 0usize;
         // SAFETY: live component and one of its states; one output slot.
-        let s = unsafe { (fns.serialized_fmu_state_size)(raw.comp, state.ptr, &mut size) };
+        let s = fmi_call!(fns.serialized_fmu_state_size; raw.comp, state.ptr, &mut size);
         self.check(&mut raw, "fmi2SerializedFMUstateSize", s)?;
         let mut bytes = vec![0u8; size];
         // SAFETY: the buffer has the size the FMU asked for.
-        let s = unsafe {
-            (fns.serialize_fmu_state)(
-                raw.comp,
-                state.ptr,
-                bytes.as_mut_ptr() as *mut fmi2Byte,
-                size,
-            )
-        };
+        let s = fmi_call!(fns.serialize_fmu_state; raw.comp, state.ptr, bytes.as_mut_ptr() as *mut fmi2Byte, size);
         self.check(&mut raw, "fmi2SerializeFMUstate", s)?;
         Ok(bytes)
     }
@@ -841,14 +867,7 @@ impl Instance {
         self.usable(&raw, "fmi2DeSerializeFMUstate", false)?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: live component; the bytes outlive the call.
-        let s = unsafe {
-            f(
-                raw.comp,
-                bytes.as_ptr() as *const fmi2Byte,
-                bytes.len(),
-                &mut ptr,
-            )
-        };
+        let s = fmi_call!(f; raw.comp, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut ptr);
         self.check(&mut raw, "fmi2DeSerializeFMUstate", s)?;
         // A serialized state is taken from an initialized instance.
         Ok(FmuState {

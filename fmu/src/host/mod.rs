@@ -146,6 +146,19 @@ pub enum Error {
         /// The FMU's last log lines.
         log: Vec<String>,
     },
+    /// An FMI call returned a value that is not an `fmi2Status`.
+    #[error(
+        "{function} returned {raw}, which is not an fmi2Status{}",
+        fmt_log(log)
+    )]
+    BadStatus {
+        /// The FMI function.
+        function: &'static str,
+        /// The value returned.
+        raw: i32,
+        /// The FMU's last log lines.
+        log: Vec<String>,
+    },
     /// The instance can no longer be called (after `fmi2Error` or `fmi2Fatal`).
     #[error("instance \"{instance}\" is unusable after {after}; cannot call {function}")]
     Unusable {

@@ -228,3 +228,18 @@ fn handles_of_another_fmu_are_refused() {
     let e = inst.get_real(&x, &mut [0.0]).unwrap_err();
     assert!(matches!(e, Error::Foreign(_)), "{e}");
 }
+
+#[test]
+fn state_calls_follow_the_capability_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let xml = FOREIGN_XML
+        .replace("canGetAndSetFMUstate=\"true\"", "canGetAndSetFMUstate=\"false\"")
+        .replace("canSerializeFMUstate=\"true\"", "canSerializeFMUstate=\"false\"");
+    let fmu = Fmu::open(package_foreign(dir.path(), "nostate", &xml, FOREIGN_SO)).unwrap();
+    let mut inst = initialized(&fmu, 0.5);
+    let e = inst.get_fmu_state().unwrap_err();
+    assert!(matches!(e, Error::Unsupported(_)), "{e}");
+    assert!(e.to_string().contains("canGetAndSetFMUstate is false"), "{e}");
+    let e = inst.deserialize_fmu_state(&[0; 8]).unwrap_err().to_string();
+    assert!(e.contains("canSerializeFMUstate is false"), "{e}");
+}

@@ -537,7 +537,14 @@ pub unsafe fn fmi2_get_fmu_state<P: Plant>(
             if state.is_null() {
                 return Err("FMUstate is a null pointer".into());
             }
-            let mut slot = (*state).cast::<Data>();
+            let slot = (*state).cast::<Data>();
+            if inst.owns(slot) {
+                // SAFETY: an owned state is a live box (see `Instance::store`);
+                // `clone_from` reuses its buffers.
+                (*slot).clone_from(&inst.data);
+                return Ok(OK);
+            }
+            let mut slot = slot;
             inst.store(&mut slot, inst.data.clone())?;
             *state = slot.cast();
             Ok(OK)
@@ -553,8 +560,11 @@ pub unsafe fn fmi2_set_fmu_state<P: Plant>(c: fmi2Component, state: fmi2FMUstate
     // SAFETY: see the module docs.
     unsafe {
         with::<P>(c, "fmi2SetFMUstate", STATEFUL, |inst| {
-            let data = inst.saved_state(state.cast())?.clone();
-            inst.data = data;
+            let state = state.cast::<Data>();
+            inst.saved_state(state)?;
+            // SAFETY: checked just above: an owned, live state, distinct from
+            // `inst.data`; `clone_from` reuses the buffers.
+            inst.data.clone_from(&*state);
             Ok(OK)
         })
     }

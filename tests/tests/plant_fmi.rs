@@ -516,8 +516,14 @@ fn a_non_finite_state_is_an_error_naming_it() {
     let f = Fmi2::plant("pendulum");
     let log = Log::new();
     let c = f.instantiate("p", &log);
-    // SAFETY: a live instance.
+    let mut good: fmi2FMUstate = null_mut();
+    // SAFETY: a live instance, valid out-pointer.
     unsafe {
+        assert_eq!((f.setup_experiment)(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+        assert_eq!((f.enter_initialization_mode)(c), fmi2OK);
+        assert_eq!((f.exit_initialization_mode)(c), fmi2OK);
+        assert_eq!((f.get_fmu_state)(c, &mut good), fmi2OK);
+        assert_eq!((f.reset)(c), fmi2OK);
         assert_eq!((f.setup_experiment)(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
         assert_eq!((f.enter_initialization_mode)(c), fmi2OK);
         assert_eq!(f.set(c, "l", 0.0), fmi2OK); // g / l = inf
@@ -525,18 +531,59 @@ fn a_non_finite_state_is_an_error_naming_it() {
     }
     let msg = rejected(f.step(c, 0.0, 0.05), &log, "state `omega` became");
     assert!(msg.starts_with("fmi2DoStep:"), "{msg}");
-    // The instance is now in the error state: readable, resettable, no more steps.
+    // The instance is now in the error state: readable, no more steps.
     rejected(f.step(c, 0.0, 0.05), &log, "not allowed in error");
+    rejected(f.set(c, "tau", 0.0), &log, "not allowed in error");
+    let mut other: fmi2FMUstate = null_mut();
+    // SAFETY: valid out-pointer.
+    rejected(
+        unsafe { (f.get_fmu_state)(c, &mut other) },
+        &log,
+        "not allowed in error",
+    );
     assert_eq!(
         f.get(c, &["theta", "omega"]),
         vec![1.0, 0.0],
         "the values stay those of the last good communication point"
     );
+    // FMI 2.0: a state saved before the error restarts the instance.
+    // SAFETY: `good` belongs to `c`.
+    assert_eq!(unsafe { (f.set_fmu_state)(c, good) }, fmi2OK);
+    assert_eq!(f.get(c, &["l"]), vec![1.0]);
+    assert_eq!(f.step(c, 0.0, 0.05), fmi2OK);
+    assert!(f.get(c, &["omega"])[0].is_finite());
+    // So does fmi2Reset, after another failure.
+    assert_eq!(f.set(c, "b", 0.0), fmi2OK);
+    assert_eq!(f.set(c, "tau", 1e308), fmi2OK); // saturated to 2 N.m: no failure
+    assert_eq!(f.step(c, 0.05, 0.05), fmi2Warning);
+    log.take();
     // SAFETY: a live instance.
     assert_eq!(unsafe { (f.reset)(c) }, fmi2OK);
     f.init(c);
-    assert_eq!(f.step(c, 0.0, 0.05), fmi2OK);
-    assert!(f.get(c, &["omega"])[0].is_finite());
+    assert_eq!(f.get(c, &["theta", "omega", "l"]), vec![1.0, 0.0, 1.0]);
+    f.free(c);
+}
+
+#[test]
+fn restoring_a_state_restores_its_mode() {
+    let (f, log, c) = ready("room");
+    let mut stepping: fmi2FMUstate = null_mut();
+    let mut before: fmi2FMUstate = null_mut();
+    // SAFETY: a live instance, valid pointers; states belong to `c`.
+    unsafe {
+        assert_eq!(f.step(c, 0.0, 0.1), fmi2OK);
+        assert_eq!((f.get_fmu_state)(c, &mut stepping), fmi2OK);
+        assert_eq!((f.reset)(c), fmi2OK);
+        assert_eq!((f.get_fmu_state)(c, &mut before), fmi2OK);
+        // A state from step mode brings a reset instance back to stepping.
+        assert_eq!((f.set_fmu_state)(c, stepping), fmi2OK);
+        assert_eq!(f.step(c, 0.1, 0.1), fmi2OK);
+        // One from before initialization takes it back there.
+        assert_eq!((f.set_fmu_state)(c, before), fmi2OK);
+        rejected(f.step(c, 0.0, 0.1), &log, "not allowed in instantiated");
+        f.init(c);
+        assert_eq!(f.get(c, &["T1"]), vec![18.0]);
+    }
     f.free(c);
 }
 

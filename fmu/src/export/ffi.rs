@@ -16,7 +16,7 @@ use std::sync::Mutex;
 
 use crate::abi::*;
 
-use super::instance::{self, ANY, Data, Instance, Mode, READABLE, STATEFUL, WRITABLE};
+use super::instance::{self, ANY, Instance, Mode, READABLE, STATEFUL, Snapshot, WRITABLE};
 use super::{Plant, description};
 
 use fmi2Status::{fmi2Error as ERROR, fmi2OK as OK};
@@ -537,34 +537,42 @@ pub unsafe fn fmi2_get_fmu_state<P: Plant>(
             if state.is_null() {
                 return Err("FMUstate is a null pointer".into());
             }
-            let slot = (*state).cast::<Data>();
+            let slot = (*state).cast::<Snapshot>();
             if inst.owns(slot) {
                 // SAFETY: an owned state is a live box (see `Instance::store`);
                 // `clone_from` reuses its buffers.
-                (*slot).clone_from(&inst.data);
+                (*slot).mode = inst.mode;
+                (*slot).data.clone_from(&inst.data);
                 return Ok(OK);
             }
             let mut slot = slot;
-            inst.store(&mut slot, inst.data.clone())?;
+            let snap = Snapshot {
+                mode: inst.mode,
+                data: inst.data.clone(),
+            };
+            inst.store(&mut slot, snap)?;
             *state = slot.cast();
             Ok(OK)
         })
     }
 }
 
-/// `fmi2SetFMUstate`: restores a state taken from this instance.
+/// `fmi2SetFMUstate`: restores a state taken from this instance, values and
+/// mode alike. Allowed in the error state too: FMI 2.0 lets a host restart
+/// from a state saved before the error.
 ///
 /// # Safety
 /// See the module docs.
 pub unsafe fn fmi2_set_fmu_state<P: Plant>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetFMUstate", STATEFUL, |inst| {
-            let state = state.cast::<Data>();
+        with::<P>(c, "fmi2SetFMUstate", ANY, |inst| {
+            let state = state.cast::<Snapshot>();
             inst.saved_state(state)?;
             // SAFETY: checked just above: an owned, live state, distinct from
             // `inst.data`; `clone_from` reuses the buffers.
-            inst.data.clone_from(&*state);
+            inst.data.clone_from(&(*state).data);
+            inst.mode = (*state).mode;
             Ok(OK)
         })
     }
@@ -666,7 +674,7 @@ pub unsafe fn fmi2_de_serialize_fmu_state<P: Plant>(
             }
             let blob = slice(bytes.cast::<u8>(), size, "serializedState")?;
             let data = instance::deserialize(inst.desc, blob)?;
-            let mut slot = (*state).cast::<Data>();
+            let mut slot = (*state).cast::<Snapshot>();
             inst.store(&mut slot, data)?;
             *state = slot.cast();
             Ok(OK)

@@ -79,6 +79,37 @@ pub(crate) struct Data {
     pub warned: Vec<bool>,
 }
 
+/// A saved FMU state: the model data and the mode it was taken in
+/// (restoring it restores both, as FMI 2.0 allows even after `fmi2Error`).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Snapshot {
+    pub mode: Mode,
+    pub data: Data,
+}
+
+impl Mode {
+    fn code(self) -> u32 {
+        match self {
+            Self::Instantiated => 0,
+            Self::InitializationMode => 1,
+            Self::StepComplete => 2,
+            Self::Terminated => 3,
+            Self::Error => 4,
+        }
+    }
+
+    /// The modes a saved state can be in (never `Error`).
+    fn from_code(code: u32) -> Option<Self> {
+        Some(match code {
+            0 => Self::Instantiated,
+            1 => Self::InitializationMode,
+            2 => Self::StepComplete,
+            3 => Self::Terminated,
+            _ => return None,
+        })
+    }
+}
+
 impl Data {
     pub fn initial(desc: &Description) -> Self {
         let mut reals: Vec<f64> = desc
@@ -112,7 +143,7 @@ pub(crate) struct Instance {
     pub data: Data,
     /// FMU states handed out by `fmi2GetFMUstate`/`fmi2DeSerializeFMUstate`
     /// and not yet freed; owned by this instance.
-    pub saved: Vec<*mut Data>,
+    pub saved: Vec<*mut Snapshot>,
     /// Work space of `fmi2DoStep`: inputs, states, 5 stages (no allocation
     /// per step).
     work: Vec<f64>,
@@ -393,13 +424,13 @@ impl Instance {
     }
 
     /// Is `state` one this instance handed out and has not freed?
-    pub fn owns(&self, state: *mut Data) -> bool {
+    pub fn owns(&self, state: *mut Snapshot) -> bool {
         !state.is_null() && self.saved.contains(&state)
     }
 
     /// Stores `data` into `*slot`: in place if `*slot` is one of ours, else
     /// as a new state. A foreign non-null `*slot` is an error.
-    pub fn store(&mut self, slot: &mut *mut Data, data: Data) -> Result<(), String> {
+    pub fn store(&mut self, slot: &mut *mut Snapshot, data: Snapshot) -> Result<(), String> {
         if slot.is_null() {
             let p = Box::into_raw(Box::new(data));
             self.saved.push(p);
@@ -416,7 +447,7 @@ impl Instance {
     }
 
     /// A saved state, if it is ours.
-    pub fn saved_state(&self, state: *mut Data) -> Result<&Data, String> {
+    pub fn saved_state(&self, state: *mut Snapshot) -> Result<&Snapshot, String> {
         if self.owns(state) {
             // SAFETY: owned states are live boxes (see `store`).
             Ok(unsafe { &*state })
@@ -426,7 +457,7 @@ impl Instance {
     }
 
     /// Frees a saved state.
-    pub fn free_state(&mut self, state: *mut Data) -> Result<(), String> {
+    pub fn free_state(&mut self, state: *mut Snapshot) -> Result<(), String> {
         let Some(pos) = self.saved.iter().position(|&p| p == state) else {
             return Err(
                 "the FMU state pointer is not one this instance created (or it was freed)".into(),
@@ -450,18 +481,20 @@ impl Drop for Instance {
 }
 
 /// Serialized FMU state: `MAGIC`, version (u32), GUID (u32 length + bytes),
-/// time (f64), method (i32), reals (u32 count + f64s), warned flags (u32
-/// count + one byte each); little-endian throughout.
+/// mode (u32), time (f64), method (i32), reals (u32 count + f64s), warned
+/// flags (u32 count + one byte each); little-endian throughout.
 pub(crate) const MAGIC: &[u8; 8] = b"QIMPCFMU";
 /// The version of the serialized layout.
 pub(crate) const SERIAL_VERSION: u32 = 1;
 
-pub(crate) fn serialize(desc: &Description, data: &Data) -> Vec<u8> {
+pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
+    let data = &snap.data;
     let mut b = Vec::with_capacity(64 + 8 * data.reals.len());
     b.extend_from_slice(MAGIC);
     b.extend_from_slice(&SERIAL_VERSION.to_le_bytes());
     b.extend_from_slice(&(desc.guid.len() as u32).to_le_bytes());
     b.extend_from_slice(desc.guid.as_bytes());
+    b.extend_from_slice(&snap.mode.code().to_le_bytes());
     b.extend_from_slice(&data.time.to_le_bytes());
     b.extend_from_slice(&data.method.to_le_bytes());
     b.extend_from_slice(&(data.reals.len() as u32).to_le_bytes());
@@ -504,7 +537,7 @@ impl<'a> Reader<'a> {
     }
 }
 
-pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Data, String> {
+pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, String> {
     let mut r = Reader { bytes, at: 0 };
     if r.take(8, "the magic number")? != MAGIC {
         return Err("not a serialized qimpc FMU state (bad magic number)".into());
@@ -525,6 +558,7 @@ pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Data, Stri
             desc.guid
         ));
     }
+    let mode = r.u32("the mode")?;
     let time = r.f64("the time")?;
     let method = r.u32("the method")? as i32;
     let n = r.u32("the value count")? as usize;
@@ -557,13 +591,17 @@ pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Data, Stri
             bytes.len() - r.at
         ));
     }
-    if Method::from_code(method).is_none() || !time.is_finite() {
-        return Err("serialized FMU state is corrupt (method or time)".into());
+    let mode = Mode::from_code(mode);
+    if Method::from_code(method).is_none() || !time.is_finite() || mode.is_none() {
+        return Err("serialized FMU state is corrupt (mode, method or time)".into());
     }
-    Ok(Data {
-        time,
-        reals,
-        method,
-        warned,
+    Ok(Snapshot {
+        mode: mode.unwrap_or(Mode::Instantiated),
+        data: Data {
+            time,
+            reals,
+            method,
+            warned,
+        },
     })
 }

@@ -4,7 +4,7 @@
 use std::ffi::{CString, c_int};
 use std::ptr::{null, null_mut};
 
-use super::instance::{self, Data};
+use super::instance::{self, Data, Mode, Snapshot};
 use super::*;
 use crate::abi::fmi2Status::*;
 use crate::abi::*;
@@ -16,7 +16,7 @@ impl Plant for Toy {
     const ID: &'static str = "toy";
     const DESCRIPTION: &'static str = "dx/dt = -k x + u <&>";
     const VARIABLES: &'static [Variable] = &[
-        Variable::state("x", "m", 1.0, "state"),
+        Variable::state("x", "m", 1.0, "state").with_nominal(2.0),
         Variable::input("u", "m/s", -1.0, 1.0, "input"),
         Variable::parameter("k", "1/s", 0.5, Variability::Tunable, "rate"),
         Variable::parameter("c", "1", 2.0, Variability::Fixed, "unused"),
@@ -132,6 +132,15 @@ fn the_variable_list_adds_starts_dt_and_method() {
         xml.contains("<Unknown index=\"1\" dependencies=\"3\" dependenciesKind=\"dependent\"/>")
     );
     assert!(xml.contains("<Integer min=\"0\" max=\"1\" start=\"0\"/>"));
+    assert!(
+        xml.contains("<Real unit=\"m\" nominal=\"2\"/>"),
+        "x: nominal, no start"
+    );
+    assert!(
+        xml.contains("<Real unit=\"m\" nominal=\"2\" start=\"1\"/>"),
+        "x_start"
+    );
+    assert!(xml.contains("<Real unit=\"m/s\" min=\"-1\" max=\"1\" start=\"0\"/>"));
     assert!(xml.contains(&format!("guid=\"{}\"", d.guid)));
     // The GUID is the hash of the text with a placeholder in its place.
     assert_eq!(d.guid, guid_of(&xml.replace(&d.guid, "@GUID@")));
@@ -272,8 +281,12 @@ fn every_truncation_of_a_serialized_state_is_rejected() {
     data.time = 1.5;
     data.reals[0] = -2.25;
     data.warned[0] = true;
-    let bytes = instance::serialize(d, &data);
-    assert_eq!(instance::deserialize(d, &bytes).unwrap(), data);
+    let snap = Snapshot {
+        mode: Mode::StepComplete,
+        data,
+    };
+    let bytes = instance::serialize(d, &snap);
+    assert_eq!(instance::deserialize(d, &bytes).unwrap(), snap);
     for n in 0..bytes.len() {
         let err = instance::deserialize(d, &bytes[..n]).unwrap_err();
         assert!(

@@ -53,7 +53,7 @@ mod xml;
 
 pub use ffi::*;
 pub use instance::Mode;
-pub use integrate::{Method, integrate, substeps};
+pub use integrate::{MAX_SUBSTEPS, Method, integrate, substeps};
 pub use table::{Causality, Description, ModelVariable, Role, Variability, Variable, description};
 pub use xml::{guid_of, model_description};
 

@@ -606,8 +606,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
          First step within: the first k with ||x_k - x*|| <= {}% of ||x_0 - x*|| (mean \
          over the seeds that got there; `never` if none). Bound violations: applied \
          control entries outside [u_min, u_max], summed over seeds. Comfort band: room, \
-         20..24 degC, time any room is outside it. Wall time: the controller's time per \
-         control step (the plant step excluded).\n",
+         20..24 degC, time any room is outside it. Wall time: one whole control step \
+         (the controller's work on the prediction model and the plant step), mean \
+         over steps, then mean ± std over seeds; seeds run in parallel.\n",
         100.0 * args.within
     );
     let _ = writeln!(md, "## Plots\n");

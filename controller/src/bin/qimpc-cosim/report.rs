@@ -24,9 +24,9 @@ use std::sync::Arc;
 use anyhow::Context as _;
 use fmu::host::Fmu;
 use qimpc::classical::experiments::{Experiment, IDS};
-use qimpc::cost::QuadraticCost;
 use qimpc::experiment::{ActionMap, Experiment as Config, Mode as LoopMode};
 use qimpc::fmu_model::{FmuModel, FmuModelOptions};
+use qimpc::mpc::error;
 use qimpc::mpc::runner::{Plan, PlantInfo, run_seeds};
 use qimpc::report::SeedRun;
 use serde::Serialize;
@@ -259,17 +259,6 @@ struct Row {
 /// The comfort band of an experiment: (state indices, low, high).
 fn comfort_band(id: &str) -> Option<(Vec<usize>, f64, f64)> {
     (id == "room").then(|| (vec![0, 1, 2], 20.0, 24.0))
-}
-
-/// ||x - x*|| over the states with a cost weight.
-fn error(cost: &QuadraticCost, x: &[f64]) -> f64 {
-    x.iter()
-        .zip(&cost.target)
-        .zip(&cost.q)
-        .filter(|(_, q)| **q != 0.0)
-        .map(|((x, t), _)| (x - t).powi(2))
-        .sum::<f64>()
-        .sqrt()
 }
 
 fn figures(exp: &Experiment, seed: u64, tr: &Trajectory, within: f64) -> SeedFigures {

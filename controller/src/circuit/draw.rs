@@ -1,8 +1,8 @@
 //! Text drawing in the style of PennyLane's `qml.draw`.
 //!
 //! ```text
-//! 0: ──H──RY(0.10)──Rot(0.10,0.20,0.30)─╭●─┤  <Z>
-//! 1: ──H──RY(0.20)──Rot(0.40,0.50,0.60)─╰X─┤
+//! 0: ──H──RY(1.00)──Rot(0.10,0.20,0.30)─╭●──Rot(0.70,0.80,0.90)─╭●─┤  <Z>
+//! 1: ──H──RY(0.00)──Rot(0.40,0.50,0.60)─╰X──Rot(1.00,1.10,1.20)─╰X─┤
 //! ```
 //! Gates go into the leftmost column free on every wire they span; each
 //! column is padded with `─` to its widest label.
@@ -95,11 +95,11 @@ pub(super) fn draw(c: &Circuit, angles: &[f64], decimals: Option<usize>) -> Stri
         };
         let col = next_free[lo..=hi].iter().copied().max().unwrap_or(0);
         if col == columns.len() {
-            columns.push(vec![String::new(); n]);
+            columns.push(vec!["─".to_string(); n]);
         }
         let cells = &mut columns[col];
         match item {
-            Item::One(q, text) => cells[q] = text,
+            Item::One(q, text) => cells[q] = format!("─{text}"),
             Item::Cnot(ctl, tgt) => {
                 for (w, cell) in cells.iter_mut().enumerate().take(hi + 1).skip(lo) {
                     let sym = if w == ctl {
@@ -126,15 +126,19 @@ pub(super) fn draw(c: &Circuit, angles: &[f64], decimals: Option<usize>) -> Stri
             *f = col + 1;
         }
     }
-    let label_w = format!("{}", n - 1).len();
-    let mut lines: Vec<String> = (0..n).map(|w| format!("{w:>label_w$}: ─")).collect();
+    // As PennyLane's tape_text: "w: " labels padded to one width; a column
+    // is "─" + its cell padded with '─' to the widest, where a cell is "─"
+    // + a gate label, or a bracket (╭ ├ │ ╰) + symbol for a CNOT; then "─┤"
+    // and the measurement.
+    let labels: Vec<String> = (0..n).map(|w| format!("{w}: ")).collect();
+    let label_w = labels.iter().map(|l| l.len()).max().unwrap_or(0);
+    let mut lines: Vec<String> = labels.iter().map(|l| format!("{l:<label_w$}")).collect();
     for col in &columns {
-        let width = col.iter().map(|s| s.chars().count()).max().unwrap_or(0) + 1;
+        let width = col.iter().map(|s| s.chars().count()).max().unwrap_or(0);
         for (line, cell) in lines.iter_mut().zip(col) {
-            let mut s = format!("─{cell}");
-            let pad = width - s.chars().count();
-            s.extend(std::iter::repeat_n('─', pad));
-            line.push_str(&s);
+            line.push('─');
+            line.push_str(cell);
+            line.extend(std::iter::repeat_n('─', width - cell.chars().count()));
         }
     }
     let readouts = &c.spec().readout_qubits;
@@ -148,4 +152,38 @@ pub(super) fn draw(c: &Circuit, angles: &[f64], decimals: Option<usize>) -> Stri
         text.push('\n');
     }
     text
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::circuit::{Circuit, CircuitSpec, Encoding, Entangler};
+
+    #[test]
+    fn matches_pennylane_qml_draw() {
+        // Printed by PennyLane 0.45.1 qml.draw for the same circuit
+        // (H + RY encoding of x = (1, 0), L = 2, ring on 3 qubits), with
+        // its trailing spaces after the unmeasured wire removed.
+        let expected = "\
+0: ──H────────────────────RY(1.00)──Rot(0.10,0.20,0.30)─╭●────╭X──Rot(1.00,1.10,1.20)─╭●────╭X─┤  <Z>
+1: ──H────────────────────RY(0.00)──Rot(0.40,0.50,0.60)─╰X─╭●─│───Rot(1.30,1.40,1.50)─╰X─╭●─│──┤  <Z>
+2: ──Rot(0.70,0.80,0.90)───────────────────────────────────╰X─╰●──Rot(1.60,1.70,1.80)────╰X─╰●─┤
+";
+        let spec = CircuitSpec {
+            n_qubits: 3,
+            layers: 2,
+            encoding: Encoding::HadamardRy,
+            entangler: Entangler::Ring,
+            reupload: false,
+            n_inputs: 2,
+            readout_qubits: vec![0, 1],
+        };
+        let c = Circuit::new(&spec).unwrap();
+        let p: Vec<f64> = (0..18).map(|j| 0.1 * (j + 1) as f64).collect();
+        assert_eq!(c.draw(&[1.0, 0.0], &p, Some(2)).unwrap(), expected);
+        let names = c.draw(&[1.0, 0.0], &p, None).unwrap();
+        assert!(
+            names.starts_with("0: ──H────RY──Rot─╭●────╭X──Rot"),
+            "{names}"
+        );
+    }
 }

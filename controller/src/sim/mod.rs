@@ -33,12 +33,14 @@ pub const MAX_QUBITS: usize = 40;
 pub enum SimError {
     /// The state vector of `n_qubits` would not fit in memory.
     #[error(
-        "a state of {n_qubits} qubits needs {needed} bytes (2^{n_qubits} amplitudes of 16 bytes), \
-         more than the {available} bytes available"
+        "{copies} state vector(s) of {n_qubits} qubits need {needed} bytes (2^{n_qubits} \
+         amplitudes of 16 bytes each), more than the {available} bytes available"
     )]
     TooManyQubits {
         /// The requested qubit count.
         n_qubits: usize,
+        /// How many state vectors were to be held at once.
+        copies: usize,
         /// Bytes one state vector needs (saturating).
         needed: u128,
         /// Bytes the allocator or the system reported available.
@@ -77,6 +79,7 @@ pub fn check_fits(n: usize, copies: usize) -> Result<(), SimError> {
     if n > MAX_QUBITS || needed > available {
         return Err(SimError::TooManyQubits {
             n_qubits: n,
+            copies: copies.max(1),
             needed,
             available,
         });
@@ -99,6 +102,7 @@ pub fn alloc_zeroed(n: usize) -> Result<Vec<Complex64>, SimError> {
     v.try_reserve_exact(len)
         .map_err(|_| SimError::TooManyQubits {
             n_qubits: n,
+            copies: 1,
             needed: state_bytes(n),
             available: 0,
         })?;

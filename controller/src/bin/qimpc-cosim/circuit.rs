@@ -1,12 +1,337 @@
-//! `qimpc-cosim circuit` (not yet built).
+//! `qimpc-cosim circuit`: evaluate (or draw) one variational circuit.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod};
+use qimpc::sim::sample::ShotRng;
+use rand::SeedableRng;
+use serde::Deserialize;
+use serde_json::json;
+
+const AFTER_HELP: &str = "\
+Prints the readouts <Z_w>, d<Z_w>/dparams_j (jacobian_params[w][j]) and
+d<Z_w>/dx_i (jacobian_x[w][i]) as JSON. With --case, the case's x and params
+are used unless given, and `max_abs_diff_from_case` compares with the values
+the case records.
+
+Examples:
+  qimpc-cosim circuit --qubits 2 --encoding hadamard-ry --x 1,0 --readout 0 --draw
+  qimpc-cosim circuit --qubits 10 --x 0.3,-0.2,0.7 --readout 0,1,2
+  qimpc-cosim circuit --case ../shared/golden/circuits.json --id n4_L2_rxyz_ring
+  qimpc-cosim circuit --qubits 4 --x 0.1 --gradient parameter-shift --epsilon 0.05 --delta 0.05";
 
 /// Flags of `circuit`.
+///
+/// Evaluates the circuit of algorithm.md section 1 at the normalised input
+/// x and the parameters, and prints the readouts <Z_w> and the Jacobians
+/// d<Z_w>/dparams_j and d<Z_w>/dx_i as JSON. The circuit comes from flags or
+/// from a JSON case in the format of ../shared/golden/circuits.json (then
+/// the case's x and params are used unless given, and the output also
+/// reports the largest difference from the case's recorded values).
+///
+/// Examples:
+///   qimpc-cosim circuit --qubits 2 --encoding hadamard-ry --x 1,0 --readout 0 --draw
+///   qimpc-cosim circuit --case ../shared/golden/circuits.json --id n4_L2_rxyz_ring
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+#[command(after_help = AFTER_HELP)]
+pub struct Args {
+    #[command(flatten)]
+    flags: Box<Flags>,
+}
+
+/// The flags themselves (boxed: the subcommand enum stays small).
+#[derive(Debug, clap::Args)]
+struct Flags {
+    /// A JSON circuit case (one case object, or a file with `cases` and --id).
+    #[arg(long, value_name = "FILE")]
+    case: Option<PathBuf>,
+    /// The case to take from a file with several (`cases[].id`).
+    #[arg(long)]
+    id: Option<String>,
+    /// Number of qubits n.
+    #[arg(long, value_name = "N")]
+    qubits: Option<usize>,
+    /// Number of layers L.
+    #[arg(long, value_name = "L", default_value_t = 2)]
+    layers: usize,
+    /// Encoding of x.
+    #[arg(long, value_enum, default_value = "rxyz")]
+    encoding: EncodingArg,
+    /// Entangler after each layer.
+    #[arg(long, value_enum, default_value = "ring")]
+    entangler: EntanglerArg,
+    /// Repeat the encoding before every layer after the first.
+    #[arg(long)]
+    reupload: bool,
+    /// Readout qubits, comma separated (default 0).
+    #[arg(long, value_delimiter = ',', value_name = "W,...")]
+    readout: Vec<usize>,
+    /// The normalised input xh, comma separated, encoded on qubits 0..len-1.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        value_name = "X,..."
+    )]
+    x: Option<Vec<f64>>,
+    /// The 3nL parameters, comma separated, j = 3(l n + q) + k
+    /// (default: theta_j = 0.1 (j + 1), the golden files' choice).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        value_name = "P,..."
+    )]
+    params: Option<Vec<f64>>,
+    /// Gradient method of the Jacobians.
+    #[arg(long, value_enum, default_value = "adjoint")]
+    gradient: GradientArg,
+    /// Shots per execution (0 = exact); needs --gradient parameter-shift.
+    #[arg(long, default_value_t = 0, conflicts_with = "epsilon")]
+    shots: u64,
+    /// Accuracy of sampled readouts: shots from Hoeffding's bound
+    /// M >= 2 ln(2/delta)/eps^2 (with --delta).
+    #[arg(long, requires = "delta")]
+    epsilon: Option<f64>,
+    /// Failure probability for --epsilon.
+    #[arg(long, requires = "epsilon")]
+    delta: Option<f64>,
+    /// Seed of the shot generator.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print the circuit as text (PennyLane qml.draw style) instead of JSON.
+    #[arg(long)]
+    draw: bool,
+    /// Decimals of the angles in the drawing.
+    #[arg(long, default_value_t = 2)]
+    decimals: usize,
+    /// Skip the Jacobians (readouts only).
+    #[arg(long)]
+    no_jacobian: bool,
+    /// Batch timing: run forward, VJP (cotangent all ones) and Jacobian K
+    /// times each and add the mean seconds per call under "timing".
+    #[arg(long, value_name = "K")]
+    bench: Option<usize>,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum EncodingArg {
+    Rxyz,
+    HadamardRy,
+    Ry,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum EntanglerArg {
+    Ring,
+    Chain,
+    None,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum GradientArg {
+    Adjoint,
+    ParameterShift,
+    FiniteDifference,
+}
+
+/// One case of circuits.json (results optional).
+#[derive(Debug, Deserialize)]
+struct CaseFile {
+    id: Option<String>,
+    n_qubits: usize,
+    layers: usize,
+    #[serde(default)]
+    encoding: Encoding,
+    #[serde(default)]
+    entangler: Entangler,
+    #[serde(default)]
+    reupload: bool,
+    x: Vec<f64>,
+    readout_qubits: Vec<usize>,
+    params: Option<Vec<f64>>,
+    expvals: Option<Vec<f64>>,
+    jacobian_params: Option<Vec<Vec<f64>>>,
+    jacobian_x: Option<Vec<Vec<f64>>>,
+}
+
+fn load_case(path: &PathBuf, id: Option<&str>) -> anyhow::Result<CaseFile> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    if let Some(cases) = value.get_mut("cases") {
+        let cases: Vec<CaseFile> = serde_json::from_value(cases.take())
+            .with_context(|| format!("{}: bad `cases`", path.display()))?;
+        let ids: Vec<String> = cases.iter().filter_map(|c| c.id.clone()).collect();
+        let Some(id) = id else {
+            bail!(
+                "{} has {} cases: pick one with --id ({})",
+                path.display(),
+                cases.len(),
+                ids.join(", ")
+            );
+        };
+        return cases
+            .into_iter()
+            .find(|c| c.id.as_deref() == Some(id))
+            .with_context(|| {
+                format!(
+                    "no case `{id}` in {} (cases: {})",
+                    path.display(),
+                    ids.join(", ")
+                )
+            });
+    }
+    serde_json::from_value(value).with_context(|| format!("{}: not a circuit case", path.display()))
+}
+
+fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    a.iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
 
 /// Runs `circuit`.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`circuit` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let args = *args.flags;
+    let case = match &args.case {
+        Some(p) => Some(load_case(p, args.id.as_deref())?),
+        None => None,
+    };
+    let (spec, x, case_params) = match &case {
+        Some(c) => {
+            let x = args.x.clone().unwrap_or_else(|| c.x.clone());
+            let spec = CircuitSpec {
+                n_qubits: c.n_qubits,
+                layers: c.layers,
+                encoding: c.encoding,
+                entangler: c.entangler,
+                reupload: c.reupload,
+                n_inputs: x.len(),
+                readout_qubits: c.readout_qubits.clone(),
+            };
+            (spec, x, c.params.clone())
+        }
+        None => {
+            let Some(n) = args.qubits else {
+                bail!(
+                    "give the circuit with --qubits N (and --layers, --encoding, ...) or --case FILE"
+                );
+            };
+            let x = args.x.clone().unwrap_or_default();
+            let spec = CircuitSpec {
+                n_qubits: n,
+                layers: args.layers,
+                encoding: match args.encoding {
+                    EncodingArg::Rxyz => Encoding::Rxyz,
+                    EncodingArg::HadamardRy => Encoding::HadamardRy,
+                    EncodingArg::Ry => Encoding::Ry,
+                },
+                entangler: match args.entangler {
+                    EntanglerArg::Ring => Entangler::Ring,
+                    EntanglerArg::Chain => Entangler::Chain,
+                    EntanglerArg::None => Entangler::None,
+                },
+                reupload: args.reupload,
+                n_inputs: x.len(),
+                readout_qubits: if args.readout.is_empty() {
+                    vec![0]
+                } else {
+                    args.readout.clone()
+                },
+            };
+            (spec, x, None)
+        }
+    };
+    let circuit = Circuit::new(&spec)?;
+    let params = match args.params.clone().or(case_params) {
+        Some(p) => p,
+        None => (0..circuit.n_params())
+            .map(|j| 0.1 * (j + 1) as f64)
+            .collect(),
+    };
+    if args.draw {
+        print!("{}", circuit.draw(&x, &params, Some(args.decimals))?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let shots = match (args.epsilon, args.delta) {
+        (Some(e), Some(d)) => qimpc::shots::hoeffding_shots(e, d)?,
+        _ => args.shots,
+    };
+    let method = match args.gradient {
+        GradientArg::Adjoint => GradientMethod::Adjoint,
+        GradientArg::ParameterShift => GradientMethod::ParameterShift,
+        GradientArg::FiniteDifference => GradientMethod::FiniteDifference,
+    };
+    let mut ws = circuit.workspace()?;
+    let mut rng = ShotRng::seed_from_u64(args.seed);
+    let mut out = json!({
+        "circuit": spec,
+        "x": x,
+        "params": params,
+        "gradient": method,
+        "shots": shots,
+    });
+    if args.no_jacobian {
+        let mut z = vec![0.0; circuit.n_readouts()];
+        circuit.expvals_sampled(&mut ws, &x, &params, shots, &mut rng, &mut z)?;
+        out["expvals"] = json!(z);
+    } else {
+        let jac = circuit.jacobian(&mut ws, method, &x, &params, shots, &mut rng)?;
+        if let Some(c) = &case {
+            let mut diff = json!({});
+            if let Some(e) = &c.expvals {
+                diff["expvals"] = json!(max_diff(
+                    std::slice::from_ref(&jac.expvals),
+                    std::slice::from_ref(e),
+                ));
+            }
+            if let Some(e) = &c.jacobian_params {
+                diff["jacobian_params"] = json!(max_diff(&jac.d_params, e));
+            }
+            if let Some(e) = &c.jacobian_x {
+                diff["jacobian_x"] = json!(max_diff(&jac.d_x, e));
+            }
+            out["max_abs_diff_from_case"] = diff;
+        }
+        out["expvals"] = json!(jac.expvals);
+        out["jacobian_params"] = json!(jac.d_params);
+        out["jacobian_x"] = json!(jac.d_x);
+        out["executions_per_gradient"] = json!(method.executions(&circuit));
+    }
+    if let Some(k) = args.bench {
+        let k = k.max(1);
+        let m = circuit.n_readouts();
+        let (mut z, cot) = (vec![0.0; m], vec![1.0; m]);
+        let (mut dp, mut dx) = (vec![0.0; circuit.n_params()], vec![0.0; circuit.n_inputs()]);
+        let t = Instant::now();
+        for _ in 0..k {
+            circuit.expvals(&mut ws, &x, &params, &mut z)?;
+        }
+        let forward = t.elapsed().as_secs_f64() / k as f64;
+        let t = Instant::now();
+        for _ in 0..k {
+            circuit.vjp_with(
+                &mut ws, method, &x, &params, &cot, shots, &mut rng, &mut z, &mut dp, &mut dx,
+            )?;
+        }
+        let vjp = t.elapsed().as_secs_f64() / k as f64;
+        let mut timing = json!({"repeats": k, "forward_s": forward, "vjp_s": vjp});
+        if !args.no_jacobian {
+            let t = Instant::now();
+            for _ in 0..k {
+                circuit.jacobian(&mut ws, method, &x, &params, shots, &mut rng)?;
+            }
+            timing["jacobian_s"] = json!(t.elapsed().as_secs_f64() / k as f64);
+        }
+        out["timing"] = timing;
+    }
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(ExitCode::SUCCESS)
 }

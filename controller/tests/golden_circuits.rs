@@ -72,9 +72,16 @@ fn golden_circuits_adjoint_and_parameter_shift() {
             assert!((a - b).abs() < 1e-10, "{}: readout {a} vs {b}", case.id);
         }
         let mut rng = ShotRng::seed_from_u64(0);
-        for method in [GradientMethod::Adjoint, GradientMethod::ParameterShift] {
+        let mut low = circuit.workspace().unwrap();
+        low.force_low_memory();
+        for (method, low_memory) in [
+            (GradientMethod::Adjoint, false),
+            (GradientMethod::Adjoint, true),
+            (GradientMethod::ParameterShift, false),
+        ] {
+            let w = if low_memory { &mut low } else { &mut ws };
             let jac = circuit
-                .jacobian(&mut ws, method, &case.x, &case.params, 0, &mut rng)
+                .jacobian(w, method, &case.x, &case.params, 0, &mut rng)
                 .unwrap();
             for (a, b) in jac.expvals.iter().zip(&case.expvals) {
                 assert!((a - b).abs() < 1e-10, "{} {method:?}: readout", case.id);

@@ -82,6 +82,11 @@ proptest! {
         let adj = c.jacobian(&mut ws, GradientMethod::Adjoint, &x, &p, 0, &mut rng).unwrap();
         let ps = c.jacobian(&mut ws, GradientMethod::ParameterShift, &x, &p, 0, &mut rng).unwrap();
         let fd = c.jacobian(&mut ws, GradientMethod::FiniteDifference, &x, &p, 0, &mut rng).unwrap();
+        let mut low = c.workspace().unwrap();
+        low.force_low_memory();
+        let adj_low = c.jacobian(&mut low, GradientMethod::Adjoint, &x, &p, 0, &mut rng).unwrap();
+        prop_assert!(max_abs_diff(&adj.d_params, &adj_low.d_params) < 1e-12);
+        prop_assert!(max_abs_diff(&adj.d_x, &adj_low.d_x) < 1e-12);
         prop_assert!(max_abs_diff(&adj.d_params, &ps.d_params) < 1e-12);
         prop_assert!(max_abs_diff(&adj.d_x, &ps.d_x) < 1e-11);
         prop_assert!(max_abs_diff(&adj.d_params, &fd.d_params) < 1e-8);

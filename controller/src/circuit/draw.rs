@@ -68,7 +68,6 @@ fn items(c: &Circuit, angles: &[f64], decimals: Option<usize>) -> Vec<Item> {
                     }
                 }
             }
-            Op::Cnot(a, b) => out.push(Item::Cnot(a, b)),
             Op::Entangle(p) => {
                 for q in 0..n - 1 {
                     out.push(Item::Cnot(q, q + 1));

@@ -14,8 +14,10 @@ use std::f64::consts::FRAC_PI_2;
 
 use serde::{Deserialize, Serialize};
 
+use num_complex::Complex64;
+
 use super::{Axis, Circuit, CircuitError, Gate, Op, Slot, Workspace, check_len, gate_matrix};
-use crate::sim::kernels::{self, mat_dagger, mat_mul};
+use crate::sim::kernels::{self, Mat2, mat_dagger, mat_mul};
 use crate::sim::sample::ShotRng;
 
 /// How gradients of the readouts are computed.
@@ -146,7 +148,7 @@ impl Circuit {
             });
         }
         self.set_angles(ws, x, params)?;
-        self.run_angles(ws, false);
+        self.run_angles(ws, false, method == GradientMethod::Adjoint);
         self.readout(ws, shots, rng, z);
         let mut cot = std::mem::take(&mut ws.cot);
         cot_of(z, &mut cot);
@@ -184,20 +186,25 @@ impl Circuit {
             });
         }
         self.set_angles(ws, x, params)?;
-        self.run_angles(ws, false);
+        self.run_angles(ws, false, method == GradientMethod::Adjoint);
         let mut expvals = vec![0.0; m];
         self.readout(ws, shots, rng, &mut expvals);
         let mut d_slots = vec![vec![0.0; self.slots.len()]; m];
         match method {
             GradientMethod::Adjoint => {
-                if ws.saved.len() != ws.psi.len() {
-                    ws.saved = ws.psi.clone();
-                } else {
-                    ws.saved.copy_from_slice(&ws.psi);
+                // only the low-memory sweep changes psi
+                if ws.low_memory {
+                    if ws.saved.len() != ws.psi.len() {
+                        ws.saved = ws.psi.clone();
+                    } else {
+                        ws.saved.copy_from_slice(&ws.psi);
+                    }
                 }
                 let mut cot = vec![0.0; m];
                 for (w, row) in d_slots.iter_mut().enumerate() {
-                    ws.psi.copy_from_slice(&ws.saved);
+                    if ws.low_memory {
+                        ws.psi.copy_from_slice(&ws.saved);
+                    }
                     cot.iter_mut()
                         .enumerate()
                         .for_each(|(k, c)| *c = f64::from(k == w));
@@ -236,10 +243,81 @@ impl Circuit {
         }
     }
 
-    /// The backward sweep after a forward pass (ws.psi final, ws.mats set):
-    /// ws.dslot[s] = d(sum_w cot_w <Z_w>)/d(angle s). Leaves psi and lam at
-    /// the start of the circuit.
+    /// The backward sweep after a forward pass (ws.psi at the end of the
+    /// circuit before the last entangler, ws.mats, ws.vecs and ws.stored
+    /// set): ws.dslot[s] = d(sum_w cot_w <Z_w>)/d(angle s).
+    ///
+    /// lam = O psi with O the readouts as Z strings; per layer from the
+    /// last, the transition matrix of every block from the kept state and
+    /// lam (valid for all blocks of a layer at once, since they act on
+    /// distinct qubits), then lam is undone through the layer. Layer 0 acts
+    /// on |0...0>, so its matrices come from one contraction of lam with the
+    /// product state. psi is left untouched.
     fn adjoint_slots(&self, ws: &mut Workspace, cot: &[f64]) {
+        if ws.low_memory {
+            return self.adjoint_slots_undo(ws, cot);
+        }
+        let n = self.n_qubits();
+        let Workspace {
+            psi,
+            lam,
+            tmp,
+            mats,
+            dslot,
+            angles,
+            stored,
+            rdms,
+            vecs,
+            ..
+        } = ws;
+        kernels::apply_weighted_parity(psi, lam, n, &self.masks, cot);
+        dslot.iter_mut().for_each(|d| *d = 0.0);
+        let last = self.layers.len() - 1;
+        for l in (1..=last).rev() {
+            let state: &[Complex64] = if l == last { psi } else { &stored[l - 1] };
+            let blocks = self.layers[l].0.clone();
+            for b in blocks.clone() {
+                let q = self.blocks[b].qubit;
+                rdms[q] = kernels::transition_rdm(state, lam, n, q);
+            }
+            for b in blocks {
+                let q = self.blocks[b].qubit;
+                kernels::apply_mat2(lam, n, q, &mat_dagger(&mats[b]));
+                self.block_derivatives(b, rdms[q], angles, dslot);
+            }
+            if let Some(p) = self.layers[l - 1].1 {
+                kernels::apply_entangler(lam, tmp, n, p, true);
+                std::mem::swap(lam, tmp);
+            }
+        }
+        kernels::product_transition_rdms(lam, n, vecs, tmp, rdms);
+        for b in self.layers[0].0.clone() {
+            self.block_derivatives(b, rdms[self.blocks[b].qubit], angles, dslot);
+        }
+    }
+
+    /// d/d(angle) of every rotation in block `b` from the transition matrix
+    /// R at the block's output: Im Tr(P R) at each rotation, R moving
+    /// through a gate G as G^H R G.
+    fn block_derivatives(&self, b: usize, mut r: Mat2, angles: &[f64], dslot: &mut [f64]) {
+        for &g in self.blocks[b].gates.iter().rev() {
+            if let Gate::R(axis, s) = g {
+                // Im Tr(P R)
+                dslot[s] += match axis {
+                    Axis::Z => (r[0][0] - r[1][1]).im,
+                    Axis::X => (r[1][0] + r[0][1]).im,
+                    Axis::Y => (r[0][1] - r[1][0]).re,
+                };
+            }
+            let gm = gate_matrix(g, angles);
+            r = mat_mul(&mat_dagger(&gm), &mat_mul(&r, &gm));
+        }
+    }
+
+    /// The low-memory sweep: undo every block on psi and lam together (one
+    /// pass per block, see [`kernels::adjoint_block_step`]). Leaves psi and
+    /// lam at the start of the circuit.
+    fn adjoint_slots_undo(&self, ws: &mut Workspace, cot: &[f64]) {
         let n = self.n_qubits();
         let Workspace {
             psi,
@@ -250,30 +328,20 @@ impl Circuit {
             angles,
             ..
         } = ws;
-        kernels::apply_weighted_z(psi, lam, n, &self.spec().readout_qubits, cot);
+        kernels::apply_weighted_parity(psi, lam, n, &self.masks, cot);
         dslot.iter_mut().for_each(|d| *d = 0.0);
-        for op in self.ops.iter().rev() {
+        // the last entangler was never applied
+        let ops = match self.final_entangler() {
+            Some(_) => &self.ops[..self.ops.len() - 1],
+            None => &self.ops[..],
+        };
+        for op in ops.iter().rev() {
             match *op {
                 Op::Block(b) => {
                     let blk = &self.blocks[b];
                     let inv = mat_dagger(&mats[b]);
-                    let mut r = kernels::adjoint_block_step(psi, lam, n, blk.qubit, &inv);
-                    for &g in blk.gates.iter().rev() {
-                        if let Gate::R(axis, s) = g {
-                            // Im Tr(P R)
-                            dslot[s] += match axis {
-                                Axis::Z => (r[0][0] - r[1][1]).im,
-                                Axis::X => (r[1][0] + r[0][1]).im,
-                                Axis::Y => (r[0][1] - r[1][0]).re,
-                            };
-                        }
-                        let gm = gate_matrix(g, angles);
-                        r = mat_mul(&mat_dagger(&gm), &mat_mul(&r, &gm));
-                    }
-                }
-                Op::Cnot(c, t) => {
-                    kernels::apply_cnot(psi, n, c, t);
-                    kernels::apply_cnot(lam, n, c, t);
+                    let r = kernels::adjoint_block_step(psi, lam, n, blk.qubit, &inv);
+                    self.block_derivatives(b, r, angles, dslot);
                 }
                 Op::Entangle(p) => {
                     kernels::apply_entangler(psi, tmp, n, p, true);
@@ -305,10 +373,10 @@ impl Circuit {
         for s in 0..self.slots.len() {
             ws.shifted.copy_from_slice(&ws.angles);
             ws.shifted[s] += step;
-            self.run_angles(ws, true);
+            self.run_angles(ws, true, false);
             self.readout(ws, shots, rng, &mut plus);
             ws.shifted[s] -= 2.0 * step;
-            self.run_angles(ws, true);
+            self.run_angles(ws, true, false);
             self.readout(ws, shots, rng, &mut minus);
             for (p, mi) in plus.iter_mut().zip(&minus) {
                 *p = (*p - mi) / denom;

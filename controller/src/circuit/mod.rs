@@ -161,7 +161,6 @@ pub(crate) enum Gate {
 pub(crate) enum Op {
     /// Consecutive single-qubit gates on one qubit; index into `blocks`.
     Block(usize),
-    Cnot(usize, usize),
     Entangle(EntanglerPerm),
 }
 
@@ -183,6 +182,11 @@ pub struct Circuit {
     pub(crate) param_slot: Vec<usize>,
     /// the leading blocks, one per qubit 0..n-1, that act on |0...0>
     prefix: usize,
+    /// per layer: its blocks (indices into `blocks`) and its entangler
+    pub(crate) layers: Vec<(std::ops::Range<usize>, Option<EntanglerPerm>)>,
+    /// the readouts as Z strings on the state *before* the last entangler
+    /// (which is never applied for exact readouts)
+    pub(crate) masks: Vec<usize>,
     /// 2^(max readout + 1): size of the readout marginal
     marginal_len: usize,
 }
@@ -194,6 +198,10 @@ pub struct Workspace {
     pub(crate) lam: Vec<Complex64>,
     pub(crate) tmp: Vec<Complex64>,
     pub(crate) saved: Vec<Complex64>,
+    /// the state after the blocks of layers 1..L-2 (adjoint without undo)
+    pub(crate) stored: Vec<Vec<Complex64>>,
+    pub(crate) low_memory: bool,
+    pub(crate) rdms: Vec<Mat2>,
     pub(crate) angles: Vec<f64>,
     pub(crate) shifted: Vec<f64>,
     pub(crate) mats: Vec<Mat2>,
@@ -204,6 +212,21 @@ pub struct Workspace {
     pub(crate) vecs: Vec<[Complex64; 2]>,
     pub(crate) marginal: Vec<f64>,
     pub(crate) cdf: Vec<f64>,
+}
+
+impl Workspace {
+    /// Whether the adjoint sweep undoes the circuit on the state (3 state
+    /// vectors held) instead of keeping the state after every layer (L + 1
+    /// held; the default when they fit in memory and 4 GiB).
+    pub fn is_low_memory(&self) -> bool {
+        self.low_memory
+    }
+
+    /// Switches to the low-memory adjoint sweep and frees the kept states.
+    pub fn force_low_memory(&mut self) {
+        self.low_memory = true;
+        self.stored = Vec::new();
+    }
 }
 
 fn invalid(field: &'static str, reason: impl Into<String>) -> CircuitError {
@@ -300,7 +323,9 @@ impl Circuit {
         let mut blocks = Vec::new();
         let mut ops = Vec::new();
         let mut param_slot = vec![0; spec.n_params()];
+        let mut layers = Vec::new();
         for l in 0..spec.layers {
+            let first = blocks.len();
             for q in 0..n {
                 let mut gates = Vec::new();
                 if (l == 0 || spec.reupload) && q < spec.n_inputs {
@@ -330,13 +355,26 @@ impl Circuit {
                 blocks.push(Block { qubit: q, gates });
                 ops.push(Op::Block(blocks.len() - 1));
             }
-            match (spec.entangler, n) {
-                (_, 1) | (Entangler::None, _) => {}
-                (_, 2) => ops.push(Op::Cnot(0, 1)),
-                (Entangler::Chain, _) => ops.push(Op::Entangle(EntanglerPerm::Chain)),
-                (Entangler::Ring, _) => ops.push(Op::Entangle(EntanglerPerm::Ring)),
+            // on 2 qubits ring and chain are both CNOT(0,1)
+            let ent = match (spec.entangler, n) {
+                (_, 1) | (Entangler::None, _) => None,
+                (_, 2) | (Entangler::Chain, _) => Some(EntanglerPerm::Chain),
+                (Entangler::Ring, _) => Some(EntanglerPerm::Ring),
+            };
+            if let Some(p) = ent {
+                ops.push(Op::Entangle(p));
             }
+            layers.push((first..blocks.len(), ent));
         }
+        let z_mask = |w: usize| 1usize << (n - 1 - w);
+        let masks = spec
+            .readout_qubits
+            .iter()
+            .map(|&w| match layers.last().and_then(|l| l.1) {
+                Some(p) => kernels::parity_mask_through(p, n, z_mask(w)),
+                None => z_mask(w),
+            })
+            .collect();
         let wmax = spec.readout_qubits.iter().copied().max().unwrap_or(0);
         Ok(Circuit {
             spec: spec.clone(),
@@ -345,6 +383,8 @@ impl Circuit {
             ops,
             param_slot,
             prefix: n,
+            layers,
+            masks,
             marginal_len: 1 << (wmax + 1),
         })
     }
@@ -385,11 +425,25 @@ impl Circuit {
         let n = self.n_qubits();
         let zeros = || sim::alloc_zeroed(n);
         let m = self.n_readouts();
+        // keeping the states of layers 1..L-2 saves undoing psi in the
+        // adjoint sweep; without the memory, undo instead
+        let keep = self.spec.layers.saturating_sub(2);
+        let low_memory = keep > 0
+            && (sim::check_fits(n, 3 + keep).is_err()
+                || sim::state_bytes(n) * keep as u128 > 4 << 30);
+        let stored = if low_memory {
+            Vec::new()
+        } else {
+            (0..keep).map(|_| zeros()).collect::<Result<_, _>>()?
+        };
         Ok(Workspace {
             psi: zeros()?,
             lam: zeros()?,
             tmp: zeros()?,
             saved: Vec::new(),
+            stored,
+            low_memory,
+            rdms: vec![kernels::mat_identity(); n],
             angles: vec![0.0; self.slots.len()],
             shifted: vec![0.0; self.slots.len()],
             mats: vec![kernels::mat_identity(); self.blocks.len()],
@@ -438,10 +492,14 @@ impl Circuit {
         Ok(())
     }
 
-    /// Runs the circuit with the angles `angles` (one per slot) into ws.psi,
-    /// leaving the fused block matrices in ws.mats.
-    pub(crate) fn run_angles(&self, ws: &mut Workspace, use_shifted: bool) {
+    /// Runs the circuit with the angles (one per slot; ws.shifted if
+    /// `use_shifted`) into ws.psi, up to but excluding the last entangler
+    /// (the readout masks account for it). Leaves the fused block matrices
+    /// in ws.mats and the layer-0 product vectors in ws.vecs; with `store`,
+    /// keeps the states after the blocks of layers 1..L-2 in ws.stored.
+    pub(crate) fn run_angles(&self, ws: &mut Workspace, use_shifted: bool, store: bool) {
         let n = self.n_qubits();
+        let store = store && !ws.low_memory;
         let Workspace {
             psi,
             tmp,
@@ -449,6 +507,7 @@ impl Circuit {
             shifted,
             mats,
             vecs,
+            stored,
             ..
         } = ws;
         let angles: &[f64] = if use_shifted { shifted } else { angles };
@@ -462,16 +521,26 @@ impl Circuit {
             *v = [mats[b][0][0], mats[b][1][0]];
         }
         kernels::product_state(psi, n, vecs);
-        for op in &self.ops[self.prefix..] {
-            match *op {
-                Op::Block(b) => kernels::apply_mat2(psi, n, self.blocks[b].qubit, &mats[b]),
-                Op::Cnot(c, t) => kernels::apply_cnot(psi, n, c, t),
-                Op::Entangle(p) => {
-                    kernels::apply_entangler(psi, tmp, n, p, false);
-                    std::mem::swap(psi, tmp);
+        let last = self.layers.len() - 1;
+        for (l, (blocks, ent)) in self.layers.iter().enumerate() {
+            if l > 0 {
+                for b in blocks.clone() {
+                    kernels::apply_mat2(psi, n, self.blocks[b].qubit, &mats[b]);
+                }
+                if store && l < last {
+                    stored[l - 1].copy_from_slice(psi);
                 }
             }
+            if let (Some(p), true) = (ent, l < last) {
+                kernels::apply_entangler(psi, tmp, n, *p, false);
+                std::mem::swap(psi, tmp);
+            }
         }
+    }
+
+    /// The last entangler, which [`Circuit::run_angles`] leaves out.
+    pub(crate) fn final_entangler(&self) -> Option<EntanglerPerm> {
+        self.layers.last().and_then(|l| l.1)
     }
 
     /// The final state for inputs x and parameters (a copy; for tests and
@@ -479,7 +548,11 @@ impl Circuit {
     pub fn state(&self, x: &[f64], params: &[f64]) -> Result<Vec<Complex64>, CircuitError> {
         let mut ws = self.workspace()?;
         self.set_angles(&mut ws, x, params)?;
-        self.run_angles(&mut ws, false);
+        self.run_angles(&mut ws, false, false);
+        if let Some(p) = self.final_entangler() {
+            kernels::apply_entangler(&ws.psi, &mut ws.tmp, self.n_qubits(), p, false);
+            return Ok(ws.tmp);
+        }
         Ok(ws.psi)
     }
 
@@ -493,8 +566,8 @@ impl Circuit {
     ) -> Result<(), CircuitError> {
         check_len("out", self.n_readouts(), out.len())?;
         self.set_angles(ws, x, params)?;
-        self.run_angles(ws, false);
-        kernels::expval_z_many(&ws.psi, self.n_qubits(), &self.spec.readout_qubits, out);
+        self.run_angles(ws, false, false);
+        kernels::expval_parity_many(&ws.psi, self.n_qubits(), &self.masks, out);
         Ok(())
     }
 
@@ -511,7 +584,7 @@ impl Circuit {
     ) -> Result<(), CircuitError> {
         check_len("out", self.n_readouts(), out.len())?;
         self.set_angles(ws, x, params)?;
-        self.run_angles(ws, false);
+        self.run_angles(ws, false, false);
         self.readout(ws, shots, rng, out);
         Ok(())
     }
@@ -526,10 +599,17 @@ impl Circuit {
     ) {
         let n = self.n_qubits();
         if shots == 0 {
-            kernels::expval_z_many(&ws.psi, n, &self.spec.readout_qubits, out);
+            kernels::expval_parity_many(&ws.psi, n, &self.masks, out);
         } else {
+            let state = match self.final_entangler() {
+                Some(p) => {
+                    kernels::apply_entangler(&ws.psi, &mut ws.tmp, n, p, false);
+                    &ws.tmp
+                }
+                None => &ws.psi,
+            };
             sample_expval_z(
-                &ws.psi,
+                state,
                 n,
                 &self.spec.readout_qubits,
                 shots,

@@ -340,6 +340,203 @@ pub fn adjoint_block_step(
     [[r00, r01], [r10, r11]]
 }
 
+/// R = sum over the amplitude pairs of `target` of psi_pair lam_pair^H:
+/// R[a][b] = sum_r psi[a, r] conj(lam[b, r]), the transition reduced
+/// matrix from which the adjoint method reads every derivative on that
+/// qubit (Im Tr(P R) for a rotation with generator P).
+pub fn transition_rdm(psi: &[Complex64], lam: &[Complex64], n: usize, target: usize) -> Mat2 {
+    let half = 1usize << bit(n, target);
+    let (mut r00, mut r01, mut r10, mut r11) = (ZERO, ZERO, ZERO, ZERO);
+    for (pc, lc) in psi.chunks_exact(2 * half).zip(lam.chunks_exact(2 * half)) {
+        let (p0, p1) = pc.split_at(half);
+        let (l0, l1) = lc.split_at(half);
+        for (((x0, x1), y0), y1) in p0.iter().zip(p1).zip(l0).zip(l1) {
+            let (c0, c1) = (y0.conj(), y1.conj());
+            r00 += x0 * c0;
+            r01 += x0 * c1;
+            r10 += x1 * c0;
+            r11 += x1 * c1;
+        }
+    }
+    [[r00, r01], [r10, r11]]
+}
+
+/// The basis map of an entangling layer: the index that basis state `b`
+/// goes to (used to carry Z readouts back through a final entangler).
+pub fn entangler_map_index(perm: EntanglerPerm, n: usize, b: usize) -> usize {
+    let c = gray_inv(b);
+    match perm {
+        EntanglerPerm::Chain => c,
+        EntanglerPerm::Ring => c ^ ((c & 1) << (n - 1)),
+    }
+}
+
+/// The Z-string mask that Z on the bits `mask` becomes when measured
+/// before the entangler `perm` instead of after it: the sign
+/// (-1)^{popcount(M b & mask)} equals (-1)^{popcount(b & mask')}.
+pub fn parity_mask_through(perm: EntanglerPerm, n: usize, mask: usize) -> usize {
+    (0..n)
+        .filter(|&j| (entangler_map_index(perm, n, 1 << j) & mask).count_ones() % 2 == 1)
+        .map(|j| 1usize << j)
+        .sum()
+}
+
+const PARITY_BLOCK_BITS: usize = 6;
+
+/// The +-1 signs (-1)^{popcount(j & mask)} for the low bits j of a block.
+fn low_signs(mask: usize, len: usize) -> [f64; 1 << PARITY_BLOCK_BITS] {
+    let mut t = [0.0; 1 << PARITY_BLOCK_BITS];
+    for (j, v) in t.iter_mut().enumerate().take(len) {
+        *v = if (j & mask).count_ones() % 2 == 0 {
+            1.0
+        } else {
+            -1.0
+        };
+    }
+    t
+}
+
+/// Expectations of the Z strings `masks` (bit masks over indices):
+/// out[k] = sum_i |a_i|^2 (-1)^{popcount(i & masks[k])}, in one pass.
+pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &mut [f64]) {
+    debug_assert_eq!(masks.len(), out.len());
+    let bits = PARITY_BLOCK_BITS.min(n);
+    let len = 1usize << bits;
+    out.iter_mut().for_each(|o| *o = 0.0);
+    for (k, &mask) in masks.iter().enumerate() {
+        let lo = low_signs(mask, len);
+        let mut acc = 0.0;
+        for (c, ch) in state.chunks_exact(len).enumerate() {
+            let s: f64 = ch.iter().zip(&lo).map(|(a, t)| a.norm_sqr() * t).sum();
+            if ((c << bits) & mask).count_ones() % 2 == 0 {
+                acc += s;
+            } else {
+                acc -= s;
+            }
+        }
+        out[k] = acc;
+    }
+}
+
+/// lam = (sum_k weights[k] Z_{masks[k]}) psi for Z strings given as masks.
+pub fn apply_weighted_parity(
+    psi: &[Complex64],
+    lam: &mut [Complex64],
+    n: usize,
+    masks: &[usize],
+    weights: &[f64],
+) {
+    let bits = PARITY_BLOCK_BITS.min(n);
+    let len = 1usize << bits;
+    // f(i) = sum_k w_k s_k(i) = sum_k w_k s_k(hi) s_k(lo): per block, a
+    // table over the low bits combined from the high-bit signs.
+    let mut tables = [[0.0f64; 1 << PARITY_BLOCK_BITS]; 8];
+    let direct = masks.len() > tables.len();
+    for (t, &m) in tables.iter_mut().zip(masks) {
+        *t = low_signs(m, len);
+    }
+    let mut f = [0.0f64; 1 << PARITY_BLOCK_BITS];
+    for (c, (pc, lc)) in psi
+        .chunks_exact(len)
+        .zip(lam.chunks_exact_mut(len))
+        .enumerate()
+    {
+        let hi = c << bits;
+        if direct {
+            for (j, fj) in f.iter_mut().enumerate().take(len) {
+                *fj = masks
+                    .iter()
+                    .zip(weights)
+                    .map(|(&m, &w)| {
+                        if ((hi | j) & m).count_ones() % 2 == 0 {
+                            w
+                        } else {
+                            -w
+                        }
+                    })
+                    .sum();
+            }
+        } else {
+            f.iter_mut().for_each(|v| *v = 0.0);
+            for ((t, &m), &w) in tables.iter().zip(masks).zip(weights) {
+                let sw = if (hi & m).count_ones() % 2 == 0 {
+                    w
+                } else {
+                    -w
+                };
+                for (fj, tj) in f.iter_mut().zip(t) {
+                    *fj += sw * tj;
+                }
+            }
+        }
+        for ((l, p), fj) in lc.iter_mut().zip(pc).zip(&f) {
+            *l = p * fj;
+        }
+    }
+}
+
+/// For a product state psi = v_0 (x) ... (x) v_{n-1} and any lam, the
+/// transition matrices R_q = Tr_{not q} |psi><lam| of every qubit, in
+/// O(2^n) instead of one pass per qubit: R_q = v_q mu_q^H with
+/// mu_q[b] = <(x)_{q' != q} v_q' | lam_{q = b}>.
+///
+/// `lam` is consumed (overwritten by partial contractions); `scratch`
+/// needs 2^n entries. `out[q]` receives R_q.
+pub fn product_transition_rdms(
+    lam: &mut [Complex64],
+    n: usize,
+    vecs: &[[Complex64; 2]],
+    scratch: &mut [Complex64],
+    out: &mut [Mat2],
+) {
+    debug_assert_eq!(vecs.len(), n);
+    // tails: P_q = v_q (x) ... (x) v_{n-1} for q = 1..n-1 (P_n = [1]),
+    // P_q at offset 2^n - 2^{n-q+1}.. laid out from the longest.
+    let off = |q: usize| (1usize << n) - (1usize << (n - q + 1));
+    // P_{n-1} = v_{n-1}
+    if n >= 2 {
+        let o = off(n - 1);
+        scratch[o] = vecs[n - 1][0];
+        scratch[o + 1] = vecs[n - 1][1];
+        for q in (1..n - 1).rev() {
+            let (src_o, dst_o) = (off(q + 1), off(q));
+            let h = 1usize << (n - q - 1);
+            for r in 0..h {
+                let t = scratch[src_o + r];
+                scratch[dst_o + r] = vecs[q][0] * t;
+                scratch[dst_o + h + r] = vecs[q][1] * t;
+            }
+        }
+    }
+    // T_0 = lam; T_{q+1}[r] = conj(v_q[0]) T_q[r] + conj(v_q[1]) T_q[h + r]
+    for q in 0..n {
+        let h = 1usize << (n - q - 1);
+        let mut mu = [ZERO; 2];
+        if q + 1 < n {
+            let tail = &scratch[off(q + 1)..off(q + 1) + h];
+            for (b, m) in mu.iter_mut().enumerate() {
+                *m = tail
+                    .iter()
+                    .zip(&lam[b * h..(b + 1) * h])
+                    .map(|(t, l)| t.conj() * l)
+                    .sum();
+            }
+        } else {
+            mu = [lam[0], lam[1]];
+        }
+        let v = vecs[q];
+        out[q] = [
+            [v[0] * mu[0].conj(), v[0] * mu[1].conj()],
+            [v[1] * mu[0].conj(), v[1] * mu[1].conj()],
+        ];
+        let (c0, c1) = (v[0].conj(), v[1].conj());
+        let (t0, t1) = lam[..2 * h].split_at_mut(h);
+        for (a, b) in t0.iter_mut().zip(t1.iter()) {
+            *a = c0 * *a + c1 * b;
+        }
+    }
+}
+
 /// The GF(2) index map of an entangling layer of CNOTs (see
 /// [`apply_entangler`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -507,6 +704,68 @@ mod tests {
                 assert!(close(&out, &seq, 1e-15), "ring n={n}");
                 apply_entangler(&out, &mut back, n, EntanglerPerm::Ring, true);
                 assert!(close(&back, &base, 1e-15));
+            }
+        }
+    }
+
+    #[test]
+    fn parity_readouts_through_the_entangler() {
+        for n in 2..=8 {
+            let s = random_state(n, 40 + n as u64);
+            for perm in [EntanglerPerm::Chain, EntanglerPerm::Ring] {
+                if perm == EntanglerPerm::Ring && n < 3 {
+                    continue;
+                }
+                let mut after = vec![ZERO; 1 << n];
+                apply_entangler(&s, &mut after, n, perm, false);
+                let wires: Vec<usize> = (0..n).collect();
+                let mut direct = vec![0.0; n];
+                expval_z_many(&after, n, &wires, &mut direct);
+                let masks: Vec<usize> = wires
+                    .iter()
+                    .map(|&w| parity_mask_through(perm, n, 1 << (n - 1 - w)))
+                    .collect();
+                let mut via = vec![0.0; n];
+                expval_parity_many(&s, n, &masks, &mut via);
+                for (a, b) in direct.iter().zip(&via) {
+                    assert!((a - b).abs() < 1e-13, "n={n} {perm:?}");
+                }
+                // weighted Z strings: lam = O psi, <psi|lam> = sum w <Z>
+                let w: Vec<f64> = (0..n).map(|k| 0.5 + k as f64).collect();
+                let mut lam = vec![ZERO; 1 << n];
+                apply_weighted_parity(&s, &mut lam, n, &masks, &w);
+                let e: f64 = w.iter().zip(&via).map(|(a, b)| a * b).sum();
+                assert!((crate::sim::inner(&s, &lam).re - e).abs() < 1e-12);
+                let mut lam2 = vec![ZERO; 1 << n];
+                let zm: Vec<usize> = wires.iter().map(|&w| 1 << (n - 1 - w)).collect();
+                apply_weighted_parity(&after, &mut lam, n, &zm, &w);
+                apply_weighted_z(&after, &mut lam2, n, &wires, &w);
+                assert!(close(&lam, &lam2, 1e-15));
+            }
+        }
+    }
+
+    #[test]
+    fn product_state_transition_matrices() {
+        for n in 1..=6 {
+            let mats: Vec<Mat2> = (0..n)
+                .map(|q| mat_rot(0.3 * q as f64, 1.0 - 0.2 * q as f64, 0.7))
+                .collect();
+            let vecs: Vec<[Complex64; 2]> = mats.iter().map(|m| [m[0][0], m[1][0]]).collect();
+            let mut psi = vec![ZERO; 1 << n];
+            product_state(&mut psi, n, &vecs);
+            let lam = random_state(n, 99 + n as u64);
+            let mut lam_c = lam.clone();
+            let mut scratch = vec![ZERO; 1 << n];
+            let mut out = vec![[[ZERO; 2]; 2]; n];
+            product_transition_rdms(&mut lam_c, n, &vecs, &mut scratch, &mut out);
+            for q in 0..n {
+                let r = transition_rdm(&psi, &lam, n, q);
+                for a in 0..2 {
+                    for b in 0..2 {
+                        assert!((r[a][b] - out[q][a][b]).norm() < 1e-14, "n={n} q={q}");
+                    }
+                }
             }
         }
     }

@@ -759,13 +759,10 @@ mod tests {
             let mut scratch = vec![ZERO; 1 << n];
             let mut out = vec![[[ZERO; 2]; 2]; n];
             product_transition_rdms(&mut lam_c, n, &vecs, &mut scratch, &mut out);
-            for q in 0..n {
+            for (q, oq) in out.iter().enumerate() {
                 let r = transition_rdm(&psi, &lam, n, q);
-                for a in 0..2 {
-                    for b in 0..2 {
-                        assert!((r[a][b] - out[q][a][b]).norm() < 1e-14, "n={n} q={q}");
-                    }
-                }
+                let err = (0..4).map(|k| (r[k / 2][k % 2] - oq[k / 2][k % 2]).norm());
+                assert!(err.fold(0.0, f64::max) < 1e-14, "n={n} q={q}");
             }
         }
     }

@@ -520,7 +520,7 @@ impl Circuit {
             };
             *v = [mats[b][0][0], mats[b][1][0]];
         }
-        kernels::product_state(psi, n, vecs);
+        kernels::product_state(psi, n, vecs, tmp);
         let last = self.layers.len() - 1;
         for (l, (blocks, ent)) in self.layers.iter().enumerate() {
             if l > 0 {

@@ -96,10 +96,29 @@ fn bit(n: usize, q: usize) -> usize {
     n - 1 - q
 }
 
-/// Applies a 2x2 matrix to `target` (the fast kernel all rotations use).
+/// Applies a 2x2 matrix to `target` (the fast kernel all rotations use;
+/// AVX2 + FMA when the CPU has them).
 pub fn apply_mat2(state: &mut [Complex64], n: usize, target: usize, m: &Mat2) {
     debug_assert_eq!(state.len(), 1 << n);
     let half = 1usize << bit(n, target);
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above); half is a
+        // power of two and the state length 2^n a multiple of 2 half.
+        unsafe {
+            if half == 1 {
+                super::simd::apply_mat2_adjacent(state, m);
+            } else {
+                super::simd::apply_mat2(state, half, m);
+            }
+        }
+        return;
+    }
+    apply_mat2_portable(state, half, m);
+}
+
+/// The portable 2x2 kernel over pairs (i, i + half).
+pub(crate) fn apply_mat2_portable(state: &mut [Complex64], half: usize, m: &Mat2) {
     let [[m00, m01], [m10, m11]] = *m;
     for chunk in state.chunks_exact_mut(2 * half) {
         let (lo, hi) = chunk.split_at_mut(half);
@@ -282,20 +301,55 @@ pub fn apply_weighted_z(
 }
 
 /// Writes the product state v_0 (x) v_1 (x) ... (x) v_{n-1} (qubit 0 most
-/// significant) into `state`, in one doubling pass.
-pub fn product_state(state: &mut [Complex64], n: usize, vecs: &[[Complex64; 2]]) {
+/// significant) into `state`: the products of the top and of the bottom
+/// qubits are built in `scratch` (2^(n/2 + 1) entries at most), then
+/// state[a 2^k + b] = top[a] bottom[b].
+pub fn product_state(
+    state: &mut [Complex64],
+    n: usize,
+    vecs: &[[Complex64; 2]],
+    scratch: &mut [Complex64],
+) {
     debug_assert_eq!(vecs.len(), n);
     debug_assert_eq!(state.len(), 1 << n);
-    state[0] = ONE;
+    if n == 1 {
+        state.copy_from_slice(&vecs[0]);
+        return;
+    }
+    let k = n / 2;
+    let (top, rest) = scratch.split_at_mut(1 << (n - k));
+    let bottom = &mut rest[..1 << k];
+    kron_into(top, &vecs[..n - k]);
+    kron_into(bottom, &vecs[n - k..]);
+    for (chunk, &a) in state.chunks_exact_mut(1 << k).zip(top.iter()) {
+        scale_into(chunk, bottom, a);
+    }
+}
+
+/// out = v_0 (x) ... (x) v_{j-1}, built by doubling in place.
+fn kron_into(out: &mut [Complex64], vecs: &[[Complex64; 2]]) {
+    out[0] = ONE;
     let mut len = 1usize;
     for v in vecs {
-        // Expand in place from the back: new[2i + b] = old[i] v[b].
         for i in (0..len).rev() {
-            let a = state[i];
-            state[2 * i] = a * v[0];
-            state[2 * i + 1] = a * v[1];
+            let a = out[i];
+            out[2 * i] = a * v[0];
+            out[2 * i + 1] = a * v[1];
         }
         len *= 2;
+    }
+}
+
+/// dst = c src.
+pub fn scale_into(dst: &mut [Complex64], src: &[Complex64], c: Complex64) {
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        unsafe { super::simd::scale_into(dst, src, c) };
+        return;
+    }
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = c * s;
     }
 }
 
@@ -346,6 +400,23 @@ pub fn adjoint_block_step(
 /// qubit (Im Tr(P R) for a rotation with generator P).
 pub fn transition_rdm(psi: &[Complex64], lam: &[Complex64], n: usize, target: usize) -> Mat2 {
     let half = 1usize << bit(n, target);
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above); half is a
+        // power of two and both lengths are 2^n.
+        return unsafe {
+            if half == 1 {
+                super::simd::transition_rdm_adjacent(psi, lam)
+            } else {
+                super::simd::transition_rdm(psi, lam, half)
+            }
+        };
+    }
+    transition_rdm_portable(psi, lam, half)
+}
+
+/// The portable transition-matrix kernel.
+pub(crate) fn transition_rdm_portable(psi: &[Complex64], lam: &[Complex64], half: usize) -> Mat2 {
     let (mut r00, mut r01, mut r10, mut r11) = (ZERO, ZERO, ZERO, ZERO);
     for (pc, lc) in psi.chunks_exact(2 * half).zip(lam.chunks_exact(2 * half)) {
         let (p0, p1) = pc.split_at(half);
@@ -403,18 +474,40 @@ pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &
     let bits = PARITY_BLOCK_BITS.min(n);
     let len = 1usize << bits;
     out.iter_mut().for_each(|o| *o = 0.0);
-    for (k, &mask) in masks.iter().enumerate() {
-        let lo = low_signs(mask, len);
-        let mut acc = 0.0;
-        for (c, ch) in state.chunks_exact(len).enumerate() {
-            let s: f64 = ch.iter().zip(&lo).map(|(a, t)| a.norm_sqr() * t).sum();
-            if ((c << bits) & mask).count_ones() % 2 == 0 {
-                acc += s;
+    if masks.len() > 8 {
+        for (o, &mask) in out.iter_mut().zip(masks) {
+            *o = state
+                .iter()
+                .enumerate()
+                .map(|(i, a)| {
+                    if (i & mask).count_ones() % 2 == 0 {
+                        a.norm_sqr()
+                    } else {
+                        -a.norm_sqr()
+                    }
+                })
+                .sum();
+        }
+        return;
+    }
+    let mut tables = [[0.0f64; 1 << PARITY_BLOCK_BITS]; 8];
+    for (t, &m) in tables.iter_mut().zip(masks) {
+        *t = low_signs(m, len);
+    }
+    let mut p = [0.0f64; 1 << PARITY_BLOCK_BITS];
+    for (c, ch) in state.chunks_exact(len).enumerate() {
+        for (pj, a) in p.iter_mut().zip(ch) {
+            *pj = a.re * a.re + a.im * a.im;
+        }
+        let hi = c << bits;
+        for ((o, t), &m) in out.iter_mut().zip(&tables).zip(masks) {
+            let s: f64 = p.iter().zip(t).map(|(a, b)| a * b).sum();
+            if (hi & m).count_ones() % 2 == 0 {
+                *o += s;
             } else {
-                acc -= s;
+                *o -= s;
             }
         }
-        out[k] = acc;
     }
 }
 
@@ -709,6 +802,28 @@ mod tests {
     }
 
     #[test]
+    fn vector_kernels_match_the_portable_ones() {
+        let n = 6;
+        let m = mat_rot(0.4, -1.2, 2.2);
+        for q in 0..n {
+            let half = 1usize << (n - 1 - q);
+            let base = random_state(n, 70 + q as u64);
+            let (mut fast, mut slow) = (base.clone(), base.clone());
+            apply_mat2(&mut fast, n, q, &m);
+            apply_mat2_portable(&mut slow, half, &m);
+            assert!(close(&fast, &slow, 1e-15));
+            let lam = random_state(n, 80 + q as u64);
+            let (r, s) = (
+                transition_rdm(&base, &lam, n, q),
+                transition_rdm_portable(&base, &lam, half),
+            );
+            for k in 0..4 {
+                assert!((r[k / 2][k % 2] - s[k / 2][k % 2]).norm() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
     fn parity_readouts_through_the_entangler() {
         for n in 2..=8 {
             let s = random_state(n, 40 + n as u64);
@@ -753,7 +868,7 @@ mod tests {
                 .collect();
             let vecs: Vec<[Complex64; 2]> = mats.iter().map(|m| [m[0][0], m[1][0]]).collect();
             let mut psi = vec![ZERO; 1 << n];
-            product_state(&mut psi, n, &vecs);
+            product_state(&mut psi, n, &vecs, &mut vec![ZERO; 1 << n]);
             let lam = random_state(n, 99 + n as u64);
             let mut lam_c = lam.clone();
             let mut scratch = vec![ZERO; 1 << n];
@@ -795,7 +910,7 @@ mod tests {
         let mats = [mat_rx(0.3), mat_h(), mat_rot(0.1, 0.2, 0.3), mat_ry(-1.0)];
         let vecs: Vec<[Complex64; 2]> = mats.iter().map(|m| [m[0][0], m[1][0]]).collect();
         let mut p = vec![ZERO; 16];
-        product_state(&mut p, n, &vecs);
+        product_state(&mut p, n, &vecs, &mut vec![ZERO; 16]);
         let mut g = vec![ZERO; 16];
         g[0] = ONE;
         for (q, m) in mats.iter().enumerate() {

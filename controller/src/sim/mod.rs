@@ -22,6 +22,8 @@
 
 pub mod kernels;
 pub mod sample;
+#[cfg(target_arch = "x86_64")]
+mod simd;
 
 pub use num_complex::Complex64;
 

@@ -112,7 +112,8 @@ struct Flags {
     #[arg(long)]
     no_jacobian: bool,
     /// Batch timing: run forward, VJP (cotangent all ones) and Jacobian K
-    /// times each and add the mean seconds per call under "timing".
+    /// times each, in 10 batches, and add the seconds per call of the
+    /// fastest and of the median batch under "timing".
     #[arg(long, value_name = "K")]
     bench: Option<usize>,
 }
@@ -195,6 +196,26 @@ fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
         .zip(b.iter().flatten())
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
+}
+
+/// Seconds per call of `f` over `k` calls in up to 10 batches: the fastest
+/// batch (robust to other processes on the machine) and the median one.
+fn time_batches(
+    k: usize,
+    f: &mut dyn FnMut() -> Result<(), qimpc::circuit::CircuitError>,
+) -> anyhow::Result<(f64, f64)> {
+    let batches = k.min(10);
+    let per = k.div_ceil(batches);
+    let mut times = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        let t = Instant::now();
+        for _ in 0..per {
+            f()?;
+        }
+        times.push(t.elapsed().as_secs_f64() / per as f64);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok((times[0], times[times.len() / 2]))
 }
 
 /// Runs `circuit`.
@@ -310,25 +331,29 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let m = circuit.n_readouts();
         let (mut z, cot) = (vec![0.0; m], vec![1.0; m]);
         let (mut dp, mut dx) = (vec![0.0; circuit.n_params()], vec![0.0; circuit.n_inputs()]);
-        let t = Instant::now();
-        for _ in 0..k {
-            circuit.expvals(&mut ws, &x, &params, &mut z)?;
-        }
-        let forward = t.elapsed().as_secs_f64() / k as f64;
-        let t = Instant::now();
-        for _ in 0..k {
+        let mut forward = || circuit.expvals(&mut ws, &x, &params, &mut z).map(|_| ());
+        let (fwd_min, fwd_med) = time_batches(k, &mut forward)?;
+        let mut z = vec![0.0; m];
+        let mut vjp = || {
             circuit.vjp_with(
                 &mut ws, method, &x, &params, &cot, shots, &mut rng, &mut z, &mut dp, &mut dx,
-            )?;
-        }
-        let vjp = t.elapsed().as_secs_f64() / k as f64;
-        let mut timing = json!({"repeats": k, "forward_s": forward, "vjp_s": vjp});
+            )
+        };
+        let (vjp_min, vjp_med) = time_batches(k, &mut vjp)?;
+        let mut timing = json!({
+            "repeats": k,
+            "forward_s": fwd_min, "forward_median_s": fwd_med,
+            "vjp_s": vjp_min, "vjp_median_s": vjp_med,
+        });
         if !args.no_jacobian {
-            let t = Instant::now();
-            for _ in 0..k {
-                circuit.jacobian(&mut ws, method, &x, &params, shots, &mut rng)?;
-            }
-            timing["jacobian_s"] = json!(t.elapsed().as_secs_f64() / k as f64);
+            let mut jac = || {
+                circuit
+                    .jacobian(&mut ws, method, &x, &params, shots, &mut rng)
+                    .map(|_| ())
+            };
+            let (jac_min, jac_med) = time_batches(k, &mut jac)?;
+            timing["jacobian_s"] = json!(jac_min);
+            timing["jacobian_median_s"] = json!(jac_med);
         }
         out["timing"] = timing;
     }

@@ -7,14 +7,15 @@ qubit, ring of CNOTs, readouts <Z_0..Z_{k-1}>. For each n it times
 
   ours        `qimpc-cosim circuit --bench K`: forward, and forward + adjoint
               VJP (gradient of w . <Z> in params and inputs, one backward sweep)
-  lightning   lightning.qubit, diff_method="adjoint": a QNode call, and
-              qml.grad of w . <Z> in (x, params) -- the Python call included,
-              which is what a user of the paper's stack pays
+  lightning   lightning.qubit, diff_method="adjoint": a QNode call (plain
+              arrays), and qml.grad of w . <Z> in (x, params) -- the Python
+              call included, which is what a user of the paper's stack pays
   default     default.qubit (backprop): a QNode call and qml.grad
   qulacs      ParametricQuantumCircuit: update_quantum_state + expectations,
               and circuit.backprop(w . Z) (gradient in the circuit's angles)
 
-and prints a table of seconds per call and the ratios against ours. It also
+and prints a table of seconds per call (fastest of up to 10 batches, for
+every library alike) and the ratios against ours. It also
 checks that every simulator gives the same readouts (column `agree`).
 
 It installs nothing. Make a venv once (see bench/README.md):
@@ -45,17 +46,24 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def timeit(fn, budget, max_reps=1000):
-    """Seconds per call: one warm-up call, then calls until `budget` s."""
+def timeit(fn, budget, max_reps=2000):
+    """Seconds per call: one warm-up call, then up to 10 batches filling
+    `budget` seconds; the fastest batch counts (robust to other processes on
+    a shared machine, and the same rule `qimpc-cosim circuit --bench` uses)."""
     fn()
     t0 = time.perf_counter()
     fn()
     first = time.perf_counter() - t0
-    reps = int(max(1, min(max_reps, budget / max(first, 1e-9))))
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        fn()
-    return min(first, (time.perf_counter() - t0) / reps)
+    total = int(max(1, min(max_reps, budget / max(first, 1e-9))))
+    batches = min(10, total)
+    per = max(1, total // batches)
+    best = first
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        for _ in range(per):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / per)
+    return best
 
 
 def inputs(n, layers):
@@ -117,8 +125,10 @@ def pennylane(qml, pnp, n, layers, device, diff_method, budget, grad=True):
     pa = pnp.array(p, requires_grad=True)
     cost = lambda x, p: pnp.dot(pnp.array(w), qml.math.stack(f(x, p)))  # noqa: E731
     g = qml.grad(cost, argnums=[0, 1])
-    z = [float(v) for v in f(xa, pa)]
-    tf = timeit(lambda: f(xa, pa), budget)
+    # the forward with plain arrays: with trainable ones, lightning's adjoint
+    # computes the Jacobian during the forward pass (grad_on_execution)
+    z = [float(v) for v in f(x, p)]
+    tf = timeit(lambda: f(x, p), budget)
     tg = timeit(lambda: g(xa, pa), budget) if grad else float("nan")
     return z, tf, tg
 

@@ -11,7 +11,7 @@
 //! | `entangler` | `ring`, `chain`, `none` | `ring` |
 //! | `reupload` | repeat the encoding before every layer after the first | false |
 //! | `encoded_states` | indices into the plant state x, encoded on qubits 0.. in this order | required |
-//! | `offset`, `scale` | xh_i = (x[encoded_states[i]] - offset_i) / scale_i; empty = 0 and 1 | empty |
+//! | `offset`, `scale` | `xh_i = (x[encoded_states[i]] - offset_i) / scale_i`; empty = 0 and 1 | empty |
 //! | `action_map` | `scale`: u = u_min + (z+1)/2 (u_max-u_min); `clip`: u = clip(z, u_min, u_max) | `scale` |
 //! | `u_min`, `u_max` | control bounds, one per control; m = their length, readouts are qubits 0..m-1 | required |
 //! | `shots` | 0 = exact expectations; M > 0 = M samples per circuit execution | 0 |
@@ -363,7 +363,7 @@ impl VqcPolicy {
         self.rng = ShotRng::seed_from_u64(seed);
     }
 
-    /// xh_i = (x[encoded_states[i]] - offset_i) / scale_i.
+    /// `xh_i = (x[encoded_states[i]] - offset_i) / scale_i`.
     pub fn normalise(&self, x: &[f64], xh: &mut [f64]) -> Result<(), VqcError> {
         if let Some(&index) = self.cfg.encoded_states.iter().max() {
             if index >= x.len() {

@@ -140,8 +140,8 @@ pub fn apply_diag(state: &mut [Complex64], n: usize, target: usize, d0: Complex6
     }
 }
 
-/// The dense reference kernel: out[i] = sum_b m[bit_i][b] state[i with the
-/// target bit set to b], computed out of place by plain index arithmetic.
+/// The dense reference kernel: `out[i] = sum_b m[bit_i][b] state[i with the
+/// target bit set to b]`, computed out of place by plain index arithmetic.
 /// Slow; tests compare the fast kernels against it.
 pub fn apply_dense_reference(state: &mut [Complex64], n: usize, target: usize, m: &Mat2) {
     let mask = 1usize << bit(n, target);
@@ -270,7 +270,7 @@ pub fn marginal_top(state: &[Complex64], n: usize, out: &mut [f64]) {
     }
 }
 
-/// lam = (sum_k weights[k] Z_{wires[k]}) psi, in one pass.
+/// `lam = (sum_k weights[k] Z_{wires[k]}) psi`, in one pass.
 pub fn apply_weighted_z(
     psi: &[Complex64],
     lam: &mut [Complex64],
@@ -303,7 +303,7 @@ pub fn apply_weighted_z(
 /// Writes the product state v_0 (x) v_1 (x) ... (x) v_{n-1} (qubit 0 most
 /// significant) into `state`: the products of the top and of the bottom
 /// qubits are built in `scratch` (2^(n/2 + 1) entries at most), then
-/// state[a 2^k + b] = top[a] bottom[b].
+/// `state[a 2^k + b] = top[a] bottom[b]`.
 pub fn product_state(
     state: &mut [Complex64],
     n: usize,
@@ -395,7 +395,7 @@ pub fn adjoint_block_step(
 }
 
 /// R = sum over the amplitude pairs of `target` of psi_pair lam_pair^H:
-/// R[a][b] = sum_r psi[a, r] conj(lam[b, r]), the transition reduced
+/// `R[a][b] = sum_r psi[a, r] conj(lam[b, r])`, the transition reduced
 /// matrix from which the adjoint method reads every derivative on that
 /// qubit (Im Tr(P R) for a rotation with generator P).
 pub fn transition_rdm(psi: &[Complex64], lam: &[Complex64], n: usize, target: usize) -> Mat2 {
@@ -468,7 +468,7 @@ fn low_signs(mask: usize, len: usize) -> [f64; 1 << PARITY_BLOCK_BITS] {
 }
 
 /// Expectations of the Z strings `masks` (bit masks over indices):
-/// out[k] = sum_i |a_i|^2 (-1)^{popcount(i & masks[k])}, in one pass.
+/// `out[k] = sum_i |a_i|^2 (-1)^{popcount(i & masks[k])}`, in one pass.
 pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &mut [f64]) {
     debug_assert_eq!(masks.len(), out.len());
     let bits = PARITY_BLOCK_BITS.min(n);
@@ -511,7 +511,7 @@ pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &
     }
 }
 
-/// lam = (sum_k weights[k] Z_{masks[k]}) psi for Z strings given as masks.
+/// `lam = (sum_k weights[k] Z_{masks[k]}) psi` for Z strings given as masks.
 pub fn apply_weighted_parity(
     psi: &[Complex64],
     lam: &mut [Complex64],
@@ -571,7 +571,7 @@ pub fn apply_weighted_parity(
 /// For a product state psi = v_0 (x) ... (x) v_{n-1} and any lam, the
 /// transition matrices R_q = Tr_{not q} |psi><lam| of every qubit, in
 /// O(2^n) instead of one pass per qubit: R_q = v_q mu_q^H with
-/// mu_q[b] = <(x)_{q' != q} v_q' | lam_{q = b}>.
+/// `mu_q[b] = <(x)_{q' != q} v_q' | lam_{q = b}>`.
 ///
 /// `lam` is consumed (overwritten by partial contractions); `scratch`
 /// needs 2^n entries. `out[q]` receives R_q.
@@ -660,7 +660,7 @@ fn gray_inv(mut i: usize) -> usize {
 ///
 /// The chain maps the basis state b to its prefix parity (the inverse Gray
 /// code, since qubit k-1 is the next higher bit of qubit k), so
-/// dst[c] = src[c ^ (c >> 1)]; the ring's closing CNOT(n-1, 0) flips the top
+/// `dst[c] = src[c ^ (c >> 1)]`; the ring's closing CNOT(n-1, 0) flips the top
 /// bit where the lowest bit is set. Equal to the CNOT sequence (tested).
 pub fn apply_entangler(
     src: &[Complex64],

@@ -41,7 +41,7 @@ pub fn draw<R: Rng + ?Sized>(
 /// Estimates <Z_w> for each wire in `wires` from `shots` samples of `state`.
 ///
 /// `marginal` and `cdf` are scratch of length 2^(max wire + 1). `out[k]` is
-/// the sample mean of (-1)^{bit wires[k]}.
+/// the sample mean of `(-1)^{bit wires[k]}`.
 #[allow(clippy::too_many_arguments)]
 pub fn sample_expval_z<R: Rng + ?Sized>(
     state: &[Complex64],

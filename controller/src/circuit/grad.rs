@@ -268,6 +268,8 @@ impl Circuit {
             stored,
             rdms,
             vecs,
+            layer_gates,
+            layer_qubits,
             ..
         } = ws;
         kernels::apply_weighted_parity(psi, lam, n, &self.masks, cot);
@@ -276,14 +278,18 @@ impl Circuit {
         for l in (1..=last).rev() {
             let state: &[Complex64] = if l == last { psi } else { &stored[l - 1] };
             let blocks = self.layers[l].0.clone();
-            for b in blocks.clone() {
-                let q = self.blocks[b].qubit;
-                rdms[q] = kernels::transition_rdm(state, lam, n, q);
-            }
-            for b in blocks {
-                let q = self.blocks[b].qubit;
-                kernels::apply_mat2(lam, n, q, &mat_dagger(&mats[b]));
-                self.block_derivatives(b, rdms[q], angles, dslot);
+            layer_qubits.clear();
+            layer_qubits.extend(blocks.clone().map(|b| self.blocks[b].qubit));
+            kernels::transition_rdm_many(state, lam, n, layer_qubits, &mut rdms[..blocks.len()]);
+            layer_gates.clear();
+            layer_gates.extend(
+                blocks
+                    .clone()
+                    .map(|b| (self.blocks[b].qubit, mat_dagger(&mats[b]))),
+            );
+            kernels::apply_mat2_many(lam, n, layer_gates);
+            for (k, b) in blocks.enumerate() {
+                self.block_derivatives(b, rdms[k], angles, dslot);
             }
             if let Some(p) = self.layers[l - 1].1 {
                 kernels::apply_entangler(lam, tmp, n, p, true);

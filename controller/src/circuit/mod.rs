@@ -202,6 +202,9 @@ pub struct Workspace {
     pub(crate) stored: Vec<Vec<Complex64>>,
     pub(crate) low_memory: bool,
     pub(crate) rdms: Vec<Mat2>,
+    /// (qubit, matrix) of one layer's blocks, and their qubits
+    pub(crate) layer_gates: Vec<(usize, Mat2)>,
+    pub(crate) layer_qubits: Vec<usize>,
     pub(crate) angles: Vec<f64>,
     pub(crate) shifted: Vec<f64>,
     pub(crate) mats: Vec<Mat2>,
@@ -444,6 +447,8 @@ impl Circuit {
             stored,
             low_memory,
             rdms: vec![kernels::mat_identity(); n],
+            layer_gates: Vec::with_capacity(n),
+            layer_qubits: Vec::with_capacity(n),
             angles: vec![0.0; self.slots.len()],
             shifted: vec![0.0; self.slots.len()],
             mats: vec![kernels::mat_identity(); self.blocks.len()],
@@ -508,6 +513,7 @@ impl Circuit {
             mats,
             vecs,
             stored,
+            layer_gates,
             ..
         } = ws;
         let angles: &[f64] = if use_shifted { shifted } else { angles };
@@ -524,9 +530,9 @@ impl Circuit {
         let last = self.layers.len() - 1;
         for (l, (blocks, ent)) in self.layers.iter().enumerate() {
             if l > 0 {
-                for b in blocks.clone() {
-                    kernels::apply_mat2(psi, n, self.blocks[b].qubit, &mats[b]);
-                }
+                layer_gates.clear();
+                layer_gates.extend(blocks.clone().map(|b| (self.blocks[b].qubit, mats[b])));
+                kernels::apply_mat2_many(psi, n, layer_gates);
                 if store && l < last {
                     stored[l - 1].copy_from_slice(psi);
                 }

@@ -630,6 +630,60 @@ pub fn product_transition_rdms(
     }
 }
 
+/// Qubits whose bit is below this act inside contiguous chunks of 2^13
+/// amplitudes (128 KiB, cache resident): [`apply_mat2_many`] and
+/// [`transition_rdm_many`] handle all of them in one sweep over the state.
+pub const CHUNK_BITS: usize = 13;
+
+/// Applies 2x2 matrices to distinct qubits (`gates[k] = (qubit, matrix)`;
+/// they commute): the low qubits chunk by chunk in one sweep, the others one
+/// pass each.
+pub fn apply_mat2_many(state: &mut [Complex64], n: usize, gates: &[(usize, Mat2)]) {
+    let b = CHUNK_BITS.min(n);
+    let low = |q: usize| bit(n, q) < b;
+    if gates.iter().any(|&(q, _)| low(q)) {
+        for chunk in state.chunks_exact_mut(1 << b) {
+            for (q, m) in gates.iter().filter(|g| low(g.0)) {
+                apply_mat2(chunk, b, b - 1 - bit(n, *q), m);
+            }
+        }
+    }
+    for (q, m) in gates.iter().filter(|g| !low(g.0)) {
+        apply_mat2(state, n, *q, m);
+    }
+}
+
+/// [`transition_rdm`] of several distinct qubits at once (`out[k]` for
+/// `qubits[k]`), the low ones chunk by chunk in one sweep.
+pub fn transition_rdm_many(
+    psi: &[Complex64],
+    lam: &[Complex64],
+    n: usize,
+    qubits: &[usize],
+    out: &mut [Mat2],
+) {
+    let b = CHUNK_BITS.min(n);
+    let low = |q: usize| bit(n, q) < b;
+    out.iter_mut().for_each(|r| *r = [[ZERO; 2]; 2]);
+    if qubits.iter().any(|&q| low(q)) {
+        for (pc, lc) in psi.chunks_exact(1 << b).zip(lam.chunks_exact(1 << b)) {
+            for (&q, r) in qubits.iter().zip(out.iter_mut()) {
+                if low(q) {
+                    let t = transition_rdm(pc, lc, b, b - 1 - bit(n, q));
+                    for k in 0..4 {
+                        r[k / 2][k % 2] += t[k / 2][k % 2];
+                    }
+                }
+            }
+        }
+    }
+    for (&q, r) in qubits.iter().zip(out.iter_mut()) {
+        if !low(q) {
+            *r = transition_rdm(psi, lam, n, q);
+        }
+    }
+}
+
 /// The GF(2) index map of an entangling layer of CNOTs (see
 /// [`apply_entangler`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -797,6 +851,32 @@ mod tests {
                 assert!(close(&out, &seq, 1e-15), "ring n={n}");
                 apply_entangler(&out, &mut back, n, EntanglerPerm::Ring, true);
                 assert!(close(&back, &base, 1e-15));
+            }
+        }
+    }
+
+    #[test]
+    fn chunked_layer_kernels_match_one_pass_per_qubit() {
+        let n = CHUNK_BITS + 2;
+        let base = random_state(n, 5);
+        let qubits: Vec<usize> = vec![n - 1, 0, 3, n - 5, 1];
+        let gates: Vec<(usize, Mat2)> = qubits
+            .iter()
+            .map(|&q| (q, mat_rot(0.1 * q as f64, 0.7, -0.3)))
+            .collect();
+        let (mut a, mut b) = (base.clone(), base.clone());
+        apply_mat2_many(&mut a, n, &gates);
+        for (q, m) in &gates {
+            apply_mat2(&mut b, n, *q, m);
+        }
+        assert!(close(&a, &b, 1e-14));
+        let lam = random_state(n, 6);
+        let mut out = vec![[[ZERO; 2]; 2]; qubits.len()];
+        transition_rdm_many(&a, &lam, n, &qubits, &mut out);
+        for (&q, r) in qubits.iter().zip(&out) {
+            let t = transition_rdm(&a, &lam, n, q);
+            for k in 0..4 {
+                assert!((r[k / 2][k % 2] - t[k / 2][k % 2]).norm() < 1e-12);
             }
         }
     }

@@ -23,7 +23,9 @@
 //! writes `modelDescription.xml` ([`model_description`]), whose GUID is a
 //! hash of its own text, so a rebuild gives the same GUID.
 //!
-//! ```ignore
+//! ```
+//! use fmu::export::{Variability, Variable};
+//!
 //! pub struct Decay;
 //! impl fmu::export::Plant for Decay {
 //!     const ID: &'static str = "decay";

@@ -5,8 +5,10 @@
 
 use std::path::PathBuf;
 
+use fmu::host::Fmu;
 use qimpc::cost::QuadraticCost;
-use qimpc::model::FnModel;
+use qimpc::fmu_model::{FmuModel, FmuModelOptions};
+use qimpc::model::{FnModel, Model};
 use qimpc::mpc::{OnlineSettings, Problem, online};
 use qimpc::optim::{Clip, OptimizerConfig, Rule, Schedule};
 use qimpc::policy::Policy;
@@ -76,6 +78,7 @@ fn double_pendulum(x: &[f64], u: &[f64]) -> Vec<f64> {
 }
 
 struct Plant {
+    id: &'static str,
     step: Step,
     states: &'static [&'static str],
     controls: &'static [&'static str],
@@ -85,6 +88,7 @@ struct Plant {
 fn plant(id: &str) -> Plant {
     match id {
         "tracking" => Plant {
+            id: "tracking",
             step: tracking,
             states: &["x1", "x2", "x3"],
             controls: &["u1", "u2", "u3"],
@@ -97,6 +101,7 @@ fn plant(id: &str) -> Plant {
             },
         },
         "room" => Plant {
+            id: "room",
             step: room,
             states: &["T1", "T2", "T3"],
             controls: &["P1", "P2", "P3"],
@@ -109,6 +114,7 @@ fn plant(id: &str) -> Plant {
             },
         },
         "vehicle" => Plant {
+            id: "vehicle",
             step: vehicle,
             states: &["s", "v", "y", "psi"],
             controls: &["F", "delta"],
@@ -121,6 +127,7 @@ fn plant(id: &str) -> Plant {
             },
         },
         "pendulum" => Plant {
+            id: "pendulum",
             step: pendulum,
             states: &["theta", "omega"],
             controls: &["tau"],
@@ -133,6 +140,7 @@ fn plant(id: &str) -> Plant {
             },
         },
         "double_pendulum" => Plant {
+            id: "double_pendulum",
             step: double_pendulum,
             states: &["theta1", "omega1", "theta2", "omega2"],
             controls: &["tau1", "tau2"],
@@ -185,6 +193,45 @@ fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
 
 #[test]
 fn online_mode_reproduces_the_pennylane_golden_trajectories() {
+    check_all(&mut |p, x0| {
+        (
+            FnModel::new(p.step, x0.to_vec(), p.states, p.controls),
+            FnModel::new(p.step, x0.to_vec(), p.states, p.controls),
+        )
+    });
+}
+
+/// The plant FMUs of `models/`, packaged into target/fmus/golden.
+fn plant_fmus() -> PathBuf {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = fmus::target_dir(&root).join("golden");
+    fmus::build(&root, &out).expect("building the plant FMUs");
+    out
+}
+
+#[path = "../../xtask/src/fmus.rs"]
+#[allow(dead_code)]
+mod fmus;
+
+#[test]
+fn online_mode_reproduces_the_golden_trajectories_on_the_plant_fmus() {
+    let dir = plant_fmus();
+    check_all(&mut |p, x0| {
+        let fmu = Fmu::open(dir.join(format!("{}.fmu", p.id))).unwrap();
+        let make = |name: &str| {
+            let options = FmuModelOptions {
+                instance_name: Some(name.into()),
+                ..FmuModelOptions::default()
+            };
+            let mut m = FmuModel::new(&fmu, p.states, p.controls, options).unwrap();
+            assert_eq!(m.state().unwrap(), x0, "{}: the FMU's start state", p.id);
+            m
+        };
+        (make("plant"), make("model"))
+    });
+}
+
+fn check_all<P: Model, M: Model>(make: &mut dyn FnMut(&Plant, &[f64]) -> (P, M)) {
     let g = golden();
     let cases = g["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 10);
@@ -221,8 +268,7 @@ fn online_mode_reproduces_the_pennylane_golden_trajectories() {
         assert_eq!(case["entangler"], "ring");
         let mut policy = VqcPolicy::new(cfg).unwrap();
         let x0 = vec_of(&case["x0"]);
-        let mut plant_model = FnModel::new(p.step, x0.clone(), p.states, p.controls);
-        let mut pred_model = FnModel::new(p.step, x0.clone(), p.states, p.controls);
+        let (mut plant_model, mut pred_model) = make(&p, &x0);
         let (n, m) = (p.states.len(), p.controls.len());
         let problem = Problem {
             cost: p.cost.clone(),

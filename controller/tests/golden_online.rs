@@ -231,7 +231,7 @@ fn online_mode_reproduces_the_golden_trajectories_on_the_plant_fmus() {
     });
 }
 
-fn check_all<P: Model, M: Model>(make: &mut dyn FnMut(&Plant, &[f64]) -> (P, M)) {
+fn check_all<P: Model, M: Model, F: FnMut(&Plant, &[f64]) -> (P, M)>(make: &mut F) {
     let g = golden();
     let cases = g["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 10);

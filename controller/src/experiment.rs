@@ -342,6 +342,59 @@ impl Default for Experiment {
     }
 }
 
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // rejects NaN too
+fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> {
+    if p.qubits == 0 || p.qubits > 24 {
+        return Err(invalid(format!("{prefix}.qubits"), "must be in 1..=24"));
+    }
+    if p.layers == 0 {
+        return Err(invalid(format!("{prefix}.layers"), "must be at least 1"));
+    }
+    if !p.encoded.is_empty() && p.encoded.len() > p.qubits {
+        return Err(invalid(
+            format!("{prefix}.encoded"),
+            format!(
+                "{} encoded states need at least as many qubits ({prefix}.qubits = {})",
+                p.encoded.len(),
+                p.qubits
+            ),
+        ));
+    }
+    if !p.offset.is_empty() && !p.encoded.is_empty() && p.offset.len() != p.encoded.len() {
+        return Err(invalid(
+            format!("{prefix}.offset"),
+            "needs one value per encoded state",
+        ));
+    }
+    if !p.scale.is_empty() && !p.encoded.is_empty() && p.scale.len() != p.encoded.len() {
+        return Err(invalid(
+            format!("{prefix}.scale"),
+            "needs one value per encoded state",
+        ));
+    }
+    if p.scale.iter().any(|s| *s == 0.0 || !s.is_finite()) {
+        return Err(invalid(
+            format!("{prefix}.scale"),
+            "every scale must be finite and non-zero",
+        ));
+    }
+    if p.shots > 0 && p.gradient == GradientMethod::Adjoint {
+        return Err(invalid(
+            format!("{prefix}.gradient"),
+            "adjoint needs exact expectation values (shots = 0); use parameter-shift with shots",
+        ));
+    }
+    if let Init::Uniform { low, high } = p.init
+        && !(low <= high)
+    {
+        return Err(invalid(
+            format!("{prefix}.init"),
+            "low must not exceed high",
+        ));
+    }
+    Ok(())
+}
+
 /// An experiment checked against a plant: everything by index.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Resolved {
@@ -390,6 +443,31 @@ impl Experiment {
         }
     }
 
+    /// The policy of the selected mode (`online.policy` in online mode when
+    /// given, else `policy`).
+    pub fn mode_policy(&self) -> &PolicySettings {
+        match (self.mode, &self.online.policy) {
+            (Mode::Online, Some(p)) => p,
+            _ => &self.policy,
+        }
+    }
+
+    /// The policy of the selected mode, to change it.
+    pub fn mode_policy_mut(&mut self) -> &mut PolicySettings {
+        match (self.mode, &mut self.online.policy) {
+            (Mode::Online, Some(p)) => p,
+            _ => &mut self.policy,
+        }
+    }
+
+    /// The optimiser of the selected mode, to change it.
+    pub fn mode_optimizer_mut(&mut self) -> &mut OptimizerConfig {
+        match (self.mode, &mut self.online.optimizer) {
+            (Mode::Online, Some(o)) => o,
+            _ => &mut self.optimizer,
+        }
+    }
+
     /// Checks every value that can be checked without the plant.
     #[allow(clippy::neg_cmp_op_on_partial_ord)] // rejects NaN too
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -420,48 +498,9 @@ impl Experiment {
                 ));
             }
         }
-        let p = &self.policy;
-        if p.qubits == 0 || p.qubits > 24 {
-            return Err(invalid("policy.qubits", "must be in 1..=24"));
-        }
-        if p.layers == 0 {
-            return Err(invalid("policy.layers", "must be at least 1"));
-        }
-        if !p.encoded.is_empty() && p.encoded.len() > p.qubits {
-            return Err(invalid(
-                "policy.encoded",
-                format!(
-                    "{} encoded states need at least as many qubits (policy.qubits = {})",
-                    p.encoded.len(),
-                    p.qubits
-                ),
-            ));
-        }
-        if !p.offset.is_empty() && !p.encoded.is_empty() && p.offset.len() != p.encoded.len() {
-            return Err(invalid(
-                "policy.offset",
-                "needs one value per encoded state",
-            ));
-        }
-        if !p.scale.is_empty() && !p.encoded.is_empty() && p.scale.len() != p.encoded.len() {
-            return Err(invalid("policy.scale", "needs one value per encoded state"));
-        }
-        if p.scale.iter().any(|s| *s == 0.0 || !s.is_finite()) {
-            return Err(invalid(
-                "policy.scale",
-                "every scale must be finite and non-zero",
-            ));
-        }
-        if p.shots > 0 && p.gradient == GradientMethod::Adjoint {
-            return Err(invalid(
-                "policy.gradient",
-                "adjoint needs exact expectation values (shots = 0); use parameter-shift with shots",
-            ));
-        }
-        if let Init::Uniform { low, high } = p.init
-            && !(low <= high)
-        {
-            return Err(invalid("policy.init", "low must not exceed high"));
+        validate_policy(&self.policy, "policy")?;
+        if let Some(p) = &self.online.policy {
+            validate_policy(p, "online.policy")?;
         }
         let c = &self.cost;
         for (field, map) in [
@@ -583,7 +622,7 @@ impl Experiment {
             .zip(&u_max)
             .map(|(a, b): (&f64, &f64)| a.abs().max(b.abs()))
             .collect();
-        let p = &self.policy;
+        let p = self.mode_policy();
         let encoded: Vec<usize> = if p.encoded.is_empty() {
             (0..n).collect()
         } else {

@@ -62,6 +62,10 @@ fn receding_settles_every_room_within_0_1_of_22_and_keeps_it() {
         "5",
         "--iterations",
         "4",
+        "--warmup",
+        "100",
+        "--layers",
+        "2",
         "--out",
         s(dir.path()),
     ]);

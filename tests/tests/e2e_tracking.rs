@@ -20,6 +20,10 @@ fn receding_ends_within_0_05_of_the_target() {
         "5",
         "--iterations",
         "5",
+        "--warmup",
+        "0",
+        "--layers",
+        "2",
         "--out",
         s(dir.path()),
     ]);

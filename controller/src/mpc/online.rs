@@ -33,6 +33,10 @@ pub struct OnlineSettings {
     /// experiment's `optimizer` when given. Default none.
     #[serde(default)]
     pub optimizer: Option<crate::optim::OptimizerConfig>,
+    /// A policy for this mode only (the paper's circuit), replacing the
+    /// experiment's `policy` when given. Default none.
+    #[serde(default)]
+    pub policy: Option<crate::experiment::PolicySettings>,
 }
 
 fn one() -> usize {
@@ -45,6 +49,7 @@ impl Default for OnlineSettings {
             episodes: 1,
             tolerance: 0.0,
             optimizer: None,
+            policy: None,
         }
     }
 }
@@ -248,6 +253,7 @@ mod tests {
             episodes: 3,
             tolerance: 0.5,
             optimizer: None,
+            policy: None,
         };
         let out = online(
             &mut room(),

@@ -252,6 +252,7 @@ mod tests {
     use crate::model::FnModel;
     use crate::mpc::testing::*;
     use crate::optim::{OptimizerConfig, Schedule};
+    use crate::sensitivity::FdSettings;
 
     type Plant = FnModel<fn(&[f64], &[f64]) -> Vec<f64>>;
 
@@ -325,6 +326,55 @@ mod tests {
                 g[p]
             );
         }
+    }
+
+    #[test]
+    fn backpropagation_through_a_nonlinear_plant_and_the_vqc_matches_finite_differences() {
+        use crate::classical::experiments::Experiment;
+        use crate::vqc::{VqcConfig, VqcPolicy};
+        let ex = Experiment::get("double_pendulum").unwrap();
+        let problem = Problem {
+            cost: ex.cost.clone(),
+            u_start: vec![0.0; 2],
+            steps: 1,
+            dt: ex.dt,
+            t0: 0.0,
+            lambda_theta: 0.01,
+            fd: FdSettings::new(4, 2),
+        };
+        let settings = RecedingSettings {
+            horizon: 6,
+            terminal_weight: 2.0,
+            ..RecedingSettings::default()
+        };
+        let cfg = VqcConfig::new(4, vec![0, 1, 2, 3], ex.u_min.clone(), ex.u_max.clone());
+        let mut policy = VqcPolicy::new(cfg).unwrap();
+        let theta: Vec<f64> = (0..policy.n_params())
+            .map(|j| 0.3 * ((j * 7 % 11) as f64 / 11.0 - 0.5))
+            .collect();
+        let (x0, up) = ([0.3, -0.5, 0.2, 0.4], [3.0, -2.0]);
+        let cost = |policy: &mut VqcPolicy, th: &[f64]| {
+            let mut m = ex.model();
+            m.set_state(&x0).unwrap();
+            horizon_gradient(&mut m, policy, &x0, &up, th, &problem, &settings).unwrap()
+        };
+        let (_, g) = cost(&mut policy, &theta);
+        let mut checked = 0;
+        for p in (0..theta.len()).step_by(3) {
+            let h = 1e-5;
+            let mut tp = theta.clone();
+            tp[p] += h;
+            let mut tm = theta.clone();
+            tm[p] -= h;
+            let fd = (cost(&mut policy, &tp).0 - cost(&mut policy, &tm).0) / (2.0 * h);
+            assert!(
+                (fd - g[p]).abs() < 1e-4 * (1.0 + fd.abs()),
+                "param {p}: {fd} vs {}",
+                g[p]
+            );
+            checked += 1;
+        }
+        assert!(checked >= 8 && g.iter().any(|v| v.abs() > 1e-3));
     }
 
     #[test]

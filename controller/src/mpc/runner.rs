@@ -87,7 +87,7 @@ impl Plan {
             x_nominal: pad(&info.x_nominal, n),
             u_nominal: pad(&info.u_nominal, m),
         };
-        let p = &experiment.policy;
+        let p = experiment.mode_policy();
         let vqc = VqcConfig {
             n_qubits: p.qubits,
             layers: p.layers,
@@ -146,7 +146,7 @@ impl Plan {
     /// theta_0 for `seed`.
     pub fn initial_params(&self, seed: u64) -> Vec<f64> {
         let n = 3 * self.vqc.n_qubits * self.vqc.layers;
-        match self.experiment.policy.init {
+        match self.experiment.mode_policy().init {
             Init::Ramp { step } => (0..n).map(|j| step * (j + 1) as f64).collect(),
             Init::Uniform { low, high } => {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);

@@ -71,6 +71,9 @@ pub struct Args {
     /// Optimiser steps per control step (receding).
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// Optimiser steps at the first control step (receding; 0: --iterations).
+    #[arg(long)]
+    pub warmup: Option<usize>,
     /// Circuit layers L.
     #[arg(long)]
     pub layers: Option<usize>,
@@ -160,14 +163,17 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
     if let Some(i) = args.iterations {
         e.receding.iterations = i;
     }
+    if let Some(w) = args.warmup {
+        e.receding.warmup_iterations = w;
+    }
     if let Some(l) = args.layers {
-        e.policy.layers = l;
+        e.mode_policy_mut().layers = l;
     }
     if let Some(q) = args.qubits {
-        e.policy.qubits = q;
+        e.mode_policy_mut().qubits = q;
     }
     if let Some(m) = args.map {
-        e.policy.map = match m {
+        e.mode_policy_mut().map = match m {
             MapArg::Scale => ActionMap::Scale,
             MapArg::Clip => ActionMap::Clip,
         };
@@ -180,9 +186,10 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
         _ => None,
     };
     if let Some(s) = shots {
-        e.policy.shots = s;
-        if s > 0 && e.policy.gradient == GradientMethod::Adjoint {
-            e.policy.gradient = GradientMethod::ParameterShift;
+        let p = e.mode_policy_mut();
+        p.shots = s;
+        if s > 0 && p.gradient == GradientMethod::Adjoint {
+            p.gradient = GradientMethod::ParameterShift;
         }
     }
     if let Some(k) = args.seeds {
@@ -194,10 +201,7 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
     if let Some(n) = args.episodes {
         e.online.episodes = n;
     }
-    let opt = match (e.mode, &mut e.online.optimizer) {
-        (Mode::Online, Some(o)) => o,
-        _ => &mut e.optimizer,
-    };
+    let opt = e.mode_optimizer_mut();
     if let Some(rule) = args.optimizer {
         opt.rule = match rule {
             OptimizerArg::Adam => Rule::default(),

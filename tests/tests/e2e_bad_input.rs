@@ -99,6 +99,32 @@ fn a_foreign_fmu_without_a_target_lists_its_inputs_and_outputs() {
 }
 
 #[test]
+fn receding_on_an_fmu_that_cannot_set_its_states_is_refused() {
+    let dir = tempdir();
+    let fmu = host_support::foreign_fmu(dir.path());
+    let out = dir.path().join("out");
+    let err = stderr_of(
+        &[
+            "--fmu",
+            s(&fmu),
+            "--controls",
+            "u",
+            "--target",
+            "x=1",
+            "--out",
+            s(&out),
+        ],
+        2,
+    );
+    assert!(!out.exists(), "nothing is written for bad input");
+    assert!(
+        err.contains("receding mode differentiates the prediction model in its states")
+            && err.contains("has no y_start"),
+        "{err}"
+    );
+}
+
+#[test]
 fn an_fmu_failing_mid_run_leaves_partial_results_and_exits_1() {
     let dir = tempdir();
     let fmu = host_support::foreign_fmu(dir.path());

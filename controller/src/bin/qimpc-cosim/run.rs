@@ -436,6 +436,38 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             );
         }
     }
+    for (names, causality, kind) in [
+        (&info.states, Causality::Output, "output"),
+        (&info.controls, Causality::Input, "input"),
+    ] {
+        if let Some(missing) = names
+            .iter()
+            .find(|n| !real_names(mmd, causality).contains(n))
+        {
+            bail!(
+                "the prediction model has no Real {kind} `{missing}` (the plant's); {}",
+                interface(mmd)
+            );
+        }
+    }
+    if experiment.mode == Mode::Receding || experiment.mode == Mode::Classical {
+        let missing: Vec<String> = info
+            .states
+            .iter()
+            .map(|s| format!("{s}_start"))
+            .filter(|p| mmd.variable(p).is_none_or(|v| v.ty != VarType::Real))
+            .collect();
+        if !missing.is_empty() {
+            bail!(
+                "{} mode differentiates the prediction model in its states, which needs a Real \
+                 parameter <state>_start for every state; {} has no {} (use --mode online, or \
+                 --model with an FMU that has them)",
+                mode_name(experiment.mode),
+                mmd.model_name,
+                missing.join(", ")
+            );
+        }
+    }
     let model_params = if args.model.is_some() {
         Vec::new()
     } else {

@@ -403,13 +403,45 @@ fn install_logger(quiet: bool) {
     }
 }
 
+/// What [`execute`] did.
+#[derive(Debug)]
+pub struct Executed {
+    /// The summary (also in `out_dir/summary.json`).
+    pub summary: report::Summary,
+    /// Where the results are.
+    pub out_dir: PathBuf,
+    /// One line per failed seed: `seed s: <error>`.
+    pub errors: Vec<String>,
+}
+
 /// Runs the main job.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    install_logger(args.quiet);
+    let done = execute(&args)?;
+    print!("{}", report::table(&done.summary));
+    println!("results in {}", done.out_dir.display());
+    if done.summary.failed {
+        for e in &done.errors {
+            eprintln!("error: {e}");
+        }
+        eprintln!(
+            "error: the run failed; the results up to the failure are in {}",
+            done.out_dir.display()
+        );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Loads, checks, runs every seed and writes the results; prints nothing
+/// but the one-line header and the progress bar (neither with `quiet`).
+/// A bad input is an `Err`; a failed run is an `Ok` whose summary says
+/// `failed` (for the `report` subcommand as for the main job).
+pub fn execute(args: &Args) -> anyhow::Result<Executed> {
     let Some(fmu_path) = args.fmu.clone() else {
         bail!("no plant: give --fmu plant.fmu (or a subcommand; see --help)");
     };
-    install_logger(args.quiet);
-    let (experiment, config) = experiment(&args, &fmu_path)?;
+    let (experiment, config) = experiment(args, &fmu_path)?;
     let plant_fmu = open(&fmu_path)?;
     let md = plant_fmu.description();
     let info = plant_info(md, &experiment)?;
@@ -555,19 +587,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let summary = report::write_all(&out_dir, &plan.meta(), &runs, circuit.as_deref())
         .with_context(|| format!("cannot write the results to {}", out_dir.display()))?;
-    print!("{}", report::table(&summary));
-    println!("results in {}", out_dir.display());
-    if summary.failed {
-        for r in &runs {
-            if let Some(e) = &r.outcome.error {
-                eprintln!("error: seed {}: {e}", r.seed);
-            }
-        }
-        eprintln!(
-            "error: the run failed; the results up to the failure are in {}",
-            out_dir.display()
-        );
-        return Ok(ExitCode::from(1));
-    }
-    Ok(ExitCode::SUCCESS)
+    let errors = runs
+        .iter()
+        .filter_map(|r| {
+            r.outcome
+                .error
+                .as_ref()
+                .map(|e| format!("seed {}: {e}", r.seed))
+        })
+        .collect();
+    Ok(Executed {
+        summary,
+        out_dir,
+        errors,
+    })
 }

@@ -1,15 +1,24 @@
-//! Compiles the foreign C FMU of `fixtures/foreign_fmu/` into shared
-//! libraries in OUT_DIR, for the host tests:
-//! - `FOREIGN_TANK_SO`: the complete FMU,
-//! - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`.
+//! Compiles the C parts of the integration tests:
+//! - the tests' FMI logger (a C variadic function, `c/test_logger.c`);
+//! - the foreign FMU of `fixtures/foreign_fmu/` as shared libraries in
+//!   OUT_DIR, for the host tests:
+//!   - `FOREIGN_TANK_SO`: the complete FMU,
+//!   - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`,
+//!   - `FOREIGN_TANK_BAD_PLATFORM_SO`: one whose `fmi2GetTypesPlatform` is wrong.
 
 use std::path::PathBuf;
 use std::process::Command;
 
 fn main() {
+    println!("cargo::rerun-if-changed=c/test_logger.c");
+    cc::Build::new()
+        .file("c/test_logger.c")
+        .warnings(true)
+        .compile("qimpc_test_logger");
+
     let src = "fixtures/foreign_fmu/foreign_tank.c";
-    println!("cargo:rerun-if-changed={src}");
-    println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo::rerun-if-changed={src}");
+    println!("cargo::rerun-if-changed=build.rs");
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let compiler = cc::Build::new().get_compiler();
     for (env, file, defines) in [
@@ -18,6 +27,11 @@ fn main() {
             "FOREIGN_TANK_NO_CANCEL_SO",
             "foreign_tank_no_cancel.so",
             &["-DOMIT_CANCEL_STEP"][..],
+        ),
+        (
+            "FOREIGN_TANK_BAD_PLATFORM_SO",
+            "foreign_tank_bad_platform.so",
+            &["-DBAD_PLATFORM"][..],
         ),
     ] {
         let lib = out.join(file);
@@ -31,6 +45,6 @@ fn main() {
             .status()
             .expect("a C compiler (cc) is needed to build the foreign FMU fixture");
         assert!(status.success(), "compiling {src} failed");
-        println!("cargo:rustc-env={env}={}", lib.display());
+        println!("cargo::rustc-env={env}={}", lib.display());
     }
 }

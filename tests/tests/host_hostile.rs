@@ -207,6 +207,18 @@ fn a_missing_symbol_is_named() {
         "{e}"
     );
 
+    let path = package_foreign(
+        dir.path(),
+        "badplatform",
+        FOREIGN_XML,
+        FOREIGN_BAD_PLATFORM_SO,
+    );
+    let e = open_err(&path);
+    assert!(
+        e.contains("fmi2GetTypesPlatform returned \"win32-ish\", expected \"default\""),
+        "{e}"
+    );
+
     // Not a shared library at all.
     let path = dir.path().join("junk.fmu");
     write_zip(
@@ -293,6 +305,19 @@ fn do_step_fatal_makes_the_instance_unusable_without_aborting() {
     );
     // Dropping calls neither fmi2Terminate nor fmi2FreeInstance.
     drop(inst);
+}
+
+#[test]
+fn a_status_outside_the_enumeration_is_an_error() {
+    let (_dir, mut inst) = failing(5);
+    let e = inst.do_step(0.1, 0.1).unwrap_err().to_string();
+    assert!(
+        e.contains("fmi2DoStep returned 42, which is not an fmi2Status"),
+        "{e}"
+    );
+    assert!(e.contains("bogus status at t=0.1 (fail_mode=5)"), "{e}");
+    let e = inst.do_step(0.2, 0.1).unwrap_err().to_string();
+    assert!(e.contains("unusable after fmi2Error"), "{e}");
 }
 
 #[test]

@@ -96,10 +96,29 @@ fn bit(n: usize, q: usize) -> usize {
     n - 1 - q
 }
 
-/// Applies a 2x2 matrix to `target` (the fast kernel all rotations use).
+/// Applies a 2x2 matrix to `target` (the fast kernel all rotations use;
+/// AVX2 + FMA when the CPU has them).
 pub fn apply_mat2(state: &mut [Complex64], n: usize, target: usize, m: &Mat2) {
     debug_assert_eq!(state.len(), 1 << n);
     let half = 1usize << bit(n, target);
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above); half is a
+        // power of two and the state length 2^n a multiple of 2 half.
+        unsafe {
+            if half == 1 {
+                super::simd::apply_mat2_adjacent(state, m);
+            } else {
+                super::simd::apply_mat2(state, half, m);
+            }
+        }
+        return;
+    }
+    apply_mat2_portable(state, half, m);
+}
+
+/// The portable 2x2 kernel over pairs (i, i + half).
+pub(crate) fn apply_mat2_portable(state: &mut [Complex64], half: usize, m: &Mat2) {
     let [[m00, m01], [m10, m11]] = *m;
     for chunk in state.chunks_exact_mut(2 * half) {
         let (lo, hi) = chunk.split_at_mut(half);
@@ -121,8 +140,8 @@ pub fn apply_diag(state: &mut [Complex64], n: usize, target: usize, d0: Complex6
     }
 }
 
-/// The dense reference kernel: out[i] = sum_b m[bit_i][b] state[i with the
-/// target bit set to b], computed out of place by plain index arithmetic.
+/// The dense reference kernel: `out[i] = sum_b m[bit_i][b] state[i with the
+/// target bit set to b]`, computed out of place by plain index arithmetic.
 /// Slow; tests compare the fast kernels against it.
 pub fn apply_dense_reference(state: &mut [Complex64], n: usize, target: usize, m: &Mat2) {
     let mask = 1usize << bit(n, target);
@@ -251,7 +270,7 @@ pub fn marginal_top(state: &[Complex64], n: usize, out: &mut [f64]) {
     }
 }
 
-/// lam = (sum_k weights[k] Z_{wires[k]}) psi, in one pass.
+/// `lam = (sum_k weights[k] Z_{wires[k]}) psi`, in one pass.
 pub fn apply_weighted_z(
     psi: &[Complex64],
     lam: &mut [Complex64],
@@ -282,20 +301,55 @@ pub fn apply_weighted_z(
 }
 
 /// Writes the product state v_0 (x) v_1 (x) ... (x) v_{n-1} (qubit 0 most
-/// significant) into `state`, in one doubling pass.
-pub fn product_state(state: &mut [Complex64], n: usize, vecs: &[[Complex64; 2]]) {
+/// significant) into `state`: the products of the top and of the bottom
+/// qubits are built in `scratch` (2^(n/2 + 1) entries at most), then
+/// `state[a 2^k + b] = top[a] bottom[b]`.
+pub fn product_state(
+    state: &mut [Complex64],
+    n: usize,
+    vecs: &[[Complex64; 2]],
+    scratch: &mut [Complex64],
+) {
     debug_assert_eq!(vecs.len(), n);
     debug_assert_eq!(state.len(), 1 << n);
-    state[0] = ONE;
+    if n == 1 {
+        state.copy_from_slice(&vecs[0]);
+        return;
+    }
+    let k = n / 2;
+    let (top, rest) = scratch.split_at_mut(1 << (n - k));
+    let bottom = &mut rest[..1 << k];
+    kron_into(top, &vecs[..n - k]);
+    kron_into(bottom, &vecs[n - k..]);
+    for (chunk, &a) in state.chunks_exact_mut(1 << k).zip(top.iter()) {
+        scale_into(chunk, bottom, a);
+    }
+}
+
+/// out = v_0 (x) ... (x) v_{j-1}, built by doubling in place.
+fn kron_into(out: &mut [Complex64], vecs: &[[Complex64; 2]]) {
+    out[0] = ONE;
     let mut len = 1usize;
     for v in vecs {
-        // Expand in place from the back: new[2i + b] = old[i] v[b].
         for i in (0..len).rev() {
-            let a = state[i];
-            state[2 * i] = a * v[0];
-            state[2 * i + 1] = a * v[1];
+            let a = out[i];
+            out[2 * i] = a * v[0];
+            out[2 * i + 1] = a * v[1];
         }
         len *= 2;
+    }
+}
+
+/// dst = c src.
+pub fn scale_into(dst: &mut [Complex64], src: &[Complex64], c: Complex64) {
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        unsafe { super::simd::scale_into(dst, src, c) };
+        return;
+    }
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = c * s;
     }
 }
 
@@ -340,6 +394,296 @@ pub fn adjoint_block_step(
     [[r00, r01], [r10, r11]]
 }
 
+/// R = sum over the amplitude pairs of `target` of psi_pair lam_pair^H:
+/// `R[a][b] = sum_r psi[a, r] conj(lam[b, r])`, the transition reduced
+/// matrix from which the adjoint method reads every derivative on that
+/// qubit (Im Tr(P R) for a rotation with generator P).
+pub fn transition_rdm(psi: &[Complex64], lam: &[Complex64], n: usize, target: usize) -> Mat2 {
+    let half = 1usize << bit(n, target);
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above); half is a
+        // power of two and both lengths are 2^n.
+        return unsafe {
+            if half == 1 {
+                super::simd::transition_rdm_adjacent(psi, lam)
+            } else {
+                super::simd::transition_rdm(psi, lam, half)
+            }
+        };
+    }
+    transition_rdm_portable(psi, lam, half)
+}
+
+/// The portable transition-matrix kernel.
+pub(crate) fn transition_rdm_portable(psi: &[Complex64], lam: &[Complex64], half: usize) -> Mat2 {
+    let (mut r00, mut r01, mut r10, mut r11) = (ZERO, ZERO, ZERO, ZERO);
+    for (pc, lc) in psi.chunks_exact(2 * half).zip(lam.chunks_exact(2 * half)) {
+        let (p0, p1) = pc.split_at(half);
+        let (l0, l1) = lc.split_at(half);
+        for (((x0, x1), y0), y1) in p0.iter().zip(p1).zip(l0).zip(l1) {
+            let (c0, c1) = (y0.conj(), y1.conj());
+            r00 += x0 * c0;
+            r01 += x0 * c1;
+            r10 += x1 * c0;
+            r11 += x1 * c1;
+        }
+    }
+    [[r00, r01], [r10, r11]]
+}
+
+/// The basis map of an entangling layer: the index that basis state `b`
+/// goes to (used to carry Z readouts back through a final entangler).
+pub fn entangler_map_index(perm: EntanglerPerm, n: usize, b: usize) -> usize {
+    let c = gray_inv(b);
+    match perm {
+        EntanglerPerm::Chain => c,
+        EntanglerPerm::Ring => c ^ ((c & 1) << (n - 1)),
+    }
+}
+
+/// The Z-string mask that Z on the bits `mask` becomes when measured
+/// before the entangler `perm` instead of after it: the sign
+/// (-1)^{popcount(M b & mask)} equals (-1)^{popcount(b & mask')}.
+pub fn parity_mask_through(perm: EntanglerPerm, n: usize, mask: usize) -> usize {
+    (0..n)
+        .filter(|&j| (entangler_map_index(perm, n, 1 << j) & mask).count_ones() % 2 == 1)
+        .map(|j| 1usize << j)
+        .sum()
+}
+
+const PARITY_BLOCK_BITS: usize = 6;
+
+/// The +-1 signs (-1)^{popcount(j & mask)} for the low bits j of a block.
+fn low_signs(mask: usize, len: usize) -> [f64; 1 << PARITY_BLOCK_BITS] {
+    let mut t = [0.0; 1 << PARITY_BLOCK_BITS];
+    for (j, v) in t.iter_mut().enumerate().take(len) {
+        *v = if (j & mask).count_ones() % 2 == 0 {
+            1.0
+        } else {
+            -1.0
+        };
+    }
+    t
+}
+
+/// Expectations of the Z strings `masks` (bit masks over indices):
+/// `out[k] = sum_i |a_i|^2 (-1)^{popcount(i & masks[k])}`, in one pass.
+pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &mut [f64]) {
+    debug_assert_eq!(masks.len(), out.len());
+    let bits = PARITY_BLOCK_BITS.min(n);
+    let len = 1usize << bits;
+    out.iter_mut().for_each(|o| *o = 0.0);
+    if masks.len() > 8 {
+        for (o, &mask) in out.iter_mut().zip(masks) {
+            *o = state
+                .iter()
+                .enumerate()
+                .map(|(i, a)| {
+                    if (i & mask).count_ones() % 2 == 0 {
+                        a.norm_sqr()
+                    } else {
+                        -a.norm_sqr()
+                    }
+                })
+                .sum();
+        }
+        return;
+    }
+    let mut tables = [[0.0f64; 1 << PARITY_BLOCK_BITS]; 8];
+    for (t, &m) in tables.iter_mut().zip(masks) {
+        *t = low_signs(m, len);
+    }
+    let mut p = [0.0f64; 1 << PARITY_BLOCK_BITS];
+    for (c, ch) in state.chunks_exact(len).enumerate() {
+        for (pj, a) in p.iter_mut().zip(ch) {
+            *pj = a.re * a.re + a.im * a.im;
+        }
+        let hi = c << bits;
+        for ((o, t), &m) in out.iter_mut().zip(&tables).zip(masks) {
+            let s: f64 = p.iter().zip(t).map(|(a, b)| a * b).sum();
+            if (hi & m).count_ones() % 2 == 0 {
+                *o += s;
+            } else {
+                *o -= s;
+            }
+        }
+    }
+}
+
+/// `lam = (sum_k weights[k] Z_{masks[k]}) psi` for Z strings given as masks.
+pub fn apply_weighted_parity(
+    psi: &[Complex64],
+    lam: &mut [Complex64],
+    n: usize,
+    masks: &[usize],
+    weights: &[f64],
+) {
+    let bits = PARITY_BLOCK_BITS.min(n);
+    let len = 1usize << bits;
+    // f(i) = sum_k w_k s_k(i) = sum_k w_k s_k(hi) s_k(lo): per block, a
+    // table over the low bits combined from the high-bit signs.
+    let mut tables = [[0.0f64; 1 << PARITY_BLOCK_BITS]; 8];
+    let direct = masks.len() > tables.len();
+    for (t, &m) in tables.iter_mut().zip(masks) {
+        *t = low_signs(m, len);
+    }
+    let mut f = [0.0f64; 1 << PARITY_BLOCK_BITS];
+    for (c, (pc, lc)) in psi
+        .chunks_exact(len)
+        .zip(lam.chunks_exact_mut(len))
+        .enumerate()
+    {
+        let hi = c << bits;
+        if direct {
+            for (j, fj) in f.iter_mut().enumerate().take(len) {
+                *fj = masks
+                    .iter()
+                    .zip(weights)
+                    .map(|(&m, &w)| {
+                        if ((hi | j) & m).count_ones() % 2 == 0 {
+                            w
+                        } else {
+                            -w
+                        }
+                    })
+                    .sum();
+            }
+        } else {
+            f.iter_mut().for_each(|v| *v = 0.0);
+            for ((t, &m), &w) in tables.iter().zip(masks).zip(weights) {
+                let sw = if (hi & m).count_ones() % 2 == 0 {
+                    w
+                } else {
+                    -w
+                };
+                for (fj, tj) in f.iter_mut().zip(t) {
+                    *fj += sw * tj;
+                }
+            }
+        }
+        for ((l, p), fj) in lc.iter_mut().zip(pc).zip(&f) {
+            *l = p * fj;
+        }
+    }
+}
+
+/// For a product state psi = v_0 (x) ... (x) v_{n-1} and any lam, the
+/// transition matrices R_q = Tr_{not q} |psi><lam| of every qubit, in
+/// O(2^n) instead of one pass per qubit: R_q = v_q mu_q^H with
+/// `mu_q[b] = <(x)_{q' != q} v_q' | lam_{q = b}>`.
+///
+/// `lam` is consumed (overwritten by partial contractions); `scratch`
+/// needs 2^n entries. `out[q]` receives R_q.
+pub fn product_transition_rdms(
+    lam: &mut [Complex64],
+    n: usize,
+    vecs: &[[Complex64; 2]],
+    scratch: &mut [Complex64],
+    out: &mut [Mat2],
+) {
+    debug_assert_eq!(vecs.len(), n);
+    // tails: P_q = v_q (x) ... (x) v_{n-1} for q = 1..n-1 (P_n = [1]),
+    // P_q at offset 2^n - 2^{n-q+1}.. laid out from the longest.
+    let off = |q: usize| (1usize << n) - (1usize << (n - q + 1));
+    // P_{n-1} = v_{n-1}
+    if n >= 2 {
+        let o = off(n - 1);
+        scratch[o] = vecs[n - 1][0];
+        scratch[o + 1] = vecs[n - 1][1];
+        for q in (1..n - 1).rev() {
+            let (src_o, dst_o) = (off(q + 1), off(q));
+            let h = 1usize << (n - q - 1);
+            for r in 0..h {
+                let t = scratch[src_o + r];
+                scratch[dst_o + r] = vecs[q][0] * t;
+                scratch[dst_o + h + r] = vecs[q][1] * t;
+            }
+        }
+    }
+    // T_0 = lam; T_{q+1}[r] = conj(v_q[0]) T_q[r] + conj(v_q[1]) T_q[h + r]
+    for q in 0..n {
+        let h = 1usize << (n - q - 1);
+        let mut mu = [ZERO; 2];
+        if q + 1 < n {
+            let tail = &scratch[off(q + 1)..off(q + 1) + h];
+            for (b, m) in mu.iter_mut().enumerate() {
+                *m = tail
+                    .iter()
+                    .zip(&lam[b * h..(b + 1) * h])
+                    .map(|(t, l)| t.conj() * l)
+                    .sum();
+            }
+        } else {
+            mu = [lam[0], lam[1]];
+        }
+        let v = vecs[q];
+        out[q] = [
+            [v[0] * mu[0].conj(), v[0] * mu[1].conj()],
+            [v[1] * mu[0].conj(), v[1] * mu[1].conj()],
+        ];
+        let (c0, c1) = (v[0].conj(), v[1].conj());
+        let (t0, t1) = lam[..2 * h].split_at_mut(h);
+        for (a, b) in t0.iter_mut().zip(t1.iter()) {
+            *a = c0 * *a + c1 * b;
+        }
+    }
+}
+
+/// Qubits whose bit is below this act inside contiguous chunks of 2^13
+/// amplitudes (128 KiB, cache resident): [`apply_mat2_many`] and
+/// [`transition_rdm_many`] handle all of them in one sweep over the state.
+pub const CHUNK_BITS: usize = 13;
+
+/// Applies 2x2 matrices to distinct qubits (`gates[k] = (qubit, matrix)`;
+/// they commute): the low qubits chunk by chunk in one sweep, the others one
+/// pass each.
+pub fn apply_mat2_many(state: &mut [Complex64], n: usize, gates: &[(usize, Mat2)]) {
+    let b = CHUNK_BITS.min(n);
+    let low = |q: usize| bit(n, q) < b;
+    if gates.iter().any(|&(q, _)| low(q)) {
+        for chunk in state.chunks_exact_mut(1 << b) {
+            for (q, m) in gates.iter().filter(|g| low(g.0)) {
+                apply_mat2(chunk, b, b - 1 - bit(n, *q), m);
+            }
+        }
+    }
+    for (q, m) in gates.iter().filter(|g| !low(g.0)) {
+        apply_mat2(state, n, *q, m);
+    }
+}
+
+/// [`transition_rdm`] of several distinct qubits at once (`out[k]` for
+/// `qubits[k]`), the low ones chunk by chunk in one sweep.
+pub fn transition_rdm_many(
+    psi: &[Complex64],
+    lam: &[Complex64],
+    n: usize,
+    qubits: &[usize],
+    out: &mut [Mat2],
+) {
+    let b = CHUNK_BITS.min(n);
+    let low = |q: usize| bit(n, q) < b;
+    out.iter_mut().for_each(|r| *r = [[ZERO; 2]; 2]);
+    if qubits.iter().any(|&q| low(q)) {
+        for (pc, lc) in psi.chunks_exact(1 << b).zip(lam.chunks_exact(1 << b)) {
+            for (&q, r) in qubits.iter().zip(out.iter_mut()) {
+                if low(q) {
+                    let t = transition_rdm(pc, lc, b, b - 1 - bit(n, q));
+                    for k in 0..4 {
+                        r[k / 2][k % 2] += t[k / 2][k % 2];
+                    }
+                }
+            }
+        }
+    }
+    for (&q, r) in qubits.iter().zip(out.iter_mut()) {
+        if !low(q) {
+            *r = transition_rdm(psi, lam, n, q);
+        }
+    }
+}
+
 /// The GF(2) index map of an entangling layer of CNOTs (see
 /// [`apply_entangler`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -370,7 +714,7 @@ fn gray_inv(mut i: usize) -> usize {
 ///
 /// The chain maps the basis state b to its prefix parity (the inverse Gray
 /// code, since qubit k-1 is the next higher bit of qubit k), so
-/// dst[c] = src[c ^ (c >> 1)]; the ring's closing CNOT(n-1, 0) flips the top
+/// `dst[c] = src[c ^ (c >> 1)]`; the ring's closing CNOT(n-1, 0) flips the top
 /// bit where the lowest bit is set. Equal to the CNOT sequence (tested).
 pub fn apply_entangler(
     src: &[Complex64],
@@ -512,6 +856,113 @@ mod tests {
     }
 
     #[test]
+    fn chunked_layer_kernels_match_one_pass_per_qubit() {
+        let n = CHUNK_BITS + 2;
+        let base = random_state(n, 5);
+        let qubits: Vec<usize> = vec![n - 1, 0, 3, n - 5, 1];
+        let gates: Vec<(usize, Mat2)> = qubits
+            .iter()
+            .map(|&q| (q, mat_rot(0.1 * q as f64, 0.7, -0.3)))
+            .collect();
+        let (mut a, mut b) = (base.clone(), base.clone());
+        apply_mat2_many(&mut a, n, &gates);
+        for (q, m) in &gates {
+            apply_mat2(&mut b, n, *q, m);
+        }
+        assert!(close(&a, &b, 1e-14));
+        let lam = random_state(n, 6);
+        let mut out = vec![[[ZERO; 2]; 2]; qubits.len()];
+        transition_rdm_many(&a, &lam, n, &qubits, &mut out);
+        for (&q, r) in qubits.iter().zip(&out) {
+            let t = transition_rdm(&a, &lam, n, q);
+            for k in 0..4 {
+                assert!((r[k / 2][k % 2] - t[k / 2][k % 2]).norm() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn vector_kernels_match_the_portable_ones() {
+        let n = 6;
+        let m = mat_rot(0.4, -1.2, 2.2);
+        for q in 0..n {
+            let half = 1usize << (n - 1 - q);
+            let base = random_state(n, 70 + q as u64);
+            let (mut fast, mut slow) = (base.clone(), base.clone());
+            apply_mat2(&mut fast, n, q, &m);
+            apply_mat2_portable(&mut slow, half, &m);
+            assert!(close(&fast, &slow, 1e-15));
+            let lam = random_state(n, 80 + q as u64);
+            let (r, s) = (
+                transition_rdm(&base, &lam, n, q),
+                transition_rdm_portable(&base, &lam, half),
+            );
+            for k in 0..4 {
+                assert!((r[k / 2][k % 2] - s[k / 2][k % 2]).norm() < 1e-14);
+            }
+        }
+    }
+
+    #[test]
+    fn parity_readouts_through_the_entangler() {
+        for n in 2..=8 {
+            let s = random_state(n, 40 + n as u64);
+            for perm in [EntanglerPerm::Chain, EntanglerPerm::Ring] {
+                if perm == EntanglerPerm::Ring && n < 3 {
+                    continue;
+                }
+                let mut after = vec![ZERO; 1 << n];
+                apply_entangler(&s, &mut after, n, perm, false);
+                let wires: Vec<usize> = (0..n).collect();
+                let mut direct = vec![0.0; n];
+                expval_z_many(&after, n, &wires, &mut direct);
+                let masks: Vec<usize> = wires
+                    .iter()
+                    .map(|&w| parity_mask_through(perm, n, 1 << (n - 1 - w)))
+                    .collect();
+                let mut via = vec![0.0; n];
+                expval_parity_many(&s, n, &masks, &mut via);
+                for (a, b) in direct.iter().zip(&via) {
+                    assert!((a - b).abs() < 1e-13, "n={n} {perm:?}");
+                }
+                // weighted Z strings: lam = O psi, <psi|lam> = sum w <Z>
+                let w: Vec<f64> = (0..n).map(|k| 0.5 + k as f64).collect();
+                let mut lam = vec![ZERO; 1 << n];
+                apply_weighted_parity(&s, &mut lam, n, &masks, &w);
+                let e: f64 = w.iter().zip(&via).map(|(a, b)| a * b).sum();
+                assert!((crate::sim::inner(&s, &lam).re - e).abs() < 1e-12);
+                let mut lam2 = vec![ZERO; 1 << n];
+                let zm: Vec<usize> = wires.iter().map(|&w| 1 << (n - 1 - w)).collect();
+                apply_weighted_parity(&after, &mut lam, n, &zm, &w);
+                apply_weighted_z(&after, &mut lam2, n, &wires, &w);
+                assert!(close(&lam, &lam2, 1e-15));
+            }
+        }
+    }
+
+    #[test]
+    fn product_state_transition_matrices() {
+        for n in 1..=6 {
+            let mats: Vec<Mat2> = (0..n)
+                .map(|q| mat_rot(0.3 * q as f64, 1.0 - 0.2 * q as f64, 0.7))
+                .collect();
+            let vecs: Vec<[Complex64; 2]> = mats.iter().map(|m| [m[0][0], m[1][0]]).collect();
+            let mut psi = vec![ZERO; 1 << n];
+            product_state(&mut psi, n, &vecs, &mut vec![ZERO; 1 << n]);
+            let lam = random_state(n, 99 + n as u64);
+            let mut lam_c = lam.clone();
+            let mut scratch = vec![ZERO; 1 << n];
+            let mut out = vec![[[ZERO; 2]; 2]; n];
+            product_transition_rdms(&mut lam_c, n, &vecs, &mut scratch, &mut out);
+            for (q, oq) in out.iter().enumerate() {
+                let r = transition_rdm(&psi, &lam, n, q);
+                let err = (0..4).map(|k| (r[k / 2][k % 2] - oq[k / 2][k % 2]).norm());
+                assert!(err.fold(0.0, f64::max) < 1e-14, "n={n} q={q}");
+            }
+        }
+    }
+
+    #[test]
     fn expvals_marginals_and_product_states() {
         let n = 4;
         let s = random_state(n, 7);
@@ -539,7 +990,7 @@ mod tests {
         let mats = [mat_rx(0.3), mat_h(), mat_rot(0.1, 0.2, 0.3), mat_ry(-1.0)];
         let vecs: Vec<[Complex64; 2]> = mats.iter().map(|m| [m[0][0], m[1][0]]).collect();
         let mut p = vec![ZERO; 16];
-        product_state(&mut p, n, &vecs);
+        product_state(&mut p, n, &vecs, &mut vec![ZERO; 16]);
         let mut g = vec![ZERO; 16];
         g[0] = ONE;
         for (q, m) in mats.iter().enumerate() {

@@ -95,7 +95,10 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
 ) -> Result<(), LoopError> {
     out.x0 = plant.state().map_err(plant_err(0))?;
     let start = if settings.episodes > 1 {
-        Some(plant.save().map_err(plant_err(0))?)
+        Some((
+            plant.save().map_err(plant_err(0))?,
+            model.save().map_err(model_err(0))?,
+        ))
     } else {
         None
     };
@@ -103,8 +106,9 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
     let lambda = problem.lambda_theta;
     for episode in 0..settings.episodes.max(1) {
         if episode > 0 {
-            if let Some(s) = &start {
-                plant.restore(s).map_err(plant_err(0))?;
+            if let Some((p, m)) = &start {
+                plant.restore(p).map_err(plant_err(0))?;
+                model.restore(m).map_err(model_err(0))?;
             }
             out.episode_costs.push(out.closed_loop_cost());
             out.records.clear();

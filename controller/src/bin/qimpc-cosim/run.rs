@@ -602,3 +602,70 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
         errors,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn room() -> PathBuf {
+        // The config beside it is what counts; the FMU itself is not opened.
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/room.fmu")
+    }
+
+    #[test]
+    fn flags_override_the_config_of_the_selected_mode() {
+        let args = Args {
+            mode: Some(Mode::Online),
+            lr: Some(0.2),
+            layers: Some(3),
+            map: Some(MapArg::Clip),
+            epsilon: Some(0.1),
+            delta: Some(0.05),
+            target: vec!["T1=21".into(), "T2 = 23.5".into()],
+            param: vec!["R=0.6".into(), "method=1".into()],
+            ..Args::default()
+        };
+        let (e, config) = experiment(&args, &room()).unwrap();
+        assert!(config.unwrap().ends_with("room.toml"));
+        assert_eq!(e.id, "room");
+        let online = e.online.policy.as_ref().unwrap();
+        assert_eq!((online.layers, online.map), (3, ActionMap::Clip));
+        assert_eq!(e.policy.layers, 4, "the receding policy is untouched");
+        assert_eq!(
+            online.shots,
+            qimpc::shots::hoeffding_shots(0.1, 0.05).unwrap()
+        );
+        assert_eq!(online.gradient, GradientMethod::ParameterShift);
+        assert_eq!(e.online.optimizer.as_ref().unwrap().lr(), 0.2);
+        assert_eq!(e.optimizer.lr(), 0.1);
+        assert_eq!(e.cost.target.len(), 2);
+        assert_eq!(e.cost.target["T2"], 23.5);
+        assert_eq!(e.parameters.len(), 2);
+    }
+
+    #[test]
+    fn malformed_flags_name_themselves() {
+        let bad = |args: Args| experiment(&args, &room()).unwrap_err().to_string();
+        let e = bad(Args {
+            target: vec!["T1".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--target: `T1` is not name=value");
+        let e = bad(Args {
+            target: vec!["T1=warm".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--target: `warm` (for T1) is not a number");
+        let e = bad(Args {
+            seeds: Some(0),
+            ..Args::default()
+        });
+        assert_eq!(e, "seeds: must be at least 1");
+        let e = bad(Args {
+            epsilon: Some(0.0),
+            delta: Some(0.1),
+            ..Args::default()
+        });
+        assert!(e.starts_with("--epsilon/--delta"), "{e}");
+    }
+}

@@ -1,5 +1,5 @@
-//! The QI-MPC loops of algorithm.md §5: [`online`] (the paper's Algorithm 1)
-//! and [`receding`] (the default: a horizon-N rollout on the prediction
+//! The QI-MPC loops of algorithm.md §5: [`online()`] (the paper's Algorithm 1)
+//! and [`receding()`] (the default: a horizon-N rollout on the prediction
 //! model, differentiated by backpropagation, warm-started between steps).
 //!
 //! Both drive the plant one communication step at a time and record, per

@@ -56,7 +56,7 @@ pub struct Args {
     /// The plant: an FMI 2.0 Co-Simulation FMU (.fmu or extracted folder).
     #[arg(long, value_name = "FMU")]
     pub fmu: Option<PathBuf>,
-    /// The experiment TOML (default: <fmu stem>.toml beside the FMU, if any).
+    /// The experiment TOML (default: the .toml of the same name beside the FMU, if any).
     #[arg(long, value_name = "TOML")]
     pub config: Option<PathBuf>,
     /// A different FMU as the prediction model (default: a second instance of the plant).
@@ -107,7 +107,7 @@ pub struct Args {
     /// Episodes of online mode.
     #[arg(long)]
     pub episodes: Option<usize>,
-    /// Output folder (default: results/<id>/).
+    /// Output folder (default: results/ID/ with ID the experiment id).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// The controls: Real inputs of the FMU, comma separated (default: all).

@@ -56,7 +56,7 @@ pub struct Args {
     /// The plant: an FMI 2.0 Co-Simulation FMU (.fmu or extracted folder).
     #[arg(long, value_name = "FMU")]
     pub fmu: Option<PathBuf>,
-    /// The experiment TOML (default: <fmu stem>.toml beside the FMU, if any).
+    /// The experiment TOML (default: the .toml of the same name beside the FMU, if any).
     #[arg(long, value_name = "TOML")]
     pub config: Option<PathBuf>,
     /// A different FMU as the prediction model (default: a second instance of the plant).
@@ -71,6 +71,9 @@ pub struct Args {
     /// Optimiser steps per control step (receding).
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// Optimiser steps at the first control step (receding; 0: --iterations).
+    #[arg(long)]
+    pub warmup: Option<usize>,
     /// Circuit layers L.
     #[arg(long)]
     pub layers: Option<usize>,
@@ -104,7 +107,7 @@ pub struct Args {
     /// Episodes of online mode.
     #[arg(long)]
     pub episodes: Option<usize>,
-    /// Output folder (default: results/<id>/).
+    /// Output folder (default: results/ID/ with ID the experiment id).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// The controls: Real inputs of the FMU, comma separated (default: all).
@@ -160,14 +163,17 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
     if let Some(i) = args.iterations {
         e.receding.iterations = i;
     }
+    if let Some(w) = args.warmup {
+        e.receding.warmup_iterations = w;
+    }
     if let Some(l) = args.layers {
-        e.policy.layers = l;
+        e.mode_policy_mut().layers = l;
     }
     if let Some(q) = args.qubits {
-        e.policy.qubits = q;
+        e.mode_policy_mut().qubits = q;
     }
     if let Some(m) = args.map {
-        e.policy.map = match m {
+        e.mode_policy_mut().map = match m {
             MapArg::Scale => ActionMap::Scale,
             MapArg::Clip => ActionMap::Clip,
         };
@@ -180,9 +186,10 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
         _ => None,
     };
     if let Some(s) = shots {
-        e.policy.shots = s;
-        if s > 0 && e.policy.gradient == GradientMethod::Adjoint {
-            e.policy.gradient = GradientMethod::ParameterShift;
+        let p = e.mode_policy_mut();
+        p.shots = s;
+        if s > 0 && p.gradient == GradientMethod::Adjoint {
+            p.gradient = GradientMethod::ParameterShift;
         }
     }
     if let Some(k) = args.seeds {
@@ -194,10 +201,7 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
     if let Some(n) = args.episodes {
         e.online.episodes = n;
     }
-    let opt = match (e.mode, &mut e.online.optimizer) {
-        (Mode::Online, Some(o)) => o,
-        _ => &mut e.optimizer,
-    };
+    let opt = e.mode_optimizer_mut();
     if let Some(rule) = args.optimizer {
         opt.rule = match rule {
             OptimizerArg::Adam => Rule::default(),
@@ -399,13 +403,45 @@ fn install_logger(quiet: bool) {
     }
 }
 
+/// What [`execute`] did.
+#[derive(Debug)]
+pub struct Executed {
+    /// The summary (also in `out_dir/summary.json`).
+    pub summary: report::Summary,
+    /// Where the results are.
+    pub out_dir: PathBuf,
+    /// One line per failed seed: `seed s: <error>`.
+    pub errors: Vec<String>,
+}
+
 /// Runs the main job.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    install_logger(args.quiet);
+    let done = execute(&args)?;
+    print!("{}", report::table(&done.summary));
+    println!("results in {}", done.out_dir.display());
+    if done.summary.failed {
+        for e in &done.errors {
+            eprintln!("error: {e}");
+        }
+        eprintln!(
+            "error: the run failed; the results up to the failure are in {}",
+            done.out_dir.display()
+        );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Loads, checks, runs every seed and writes the results; prints nothing
+/// but the one-line header and the progress bar (neither with `quiet`).
+/// A bad input is an `Err`; a failed run is an `Ok` whose summary says
+/// `failed` (for the `report` subcommand as for the main job).
+pub fn execute(args: &Args) -> anyhow::Result<Executed> {
     let Some(fmu_path) = args.fmu.clone() else {
         bail!("no plant: give --fmu plant.fmu (or a subcommand; see --help)");
     };
-    install_logger(args.quiet);
-    let (experiment, config) = experiment(&args, &fmu_path)?;
+    let (experiment, config) = experiment(args, &fmu_path)?;
     let plant_fmu = open(&fmu_path)?;
     let md = plant_fmu.description();
     let info = plant_info(md, &experiment)?;
@@ -429,6 +465,38 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             bail!(
                 "the {what} FMU {} can be instantiated only once per process; the run needs one plant and one model instance per seed",
                 d.model_name
+            );
+        }
+    }
+    for (names, causality, kind) in [
+        (&info.states, Causality::Output, "output"),
+        (&info.controls, Causality::Input, "input"),
+    ] {
+        if let Some(missing) = names
+            .iter()
+            .find(|n| !real_names(mmd, causality).contains(n))
+        {
+            bail!(
+                "the prediction model has no Real {kind} `{missing}` (the plant's); {}",
+                interface(mmd)
+            );
+        }
+    }
+    if experiment.mode == Mode::Receding || experiment.mode == Mode::Classical {
+        let missing: Vec<String> = info
+            .states
+            .iter()
+            .map(|s| format!("{s}_start"))
+            .filter(|p| mmd.variable(p).is_none_or(|v| v.ty != VarType::Real))
+            .collect();
+        if !missing.is_empty() {
+            bail!(
+                "{} mode differentiates the prediction model in its states, which needs a Real \
+                 parameter <state>_start for every state; {} has no {} (use --mode online, or \
+                 --model with an FMU that has them)",
+                mode_name(experiment.mode),
+                mmd.model_name,
+                missing.join(", ")
             );
         }
     }
@@ -519,19 +587,85 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let summary = report::write_all(&out_dir, &plan.meta(), &runs, circuit.as_deref())
         .with_context(|| format!("cannot write the results to {}", out_dir.display()))?;
-    print!("{}", report::table(&summary));
-    println!("results in {}", out_dir.display());
-    if summary.failed {
-        for r in &runs {
-            if let Some(e) = &r.outcome.error {
-                eprintln!("error: seed {}: {e}", r.seed);
-            }
-        }
-        eprintln!(
-            "error: the run failed; the results up to the failure are in {}",
-            out_dir.display()
-        );
-        return Ok(ExitCode::from(1));
+    let errors = runs
+        .iter()
+        .filter_map(|r| {
+            r.outcome
+                .error
+                .as_ref()
+                .map(|e| format!("seed {}: {e}", r.seed))
+        })
+        .collect();
+    Ok(Executed {
+        summary,
+        out_dir,
+        errors,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn room() -> PathBuf {
+        // The config beside it is what counts; the FMU itself is not opened.
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/room.fmu")
     }
-    Ok(ExitCode::SUCCESS)
+
+    #[test]
+    fn flags_override_the_config_of_the_selected_mode() {
+        let args = Args {
+            mode: Some(Mode::Online),
+            lr: Some(0.2),
+            layers: Some(3),
+            map: Some(MapArg::Clip),
+            epsilon: Some(0.1),
+            delta: Some(0.05),
+            target: vec!["T1=21".into(), "T2 = 23.5".into()],
+            param: vec!["R=0.6".into(), "method=1".into()],
+            ..Args::default()
+        };
+        let (e, config) = experiment(&args, &room()).unwrap();
+        assert!(config.unwrap().ends_with("room.toml"));
+        assert_eq!(e.id, "room");
+        let online = e.online.policy.as_ref().unwrap();
+        assert_eq!((online.layers, online.map), (3, ActionMap::Clip));
+        assert_eq!(e.policy.layers, 4, "the receding policy is untouched");
+        assert_eq!(
+            online.shots,
+            qimpc::shots::hoeffding_shots(0.1, 0.05).unwrap()
+        );
+        assert_eq!(online.gradient, GradientMethod::ParameterShift);
+        assert_eq!(e.online.optimizer.as_ref().unwrap().lr(), 0.2);
+        assert_eq!(e.optimizer.lr(), 0.1);
+        assert_eq!(e.cost.target.len(), 2);
+        assert_eq!(e.cost.target["T2"], 23.5);
+        assert_eq!(e.parameters.len(), 2);
+    }
+
+    #[test]
+    fn malformed_flags_name_themselves() {
+        let bad = |args: Args| experiment(&args, &room()).unwrap_err().to_string();
+        let e = bad(Args {
+            target: vec!["T1".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--target: `T1` is not name=value");
+        let e = bad(Args {
+            target: vec!["T1=warm".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--target: `warm` (for T1) is not a number");
+        let e = bad(Args {
+            seeds: Some(0),
+            ..Args::default()
+        });
+        assert_eq!(e, "seeds: must be at least 1");
+        let e = bad(Args {
+            epsilon: Some(0.0),
+            delta: Some(0.1),
+            ..Args::default()
+        });
+        assert!(e.starts_with("--epsilon/--delta"), "{e}");
+    }
 }

@@ -308,7 +308,8 @@ impl Nmpc {
         Ok(if j.is_finite() { j } else { f64::INFINITY })
     }
 
-    /// Rollout with the sensitivities A_k, B_k of every stage.
+    /// Rollout with the sensitivities A_k, B_k of every stage (the model is
+    /// put in `x0` and left in x_N).
     fn linearized_rollout<M: Model>(
         &self,
         model: &mut M,
@@ -324,6 +325,7 @@ impl Nmpc {
         let mut j = 0.0;
         let mut last = u_prev;
         let mut x = x0.to_vec();
+        model.set_state(x0)?;
         for uk in u.chunks(m) {
             let lin = linearize(model, &x, uk, &fd)?;
             let du: Vec<f64> = uk.iter().zip(last).map(|(a, b)| a - b).collect();

@@ -18,11 +18,9 @@ pub use receding::{RecedingSettings, receding};
 
 use std::time::Instant;
 
-use nalgebra::DMatrix;
-
 use crate::cost::QuadraticCost;
 use crate::model::{Model, ModelError};
-use crate::sensitivity::{Differences, FdSettings};
+use crate::sensitivity::FdSettings;
 
 /// What every loop needs to know about the plant and its cost.
 #[derive(Debug, Clone)]
@@ -158,89 +156,6 @@ pub fn sync<M: Model>(model: &mut M, x: &[f64]) -> Result<(), ModelError> {
     if same { Ok(()) } else { model.set_state(x) }
 }
 
-/// One step of the model from its current state x under `u`, and its
-/// Jacobians by finite differences on saved states.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StageJacobians {
-    /// f(x, u): the model is left in this state.
-    pub x_next: Vec<f64>,
-    /// A = df/dx (n x n), when asked for.
-    pub a: Option<DMatrix<f64>>,
-    /// B = df/du (n x m).
-    pub b: DMatrix<f64>,
-}
-
-/// Steps the model (which must be in state `x`) under `u` and
-/// differentiates the step: B by restoring the saved state and stepping
-/// with each control perturbed (no `set_state`), A (when `with_a`) by
-/// `set_state(x +- h e_i)`. Steps are h = rel_step max(|v|, nominal).
-/// The model is left in f(x, u), its time advanced by one step.
-pub fn stage_jacobians<M: Model>(
-    model: &mut M,
-    x: &[f64],
-    u: &[f64],
-    fd: &FdSettings,
-    with_a: bool,
-) -> Result<StageJacobians, ModelError> {
-    let (n, m) = (x.len(), u.len());
-    let base = model.save()?;
-    let mut b = DMatrix::zeros(n, m);
-    let x_next = model.step(u)?;
-    let central = fd.scheme == Differences::Central;
-    let mut up = u.to_vec();
-    for j in 0..m {
-        let h = fd.rel_step * u[j].abs().max(fd.u_nominal[j]);
-        up[j] = u[j] + h;
-        model.restore(&base)?;
-        let p = model.step(&up)?;
-        let q = if central {
-            up[j] = u[j] - h;
-            model.restore(&base)?;
-            model.step(&up)?
-        } else {
-            x_next.clone()
-        };
-        up[j] = u[j];
-        let d = if central { 2.0 * h } else { h };
-        for i in 0..n {
-            b[(i, j)] = (p[i] - q[i]) / d;
-        }
-    }
-    let a = if with_a {
-        let mut a = DMatrix::zeros(n, n);
-        let mut xp = x.to_vec();
-        for j in 0..n {
-            let h = fd.rel_step * x[j].abs().max(fd.x_nominal[j]);
-            model.restore(&base)?;
-            xp[j] = x[j] + h;
-            model.set_state(&xp)?;
-            let p = model.step(u)?;
-            let q = if central {
-                model.restore(&base)?;
-                xp[j] = x[j] - h;
-                model.set_state(&xp)?;
-                model.step(u)?
-            } else {
-                x_next.clone()
-            };
-            xp[j] = x[j];
-            let d = if central { 2.0 * h } else { h };
-            for i in 0..n {
-                a[(i, j)] = (p[i] - q[i]) / d;
-            }
-        }
-        Some(a)
-    } else {
-        None
-    };
-    if m > 0 || with_a {
-        model.restore(&base)?;
-        let again = model.step(u)?;
-        debug_assert_eq!(again.len(), x_next.len());
-    }
-    Ok(StageJacobians { x_next, a, b })
-}
-
 /// Elapsed seconds since `start`.
 pub(crate) fn seconds(start: Instant) -> f64 {
     start.elapsed().as_secs_f64()
@@ -363,32 +278,6 @@ pub(crate) mod testing {
 mod tests {
     use super::*;
     use crate::model::FnModel;
-
-    #[test]
-    fn stage_jacobians_match_the_linearization_and_leave_the_model_stepped() {
-        // x+ = [x0 + 0.1 x1 + 0.5 u0, 0.9 x1 - u0 x0]
-        let f =
-            |x: &[f64], u: &[f64]| vec![x[0] + 0.1 * x[1] + 0.5 * u[0], 0.9 * x[1] - u[0] * x[0]];
-        let mut m = FnModel::new(f, vec![1.0, 2.0], &["a", "b"], &["u"]);
-        let fd = FdSettings::new(2, 1);
-        let s = stage_jacobians(&mut m, &[1.0, 2.0], &[3.0], &fd, true).unwrap();
-        let mut other = FnModel::new(f, vec![0.0, 0.0], &["a", "b"], &["u"]);
-        let lin = crate::sensitivity::linearize(&mut other, &[1.0, 2.0], &[3.0], &fd).unwrap();
-        assert_eq!(m.state().unwrap(), s.x_next);
-        assert_eq!(s.x_next, lin.x_next);
-        let a = s.a.unwrap();
-        for i in 0..2 {
-            for j in 0..2 {
-                assert!((a[(i, j)] - lin.a[(i, j)]).abs() < 1e-9);
-            }
-            assert!((s.b[(i, 0)] - lin.b[(i, 0)]).abs() < 1e-9);
-        }
-        assert!((a[(1, 0)] + 3.0).abs() < 1e-8 && (s.b[(1, 0)] + 1.0).abs() < 1e-8);
-        let x = s.x_next.clone();
-        let s = stage_jacobians(&mut m, &x, &[0.0], &fd, false).unwrap();
-        assert!(s.a.is_none());
-        assert!((s.b[(0, 0)] - 0.5).abs() < 1e-8 && (s.b[(1, 0)] + x[0]).abs() < 1e-8);
-    }
 
     #[test]
     fn sync_sets_the_state_only_when_it_differs() {

@@ -10,12 +10,11 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{
-    LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, stage_jacobians, sync,
-};
+use super::{LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
 use crate::model::Model;
 use crate::optim::Optimizer;
 use crate::policy::Policy;
+use crate::sensitivity::linearize_inputs;
 
 /// Settings of `online` mode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -123,9 +122,7 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
             let du = diff(&u, &u_prev);
             let stage_cost = cost.stage(&x_next, &u, &du);
             sync(model, &x).map_err(model_err(k))?;
-            let b = stage_jacobians(model, &x, &u, &problem.fd, false)
-                .map_err(model_err(k))?
-                .b;
+            let (_, b) = linearize_inputs(model, &u, &problem.fd).map_err(model_err(k))?;
             let g = cost.gradient(&x_next, &u, &du);
             let w: Vec<f64> = (0..u.len())
                 .map(|j| {

@@ -24,12 +24,11 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use super::{
-    LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, stage_jacobians, sync,
-};
+use super::{LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
 use crate::model::{Model, ModelError};
 use crate::optim::Optimizer;
 use crate::policy::Policy;
+use crate::sensitivity::linearize;
 
 /// Settings of `receding` mode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -93,9 +92,9 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     xs.push(x0.to_vec());
     for k in 0..n_hor {
         let u = policy.act(&xs[k], theta);
-        let lin = stage_jacobians(model, &xs[k], &u, &problem.fd, true)?;
+        let lin = linearize(model, &xs[k], &u, &problem.fd)?;
         xs.push(lin.x_next);
-        lins.push((lin.a.unwrap_or_else(|| DMatrix::zeros(0, 0)), lin.b));
+        lins.push((lin.a, lin.b));
         us.push(u);
     }
     let du = |k: usize| -> Vec<f64> {

@@ -116,6 +116,25 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// Runs a loop `body` on a fresh outcome starting from `theta`: what it
+    /// recorded is kept, and the error that ended it, if any, is stored.
+    pub(crate) fn capture(
+        theta: Vec<f64>,
+        body: impl FnOnce(&mut Outcome) -> Result<(), LoopError>,
+    ) -> Outcome {
+        let mut out = Outcome {
+            x0: Vec::new(),
+            records: Vec::new(),
+            theta,
+            episode_costs: Vec::new(),
+            error: None,
+        };
+        if let Err(e) = body(&mut out) {
+            out.error = Some(e);
+        }
+        out
+    }
+
     /// J_cl: the sum of the recorded stage costs.
     pub fn closed_loop_cost(&self) -> f64 {
         self.records.iter().map(|r| r.stage_cost).sum()
@@ -175,6 +194,34 @@ pub(crate) mod testing {
     use crate::sensitivity::FdSettings;
 
     use super::Problem;
+    use crate::model::FnModel;
+
+    /// The room as a [`FnModel`] of [`room_step`].
+    pub type Room = FnModel<fn(&[f64], &[f64]) -> Vec<f64>>;
+
+    /// The room from (18, 20, 23).
+    pub fn room() -> Room {
+        FnModel::new(
+            room_step as fn(&[f64], &[f64]) -> Vec<f64>,
+            vec![18.0, 20.0, 23.0],
+            &["T1", "T2", "T3"],
+            &["P1", "P2", "P3"],
+        )
+    }
+
+    /// (f(theta + h e_p) - f(theta - h e_p)) / 2h.
+    pub fn central_difference(
+        theta: &[f64],
+        p: usize,
+        h: f64,
+        mut f: impl FnMut(&[f64]) -> f64,
+    ) -> f64 {
+        let mut tp = theta.to_vec();
+        tp[p] += h;
+        let mut tm = theta.to_vec();
+        tm[p] -= h;
+        (f(&tp) - f(&tm)) / (2.0 * h)
+    }
 
     /// u_j = lo_j + (hi_j - lo_j) (tanh(sum_i W_ji xh_i + b_j) + 1) / 2, with
     /// xh = (x - offset) / scale and theta = (W row-major, b): bounded like

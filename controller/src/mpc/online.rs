@@ -66,19 +66,9 @@ pub fn online<P: Model, M: Model, Pi: Policy + ?Sized>(
     settings: &OnlineSettings,
     on_step: &mut dyn FnMut(usize),
 ) -> Outcome {
-    let mut out = Outcome {
-        x0: Vec::new(),
-        records: Vec::new(),
-        theta,
-        episode_costs: Vec::new(),
-        error: None,
-    };
-    if let Err(e) = run(
-        plant, model, policy, opt, problem, settings, on_step, &mut out,
-    ) {
-        out.error = Some(e);
-    }
-    out
+    Outcome::capture(theta, |out| {
+        run(plant, model, policy, opt, problem, settings, on_step, out)
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -170,17 +160,6 @@ mod tests {
     use crate::mpc::testing::*;
     use crate::optim::OptimizerConfig;
 
-    type Plant = FnModel<fn(&[f64], &[f64]) -> Vec<f64>>;
-
-    fn room() -> Plant {
-        FnModel::new(
-            room_step as fn(&[f64], &[f64]) -> Vec<f64>,
-            vec![18.0, 20.0, 23.0],
-            &["T1", "T2", "T3"],
-            &["P1", "P2", "P3"],
-        )
-    }
-
     #[test]
     fn online_gradient_is_the_exact_one_step_gradient() {
         // With B exact (0.1 I for the room), the recorded gradient must equal
@@ -207,11 +186,7 @@ mod tests {
         };
         let rec = &out.records[0];
         for p in 0..12 {
-            let mut tp = theta.clone();
-            tp[p] += 1e-6;
-            let mut tm = theta.clone();
-            tm[p] -= 1e-6;
-            let fd = (j0(&tp) - j0(&tm)) / 2e-6;
+            let fd = central_difference(&theta, p, 1e-6, &mut j0);
             assert!(
                 (fd - rec.grad[p]).abs() < 1e-5,
                 "param {p}: {fd} vs {}",

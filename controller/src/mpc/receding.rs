@@ -167,18 +167,9 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
     settings: &RecedingSettings,
     on_step: &mut dyn FnMut(usize),
 ) -> Outcome {
-    let mut out = Outcome {
-        x0: Vec::new(),
-        records: Vec::new(),
-        theta,
-        episode_costs: Vec::new(),
-        error: None,
-    };
-    if let Err(e) = run(
-        plant, model, policy, opt, problem, settings, on_step, &mut out,
-    ) {
-        out.error = Some(e);
-    }
+    let mut out = Outcome::capture(theta, |out| {
+        run(plant, model, policy, opt, problem, settings, on_step, out)
+    });
     out.episode_costs = vec![out.closed_loop_cost()];
     out
 }
@@ -248,21 +239,9 @@ fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::FnModel;
     use crate::mpc::testing::*;
     use crate::optim::{OptimizerConfig, Schedule};
     use crate::sensitivity::FdSettings;
-
-    type Plant = FnModel<fn(&[f64], &[f64]) -> Vec<f64>>;
-
-    fn room() -> Plant {
-        FnModel::new(
-            room_step as fn(&[f64], &[f64]) -> Vec<f64>,
-            vec![18.0, 20.0, 23.0],
-            &["T1", "T2", "T3"],
-            &["P1", "P2", "P3"],
-        )
-    }
 
     /// J(theta) by a plain forward rollout, for the gradient check.
     fn horizon_cost(
@@ -311,18 +290,14 @@ mod tests {
         .unwrap();
         let j_ref = horizon_cost(&mut policy, &x0, &up, &theta, &problem, 3.0, 7);
         assert!((j - j_ref).abs() < 1e-9, "{j} vs {j_ref}");
-        for p in 0..12 {
-            let mut tp = theta.clone();
-            tp[p] += 1e-6;
-            let mut tm = theta.clone();
-            tm[p] -= 1e-6;
-            let fd = (horizon_cost(&mut policy, &x0, &up, &tp, &problem, 3.0, 7)
-                - horizon_cost(&mut policy, &x0, &up, &tm, &problem, 3.0, 7))
-                / 2e-6;
+        assert_eq!(g.len(), 12);
+        for (p, gp) in g.iter().enumerate() {
+            let fd = central_difference(&theta, p, 1e-6, |th| {
+                horizon_cost(&mut policy, &x0, &up, th, &problem, 3.0, 7)
+            });
             assert!(
-                (fd - g[p]).abs() < 1e-5 * (1.0 + fd.abs()),
-                "param {p}: {fd} vs {}",
-                g[p]
+                (fd - gp).abs() < 1e-5 * (1.0 + fd.abs()),
+                "param {p}: {fd} vs {gp}"
             );
         }
     }
@@ -360,12 +335,7 @@ mod tests {
         let (_, g) = cost(&mut policy, &theta);
         let mut checked = 0;
         for p in (0..theta.len()).step_by(3) {
-            let h = 1e-5;
-            let mut tp = theta.clone();
-            tp[p] += h;
-            let mut tm = theta.clone();
-            tm[p] -= h;
-            let fd = (cost(&mut policy, &tp).0 - cost(&mut policy, &tm).0) / (2.0 * h);
+            let fd = central_difference(&theta, p, 1e-5, |th| cost(&mut policy, th).0);
             assert!(
                 (fd - g[p]).abs() < 1e-4 * (1.0 + fd.abs()),
                 "param {p}: {fd} vs {}",

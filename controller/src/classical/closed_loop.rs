@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use super::{ClassicalError, ControlStep, Nmpc};
-use crate::model::Model;
+use crate::model::{Model, ModelError};
 
 /// A closed-loop run. Everything up to a failure is kept.
 #[derive(Debug)]
@@ -36,7 +36,6 @@ pub fn closed_loop<P: Model, M: Model>(
     model: &mut M,
     steps: usize,
 ) -> ClosedLoop {
-    nmpc.reset();
     let m = nmpc.bounds().0.len();
     let mut run = ClosedLoop {
         states: Vec::with_capacity(steps + 1),
@@ -47,40 +46,119 @@ pub fn closed_loop<P: Model, M: Model>(
         step_seconds: Vec::with_capacity(steps),
         failure: None,
     };
-    let mut x = match plant.state() {
-        Ok(x) => x,
-        Err(source) => {
-            run.failure = Some(ClassicalError::Model { step: 0, source });
-            return run;
+    let mut x0 = None;
+    let result = drive(nmpc, plant, model, &vec![0.0; m], steps, &mut x0, |s| {
+        run.step_seconds.push(s.solve_seconds);
+        run.cost += s.stage_cost;
+        run.stage_costs.push(s.stage_cost);
+        run.states.push(s.x_next);
+        run.controls.push(s.control.u.clone());
+        run.steps.push(s.control);
+    });
+    if let Some(x0) = x0 {
+        run.states.insert(0, x0);
+    }
+    run.failure = match result {
+        Ok(()) => None,
+        Err(Stop::Controller { error, .. }) => Some(error),
+        Err(Stop::Plant {
+            step,
+            source,
+            solve_seconds,
+        }) => {
+            run.step_seconds.extend(solve_seconds);
+            Some(ClassicalError::Model { step, source })
         }
     };
-    run.states.push(x.clone());
-    let mut u_prev = vec![0.0; m];
-    for k in 0..steps {
-        let start = Instant::now();
-        let step = match nmpc.control(model, &x, &u_prev) {
-            Ok(s) => s,
-            Err(e) => {
-                run.failure = Some(e);
-                break;
-            }
-        };
-        run.step_seconds.push(start.elapsed().as_secs_f64());
-        x = match plant.step(&step.u) {
-            Ok(x) => x,
-            Err(source) => {
-                run.failure = Some(ClassicalError::Model { step: k, source });
-                break;
-            }
-        };
-        let du: Vec<f64> = step.u.iter().zip(&u_prev).map(|(a, b)| a - b).collect();
-        let j = nmpc.cost().stage(&x, &step.u, &du);
-        run.cost += j;
-        run.stage_costs.push(j);
-        run.states.push(x.clone());
-        u_prev = step.u.clone();
-        run.controls.push(step.u.clone());
-        run.steps.push(step);
-    }
     run
+}
+
+/// One control step of [`drive`] as it happened.
+pub(crate) struct Applied {
+    /// k.
+    pub k: usize,
+    /// When the step began (before the solve).
+    pub started: Instant,
+    /// Wall time of the solve alone (s).
+    pub solve_seconds: f64,
+    /// Measured x_k.
+    pub x: Vec<f64>,
+    /// x_{k+1} measured after the step.
+    pub x_next: Vec<f64>,
+    /// j(x_{k+1}, u_k, u_k - u_{k-1}).
+    pub stage_cost: f64,
+    /// What the controller returned (u_k is `control.u`).
+    pub control: ControlStep,
+}
+
+/// Why [`drive`] stopped early.
+pub(crate) enum Stop {
+    /// The controller failed at control step `step`.
+    Controller {
+        /// k.
+        step: usize,
+        /// Its error.
+        error: ClassicalError,
+    },
+    /// The plant failed at control step `step` (0 also when its state
+    /// could not be read).
+    Plant {
+        /// k.
+        step: usize,
+        /// The plant's error.
+        source: ModelError,
+        /// The solve time of that step, when the solve had finished.
+        solve_seconds: Option<f64>,
+    },
+}
+
+/// The classical closed loop: resets `nmpc`, reads x_0 from `plant` into
+/// `x0`, then for each of `steps` control steps solves on `model` from the
+/// measured state and u_{k-1} (u_{-1} = `u_start`), applies u_k to `plant`
+/// and hands the step to `on_step`.
+pub(crate) fn drive<P: Model, M: Model>(
+    nmpc: &mut Nmpc,
+    plant: &mut P,
+    model: &mut M,
+    u_start: &[f64],
+    steps: usize,
+    x0: &mut Option<Vec<f64>>,
+    mut on_step: impl FnMut(Applied),
+) -> Result<(), Stop> {
+    nmpc.reset();
+    let plant_stop = |step, solve_seconds| {
+        move |source| Stop::Plant {
+            step,
+            source,
+            solve_seconds,
+        }
+    };
+    let mut x = plant.state().map_err(plant_stop(0, None))?;
+    *x0 = Some(x.clone());
+    let mut u_prev = u_start.to_vec();
+    for k in 0..steps {
+        let started = Instant::now();
+        let control = nmpc
+            .control(model, &x, &u_prev)
+            .map_err(|error| Stop::Controller { step: k, error })?;
+        let solve_seconds = started.elapsed().as_secs_f64();
+        let x_next = plant
+            .step(&control.u)
+            .map_err(plant_stop(k, Some(solve_seconds)))?;
+        let du: Vec<f64> = control.u.iter().zip(&u_prev).map(|(a, b)| a - b).collect();
+        let stage_cost = nmpc.cost().stage(&x_next, &control.u, &du);
+        u_prev = control.u.clone();
+        let next = x_next.clone();
+        on_step(Applied {
+            k,
+            started,
+            solve_seconds,
+            x,
+            x_next,
+            stage_cost,
+            control,
+        });
+        x = next;
+    }
+    Ok(())
 }

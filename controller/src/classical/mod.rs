@@ -45,6 +45,7 @@ mod nmpc;
 mod qp;
 
 pub use closed_loop::{ClosedLoop, closed_loop};
+pub(crate) use closed_loop::{Stop, drive};
 pub use nmpc::{ControlStep, Nmpc, NmpcSettings, SolveStatus};
 pub use qp::QpStatus;
 

@@ -14,8 +14,8 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 
-use super::{LoopError, Outcome, Problem, StepRecord, diff, online, receding};
-use crate::classical::{Nmpc, NmpcSettings};
+use super::{LoopError, Outcome, Problem, StepRecord, online, receding};
+use crate::classical::{Nmpc, NmpcSettings, Stop, drive};
 use crate::experiment::{ConfigError, Experiment, Init, Mode, Resolved};
 use crate::model::{Model, ModelError};
 use crate::policy::Policy;
@@ -347,35 +347,35 @@ fn classical<P: Model, M: Model>(
             return out;
         }
     };
-    let result = (|| -> Result<(), LoopError> {
-        out.x0 = plant.state().map_err(super::plant_err(0))?;
-        let mut x = out.x0.clone();
-        let mut u_prev = pr.u_start.clone();
-        for k in 0..pr.steps {
-            let t_start = Instant::now();
-            let step = nmpc
-                .control(model, &x, &u_prev)
-                .map_err(|e| failed(k, "classical controller", e.to_string()))?;
-            let x_next = plant.step(&step.u).map_err(super::plant_err(k))?;
-            let stage_cost = pr.cost.stage(&x_next, &step.u, &diff(&step.u, &u_prev));
+    let mut x0 = None;
+    let result = drive(
+        &mut nmpc,
+        plant,
+        model,
+        &pr.u_start,
+        pr.steps,
+        &mut x0,
+        |s| {
             out.records.push(StepRecord {
-                step: k,
-                time: pr.t0 + k as f64 * pr.dt,
-                x: x.clone(),
-                u: step.u.clone(),
-                x_next: x_next.clone(),
-                stage_cost,
-                training_loss: step.cost,
+                step: s.k,
+                time: pr.t0 + s.k as f64 * pr.dt,
+                x: s.x,
+                u: s.control.u,
+                x_next: s.x_next,
+                stage_cost: s.stage_cost,
+                training_loss: s.control.cost,
                 grad: Vec::new(),
                 params_after: Vec::new(),
-                wall_seconds: super::seconds(t_start),
+                wall_seconds: super::seconds(s.started),
             });
-            on_step(k);
-            x = x_next;
-            u_prev = step.u;
-        }
-        Ok(())
-    })();
+            on_step(s.k);
+        },
+    );
+    out.x0 = x0.unwrap_or_default();
+    let result = result.map_err(|stop| match stop {
+        Stop::Controller { step, error } => failed(step, "classical controller", error.to_string()),
+        Stop::Plant { step, source, .. } => super::plant_err(step)(source),
+    });
     out.error = result.err();
     out.episode_costs = vec![out.closed_loop_cost()];
     out

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
+use super::{Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
 use crate::model::Model;
 use crate::optim::Optimizer;
 use crate::policy::Policy;
@@ -67,90 +67,76 @@ pub fn online<P: Model, M: Model, Pi: Policy + ?Sized>(
     on_step: &mut dyn FnMut(usize),
 ) -> Outcome {
     Outcome::capture(theta, |out| {
-        run(plant, model, policy, opt, problem, settings, on_step, out)
+        out.x0 = plant.state().map_err(plant_err(0))?;
+        let start = if settings.episodes > 1 {
+            Some((
+                plant.save().map_err(plant_err(0))?,
+                model.save().map_err(model_err(0))?,
+            ))
+        } else {
+            None
+        };
+        let cost = &problem.cost;
+        let lambda = problem.lambda_theta;
+        for episode in 0..settings.episodes.max(1) {
+            if episode > 0 {
+                if let Some((p, m)) = &start {
+                    plant.restore(p).map_err(plant_err(0))?;
+                    model.restore(m).map_err(model_err(0))?;
+                }
+                out.episode_costs.push(out.closed_loop_cost());
+                out.records.clear();
+            }
+            let mut x = out.x0.clone();
+            let mut u_prev = problem.u_start.clone();
+            for k in 0..problem.steps {
+                let t_start = Instant::now();
+                let theta = &mut out.theta;
+                let u = policy.act(&x, theta);
+                let x_next = plant.step(&u).map_err(plant_err(k))?;
+                let du = diff(&u, &u_prev);
+                let stage_cost = cost.stage(&x_next, &u, &du);
+                sync(model, &x).map_err(model_err(k))?;
+                let (_, b) = linearize_inputs(model, &u, &problem.fd).map_err(model_err(k))?;
+                let g = cost.gradient(&x_next, &u, &du);
+                let w: Vec<f64> = (0..u.len())
+                    .map(|j| {
+                        (0..x.len()).map(|i| b[(i, j)] * g.dx[i]).sum::<f64>() + g.du[j] + g.ddu[j]
+                    })
+                    .collect();
+                let vjp = policy.vjp(&x, theta, &w);
+                let norm2: f64 = theta.iter().map(|t| t * t).sum();
+                let grad: Vec<f64> = vjp
+                    .dtheta
+                    .iter()
+                    .zip(theta.iter())
+                    .map(|(d, t)| d + 2.0 * lambda * t)
+                    .collect();
+                opt.step(theta, &grad);
+                out.records.push(StepRecord {
+                    step: k,
+                    time: problem.t0 + k as f64 * problem.dt,
+                    x: x.clone(),
+                    u: u.clone(),
+                    x_next: x_next.clone(),
+                    stage_cost,
+                    training_loss: stage_cost + lambda * norm2,
+                    grad,
+                    params_after: theta.clone(),
+                    wall_seconds: super::seconds(t_start),
+                });
+                on_step(k);
+                let done = settings.tolerance > 0.0 && problem.error(&x_next) < settings.tolerance;
+                x = x_next;
+                u_prev = u;
+                if done {
+                    break;
+                }
+            }
+        }
+        out.episode_costs.push(out.closed_loop_cost());
+        Ok(())
     })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
-    plant: &mut P,
-    model: &mut M,
-    policy: &mut Pi,
-    opt: &mut dyn Optimizer,
-    problem: &Problem,
-    settings: &OnlineSettings,
-    on_step: &mut dyn FnMut(usize),
-    out: &mut Outcome,
-) -> Result<(), LoopError> {
-    out.x0 = plant.state().map_err(plant_err(0))?;
-    let start = if settings.episodes > 1 {
-        Some((
-            plant.save().map_err(plant_err(0))?,
-            model.save().map_err(model_err(0))?,
-        ))
-    } else {
-        None
-    };
-    let cost = &problem.cost;
-    let lambda = problem.lambda_theta;
-    for episode in 0..settings.episodes.max(1) {
-        if episode > 0 {
-            if let Some((p, m)) = &start {
-                plant.restore(p).map_err(plant_err(0))?;
-                model.restore(m).map_err(model_err(0))?;
-            }
-            out.episode_costs.push(out.closed_loop_cost());
-            out.records.clear();
-        }
-        let mut x = out.x0.clone();
-        let mut u_prev = problem.u_start.clone();
-        for k in 0..problem.steps {
-            let t_start = Instant::now();
-            let theta = &mut out.theta;
-            let u = policy.act(&x, theta);
-            let x_next = plant.step(&u).map_err(plant_err(k))?;
-            let du = diff(&u, &u_prev);
-            let stage_cost = cost.stage(&x_next, &u, &du);
-            sync(model, &x).map_err(model_err(k))?;
-            let (_, b) = linearize_inputs(model, &u, &problem.fd).map_err(model_err(k))?;
-            let g = cost.gradient(&x_next, &u, &du);
-            let w: Vec<f64> = (0..u.len())
-                .map(|j| {
-                    (0..x.len()).map(|i| b[(i, j)] * g.dx[i]).sum::<f64>() + g.du[j] + g.ddu[j]
-                })
-                .collect();
-            let vjp = policy.vjp(&x, theta, &w);
-            let norm2: f64 = theta.iter().map(|t| t * t).sum();
-            let grad: Vec<f64> = vjp
-                .dtheta
-                .iter()
-                .zip(theta.iter())
-                .map(|(d, t)| d + 2.0 * lambda * t)
-                .collect();
-            opt.step(theta, &grad);
-            out.records.push(StepRecord {
-                step: k,
-                time: problem.t0 + k as f64 * problem.dt,
-                x: x.clone(),
-                u: u.clone(),
-                x_next: x_next.clone(),
-                stage_cost,
-                training_loss: stage_cost + lambda * norm2,
-                grad,
-                params_after: theta.clone(),
-                wall_seconds: super::seconds(t_start),
-            });
-            on_step(k);
-            let done = settings.tolerance > 0.0 && problem.error(&x_next) < settings.tolerance;
-            x = x_next;
-            u_prev = u;
-            if done {
-                break;
-            }
-        }
-    }
-    out.episode_costs.push(out.closed_loop_cost());
-    Ok(())
 }
 
 #[cfg(test)]
@@ -160,6 +146,27 @@ mod tests {
     use crate::mpc::testing::*;
     use crate::optim::OptimizerConfig;
 
+    /// `online` with the room as both plant and model.
+    fn on_the_room(
+        policy: &mut TanhPolicy,
+        theta: Vec<f64>,
+        opt: &mut dyn Optimizer,
+        problem: &Problem,
+        settings: &OnlineSettings,
+    ) -> Outcome {
+        let (mut plant, mut model) = (room(), room());
+        online(
+            &mut plant,
+            &mut model,
+            policy,
+            theta,
+            opt,
+            problem,
+            settings,
+            &mut |_| {},
+        )
+    }
+
     #[test]
     fn online_gradient_is_the_exact_one_step_gradient() {
         // With B exact (0.1 I for the room), the recorded gradient must equal
@@ -168,15 +175,12 @@ mod tests {
         let mut policy = room_policy();
         let theta: Vec<f64> = (0..12).map(|j| 0.01 * (j as f64) - 0.05).collect();
         let mut opt = OptimizerConfig::default().build(12);
-        let out = online(
-            &mut room(),
-            &mut room(),
+        let out = on_the_room(
             &mut policy,
             theta.clone(),
             opt.as_mut(),
             &problem,
             &OnlineSettings::default(),
-            &mut |_| {},
         );
         assert!(out.error.is_none());
         let x0 = [18.0, 20.0, 23.0];
@@ -204,15 +208,12 @@ mod tests {
         let mut cfg = OptimizerConfig::default();
         cfg.set_lr(0.05);
         let mut opt = cfg.build(12);
-        let out = online(
-            &mut room(),
-            &mut room(),
+        let out = on_the_room(
             &mut policy,
             vec![0.0; 12],
             opt.as_mut(),
             &problem,
             &OnlineSettings::default(),
-            &mut |_| {},
         );
         assert_eq!(out.records.len(), 200);
         let err0 = problem.error(&out.x0);
@@ -231,15 +232,12 @@ mod tests {
             optimizer: None,
             policy: None,
         };
-        let out = online(
-            &mut room(),
-            &mut room(),
+        let out = on_the_room(
             &mut policy,
             vec![0.0; 12],
             opt.as_mut(),
             &problem,
             &settings,
-            &mut |_| {},
         );
         assert_eq!(out.episode_costs.len(), 3);
         assert!(out.records.len() < 200, "stopped early");

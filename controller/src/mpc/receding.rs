@@ -24,7 +24,7 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use super::{LoopError, Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
+use super::{Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
 use crate::model::{Model, ModelError};
 use crate::optim::Optimizer;
 use crate::policy::Policy;
@@ -168,72 +168,58 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
     on_step: &mut dyn FnMut(usize),
 ) -> Outcome {
     let mut out = Outcome::capture(theta, |out| {
-        run(plant, model, policy, opt, problem, settings, on_step, out)
+        out.x0 = plant.state().map_err(plant_err(0))?;
+        let mut x = out.x0.clone();
+        let mut u_prev = problem.u_start.clone();
+        for k in 0..problem.steps {
+            let t_start = Instant::now();
+            if settings.reset_optimizer {
+                opt.reset();
+            }
+            let (mut loss, mut grad) = (f64::NAN, vec![0.0; out.theta.len()]);
+            let iterations = if k == 0 && settings.warmup_iterations > 0 {
+                settings.warmup_iterations
+            } else {
+                settings.iterations
+            };
+            sync(model, &x).map_err(model_err(k))?;
+            let snapshot = model.save().map_err(model_err(k))?;
+            if iterations > 0 {
+                for _ in 0..iterations {
+                    model.restore(&snapshot).map_err(model_err(k))?;
+                    let (j, g) =
+                        horizon_gradient(model, policy, &x, &u_prev, &out.theta, problem, settings)
+                            .map_err(model_err(k))?;
+                    opt.step(&mut out.theta, &g);
+                    (loss, grad) = (j, g);
+                }
+            }
+            let u = policy.act(&x, &out.theta);
+            let x_next = plant.step(&u).map_err(plant_err(k))?;
+            // Keep the model in lockstep with the plant (then the next sync is free).
+            model.restore(&snapshot).map_err(model_err(k))?;
+            model.step(&u).map_err(model_err(k))?;
+            let stage_cost = problem.cost.stage(&x_next, &u, &diff(&u, &u_prev));
+            out.records.push(StepRecord {
+                step: k,
+                time: problem.t0 + k as f64 * problem.dt,
+                x: x.clone(),
+                u: u.clone(),
+                x_next: x_next.clone(),
+                stage_cost,
+                training_loss: loss,
+                grad,
+                params_after: out.theta.clone(),
+                wall_seconds: super::seconds(t_start),
+            });
+            on_step(k);
+            x = x_next;
+            u_prev = u;
+        }
+        Ok(())
     });
     out.episode_costs = vec![out.closed_loop_cost()];
     out
-}
-
-#[allow(clippy::too_many_arguments)]
-fn run<P: Model, M: Model, Pi: Policy + ?Sized>(
-    plant: &mut P,
-    model: &mut M,
-    policy: &mut Pi,
-    opt: &mut dyn Optimizer,
-    problem: &Problem,
-    settings: &RecedingSettings,
-    on_step: &mut dyn FnMut(usize),
-    out: &mut Outcome,
-) -> Result<(), LoopError> {
-    out.x0 = plant.state().map_err(plant_err(0))?;
-    let mut x = out.x0.clone();
-    let mut u_prev = problem.u_start.clone();
-    for k in 0..problem.steps {
-        let t_start = Instant::now();
-        if settings.reset_optimizer {
-            opt.reset();
-        }
-        let (mut loss, mut grad) = (f64::NAN, vec![0.0; out.theta.len()]);
-        let iterations = if k == 0 && settings.warmup_iterations > 0 {
-            settings.warmup_iterations
-        } else {
-            settings.iterations
-        };
-        sync(model, &x).map_err(model_err(k))?;
-        let snapshot = model.save().map_err(model_err(k))?;
-        if iterations > 0 {
-            for _ in 0..iterations {
-                model.restore(&snapshot).map_err(model_err(k))?;
-                let (j, g) =
-                    horizon_gradient(model, policy, &x, &u_prev, &out.theta, problem, settings)
-                        .map_err(model_err(k))?;
-                opt.step(&mut out.theta, &g);
-                (loss, grad) = (j, g);
-            }
-        }
-        let u = policy.act(&x, &out.theta);
-        let x_next = plant.step(&u).map_err(plant_err(k))?;
-        // Keep the model in lockstep with the plant (then the next sync is free).
-        model.restore(&snapshot).map_err(model_err(k))?;
-        model.step(&u).map_err(model_err(k))?;
-        let stage_cost = problem.cost.stage(&x_next, &u, &diff(&u, &u_prev));
-        out.records.push(StepRecord {
-            step: k,
-            time: problem.t0 + k as f64 * problem.dt,
-            x: x.clone(),
-            u: u.clone(),
-            x_next: x_next.clone(),
-            stage_cost,
-            training_loss: loss,
-            grad,
-            params_after: out.theta.clone(),
-            wall_seconds: super::seconds(t_start),
-        });
-        on_step(k);
-        x = x_next;
-        u_prev = u;
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -116,19 +116,32 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// No step taken yet, parameters `theta`.
+    fn empty(theta: Vec<f64>) -> Outcome {
+        Outcome {
+            x0: Vec::new(),
+            records: Vec::new(),
+            theta,
+            episode_costs: Vec::new(),
+            error: None,
+        }
+    }
+
+    /// A run that failed before its first control step.
+    pub fn failed(error: LoopError) -> Outcome {
+        Outcome {
+            error: Some(error),
+            ..Outcome::empty(Vec::new())
+        }
+    }
+
     /// Runs a loop `body` on a fresh outcome starting from `theta`: what it
     /// recorded is kept, and the error that ended it, if any, is stored.
     pub(crate) fn capture(
         theta: Vec<f64>,
         body: impl FnOnce(&mut Outcome) -> Result<(), LoopError>,
     ) -> Outcome {
-        let mut out = Outcome {
-            x0: Vec::new(),
-            records: Vec::new(),
-            theta,
-            episode_costs: Vec::new(),
-            error: None,
-        };
+        let mut out = Outcome::empty(theta);
         if let Err(e) = body(&mut out) {
             out.error = Some(e);
         }

@@ -14,7 +14,7 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 
-use super::{LoopError, Outcome, Problem, StepRecord, online, receding};
+use super::{LoopError, Outcome, Problem, StepRecord, online, plant_err, receding};
 use crate::classical::{Nmpc, NmpcSettings, Stop, drive};
 use crate::experiment::{ConfigError, Experiment, Init, Mode, Resolved};
 use crate::model::{Model, ModelError};
@@ -233,13 +233,7 @@ pub fn run_seed<P: Model, M: Model>(
                 .cloned()
                 .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_else(|| "unknown panic".into());
-            Outcome {
-                x0: Vec::new(),
-                records: Vec::new(),
-                theta: Vec::new(),
-                episode_costs: Vec::new(),
-                error: Some(failed(0, "controller", format!("internal error: {msg}"))),
-            }
+            Outcome::failed(failed(0, "controller", format!("internal error: {msg}")))
         }
     };
     SeedRun {
@@ -258,13 +252,6 @@ fn run_inner<P: Model, M: Model>(
     on_step: &mut dyn FnMut(usize),
     executions: &mut u64,
 ) -> Outcome {
-    let empty = |error: LoopError| Outcome {
-        x0: Vec::new(),
-        records: Vec::new(),
-        theta: Vec::new(),
-        episode_costs: Vec::new(),
-        error: Some(error),
-    };
     if !plan.resolved.initial.is_empty() {
         let set = (|| {
             let mut x = plant.state()?;
@@ -274,11 +261,7 @@ fn run_inner<P: Model, M: Model>(
             plant.set_state(&x)
         })();
         if let Err(source) = set {
-            return empty(LoopError {
-                step: 0,
-                role: "plant",
-                source,
-            });
+            return Outcome::failed(plant_err(0)(source));
         }
     }
     let exp = &plan.experiment;
@@ -287,7 +270,7 @@ fn run_inner<P: Model, M: Model>(
         Mode::Online | Mode::Receding => {
             let mut policy = match plan.policy(seed) {
                 Ok(p) => p,
-                Err(e) => return empty(failed(0, "policy", e.to_string())),
+                Err(e) => return Outcome::failed(failed(0, "policy", e.to_string())),
             };
             let mut opt = exp.mode_optimizer().build(theta.len());
             let out = if exp.mode == Mode::Online {
@@ -328,13 +311,6 @@ fn classical<P: Model, M: Model>(
     on_step: &mut dyn FnMut(usize),
 ) -> Outcome {
     let pr = &plan.problem;
-    let mut out = Outcome {
-        x0: Vec::new(),
-        records: Vec::new(),
-        theta: Vec::new(),
-        episode_costs: Vec::new(),
-        error: None,
-    };
     let mut nmpc = match Nmpc::new(
         plan.nmpc_settings(),
         pr.cost.clone(),
@@ -342,41 +318,41 @@ fn classical<P: Model, M: Model>(
         &plan.resolved.u_max,
     ) {
         Ok(n) => n,
-        Err(e) => {
-            out.error = Some(failed(0, "classical controller", e.to_string()));
-            return out;
-        }
+        Err(e) => return Outcome::failed(failed(0, "classical controller", e.to_string())),
     };
-    let mut x0 = None;
-    let result = drive(
-        &mut nmpc,
-        plant,
-        model,
-        &pr.u_start,
-        pr.steps,
-        &mut x0,
-        |s| {
-            out.records.push(StepRecord {
-                step: s.k,
-                time: pr.t0 + s.k as f64 * pr.dt,
-                x: s.x,
-                u: s.control.u,
-                x_next: s.x_next,
-                stage_cost: s.stage_cost,
-                training_loss: s.control.cost,
-                grad: Vec::new(),
-                params_after: Vec::new(),
-                wall_seconds: super::seconds(s.started),
-            });
-            on_step(s.k);
-        },
-    );
-    out.x0 = x0.unwrap_or_default();
-    let result = result.map_err(|stop| match stop {
-        Stop::Controller { step, error } => failed(step, "classical controller", error.to_string()),
-        Stop::Plant { step, source, .. } => super::plant_err(step)(source),
+    let mut out = Outcome::capture(Vec::new(), |out| {
+        let mut x0 = None;
+        let result = drive(
+            &mut nmpc,
+            plant,
+            model,
+            &pr.u_start,
+            pr.steps,
+            &mut x0,
+            |s| {
+                out.records.push(StepRecord {
+                    step: s.k,
+                    time: pr.t0 + s.k as f64 * pr.dt,
+                    x: s.x,
+                    u: s.control.u,
+                    x_next: s.x_next,
+                    stage_cost: s.stage_cost,
+                    training_loss: s.control.cost,
+                    grad: Vec::new(),
+                    params_after: Vec::new(),
+                    wall_seconds: super::seconds(s.started),
+                });
+                on_step(s.k);
+            },
+        );
+        out.x0 = x0.unwrap_or_default();
+        result.map_err(|stop| match stop {
+            Stop::Controller { step, error } => {
+                failed(step, "classical controller", error.to_string())
+            }
+            Stop::Plant { step, source, .. } => plant_err(step)(source),
+        })
     });
-    out.error = result.err();
     out.episode_costs = vec![out.closed_loop_cost()];
     out
 }
@@ -403,17 +379,7 @@ where
             }
             Err(source) => SeedRun {
                 seed,
-                outcome: Outcome {
-                    x0: Vec::new(),
-                    records: Vec::new(),
-                    theta: Vec::new(),
-                    episode_costs: Vec::new(),
-                    error: Some(LoopError {
-                        step: 0,
-                        role: "plant",
-                        source,
-                    }),
-                },
+                outcome: Outcome::failed(plant_err(0)(source)),
                 executions: 0,
                 wall_seconds: 0.0,
             },

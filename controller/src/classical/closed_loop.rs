@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use super::{ClassicalError, ControlStep, Nmpc};
 use crate::model::{Model, ModelError};
+use crate::mpc::diff;
 
 /// A closed-loop run. Everything up to a failure is kept.
 #[derive(Debug)]
@@ -145,8 +146,9 @@ pub(crate) fn drive<P: Model, M: Model>(
         let x_next = plant
             .step(&control.u)
             .map_err(plant_stop(k, Some(solve_seconds)))?;
-        let du: Vec<f64> = control.u.iter().zip(&u_prev).map(|(a, b)| a - b).collect();
-        let stage_cost = nmpc.cost().stage(&x_next, &control.u, &du);
+        let stage_cost = nmpc
+            .cost()
+            .stage(&x_next, &control.u, &diff(&control.u, &u_prev));
         u_prev = control.u.clone();
         let next = x_next.clone();
         on_step(Applied {

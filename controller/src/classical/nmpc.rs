@@ -7,6 +7,7 @@ use super::ClassicalError;
 use super::qp::solve_box_qp;
 use crate::cost::QuadraticCost;
 use crate::model::{Model, ModelError};
+use crate::mpc::diff;
 use crate::sensitivity::{Differences, FdSettings, linearize};
 
 /// Settings of the classical NMPC. Every field has a default
@@ -300,7 +301,7 @@ impl Nmpc {
                 Err(ModelError::NonFinite { .. }) => return Ok(f64::INFINITY),
                 Err(e) => return Err(e),
             };
-            let du: Vec<f64> = uk.iter().zip(last).map(|(a, b)| a - b).collect();
+            let du = diff(uk, last);
             j += self.cost.stage(&x, uk, &du);
             last = uk;
         }
@@ -328,7 +329,7 @@ impl Nmpc {
         model.set_state(x0)?;
         for uk in u.chunks(m) {
             let lin = linearize(model, &x, uk, &fd)?;
-            let du: Vec<f64> = uk.iter().zip(last).map(|(a, b)| a - b).collect();
+            let du = diff(uk, last);
             j += self.cost.stage(&lin.x_next, uk, &du);
             last = uk;
             x = lin.x_next;
@@ -473,7 +474,7 @@ impl Nmpc {
         for k in 0..nh {
             let w = if k + 1 == nh { wf } else { 1.0 };
             let uk = &u[k * m..(k + 1) * m];
-            let du: Vec<f64> = uk.iter().zip(last).map(|(a, b)| a - b).collect();
+            let du = diff(uk, last);
             let sg = self.cost.gradient(&ro.x[k], uk, &du);
             gx.push(DVector::from_iterator(n, sg.dx.iter().map(|v| w * v)));
             for j in 0..m {

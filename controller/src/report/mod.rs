@@ -6,7 +6,8 @@
 //!   loss; a last row k = T holds x_T with the other fields empty.
 //! - `summary.json`: per seed and mean/std over seeds ([`Summary`]).
 //! - `states.svg`, `controls.svg`, `loss.svg`: mean over seeds with +-1 std
-//!   bands ([`plot`]).
+//!   bands ([`plot::run_figures`]; the `report` subcommand draws its
+//!   side-by-side figures with the same [`plot`] module).
 //! - `circuit.txt` when the caller has a drawing of the circuit.
 //!
 //! Every file is written atomically: a temporary file in the same folder,
@@ -129,10 +130,12 @@ pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
     out
 }
 
-/// Writes every report file into `dir`; returns the summary.
+/// Writes every report file into `dir`; returns the summary. `units`
+/// label the plots' axes.
 pub fn write_all(
     dir: &Path,
     meta: &RunMeta,
+    units: &plot::Units,
     runs: &[SeedRun],
     circuit: Option<&str>,
 ) -> std::io::Result<Summary> {
@@ -143,7 +146,7 @@ pub fn write_all(
     )?;
     let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("summary.json"), json.as_bytes())?;
-    for (name, svg) in plot::all(meta, runs) {
+    for (name, svg) in plot::run_figures(meta, units, runs) {
         write_atomic(&dir.join(name), svg.as_bytes())?;
     }
     if let Some(text) = circuit {
@@ -316,7 +319,11 @@ mod tests {
             run(0, &[18.0, 21.0, 22.5], &[10.0, 6.0]),
             run(1, &[18.0, 20.0, 22.0], &[10.0, 11.0]),
         ];
-        let s = write_all(&dir, &meta(), &runs, Some("q0: ─RY─")).unwrap();
+        let units = plot::Units {
+            states: vec!["degC".into()],
+            controls: vec!["W".into()],
+        };
+        let s = write_all(&dir, &meta(), &units, &runs, Some("q0: ─RY─")).unwrap();
         for f in [
             "trajectory.csv",
             "summary.json",
@@ -334,6 +341,10 @@ mod tests {
         assert_eq!(json["failed"], false);
         let t = table(&s);
         assert!(t.lines().count() < 25 && t.contains("J_cl"), "{t}");
+        let states = std::fs::read_to_string(dir.join("states.svg")).unwrap();
+        assert!(states.contains("state (degC)") && states.contains("comfort band"));
+        let controls = std::fs::read_to_string(dir.join("controls.svg")).unwrap();
+        assert!(controls.contains("control (W)") && controls.contains("bounds"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

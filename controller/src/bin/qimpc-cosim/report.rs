@@ -5,14 +5,14 @@
 //! - `README.md`: one table (J_cl mean +- std over seeds, final error,
 //!   first step within 5%, bound violations, time outside the comfort band,
 //!   wall time per control step) and the settings used;
-//! - `<experiment>.svg`: the modes side by side (states with a cost weight
-//!   on top, controls below; mean over seeds with a +-1 std band);
+//! - `<experiment>.svg`: the modes side by side, one column each (rows:
+//!   the states with a cost weight, then the controls, one row per unit,
+//!   each row on one y scale; mean over seeds with a +-1 std band), drawn
+//!   with [`qimpc::report::plot`];
 //! - `report.json`: every figure of the table, per seed and aggregated.
 //!
 //! A run that fails keeps its data: its figures cover the steps taken, the
 //! table marks it, and the command exits with 1 after writing everything.
-
-mod plot;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -29,6 +29,7 @@ use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::mpc::error;
 use qimpc::mpc::runner::{Plan, PlantInfo, run_seeds};
 use qimpc::report::SeedRun;
+use qimpc::report::plot::{self, Curve, Figure, Panel, RefKind, Units};
 use serde::Serialize;
 
 /// Flags of `report`.
@@ -84,6 +85,8 @@ struct Setup {
     info: PlantInfo,
     /// The opened FMU (with `--plants fmu`).
     fmu: Option<Arc<Fmu>>,
+    /// The units of the states and controls (the FMU's; none for `euler`).
+    units: Units,
 }
 
 fn fmu_model(fmu: &Arc<Fmu>, exp: &Experiment) -> Result<FmuModel, qimpc::model::ModelError> {
@@ -325,9 +328,11 @@ fn plan(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<Plan> {
         Mode::Receding => LoopMode::Receding,
         Mode::Classical => LoopMode::Classical,
     };
+    // The online modes run `online.policy` when the config has one: set
+    // the map there (the mode's policy), not on the receding policy.
     match mode {
-        Mode::OnlineClip => cfg.policy.map = ActionMap::Clip,
-        Mode::OnlineScale => cfg.policy.map = ActionMap::Scale,
+        Mode::OnlineClip => cfg.mode_policy_mut().map = ActionMap::Clip,
+        Mode::OnlineScale => cfg.mode_policy_mut().map = ActionMap::Scale,
         Mode::Receding | Mode::Classical => {}
     }
     if let Some(h) = args.horizon {
@@ -394,6 +399,91 @@ fn run_mode(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<(Vec<Traje
         runs.into_iter().map(|r| trajectory(exp, r)).collect(),
         horizon,
     ))
+}
+
+/// The experiment's figure: one column per mode; one row per unit of the
+/// states with a cost weight (targets dashed, the comfort band shaded),
+/// then one per unit of the controls (bounds dashed). A row shares one y
+/// scale, so the modes compare at a glance.
+fn side_by_side(setup: &Setup, modes: &[(&str, Vec<Trajectory>)]) -> Figure {
+    let exp = &setup.exp;
+    let weighted: Vec<usize> = (0..exp.states.len())
+        .filter(|&i| exp.cost.q[i] != 0.0)
+        .collect();
+    let controls: Vec<usize> = (0..exp.controls.len()).collect();
+    let state_rows = plot::unit_groups(&setup.units.states, &weighted);
+    let control_rows = plot::unit_groups(&setup.units.controls, &controls);
+    let band = comfort_band(exp.id).map(|(_, lo, hi)| (lo, hi));
+    let names =
+        |idx: &[usize], all: &[&str]| idx.iter().map(|&i| all[i]).collect::<Vec<_>>().join(", ");
+    let mut panels = Vec::new();
+    for (unit, idx) in &state_rows {
+        for (mode, runs) in modes {
+            panels.push(Panel {
+                title: format!("{mode}: states {}", names(idx, exp.states)),
+                y_label: plot::with_unit("state", unit),
+                curves: idx
+                    .iter()
+                    .map(|&i| Curve {
+                        label: exp.states[i].to_string(),
+                        series: runs
+                            .iter()
+                            .map(|r| r.states.iter().map(|x| x[i]).collect())
+                            .collect(),
+                    })
+                    .collect(),
+                refs: plot::refs_for(
+                    &idx.iter()
+                        .map(|&i| Some(exp.cost.target[i]))
+                        .collect::<Vec<_>>(),
+                    RefKind::Target,
+                ),
+                band,
+                hold: false,
+                legend: true,
+                log_y: false,
+            });
+        }
+    }
+    for (unit, idx) in &control_rows {
+        for (mode, runs) in modes {
+            let lo: Vec<Option<f64>> = idx.iter().map(|&j| Some(exp.u_min[j])).collect();
+            let hi: Vec<Option<f64>> = idx.iter().map(|&j| Some(exp.u_max[j])).collect();
+            let mut refs = plot::refs_for(&lo, RefKind::Bound);
+            refs.extend(plot::refs_for(&hi, RefKind::Bound));
+            panels.push(Panel {
+                title: format!("{mode}: controls {}", names(idx, exp.controls)),
+                y_label: plot::with_unit("control", unit),
+                curves: idx
+                    .iter()
+                    .map(|&j| Curve {
+                        label: exp.controls[j].to_string(),
+                        series: runs
+                            .iter()
+                            .map(|r| r.controls.iter().map(|u| u[j]).collect())
+                            .collect(),
+                    })
+                    .collect(),
+                refs,
+                band: None,
+                hold: true,
+                legend: true,
+                log_y: false,
+            });
+        }
+    }
+    let seeds = modes.first().map_or(0, |(_, r)| r.len());
+    Figure {
+        title: format!(
+            "{}: the modes side by side, mean ± 1 std over {seeds} seed(s)",
+            exp.id
+        ),
+        dt: exp.dt,
+        columns: modes.len().max(1),
+        panels,
+        share_rows: true,
+        panel_size: (460, 250),
+    }
 }
 
 fn fmt_stat(s: &Stat, digits: usize) -> String {
@@ -497,11 +587,32 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     (Some(fmu), info)
                 }
             };
+            let units = match &fmu {
+                Some(f) => {
+                    let of = |names: &[&str]| {
+                        names
+                            .iter()
+                            .map(|n| {
+                                f.description()
+                                    .variable(n)
+                                    .and_then(|v| v.unit.clone())
+                                    .unwrap_or_default()
+                            })
+                            .collect()
+                    };
+                    Units {
+                        states: of(exp.states),
+                        controls: of(exp.controls),
+                    }
+                }
+                None => Units::default(),
+            };
             Ok(Setup {
                 exp,
                 config,
                 info,
                 fmu,
+                units,
             })
         })
         .collect::<anyhow::Result<_>>()?;
@@ -542,7 +653,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             rows.push(r);
             per_mode.push((mode.name(), trajectories));
         }
-        let svg = plot::side_by_side(exp, &per_mode);
+        let svg = plot::render(&side_by_side(setup, &per_mode));
         write_atomic(&args.out.join(format!("{}.svg", exp.id)), &svg)?;
     }
     let total = start.elapsed().as_secs_f64();
@@ -636,6 +747,32 @@ mod tests {
             failure: None,
         };
         (exp, tr)
+    }
+
+    #[test]
+    fn online_modes_set_the_map_of_the_online_policy() {
+        let exp = Experiment::get("room").unwrap();
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+        let setup = Setup {
+            config: Config::load(&models.join("room.toml")).unwrap(),
+            info: euler_info(&exp),
+            fmu: None,
+            units: Units::default(),
+            exp,
+        };
+        let args = Args {
+            out: PathBuf::from("unused"),
+            seeds: 1,
+            experiments: vec![],
+            modes: vec![],
+            horizon: None,
+            plants: Plants::Euler,
+            models,
+            within: 0.05,
+        };
+        let map = |mode| plan(&setup, mode, &args).unwrap().vqc.action_map;
+        assert_eq!(map(Mode::OnlineClip), ActionMap::Clip);
+        assert_eq!(map(Mode::OnlineScale), ActionMap::Scale);
     }
 
     #[test]

@@ -371,6 +371,18 @@ fn parameters(md: &ModelDescription, e: &Experiment) -> anyhow::Result<Vec<(Stri
         .collect()
 }
 
+/// The units the FMU declares for `names` ("" where none), for the plots.
+pub fn units(md: &ModelDescription, names: &[String]) -> Vec<String> {
+    names
+        .iter()
+        .map(|n| {
+            md.variable(n)
+                .and_then(|v| v.unit.clone())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
 fn open(path: &Path) -> anyhow::Result<Arc<Fmu>> {
     Fmu::open(path).with_context(|| format!("cannot open {}", path.display()))
 }
@@ -585,7 +597,11 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
     } else {
         circuit
     };
-    let summary = report::write_all(&out_dir, &plan.meta(), &runs, circuit.as_deref())
+    let units = report::plot::Units {
+        states: units(md, &plan.info.states),
+        controls: units(md, &plan.info.controls),
+    };
+    let summary = report::write_all(&out_dir, &plan.meta(), &units, &runs, circuit.as_deref())
         .with_context(|| format!("cannot write the results to {}", out_dir.display()))?;
     let errors = runs
         .iter()

@@ -65,6 +65,59 @@ pub struct Panel {
     pub log_y: bool,
 }
 
+impl Panel {
+    /// A panel of states in `unit`: their targets dashed (None: the state
+    /// has no cost weight), `band` shaded.
+    pub fn states(
+        title: String,
+        unit: &str,
+        curves: Vec<Curve>,
+        targets: &[Option<f64>],
+        band: Option<(f64, f64)>,
+    ) -> Panel {
+        Panel {
+            title,
+            y_label: with_unit("state", unit),
+            curves,
+            refs: refs_for(targets, RefKind::Target),
+            band,
+            legend: true,
+            ..Panel::default()
+        }
+    }
+
+    /// A panel of controls in `unit`, held over each step, their bounds
+    /// `u_min[j]`, `u_max[j]` dotted.
+    pub fn controls(
+        title: String,
+        unit: &str,
+        curves: Vec<Curve>,
+        u_min: &[f64],
+        u_max: &[f64],
+    ) -> Panel {
+        let some = |v: &[f64]| v.iter().map(|b| Some(*b)).collect::<Vec<_>>();
+        let mut refs = refs_for(&some(u_min), RefKind::Bound);
+        refs.extend(refs_for(&some(u_max), RefKind::Bound));
+        Panel {
+            title,
+            y_label: with_unit("control", unit),
+            curves,
+            refs,
+            hold: true,
+            legend: true,
+            ..Panel::default()
+        }
+    }
+}
+
+/// `names[i]` for i in `idx`, comma separated.
+pub fn names<S: AsRef<str>>(names: &[S], idx: &[usize]) -> String {
+    idx.iter()
+        .map(|&i| names[i].as_ref())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// A grid of panels sharing the time axis.
 #[derive(Debug, Clone)]
 pub struct Figure {
@@ -224,53 +277,31 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
                 .all(|b| *b == bands[0])
                 .then(|| bands.first().copied())
                 .flatten();
-            Panel {
-                title: idx
-                    .iter()
-                    .map(|&i| meta.states[i].as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                y_label: with_unit("state", &unit),
-                curves,
-                refs: refs_for(&targets, RefKind::Target),
-                band,
-                hold: false,
-                legend: true,
-                log_y: false,
-            }
+            Panel::states(names(&meta.states, &idx), &unit, curves, &targets, band)
         })
         .collect();
     let all_controls: Vec<usize> = (0..meta.controls.len()).collect();
     let control_panels = unit_groups(&units.controls, &all_controls)
         .into_iter()
         .map(|(unit, idx)| {
-            let lo: Vec<Option<f64>> = idx.iter().map(|&j| Some(meta.u_min[j])).collect();
-            let hi: Vec<Option<f64>> = idx.iter().map(|&j| Some(meta.u_max[j])).collect();
-            let mut refs = refs_for(&lo, RefKind::Bound);
-            refs.extend(refs_for(&hi, RefKind::Bound));
-            Panel {
-                title: idx
-                    .iter()
-                    .map(|&j| meta.controls[j].as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                y_label: with_unit("control", &unit),
-                curves: idx
-                    .iter()
-                    .map(|&j| Curve {
-                        label: meta.controls[j].clone(),
-                        series: runs
-                            .iter()
-                            .map(|r| r.outcome.records.iter().map(|s| s.u[j]).collect())
-                            .collect(),
-                    })
-                    .collect(),
-                refs,
-                band: None,
-                hold: true,
-                legend: true,
-                log_y: false,
-            }
+            let curves = idx
+                .iter()
+                .map(|&j| Curve {
+                    label: meta.controls[j].clone(),
+                    series: runs
+                        .iter()
+                        .map(|r| r.outcome.records.iter().map(|s| s.u[j]).collect())
+                        .collect(),
+                })
+                .collect();
+            let pick = |v: &[f64]| idx.iter().map(|&j| v[j]).collect::<Vec<_>>();
+            Panel::controls(
+                names(&meta.controls, &idx),
+                &unit,
+                curves,
+                &pick(&meta.u_min),
+                &pick(&meta.u_max),
+            )
         })
         .collect();
     let per_step = |f: &dyn Fn(&crate::mpc::StepRecord) -> f64| -> Vec<Vec<f64>> {

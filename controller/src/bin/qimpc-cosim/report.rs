@@ -29,7 +29,7 @@ use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::mpc::error;
 use qimpc::mpc::runner::{Plan, PlantInfo, run_seeds};
 use qimpc::report::SeedRun;
-use qimpc::report::plot::{self, Curve, Figure, Panel, RefKind, Units};
+use qimpc::report::plot::{self, Curve, Figure, Panel, Units};
 use serde::Serialize;
 
 /// Flags of `report`.
@@ -414,62 +414,45 @@ fn side_by_side(setup: &Setup, modes: &[(&str, Vec<Trajectory>)]) -> Figure {
     let state_rows = plot::unit_groups(&setup.units.states, &weighted);
     let control_rows = plot::unit_groups(&setup.units.controls, &controls);
     let band = comfort_band(exp.id).map(|(_, lo, hi)| (lo, hi));
-    let names =
-        |idx: &[usize], all: &[&str]| idx.iter().map(|&i| all[i]).collect::<Vec<_>>().join(", ");
     let mut panels = Vec::new();
     for (unit, idx) in &state_rows {
+        let targets: Vec<Option<f64>> = idx.iter().map(|&i| Some(exp.cost.target[i])).collect();
         for (mode, runs) in modes {
-            panels.push(Panel {
-                title: format!("{mode}: states {}", names(idx, exp.states)),
-                y_label: plot::with_unit("state", unit),
-                curves: idx
-                    .iter()
-                    .map(|&i| Curve {
-                        label: exp.states[i].to_string(),
-                        series: runs
-                            .iter()
-                            .map(|r| r.states.iter().map(|x| x[i]).collect())
-                            .collect(),
-                    })
-                    .collect(),
-                refs: plot::refs_for(
-                    &idx.iter()
-                        .map(|&i| Some(exp.cost.target[i]))
-                        .collect::<Vec<_>>(),
-                    RefKind::Target,
-                ),
-                band,
-                hold: false,
-                legend: true,
-                log_y: false,
-            });
+            let curves = idx
+                .iter()
+                .map(|&i| Curve {
+                    label: exp.states[i].to_string(),
+                    series: runs
+                        .iter()
+                        .map(|r| r.states.iter().map(|x| x[i]).collect())
+                        .collect(),
+                })
+                .collect();
+            let title = format!("{mode}: states {}", plot::names(exp.states, idx));
+            panels.push(Panel::states(title, unit, curves, &targets, band));
         }
     }
     for (unit, idx) in &control_rows {
+        let pick = |v: &[f64]| idx.iter().map(|&j| v[j]).collect::<Vec<_>>();
         for (mode, runs) in modes {
-            let lo: Vec<Option<f64>> = idx.iter().map(|&j| Some(exp.u_min[j])).collect();
-            let hi: Vec<Option<f64>> = idx.iter().map(|&j| Some(exp.u_max[j])).collect();
-            let mut refs = plot::refs_for(&lo, RefKind::Bound);
-            refs.extend(plot::refs_for(&hi, RefKind::Bound));
-            panels.push(Panel {
-                title: format!("{mode}: controls {}", names(idx, exp.controls)),
-                y_label: plot::with_unit("control", unit),
-                curves: idx
-                    .iter()
-                    .map(|&j| Curve {
-                        label: exp.controls[j].to_string(),
-                        series: runs
-                            .iter()
-                            .map(|r| r.controls.iter().map(|u| u[j]).collect())
-                            .collect(),
-                    })
-                    .collect(),
-                refs,
-                band: None,
-                hold: true,
-                legend: true,
-                log_y: false,
-            });
+            let curves = idx
+                .iter()
+                .map(|&j| Curve {
+                    label: exp.controls[j].to_string(),
+                    series: runs
+                        .iter()
+                        .map(|r| r.controls.iter().map(|u| u[j]).collect())
+                        .collect(),
+                })
+                .collect();
+            let title = format!("{mode}: controls {}", plot::names(exp.controls, idx));
+            panels.push(Panel::controls(
+                title,
+                unit,
+                curves,
+                &pick(&exp.u_min),
+                &pick(&exp.u_max),
+            ));
         }
     }
     let seeds = modes.first().map_or(0, |(_, r)| r.len());
@@ -587,26 +570,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     (Some(fmu), info)
                 }
             };
-            let units = match &fmu {
-                Some(f) => {
-                    let of = |names: &[&str]| {
-                        names
-                            .iter()
-                            .map(|n| {
-                                f.description()
-                                    .variable(n)
-                                    .and_then(|v| v.unit.clone())
-                                    .unwrap_or_default()
-                            })
-                            .collect()
-                    };
-                    Units {
-                        states: of(exp.states),
-                        controls: of(exp.controls),
-                    }
-                }
-                None => Units::default(),
-            };
+            let units = fmu.as_ref().map_or_else(Units::default, |f| Units {
+                states: crate::run::units(f.description(), exp.states),
+                controls: crate::run::units(f.description(), exp.controls),
+            });
             Ok(Setup {
                 exp,
                 config,

@@ -372,11 +372,11 @@ fn parameters(md: &ModelDescription, e: &Experiment) -> anyhow::Result<Vec<(Stri
 }
 
 /// The units the FMU declares for `names` ("" where none), for the plots.
-pub fn units(md: &ModelDescription, names: &[String]) -> Vec<String> {
+pub fn units<S: AsRef<str>>(md: &ModelDescription, names: &[S]) -> Vec<String> {
     names
         .iter()
         .map(|n| {
-            md.variable(n)
+            md.variable(n.as_ref())
                 .and_then(|v| v.unit.clone())
                 .unwrap_or_default()
         })

@@ -67,5 +67,37 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
         .status()
         .context("could not start cargo run")?;
     anyhow::ensure!(status.success(), "qimpc-cosim failed with {status}");
+    let out = out_dir(root, args);
+    eprintln!(
+        "demo: plots (states.svg, controls.svg, loss.svg), trajectory.csv and summary.json in {}",
+        out.display()
+    );
     Ok(())
+}
+
+/// Where qimpc-cosim writes: `--out DIR` (or `--out=DIR`) among `args`,
+/// else `results/room` (the id of `models/room.toml`), relative to `root`.
+fn out_dir(root: &Path, args: &[String]) -> PathBuf {
+    let given = args.iter().enumerate().find_map(|(i, a)| match a.as_str() {
+        "--out" => args.get(i + 1).cloned(),
+        _ => a.strip_prefix("--out=").map(str::to_string),
+    });
+    root.join(given.unwrap_or_else(|| "results/room".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn out_dir_follows_the_out_flag() {
+        let root = Path::new("/w");
+        let args = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(out_dir(root, &[]), Path::new("/w/results/room"));
+        assert_eq!(
+            out_dir(root, &args(&["--seeds", "2", "--out", "/tmp/x"])),
+            Path::new("/tmp/x")
+        );
+        assert_eq!(out_dir(root, &args(&["--out=r"])), Path::new("/w/r"));
+    }
 }

@@ -11,7 +11,17 @@ mod fmus;
 
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask")]
+#[command(
+    name = "cargo xtask",
+    bin_name = "cargo xtask",
+    after_help = "\
+Examples:
+  cargo xtask demo                  # FMUs if needed, then the room experiment
+  cargo xtask demo --seeds 2 --mode online
+  cargo xtask fmus                  # models/<id>.fmu for the five plants
+  cargo xtask test                  # the whole test suite (makes .venv with fmpy)
+  cargo xtask test -p qimpc         # part of it"
+)]
 struct Cli {
     #[command(subcommand)]
     task: Task,
@@ -22,8 +32,16 @@ enum Task {
     /// Build the plant libraries in release mode and write models/<id>.fmu.
     Fmus,
     /// Package the FMUs if needed and run `qimpc-cosim --fmu models/room.fmu`.
+    ///
+    /// Rebuilds models/*.fmu when missing or older than their sources, then
+    /// runs receding-horizon QI-MPC on the three-room building with the
+    /// settings of models/room.toml (5 seeds, 200 steps; a few seconds in
+    /// release mode) and prints where the results are (default
+    /// results/room/: states.svg, controls.svg, loss.svg, trajectory.csv,
+    /// summary.json).
     Demo {
-        /// Extra flags for qimpc-cosim.
+        /// Extra flags for qimpc-cosim, e.g. `--seeds 2 --mode online`
+        /// (see `qimpc-cosim --help`).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },

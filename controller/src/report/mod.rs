@@ -155,6 +155,10 @@ pub fn write_all(
     Ok(summary)
 }
 
+/// Seeds listed one per row in [`table`]; beyond it, only the best, the
+/// worst and the failed ones.
+const MAX_SEED_ROWS: usize = 10;
+
 /// A one-screen table of the summary.
 pub fn table(s: &Summary) -> String {
     let mut t = String::new();
@@ -168,7 +172,25 @@ pub fn table(s: &Summary) -> String {
         "{:>6} {:>12} {:>11} {:>9} {:>10} {:>12} {:>12}  status",
         "seed", "J_cl", "final err", "5% step", "viol.", "us/step", "executions"
     );
-    for p in &s.per_seed {
+    // Many seeds: the best and the worst (by J_cl) and every failed one;
+    // the rest are in summary.json.
+    let shown: Vec<&SeedSummary> = if s.per_seed.len() <= MAX_SEED_ROWS {
+        s.per_seed.iter().collect()
+    } else {
+        let by_j = |a: &&SeedSummary, b: &&SeedSummary| a.j_cl.total_cmp(&b.j_cl);
+        let best = s.per_seed.iter().min_by(by_j);
+        let worst = s.per_seed.iter().max_by(by_j);
+        s.per_seed
+            .iter()
+            .filter(|p| {
+                p.failed
+                    || best.is_some_and(|b| b.seed == p.seed)
+                    || worst.is_some_and(|w| w.seed == p.seed)
+            })
+            .take(MAX_SEED_ROWS)
+            .collect()
+    };
+    for p in shown.iter().copied() {
         let _ = writeln!(
             t,
             "{:>6} {:>12.4} {:>11.4} {:>9} {:>10} {:>12.1} {:>12}  {}",
@@ -189,6 +211,13 @@ pub fn table(s: &Summary) -> String {
             std: f64::NAN,
         })
     };
+    if shown.len() < s.per_seed.len() {
+        let _ = writeln!(
+            t,
+            "   ... {} more seed(s) (best and worst J_cl shown): see summary.json",
+            s.per_seed.len() - shown.len()
+        );
+    }
     let (j, e) = (stat("j_cl"), stat("final_error"));
     let _ = writeln!(
         t,
@@ -295,6 +324,23 @@ mod tests {
         assert_eq!(lines[2], "3,1,0.5,21,6,0.25,2");
         assert_eq!(lines[3], "3,2,1,22.5,,,");
         assert_eq!(lines.len(), 4);
+    }
+
+    #[test]
+    fn table_of_many_seeds_fits_one_screen() {
+        let runs: Vec<SeedRun> = (0..40)
+            .map(|s| run(s, &[18.0, 21.0, 20.0 + s as f64 / 20.0], &[10.0, 6.0]))
+            .collect();
+        let t = table(&summarize(&meta(), &runs));
+        assert!(t.lines().count() <= 12, "{t}");
+        assert!(t.contains("38 more seed(s)"), "{t}");
+        // Seed 0 ends nearest 22 only in x_2 = 20: the worst J_cl is seed 0,
+        // the best seed 39.
+        let rows: Vec<&str> = t.lines().skip(2).take(2).collect();
+        assert!(
+            rows[0].trim_start().starts_with("0 ") && rows[1].trim_start().starts_with("39 "),
+            "{t}"
+        );
     }
 
     #[test]

@@ -18,7 +18,8 @@ use clap::{Parser, Subcommand};
 ///
 /// Without a subcommand, trains a variational-quantum-circuit policy in a
 /// closed loop with the plant FMU given by --fmu and writes trajectories,
-/// a summary and plots (see `qimpc-cosim --help`).
+/// a summary and plots (flags below). `qimpc-cosim <COMMAND> --help`
+/// explains each subcommand.
 #[derive(Debug, Parser)]
 #[command(name = "qimpc-cosim", version, args_conflicts_with_subcommands = true)]
 struct Cli {
@@ -55,8 +56,15 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(err) => {
             eprintln!("error: {err}");
+            // Many errors repeat their source in their own text: print a
+            // cause only when it says something new.
+            let mut last = err.to_string();
             for cause in err.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+                let text = cause.to_string();
+                if !last.contains(&text) {
+                    eprintln!("  caused by: {text}");
+                }
+                last = text;
             }
             ExitCode::from(2)
         }

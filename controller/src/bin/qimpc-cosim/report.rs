@@ -34,22 +34,34 @@ use serde::Serialize;
 
 /// Flags of `report`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "\
+Each experiment runs with the settings of <models>/<id>.toml, in every mode, \
+seeds 0..K in parallel. Writes <out>/README.md (the table and the plots), \
+<out>/<id>.svg (the modes side by side) and <out>/report.json (every figure, \
+per seed). Exit status: 0 done, 1 some run failed (its data is kept and \
+marked), 2 bad input.
+
+Examples:
+  qimpc-cosim report
+  qimpc-cosim report --experiments room,vehicle --modes receding,classical --seeds 3
+  qimpc-cosim report --plants euler --out /tmp/report")]
 pub struct Args {
     /// Output folder (created if missing; its report files are replaced).
-    #[arg(long, default_value = "results/report")]
+    #[arg(long, value_name = "DIR", default_value = "results/report")]
     pub out: PathBuf,
-    /// Number of seeds: runs use seeds 0, 1, ..., seeds-1.
-    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
+    /// Number of seeds: runs use seeds 0, 1, ..., K-1.
+    #[arg(long, value_name = "K", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub seeds: u64,
-    /// Experiments to run, comma separated (default: all five).
-    #[arg(long, value_delimiter = ',')]
+    /// Experiments to run, comma separated [default: all five: tracking, room,
+    /// vehicle, pendulum, double_pendulum].
+    #[arg(long, value_delimiter = ',', value_name = "IDS")]
     pub experiments: Vec<String>,
-    /// Modes to run, comma separated (default: all).
-    #[arg(long, value_delimiter = ',', value_enum)]
+    /// Modes to run, comma separated [default: all four].
+    #[arg(long, value_delimiter = ',', value_enum, value_name = "MODES")]
     pub modes: Vec<Mode>,
-    /// Prediction horizon N of the horizon modes (receding, classical);
-    /// default: each experiment's `receding.horizon`.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=200))]
+    /// Prediction horizon N of the horizon modes (receding, classical)
+    /// [default: each experiment's `receding.horizon`].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=200))]
     pub horizon: Option<u64>,
     /// Plants: `fmu` (the plant FMUs `<models>/<id>.fmu`, as `cargo xtask
     /// fmus` writes them) or `euler` (the closed-form explicit-Euler maps of
@@ -58,11 +70,11 @@ pub struct Args {
     pub plants: Plants,
     /// Folder of the experiment configs `<id>.toml` and (with `--plants
     /// fmu`) the plant FMUs `<id>.fmu`.
-    #[arg(long, default_value = "models")]
+    #[arg(long, value_name = "DIR", default_value = "models")]
     pub models: PathBuf,
     /// Relative threshold of "first step within": the first k with
     /// ||x_k - x*|| <= threshold * ||x_0 - x*|| (states with a cost weight).
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.05)]
     pub within: f64,
 }
 

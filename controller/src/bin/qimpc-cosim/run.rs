@@ -62,29 +62,30 @@ pub struct Args {
     /// A different FMU as the prediction model (default: a second instance of the plant).
     #[arg(long, value_name = "FMU")]
     pub model: Option<PathBuf>,
-    /// The loop.
+    /// The loop [config: mode; default: receding].
     #[arg(long, value_enum)]
     pub mode: Option<Mode>,
-    /// Prediction horizon N (receding, classical).
-    #[arg(long)]
+    /// Prediction horizon N of receding and classical [config: receding.horizon].
+    #[arg(long, value_name = "N")]
     pub horizon: Option<usize>,
-    /// Optimiser steps per control step (receding).
-    #[arg(long)]
+    /// Optimiser steps per control step, receding [config: receding.iterations].
+    #[arg(long, value_name = "K")]
     pub iterations: Option<usize>,
-    /// Optimiser steps at the first control step (receding; 0: --iterations).
-    #[arg(long)]
+    /// Optimiser steps at the first control step, receding; 0: --iterations
+    /// [config: receding.warmup_iterations].
+    #[arg(long, value_name = "K")]
     pub warmup: Option<usize>,
-    /// Circuit layers L.
-    #[arg(long)]
+    /// Circuit layers L [config: policy.layers, online.policy.layers in online mode].
+    #[arg(long, value_name = "L")]
     pub layers: Option<usize>,
-    /// Qubits n.
-    #[arg(long)]
+    /// Qubits n [config: policy.qubits, online.policy.qubits in online mode].
+    #[arg(long, value_name = "N")]
     pub qubits: Option<usize>,
-    /// Action map from readouts to controls.
+    /// Action map from readouts to controls [config: policy.map].
     #[arg(long, value_enum)]
     pub map: Option<MapArg>,
-    /// Shots per circuit execution (0: exact expectation values).
-    #[arg(long, conflicts_with_all = ["epsilon", "delta"])]
+    /// Shots per circuit execution, 0: exact expectation values [config: policy.shots].
+    #[arg(long, value_name = "M", conflicts_with_all = ["epsilon", "delta"])]
     pub shots: Option<u64>,
     /// Accuracy of each readout: shots from Hoeffding's bound (with --delta).
     #[arg(long, requires = "delta")]
@@ -92,20 +93,20 @@ pub struct Args {
     /// Failure probability of --epsilon.
     #[arg(long, requires = "epsilon")]
     pub delta: Option<f64>,
-    /// Number of seeds, run in parallel.
-    #[arg(long)]
+    /// Number of seeds 0..K, run in parallel [config: seeds; default: 1].
+    #[arg(long, value_name = "K")]
     pub seeds: Option<usize>,
-    /// The optimiser's update rule.
+    /// The optimiser's update rule [config: optimizer.rule].
     #[arg(long, value_enum)]
     pub optimizer: Option<OptimizerArg>,
-    /// Initial learning rate.
+    /// Initial learning rate [config: optimizer.schedule].
     #[arg(long)]
     pub lr: Option<f64>,
-    /// Control steps T (default: the FMU's stopTime / stepSize).
-    #[arg(long)]
+    /// Control steps T [config: steps; default: the FMU's stopTime / stepSize].
+    #[arg(long, value_name = "T")]
     pub steps: Option<usize>,
-    /// Episodes of online mode.
-    #[arg(long)]
+    /// Episodes of online mode [config: online.episodes].
+    #[arg(long, value_name = "E")]
     pub episodes: Option<usize>,
     /// Output folder (default: results/ID/ with ID the experiment id).
     #[arg(long, value_name = "DIR")]
@@ -116,13 +117,13 @@ pub struct Args {
     /// The states: Real outputs of the FMU, comma separated (default: all).
     #[arg(long, value_delimiter = ',', value_name = "NAMES")]
     pub states: Vec<String>,
-    /// Targets as name=value,... (replaces the config's targets).
+    /// Targets as name=value,..., replacing the config's [config: cost.target].
     #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
     pub target: Vec<String>,
-    /// FMU parameters as name=value,... set before initialization.
+    /// FMU parameters as name=value,... set before initialization [config: parameters].
     #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
     pub param: Vec<String>,
-    /// No progress bar.
+    /// No progress bar, no header line: only the table, warnings off.
     #[arg(long, short)]
     pub quiet: bool,
 }

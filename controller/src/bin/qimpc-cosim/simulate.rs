@@ -101,7 +101,11 @@ pub(crate) fn install_logger(verbose: bool) {
 /// Runs `simulate`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     install_logger(args.debug_logging);
-    let input = args.input_file.as_deref().map(read_csv).transpose()?;
+    let input = args
+        .input_file
+        .as_deref()
+        .map(|p| read_csv(p).context("cannot read the --input-file table"))
+        .transpose()?;
     let fmu =
         Fmu::open(&args.fmu).with_context(|| format!("cannot open {}", args.fmu.display()))?;
     let options = SimulateOptions {

@@ -690,7 +690,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
          over steps, then mean ± std over seeds; seeds run in parallel.\n",
         100.0 * args.within
     );
+    let _ = writeln!(
+        md,
+        "The online modes run each experiment's `online.policy` (the paper's circuit) with \
+         the action map named: clip(z, u_min, u_max) or the affine scale map of [-1, 1] \
+         onto [u_min, u_max]; where the bounds are [-1, 1] (tracking) the two maps are \
+         the same.\n"
+    );
     let _ = writeln!(md, "## Plots\n");
+    let _ = writeln!(
+        md,
+        "One column per mode; rows: the states with a cost weight, then the controls, \
+         one row per unit, each row on one y scale. Lines: mean over seeds; bands: ± 1 \
+         std; dashed: targets; dotted: control bounds; green: the comfort band.\n"
+    );
     for Setup { exp, .. } in &setups {
         let _ = writeln!(md, "### {}\n\n![{}]({}.svg)\n", exp.id, exp.id, exp.id);
     }

@@ -6,7 +6,9 @@
 //! A caller describes a [`Figure`] (its [`Panel`]s of [`Curve`]s, each
 //! curve one series per seed) and [`render`]s it; [`run_figures`] is the
 //! main run's set. Variables are grouped into panels by unit
-//! ([`unit_groups`]), so one panel never mixes metres with radians.
+//! ([`unit_groups`]), so one panel never mixes metres with radians, and
+//! the tracked states (with a cost weight) come first, apart from the
+//! others.
 
 use plotters::prelude::*;
 
@@ -243,9 +245,13 @@ pub struct Units {
 /// (one panel per unit: the applied controls and their bounds) and
 /// `loss.svg` (stage cost and training loss).
 pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'static str, String)> {
-    let all_states: Vec<usize> = (0..meta.states.len()).collect();
-    let state_panels = unit_groups(&units.states, &all_states)
+    // The tracked states (cost weight) and the others apart, then by unit:
+    // the vehicle's y (m, to 0) never shares a scale with s (m, to 60).
+    let (tracked, free): (Vec<usize>, Vec<usize>) =
+        (0..meta.states.len()).partition(|&i| meta.cost.q[i] != 0.0);
+    let state_panels = unit_groups(&units.states, &tracked)
         .into_iter()
+        .chain(unit_groups(&units.states, &free))
         .map(|(unit, idx)| {
             let curves = idx
                 .iter()

@@ -6,7 +6,8 @@
 //!   loss; a last row k = T holds x_T with the other fields empty.
 //! - `summary.json`: per seed and mean/std over seeds ([`Summary`]).
 //! - `states.svg`, `controls.svg`, `loss.svg`: mean over seeds with +-1 std
-//!   bands ([`plot`]).
+//!   bands ([`plot::run_figures`]; the `report` subcommand draws its
+//!   side-by-side figures with the same [`plot`] module).
 //! - `circuit.txt` when the caller has a drawing of the circuit.
 //!
 //! Every file is written atomically: a temporary file in the same folder,
@@ -129,10 +130,12 @@ pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
     out
 }
 
-/// Writes every report file into `dir`; returns the summary.
+/// Writes every report file into `dir`; returns the summary. `units`
+/// label the plots' axes.
 pub fn write_all(
     dir: &Path,
     meta: &RunMeta,
+    units: &plot::Units,
     runs: &[SeedRun],
     circuit: Option<&str>,
 ) -> std::io::Result<Summary> {
@@ -143,7 +146,7 @@ pub fn write_all(
     )?;
     let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("summary.json"), json.as_bytes())?;
-    for (name, svg) in plot::all(meta, runs) {
+    for (name, svg) in plot::run_figures(meta, units, runs) {
         write_atomic(&dir.join(name), svg.as_bytes())?;
     }
     if let Some(text) = circuit {
@@ -151,6 +154,10 @@ pub fn write_all(
     }
     Ok(summary)
 }
+
+/// Seeds listed one per row in [`table`]; beyond it, only the best, the
+/// worst and the failed ones.
+const MAX_SEED_ROWS: usize = 10;
 
 /// A one-screen table of the summary.
 pub fn table(s: &Summary) -> String {
@@ -165,7 +172,25 @@ pub fn table(s: &Summary) -> String {
         "{:>6} {:>12} {:>11} {:>9} {:>10} {:>12} {:>12}  status",
         "seed", "J_cl", "final err", "5% step", "viol.", "us/step", "executions"
     );
-    for p in &s.per_seed {
+    // Many seeds: the best and the worst (by J_cl) and every failed one;
+    // the rest are in summary.json.
+    let shown: Vec<&SeedSummary> = if s.per_seed.len() <= MAX_SEED_ROWS {
+        s.per_seed.iter().collect()
+    } else {
+        let by_j = |a: &&SeedSummary, b: &&SeedSummary| a.j_cl.total_cmp(&b.j_cl);
+        let best = s.per_seed.iter().min_by(by_j);
+        let worst = s.per_seed.iter().max_by(by_j);
+        s.per_seed
+            .iter()
+            .filter(|p| {
+                p.failed
+                    || best.is_some_and(|b| b.seed == p.seed)
+                    || worst.is_some_and(|w| w.seed == p.seed)
+            })
+            .take(MAX_SEED_ROWS)
+            .collect()
+    };
+    for p in shown.iter().copied() {
         let _ = writeln!(
             t,
             "{:>6} {:>12.4} {:>11.4} {:>9} {:>10} {:>12.1} {:>12}  {}",
@@ -186,6 +211,13 @@ pub fn table(s: &Summary) -> String {
             std: f64::NAN,
         })
     };
+    if shown.len() < s.per_seed.len() {
+        let _ = writeln!(
+            t,
+            "   ... {} more seed(s) (best and worst J_cl shown): see summary.json",
+            s.per_seed.len() - shown.len()
+        );
+    }
     let (j, e) = (stat("j_cl"), stat("final_error"));
     let _ = writeln!(
         t,
@@ -295,6 +327,23 @@ mod tests {
     }
 
     #[test]
+    fn table_of_many_seeds_fits_one_screen() {
+        let runs: Vec<SeedRun> = (0..40)
+            .map(|s| run(s, &[18.0, 21.0, 20.0 + s as f64 / 20.0], &[10.0, 6.0]))
+            .collect();
+        let t = table(&summarize(&meta(), &runs));
+        assert!(t.lines().count() <= 12, "{t}");
+        assert!(t.contains("38 more seed(s)"), "{t}");
+        // Seed 0 ends nearest 22 only in x_2 = 20: the worst J_cl is seed 0,
+        // the best seed 39.
+        let rows: Vec<&str> = t.lines().skip(2).take(2).collect();
+        assert!(
+            rows[0].trim_start().starts_with("0 ") && rows[1].trim_start().starts_with("39 "),
+            "{t}"
+        );
+    }
+
+    #[test]
     fn atomic_write_replaces_the_file_and_leaves_no_temporary() {
         let dir = std::env::temp_dir().join(format!("qimpc-atomic-{}", std::process::id()));
         let path = dir.join("a.txt");
@@ -316,7 +365,11 @@ mod tests {
             run(0, &[18.0, 21.0, 22.5], &[10.0, 6.0]),
             run(1, &[18.0, 20.0, 22.0], &[10.0, 11.0]),
         ];
-        let s = write_all(&dir, &meta(), &runs, Some("q0: ─RY─")).unwrap();
+        let units = plot::Units {
+            states: vec!["degC".into()],
+            controls: vec!["W".into()],
+        };
+        let s = write_all(&dir, &meta(), &units, &runs, Some("q0: ─RY─")).unwrap();
         for f in [
             "trajectory.csv",
             "summary.json",
@@ -334,6 +387,10 @@ mod tests {
         assert_eq!(json["failed"], false);
         let t = table(&s);
         assert!(t.lines().count() < 25 && t.contains("J_cl"), "{t}");
+        let states = std::fs::read_to_string(dir.join("states.svg")).unwrap();
+        assert!(states.contains("state (degC)") && states.contains("comfort band"));
+        let controls = std::fs::read_to_string(dir.join("controls.svg")).unwrap();
+        assert!(controls.contains("control (W)") && controls.contains("bounds"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -5,14 +5,14 @@
 //! - `README.md`: one table (J_cl mean +- std over seeds, final error,
 //!   first step within 5%, bound violations, time outside the comfort band,
 //!   wall time per control step) and the settings used;
-//! - `<experiment>.svg`: the modes side by side (states with a cost weight
-//!   on top, controls below; mean over seeds with a +-1 std band);
+//! - `<experiment>.svg`: the modes side by side, one column each (rows:
+//!   the states with a cost weight, then the controls, one row per unit,
+//!   each row on one y scale; mean over seeds with a +-1 std band), drawn
+//!   with [`qimpc::report::plot`];
 //! - `report.json`: every figure of the table, per seed and aggregated.
 //!
 //! A run that fails keeps its data: its figures cover the steps taken, the
 //! table marks it, and the command exits with 1 after writing everything.
-
-mod plot;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -29,26 +29,39 @@ use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::mpc::error;
 use qimpc::mpc::runner::{Plan, PlantInfo, run_seeds};
 use qimpc::report::SeedRun;
+use qimpc::report::plot::{self, Curve, Figure, Panel, Units};
 use serde::Serialize;
 
 /// Flags of `report`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "\
+Each experiment runs with the settings of <models>/<id>.toml, in every mode, \
+seeds 0..K in parallel. Writes <out>/README.md (the table and the plots), \
+<out>/<id>.svg (the modes side by side) and <out>/report.json (every figure, \
+per seed). Exit status: 0 done, 1 some run failed (its data is kept and \
+marked), 2 bad input.
+
+Examples:
+  qimpc-cosim report
+  qimpc-cosim report --experiments room,vehicle --modes receding,classical --seeds 3
+  qimpc-cosim report --plants euler --out /tmp/report")]
 pub struct Args {
     /// Output folder (created if missing; its report files are replaced).
-    #[arg(long, default_value = "results/report")]
+    #[arg(long, value_name = "DIR", default_value = "results/report")]
     pub out: PathBuf,
-    /// Number of seeds: runs use seeds 0, 1, ..., seeds-1.
-    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
+    /// Number of seeds: runs use seeds 0, 1, ..., K-1.
+    #[arg(long, value_name = "K", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub seeds: u64,
-    /// Experiments to run, comma separated (default: all five).
-    #[arg(long, value_delimiter = ',')]
+    /// Experiments to run, comma separated [default: all five: tracking, room,
+    /// vehicle, pendulum, double_pendulum].
+    #[arg(long, value_delimiter = ',', value_name = "IDS")]
     pub experiments: Vec<String>,
-    /// Modes to run, comma separated (default: all).
-    #[arg(long, value_delimiter = ',', value_enum)]
+    /// Modes to run, comma separated [default: all four].
+    #[arg(long, value_delimiter = ',', value_enum, value_name = "MODES")]
     pub modes: Vec<Mode>,
-    /// Prediction horizon N of the horizon modes (receding, classical);
-    /// default: each experiment's `receding.horizon`.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=200))]
+    /// Prediction horizon N of the horizon modes (receding, classical)
+    /// [default: each experiment's `receding.horizon`].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=200))]
     pub horizon: Option<u64>,
     /// Plants: `fmu` (the plant FMUs `<models>/<id>.fmu`, as `cargo xtask
     /// fmus` writes them) or `euler` (the closed-form explicit-Euler maps of
@@ -57,11 +70,11 @@ pub struct Args {
     pub plants: Plants,
     /// Folder of the experiment configs `<id>.toml` and (with `--plants
     /// fmu`) the plant FMUs `<id>.fmu`.
-    #[arg(long, default_value = "models")]
+    #[arg(long, value_name = "DIR", default_value = "models")]
     pub models: PathBuf,
     /// Relative threshold of "first step within": the first k with
     /// ||x_k - x*|| <= threshold * ||x_0 - x*|| (states with a cost weight).
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.05)]
     pub within: f64,
 }
 
@@ -84,6 +97,8 @@ struct Setup {
     info: PlantInfo,
     /// The opened FMU (with `--plants fmu`).
     fmu: Option<Arc<Fmu>>,
+    /// The units of the states and controls (the FMU's; none for `euler`).
+    units: Units,
 }
 
 fn fmu_model(fmu: &Arc<Fmu>, exp: &Experiment) -> Result<FmuModel, qimpc::model::ModelError> {
@@ -325,9 +340,11 @@ fn plan(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<Plan> {
         Mode::Receding => LoopMode::Receding,
         Mode::Classical => LoopMode::Classical,
     };
+    // The online modes run `online.policy` when the config has one: set
+    // the map there (the mode's policy), not on the receding policy.
     match mode {
-        Mode::OnlineClip => cfg.policy.map = ActionMap::Clip,
-        Mode::OnlineScale => cfg.policy.map = ActionMap::Scale,
+        Mode::OnlineClip => cfg.mode_policy_mut().map = ActionMap::Clip,
+        Mode::OnlineScale => cfg.mode_policy_mut().map = ActionMap::Scale,
         Mode::Receding | Mode::Classical => {}
     }
     if let Some(h) = args.horizon {
@@ -394,6 +411,74 @@ fn run_mode(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<(Vec<Traje
         runs.into_iter().map(|r| trajectory(exp, r)).collect(),
         horizon,
     ))
+}
+
+/// The experiment's figure: one column per mode; one row per unit of the
+/// states with a cost weight (targets dashed, the comfort band shaded),
+/// then one per unit of the controls (bounds dashed). A row shares one y
+/// scale, so the modes compare at a glance.
+fn side_by_side(setup: &Setup, modes: &[(&str, Vec<Trajectory>)]) -> Figure {
+    let exp = &setup.exp;
+    let weighted: Vec<usize> = (0..exp.states.len())
+        .filter(|&i| exp.cost.q[i] != 0.0)
+        .collect();
+    let controls: Vec<usize> = (0..exp.controls.len()).collect();
+    let state_rows = plot::unit_groups(&setup.units.states, &weighted);
+    let control_rows = plot::unit_groups(&setup.units.controls, &controls);
+    let band = comfort_band(exp.id).map(|(_, lo, hi)| (lo, hi));
+    let mut panels = Vec::new();
+    for (unit, idx) in &state_rows {
+        let targets: Vec<Option<f64>> = idx.iter().map(|&i| Some(exp.cost.target[i])).collect();
+        for (mode, runs) in modes {
+            let curves = idx
+                .iter()
+                .map(|&i| Curve {
+                    label: exp.states[i].to_string(),
+                    series: runs
+                        .iter()
+                        .map(|r| r.states.iter().map(|x| x[i]).collect())
+                        .collect(),
+                })
+                .collect();
+            let title = format!("{mode}: states {}", plot::names(exp.states, idx));
+            panels.push(Panel::states(title, unit, curves, &targets, band));
+        }
+    }
+    for (unit, idx) in &control_rows {
+        let pick = |v: &[f64]| idx.iter().map(|&j| v[j]).collect::<Vec<_>>();
+        for (mode, runs) in modes {
+            let curves = idx
+                .iter()
+                .map(|&j| Curve {
+                    label: exp.controls[j].to_string(),
+                    series: runs
+                        .iter()
+                        .map(|r| r.controls.iter().map(|u| u[j]).collect())
+                        .collect(),
+                })
+                .collect();
+            let title = format!("{mode}: controls {}", plot::names(exp.controls, idx));
+            panels.push(Panel::controls(
+                title,
+                unit,
+                curves,
+                &pick(&exp.u_min),
+                &pick(&exp.u_max),
+            ));
+        }
+    }
+    let seeds = modes.first().map_or(0, |(_, r)| r.len());
+    Figure {
+        title: format!(
+            "{}: the modes side by side, mean ± 1 std over {seeds} seed(s)",
+            exp.id
+        ),
+        dt: exp.dt,
+        columns: modes.len().max(1),
+        panels,
+        share_rows: true,
+        panel_size: (460, 250),
+    }
 }
 
 fn fmt_stat(s: &Stat, digits: usize) -> String {
@@ -497,11 +582,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     (Some(fmu), info)
                 }
             };
+            let units = fmu.as_ref().map_or_else(Units::default, |f| Units {
+                states: crate::run::units(f.description(), exp.states),
+                controls: crate::run::units(f.description(), exp.controls),
+            });
             Ok(Setup {
                 exp,
                 config,
                 info,
                 fmu,
+                units,
             })
         })
         .collect::<anyhow::Result<_>>()?;
@@ -542,7 +632,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             rows.push(r);
             per_mode.push((mode.name(), trajectories));
         }
-        let svg = plot::side_by_side(exp, &per_mode);
+        let svg = plot::render(&side_by_side(setup, &per_mode));
         write_atomic(&args.out.join(format!("{}.svg", exp.id)), &svg)?;
     }
     let total = start.elapsed().as_secs_f64();
@@ -600,7 +690,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
          over steps, then mean ± std over seeds; seeds run in parallel.\n",
         100.0 * args.within
     );
+    let _ = writeln!(
+        md,
+        "The online modes run each experiment's `online.policy` (the paper's circuit) with \
+         the action map named: clip(z, u_min, u_max) or the affine scale map of [-1, 1] \
+         onto [u_min, u_max]; where the bounds are [-1, 1] (tracking) the two maps are \
+         the same.\n"
+    );
     let _ = writeln!(md, "## Plots\n");
+    let _ = writeln!(
+        md,
+        "One column per mode; rows: the states with a cost weight, then the controls, \
+         one row per unit, each row on one y scale. Lines: mean over seeds; bands: ± 1 \
+         std; dashed: targets; dotted: control bounds; green: the comfort band.\n"
+    );
     for Setup { exp, .. } in &setups {
         let _ = writeln!(md, "### {}\n\n![{}]({}.svg)\n", exp.id, exp.id, exp.id);
     }
@@ -636,6 +739,32 @@ mod tests {
             failure: None,
         };
         (exp, tr)
+    }
+
+    #[test]
+    fn online_modes_set_the_map_of_the_online_policy() {
+        let exp = Experiment::get("room").unwrap();
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+        let setup = Setup {
+            config: Config::load(&models.join("room.toml")).unwrap(),
+            info: euler_info(&exp),
+            fmu: None,
+            units: Units::default(),
+            exp,
+        };
+        let args = Args {
+            out: PathBuf::from("unused"),
+            seeds: 1,
+            experiments: vec![],
+            modes: vec![],
+            horizon: None,
+            plants: Plants::Euler,
+            models,
+            within: 0.05,
+        };
+        let map = |mode| plan(&setup, mode, &args).unwrap().vqc.action_map;
+        assert_eq!(map(Mode::OnlineClip), ActionMap::Clip);
+        assert_eq!(map(Mode::OnlineScale), ActionMap::Scale);
     }
 
     #[test]

@@ -44,6 +44,7 @@ enum Command {
 /// Exit codes: 0 success, 1 the run itself failed (an FMU error, a solver
 /// failure: partial results are on disk), 2 bad input (flags, files, configs).
 fn main() -> ExitCode {
+    restore_default_sigpipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Circuit(a)) => circuit::run(a),
@@ -68,5 +69,17 @@ fn main() -> ExitCode {
             }
             ExitCode::from(2)
         }
+    }
+}
+
+/// Lets a closed pipe (`qimpc-cosim circuit ... | head`) end the process
+/// quietly, as for any Unix filter, instead of a panic in `println!`: Rust
+/// ignores SIGPIPE by default.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread exists; resetting
+    // a signal's disposition to its default has no other precondition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

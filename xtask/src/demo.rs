@@ -42,14 +42,19 @@ fn stale(root: &Path) -> bool {
     })
 }
 
-/// The task; `args` go to `qimpc-cosim` after the defaults.
-pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
+/// Packages `models/<id>.fmu` when any is missing or older than its sources.
+pub fn ensure_fmus(root: &Path) -> anyhow::Result<()> {
     if stale(root) {
         eprintln!("packaging the plant FMUs into models/");
         for fmu in fmus::build(root, &root.join("models")).map_err(|e| anyhow::anyhow!(e))? {
             eprintln!("  {}", fmu.display());
         }
     }
+    Ok(())
+}
+
+/// Runs the release `qimpc-cosim` with `args` from the workspace root.
+pub fn cosim(root: &Path, args: &[&str], extra: &[String]) -> anyhow::Result<()> {
     let status = Command::new(env!("CARGO"))
         .current_dir(root)
         .args([
@@ -62,12 +67,19 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
             "qimpc-cosim",
             "--",
         ])
-        .args(["--fmu", "models/room.fmu"])
         .args(args)
+        .args(extra)
         .status()
         .context("could not start cargo run")?;
     anyhow::ensure!(status.success(), "qimpc-cosim failed with {status}");
-    let out = out_dir(root, args);
+    Ok(())
+}
+
+/// The task; `args` go to `qimpc-cosim` after the defaults.
+pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
+    ensure_fmus(root)?;
+    cosim(root, &["--fmu", "models/room.fmu"], args)?;
+    let out = out_dir(root, args, "results/room");
     eprintln!(
         "demo: plots (states.svg, controls.svg, loss.svg), trajectory.csv and summary.json in {}",
         out.display()
@@ -75,14 +87,26 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The comparison report: `qimpc-cosim report` on the packaged FMUs.
+pub fn report(root: &Path, args: &[String]) -> anyhow::Result<()> {
+    ensure_fmus(root)?;
+    cosim(root, &["report"], args)?;
+    let out = out_dir(root, args, "results/report");
+    eprintln!(
+        "report: README.md (the table), report.json and <id>.svg in {}",
+        out.display()
+    );
+    Ok(())
+}
+
 /// Where qimpc-cosim writes: `--out DIR` (or `--out=DIR`) among `args`,
-/// else `results/room` (the id of `models/room.toml`), relative to `root`.
-fn out_dir(root: &Path, args: &[String]) -> PathBuf {
+/// else `default`, relative to `root`.
+fn out_dir(root: &Path, args: &[String], default: &str) -> PathBuf {
     let given = args.iter().enumerate().find_map(|(i, a)| match a.as_str() {
         "--out" => args.get(i + 1).cloned(),
         _ => a.strip_prefix("--out=").map(str::to_string),
     });
-    root.join(given.unwrap_or_else(|| "results/room".into()))
+    root.join(given.unwrap_or_else(|| default.into()))
 }
 
 #[cfg(test)]
@@ -93,11 +117,14 @@ mod tests {
     fn out_dir_follows_the_out_flag() {
         let root = Path::new("/w");
         let args = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-        assert_eq!(out_dir(root, &[]), Path::new("/w/results/room"));
         assert_eq!(
-            out_dir(root, &args(&["--seeds", "2", "--out", "/tmp/x"])),
+            out_dir(root, &[], "results/room"),
+            Path::new("/w/results/room")
+        );
+        assert_eq!(
+            out_dir(root, &args(&["--seeds", "2", "--out", "/tmp/x"]), "d"),
             Path::new("/tmp/x")
         );
-        assert_eq!(out_dir(root, &args(&["--out=r"])), Path::new("/w/r"));
+        assert_eq!(out_dir(root, &args(&["--out=r"]), "d"), Path::new("/w/r"));
     }
 }

@@ -45,6 +45,14 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Package the FMUs if needed and run `qimpc-cosim report`: every plant
+    /// in every mode (online+clip, online+scale, receding, classical), 5
+    /// seeds, table and plots in results/report/ (about 10-20 s).
+    Report {
+        /// Extra flags for `qimpc-cosim report`, e.g. `--horizon 20`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -59,6 +67,7 @@ fn main() -> ExitCode {
         Task::Test { args } => test(&args),
         Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
         Task::Demo { args } => demo::task(&root(), &args),
+        Task::Report { args } => demo::report(&root(), &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

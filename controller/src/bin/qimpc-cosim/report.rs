@@ -665,8 +665,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     );
     let _ = writeln!(
         md,
-        "Regenerate with `cargo xtask fmus && cargo run --release -p qimpc --bin \
-         qimpc-cosim -- report` (this run: {total:.1} s). Modes: {}. Seeds 0..{} \
+        "Regenerate with `cargo xtask report` (this run: {total:.1} s). Modes: {}. Seeds 0..{} \
          (the seed draws the circuit's initial parameters; the classical mode is \
          deterministic). Settings of each experiment: `{}/<id>.toml` (horizon N as \
          shown{}). Plants: {plants_text}, at their default starts and parameters \

@@ -1,7 +1,8 @@
 //! `cargo xtask ...`: the project's tasks.
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitCode};
+use std::process::{Command, ExitCode, Stdio};
 
 use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
@@ -131,9 +132,88 @@ fn ensure_venv() -> anyhow::Result<PathBuf> {
 
 fn test(args: &[String]) -> anyhow::Result<()> {
     let python = ensure_venv()?;
-    run(Command::new(env!("CARGO"))
+    let mut child = Command::new(env!("CARGO"))
         .current_dir(root())
         .env("QIMPC_PYTHON", &python)
         .args(["test", "--workspace"])
-        .args(args))
+        .args(args)
+        .stdout(Stdio::piped())
+        .spawn()
+        .context("could not start cargo test")?;
+    // Echo cargo's output as it comes and add up its per-binary results, so
+    // the run ends on one line with the totals of every test binary.
+    let mut totals = TestTotals::default();
+    let stdout = child.stdout.take().context("cargo test has no stdout")?;
+    for line in BufReader::new(stdout).lines() {
+        let line = line.context("reading cargo test's output")?;
+        println!("{line}");
+        totals.add(&line);
+    }
+    let status = child.wait().context("waiting for cargo test")?;
+    println!("\nsummary: {}", totals.line());
+    if !status.success() {
+        bail!("cargo test --workspace failed with {status}");
+    }
+    Ok(())
+}
+
+/// Totals over the `test result:` lines of a cargo test run.
+#[derive(Debug, Default, PartialEq)]
+struct TestTotals {
+    passed: u64,
+    failed: u64,
+    ignored: u64,
+}
+
+impl TestTotals {
+    /// Adds a line like `test result: ok. 3 passed; 0 failed; 1 ignored; ...`.
+    fn add(&mut self, line: &str) {
+        let Some(rest) = line.trim().strip_prefix("test result: ") else {
+            return;
+        };
+        for part in rest.split(';') {
+            let mut words = part.split_whitespace().rev();
+            let (Some(kind), Some(n)) = (words.next(), words.next()) else {
+                continue;
+            };
+            let Ok(n) = n.parse::<u64>() else { continue };
+            match kind {
+                "passed" => self.passed += n,
+                "failed" => self.failed += n,
+                "ignored" => self.ignored += n,
+                _ => {}
+            }
+        }
+    }
+
+    /// `N passed, N failed` (`, N skipped` when some were ignored).
+    fn line(&self) -> String {
+        let mut s = format!("{} passed, {} failed", self.passed, self.failed);
+        if self.ignored > 0 {
+            s += &format!(", {} skipped", self.ignored);
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TestTotals;
+
+    #[test]
+    fn totals_add_up_cargo_result_lines() {
+        let mut t = TestTotals::default();
+        t.add("test result: ok. 3 passed; 0 failed; 1 ignored; 0 measured; 0 filtered out; finished in 0.01s");
+        t.add("test result: FAILED. 2 passed; 1 failed; 0 ignored; 0 measured; 0 filtered out");
+        t.add("running 3 tests");
+        assert_eq!(
+            t,
+            TestTotals {
+                passed: 5,
+                failed: 1,
+                ignored: 1
+            }
+        );
+        assert_eq!(t.line(), "5 passed, 1 failed, 1 skipped");
+    }
 }

@@ -2,6 +2,7 @@
 //!
 //! - [`abi`]: the C types and function signatures of `fmi2Functions.h`,
 //!   written once and shared by the export layer and the host.
+//! - [`vocab`]: `causality`, `variability`, `initial`, shared likewise.
 //! - [`desc`] (feature `host`): `modelDescription.xml`, parsed with
 //!   `fmi-schema` and a lenient fallback.
 //! - [`host`] (feature `host`): open a `.fmu`, load its library, drive
@@ -22,3 +23,4 @@ pub mod export;
 pub mod host;
 #[cfg(feature = "pack")]
 pub mod pack;
+pub mod vocab;

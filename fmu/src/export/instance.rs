@@ -265,6 +265,8 @@ impl Instance {
             (Causality::Input, _, _) => true,
             (Causality::Parameter, Variability::Tunable, _) => true,
             (Causality::Parameter, _, m) => m != Mode::StepComplete,
+            // The table admits no other causality (`check_table`).
+            _ => false,
         };
         if !allowed {
             return Err(format!(

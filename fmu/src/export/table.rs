@@ -7,50 +7,7 @@ use std::ffi::CString;
 use std::sync::Mutex;
 
 use super::Plant;
-
-/// `causality` of a plant variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Causality {
-    /// A state, shown as an output.
-    Output,
-    /// A control input.
-    Input,
-    /// A constant of the model.
-    Parameter,
-}
-
-impl Causality {
-    /// The attribute value.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Output => "output",
-            Self::Input => "input",
-            Self::Parameter => "parameter",
-        }
-    }
-}
-
-/// `variability` of a variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Variability {
-    /// Changes continuously in time (states, inputs).
-    Continuous,
-    /// Settable only before `fmi2ExitInitializationMode`.
-    Fixed,
-    /// Also settable between steps.
-    Tunable,
-}
-
-impl Variability {
-    /// The attribute value.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Continuous => "continuous",
-            Self::Fixed => "fixed",
-            Self::Tunable => "tunable",
-        }
-    }
-}
+pub use crate::vocab::{Causality, Variability};
 
 /// One row of a plant's variable table (a Real variable).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -260,16 +217,16 @@ fn check_table(id: &str, table: &[Variable]) -> Vec<String> {
     let rank = |c: Causality| match c {
         Causality::Output => 0,
         Causality::Input => 1,
-        Causality::Parameter => 2,
+        _ => 2,
     };
     for pair in table.windows(2) {
         if rank(pair[1].causality) < rank(pair[0].causality) {
             problems.push(format!(
                 "{id}: variable `{}` ({}) comes after `{}` ({}): list states, then inputs, then parameters",
                 pair[1].name,
-                pair[1].causality.as_str(),
+                pair[1].causality.name(),
                 pair[0].name,
-                pair[0].causality.as_str()
+                pair[0].causality.name()
             ));
         }
     }
@@ -279,13 +236,19 @@ fn check_table(id: &str, table: &[Variable]) -> Vec<String> {
             Causality::Output | Causality::Input if v.variability != Variability::Continuous => {
                 problems.push(format!("{id}: `{}` must be continuous", v.name));
             }
-            Causality::Parameter if v.variability == Variability::Continuous => {
+            Causality::Parameter
+                if !matches!(v.variability, Variability::Fixed | Variability::Tunable) =>
+            {
                 problems.push(format!(
                     "{id}: parameter `{}` must be fixed or tunable",
                     v.name
                 ));
             }
-            _ => {}
+            Causality::Output | Causality::Input | Causality::Parameter => {}
+            other => problems.push(format!(
+                "{id}: `{}` has causality {other}: a plant declares states (output), inputs and parameters",
+                v.name
+            )),
         }
         if v.causality == Causality::Input {
             match (v.min, v.max) {

@@ -48,7 +48,8 @@ impl Plant for Panicky {
     }
 }
 
-/// A malformed table: an input before the state, no bounds, a name clash.
+/// A malformed table: an input before the state, no bounds, a name clash,
+/// a causality a plant cannot declare.
 struct Bad;
 
 impl Plant for Bad {
@@ -61,6 +62,10 @@ impl Plant for Bad {
         },
         Variable::state("x", "1", 0.0, ""),
         Variable::parameter("x_start", "1", 0.0, Variability::Fixed, ""),
+        Variable {
+            causality: crate::vocab::Causality::Local,
+            ..Variable::parameter("aux", "1", 0.0, Variability::Fixed, "")
+        },
     ];
     const DT: f64 = 0.1;
     const STOP_TIME: f64 = 1.0;
@@ -156,6 +161,7 @@ fn a_malformed_table_is_reported_and_refuses_to_instantiate() {
     );
     assert!(all.contains("input `u` needs min <= max"), "{all}");
     assert!(all.contains("`x_start` is used twice"), "{all}");
+    assert!(all.contains("`aux` has causality local"), "{all}");
     assert!(new::<Bad>().is_null());
 }
 

@@ -16,6 +16,7 @@ use std::fmt::Write;
 
 use super::Plant;
 use super::table::{Causality, Description, Role};
+use crate::vocab::Initial;
 
 /// A unit: name, SI base-unit exponents, offset.
 type UnitDef = (&'static str, &'static [(&'static str, i32)], f64);
@@ -161,13 +162,16 @@ pub(crate) fn write<P: Plant>(d: &Description) -> (String, String) {
             vr + 1,
             esc(&v.name),
             esc(&v.description),
-            v.causality.as_str(),
-            v.variability.as_str()
+            v.causality.name(),
+            v.variability.name()
         );
-        match v.causality {
-            Causality::Output => x.push_str(" initial=\"calculated\""),
-            Causality::Parameter => x.push_str(" initial=\"exact\""),
-            Causality::Input => {}
+        let initial = match v.causality {
+            Causality::Output => Some(Initial::Calculated),
+            Causality::Parameter => Some(Initial::Exact),
+            _ => None,
+        };
+        if let Some(initial) = initial {
+            let _ = write!(x, " initial=\"{initial}\"");
         }
         x.push('>');
         let mut attrs = String::new();

@@ -28,16 +28,21 @@ mod fmus_task;
 pub const PLANTS: [&str; 5] = fmus_task::PLANTS;
 
 /// Builds the plant libraries (release, `target/fmus`) and packages them,
-/// once per test binary; returns the folder holding `<id>.fmu`. Panics with
-/// the build error.
+/// once per test binary, with the experiment TOMLs of `models/` copied
+/// beside them (as `models/` holds them after `cargo xtask fmus`); returns
+/// the folder holding `<id>.fmu` and `<id>.toml`. Panics with the build error.
 pub fn fmus() -> &'static Path {
     static DIR: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     DIR.get_or_init(|| {
         let root = workspace_root();
         let out = fmus_task::target_dir(&root).join("models");
-        fmus_task::build(&root, &out)
-            .map(|_| out)
-            .map_err(|e| e.to_string())
+        fmus_task::build(&root, &out).map_err(|e| e.to_string())?;
+        for id in PLANTS {
+            let toml = root.join("models").join(format!("{id}.toml"));
+            std::fs::copy(&toml, out.join(format!("{id}.toml")))
+                .map_err(|e| format!("copying {}: {e}", toml.display()))?;
+        }
+        Ok(out)
     })
     .as_ref()
     .unwrap_or_else(|e| panic!("building the plant FMUs failed: {e}"))

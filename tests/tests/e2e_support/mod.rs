@@ -4,29 +4,13 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::OnceLock;
 
 use qimpc_integration::workspace_root;
 
-#[path = "../../../xtask/src/fmus.rs"]
-#[allow(dead_code)]
-mod fmus;
-
-/// The five plant FMUs, built and packaged once per test process, with the
-/// experiment TOMLs of `models/` copied beside them.
+/// The five plant FMUs with their experiment TOMLs beside them, built and
+/// packaged once per test process.
 pub fn plant_dir() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let root = workspace_root();
-        let out = fmus::target_dir(&root).join("e2e-tests");
-        fmus::build(&root, &out).expect("building the plant FMUs");
-        for id in fmus::PLANTS {
-            let toml = root.join("models").join(format!("{id}.toml"));
-            std::fs::copy(&toml, out.join(format!("{id}.toml")))
-                .unwrap_or_else(|e| panic!("copying {}: {e}", toml.display()));
-        }
-        out
-    })
+    qimpc_integration::fmus()
 }
 
 /// `<plant_dir>/<id>.fmu`.
@@ -35,7 +19,7 @@ pub fn plant(id: &str) -> PathBuf {
 }
 
 /// The ids of the five plants.
-pub const PLANTS: [&str; 5] = fmus::PLANTS;
+pub const PLANTS: [&str; 5] = qimpc_integration::PLANTS;
 
 /// The `qimpc-cosim` binary that `cargo test --workspace` built beside this
 /// test executable (target/<profile>/qimpc-cosim).

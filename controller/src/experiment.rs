@@ -378,11 +378,8 @@ fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> 
             "every scale must be finite and non-zero",
         ));
     }
-    if p.shots > 0 && p.gradient == GradientMethod::Adjoint {
-        return Err(invalid(
-            format!("{prefix}.gradient"),
-            "adjoint needs exact expectation values (shots = 0); use parameter-shift with shots",
-        ));
+    if let Some(reason) = p.gradient.refuses_shots(p.shots) {
+        return Err(invalid(format!("{prefix}.gradient"), reason));
     }
     if let Init::Uniform { low, high } = p.init
         && !(low <= high)

@@ -226,11 +226,8 @@ impl VqcConfig {
                 );
             }
         }
-        if self.shots > 0 && self.gradient == Some(GradientMethod::Adjoint) {
-            return bad(
-                "gradient",
-                "adjoint needs exact expectations (shots = 0); use parameter-shift".into(),
-            );
+        if let Some(reason) = self.gradient.and_then(|g| g.refuses_shots(self.shots)) {
+            return bad("gradient", reason.into());
         }
         self.circuit_spec().validate().map_err(map_circuit_field)
     }

@@ -56,6 +56,13 @@ impl GradientMethod {
             _ => 1 + 2 * circuit.n_angles() as u64,
         }
     }
+
+    /// Why this method cannot run with `shots` samples per execution, if it
+    /// cannot: the adjoint sweep needs exact expectation values.
+    pub fn refuses_shots(self, shots: u64) -> Option<&'static str> {
+        (shots > 0 && self == GradientMethod::Adjoint)
+            .then_some("adjoint needs exact expectations (shots = 0); use parameter-shift")
+    }
 }
 
 impl Circuit {
@@ -141,15 +148,7 @@ impl Circuit {
         check_len("readouts out", m, z.len())?;
         check_len("d_params", self.n_params(), d_params.len())?;
         check_len("d_x", self.n_inputs(), d_x.len())?;
-        if shots > 0 && method == GradientMethod::Adjoint {
-            return Err(CircuitError::Invalid {
-                field: "gradient",
-                reason: "adjoint needs exact expectations (shots = 0); use parameter-shift".into(),
-            });
-        }
-        self.set_angles(ws, x, params)?;
-        self.run_angles(ws, false, method == GradientMethod::Adjoint);
-        self.readout(ws, shots, rng, z);
+        self.gradient_forward(ws, method, x, params, shots, rng, z)?;
         let mut cot = std::mem::take(&mut ws.cot);
         cot_of(z, &mut cot);
         match method {
@@ -167,6 +166,32 @@ impl Circuit {
         Ok(())
     }
 
+    /// The forward pass a gradient starts from: refuses a method that cannot
+    /// run with `shots`, runs the circuit (keeping the layer states for the
+    /// adjoint sweep) and reads the readouts into `z`.
+    #[allow(clippy::too_many_arguments)]
+    fn gradient_forward(
+        &self,
+        ws: &mut Workspace,
+        method: GradientMethod,
+        x: &[f64],
+        params: &[f64],
+        shots: u64,
+        rng: &mut ShotRng,
+        z: &mut [f64],
+    ) -> Result<(), CircuitError> {
+        if let Some(reason) = method.refuses_shots(shots) {
+            return Err(CircuitError::Invalid {
+                field: "gradient",
+                reason: reason.into(),
+            });
+        }
+        self.set_angles(ws, x, params)?;
+        self.run_angles(ws, false, method == GradientMethod::Adjoint);
+        self.readout(ws, shots, rng, z);
+        Ok(())
+    }
+
     /// Readouts and full Jacobians in the parameters and inputs. Adjoint
     /// costs one forward and one backward sweep per readout.
     pub fn jacobian(
@@ -179,16 +204,8 @@ impl Circuit {
         rng: &mut ShotRng,
     ) -> Result<Jacobian, CircuitError> {
         let m = self.n_readouts();
-        if shots > 0 && method == GradientMethod::Adjoint {
-            return Err(CircuitError::Invalid {
-                field: "gradient",
-                reason: "adjoint needs exact expectations (shots = 0); use parameter-shift".into(),
-            });
-        }
-        self.set_angles(ws, x, params)?;
-        self.run_angles(ws, false, method == GradientMethod::Adjoint);
         let mut expvals = vec![0.0; m];
-        self.readout(ws, shots, rng, &mut expvals);
+        self.gradient_forward(ws, method, x, params, shots, rng, &mut expvals)?;
         let mut d_slots = vec![vec![0.0; self.slots.len()]; m];
         match method {
             GradientMethod::Adjoint => {

@@ -62,9 +62,9 @@ fn simulate_writes_the_euler_trajectory_under_an_input_table() {
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 201, "t = 0, 0.1, ..., 20");
-    let mut t = [18.0, 20.0, 23.0];
+    assert_eq!(rows[0], [0.0, 18.0, 20.0, 23.0], "the start values");
     for k in 0..200 {
-        assert_eq!(&rows[k][1..], &t, "step {k}");
+        let t = [rows[k][1], rows[k][2], rows[k][3]];
         // The input at the start of the step, linearly interpolated.
         let time = rows[k][0];
         let p = if time <= 10.0 {
@@ -76,7 +76,6 @@ fn simulate_writes_the_euler_trajectory_under_an_input_table() {
         for i in 0..3 {
             assert!((rows[k + 1][i + 1] - next[i]).abs() < 1e-12, "step {k}");
         }
-        t = [rows[k + 1][1], rows[k + 1][2], rows[k + 1][3]];
     }
 }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Time the paper's circuit in qimpc and in PennyLane / qulacs, side by side.
 
-The circuit is the one of spec/algorithm.md section 1 as the golden files
+The circuit is the one of docs/algorithm.md section 1 as the golden files
 use it: rxyz encoding of k = min(3, n) inputs, L layers of Rot on every
 qubit, ring of CNOTs, readouts <Z_0..Z_{k-1}>. For each n it times
 

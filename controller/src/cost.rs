@@ -1,4 +1,4 @@
-//! The stage cost of `spec/plants.md`, which for all five plants is a
+//! The stage cost of `docs/plants.md`, which for all five plants is a
 //! diagonal quadratic:
 //!
 //! j(x, u, du) = sum_i q_i (x_i - x*_i)^2

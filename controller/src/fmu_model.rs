@@ -4,7 +4,7 @@
 //! once. One [`Model::step`] is: set the inputs, `fmi2DoStep(t, h)`, read
 //! the outputs. [`Model::save`]/[`Model::restore`] use
 //! `fmi2GetFMUstate`/`fmi2SetFMUstate`. [`Model::set_state`] follows the
-//! convention of `spec/plants.md`: `fmi2Reset`, `fmi2SetupExperiment` at the
+//! convention of `docs/plants.md`: `fmi2Reset`, `fmi2SetupExperiment` at the
 //! current time, the user's parameters again, the `<state>_start`
 //! parameters, then initialization.
 //!

@@ -7,7 +7,7 @@
 //! - [`model`]: the discrete-time prediction model every loop drives (one
 //!   communication step of a plant, with save/restore).
 //! - [`fmu_model`]: [`model::Model`] for any FMI 2.0 CS FMU (through `fmu::host`).
-//! - [`cost`]: the quadratic stage cost of `spec/plants.md` and its gradient.
+//! - [`cost`]: the quadratic stage cost of `docs/plants.md` and its gradient.
 //! - [`policy`]: the differentiable policy interface the loops train.
 //! - [`classical`]: the classical NMPC baseline (Gauss-Newton SQP, Clarabel).
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.

@@ -45,7 +45,7 @@ fn quadratic(target: &[f64], q: &[f64], r: &[f64], rd: &[f64], scale: &[f64]) ->
     }
 }
 
-/// The plants of spec/plants.md, explicit Euler at dt = stepSize.
+/// The plants of docs/plants.md, explicit Euler at dt = stepSize.
 fn plant(id: &str) -> Plant {
     match id {
         "tracking" => Plant {

@@ -13,7 +13,7 @@ fn cosim(args: &[&str]) -> std::process::Output {
 
 fn golden() -> String {
     format!(
-        "{}/../../shared/golden/circuits.json",
+        "{}/../tests/data/golden/circuits.json",
         env!("CARGO_MANIFEST_DIR")
     )
 }

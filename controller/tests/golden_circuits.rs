@@ -1,4 +1,4 @@
-//! Every case of ../shared/golden/circuits.json (PennyLane default.qubit)
+//! Every case of tests/data/golden/circuits.json (PennyLane default.qubit)
 //! reproduced: readouts to 1e-10, Jacobians to 1e-9, by adjoint and by
 //! parameter-shift. New cases in the file are picked up automatically.
 
@@ -9,8 +9,9 @@ use qimpc::sim::sample::ShotRng;
 use rand::SeedableRng;
 use serde::Deserialize;
 
-fn shared_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared")
+/// The project's golden data (`tests/data/golden/`).
+fn golden_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/golden")
 }
 
 #[derive(Deserialize)]
@@ -47,7 +48,7 @@ fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
 
 #[test]
 fn golden_circuits_adjoint_and_parameter_shift() {
-    let path = shared_dir().join("golden/circuits.json");
+    let path = golden_dir().join("circuits.json");
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let file: File = serde_json::from_str(&text).expect("circuits.json parses");

@@ -1,4 +1,4 @@
-//! Reproduces `../shared/golden/online.json` (PennyLane): ten control steps
+//! Reproduces `tests/data/golden/online.json` (PennyLane): ten control steps
 //! of `online` mode on each plant and action map, with the plant as an
 //! explicit-Euler closure and its sensitivity df/du by finite differences.
 //! Every recorded quantity must agree to 1e-6 (absolute).
@@ -17,7 +17,7 @@ use qimpc::vqc::{ActionMap, VqcConfig, VqcPolicy};
 use serde_json::Value;
 
 fn golden() -> Value {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/golden/online.json");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/golden/online.json");
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     serde_json::from_str(&text).unwrap()

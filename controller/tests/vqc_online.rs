@@ -1,4 +1,4 @@
-//! VqcPolicy against the first step of ../shared/golden/online.json: the
+//! VqcPolicy against the first step of tests/data/golden/online.json: the
 //! readouts z and controls u of every case (both action maps), and for the
 //! plants whose one Euler step is a line of algebra (tracking, pendulum)
 //! the recorded training gradient through the policy's VJP.
@@ -43,7 +43,7 @@ struct File {
     cases: Vec<Case>,
 }
 
-/// State order of each plant (spec/plants.md).
+/// State order of each plant (docs/plants.md).
 fn states(plant: &str) -> &'static [&'static str] {
     match plant {
         "tracking" => &["x1", "x2", "x3"],
@@ -56,7 +56,7 @@ fn states(plant: &str) -> &'static [&'static str] {
 }
 
 fn load() -> File {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/golden/online.json");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/golden/online.json");
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     serde_json::from_str(&text).expect("online.json parses")

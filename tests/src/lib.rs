@@ -88,9 +88,9 @@ pub fn workspace_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// `../shared` beside the project: the spec and the golden values.
-pub fn shared_dir() -> PathBuf {
-    workspace_root().join("..").join("shared")
+/// The golden values computed with PennyLane (`tests/data/golden/`).
+pub fn golden_dir() -> PathBuf {
+    workspace_root().join("tests").join("data").join("golden")
 }
 
 /// The Python interpreter that has fmpy: `$QIMPC_PYTHON`, else the

@@ -1,4 +1,4 @@
-//! The five experiments of `spec/plants.md` in closed form: each plant's
+//! The five experiments of `docs/plants.md` in closed form: each plant's
 //! explicit-Euler map at its default dt (one substep per control step,
 //! dt = stepSize), default start and parameters, bounds, stage cost and
 //! number of steps T = stopTime / stepSize. The vehicle runs on the straight
@@ -39,7 +39,7 @@ pub struct Experiment {
     pub f: StepFn,
 }
 
-/// The ids of the five experiments, in the order of `spec/plants.md`.
+/// The ids of the five experiments, in the order of `docs/plants.md`.
 pub const IDS: [&str; 5] = ["tracking", "room", "vehicle", "pendulum", "double_pendulum"];
 
 fn cost(target: &[f64], q: &[f64], r: &[f64], rd: &[f64], lo: &[f64], hi: &[f64]) -> QuadraticCost {

@@ -1,4 +1,4 @@
-//! The `classical` mode of `spec/algorithm.md` §5: nonlinear MPC on the same
+//! The `classical` mode of `docs/algorithm.md` §5: nonlinear MPC on the same
 //! horizon, stage cost and bounds as the QI-MPC modes, the baseline every
 //! result is compared with.
 //!
@@ -24,7 +24,7 @@
 //!
 //! [`closed_loop`] drives a plant with it for T steps and scores
 //! J_cl = sum_{k<T} j(x_{k+1}, u_k, u_k - u_{k-1}) with u_{-1} = 0.
-//! [`experiments`] holds the five plants of `spec/plants.md` in closed form
+//! [`experiments`] holds the five plants of `docs/plants.md` in closed form
 //! (explicit Euler), for tests, benchmarks and the report.
 //!
 //! ```

@@ -20,21 +20,21 @@ the case records.
 Examples:
   qimpc-cosim circuit --qubits 2 --encoding hadamard-ry --x 1,0 --readout 0 --draw
   qimpc-cosim circuit --qubits 10 --x 0.3,-0.2,0.7 --readout 0,1,2
-  qimpc-cosim circuit --case ../shared/golden/circuits.json --id n4_L2_rxyz_ring
+  qimpc-cosim circuit --case tests/data/golden/circuits.json --id n4_L2_rxyz_ring
   qimpc-cosim circuit --qubits 4 --x 0.1 --gradient parameter-shift --epsilon 0.05 --delta 0.05";
 
 /// Flags of `circuit`.
 ///
-/// Evaluates the circuit of algorithm.md section 1 at the normalised input
+/// Evaluates the circuit of docs/algorithm.md section 1 at the normalised input
 /// x and the parameters, and prints the readouts <Z_w> and the Jacobians
 /// d<Z_w>/dparams_j and d<Z_w>/dx_i as JSON. The circuit comes from flags or
-/// from a JSON case in the format of ../shared/golden/circuits.json (then
+/// from a JSON case in the format of tests/data/golden/circuits.json (then
 /// the case's x and params are used unless given, and the output also
 /// reports the largest difference from the case's recorded values).
 ///
 /// Examples:
 ///   qimpc-cosim circuit --qubits 2 --encoding hadamard-ry --x 1,0 --readout 0 --draw
-///   qimpc-cosim circuit --case ../shared/golden/circuits.json --id n4_L2_rxyz_ring
+///   qimpc-cosim circuit --case tests/data/golden/circuits.json --id n4_L2_rxyz_ring
 #[derive(Debug, clap::Args)]
 #[command(after_help = AFTER_HELP)]
 pub struct Args {

@@ -65,7 +65,7 @@ pub struct Args {
     pub horizon: Option<u64>,
     /// Plants: `fmu` (the plant FMUs `<models>/<id>.fmu`, as `cargo xtask
     /// fmus` writes them) or `euler` (the closed-form explicit-Euler maps of
-    /// spec/plants.md, no FMU needed).
+    /// docs/plants.md, no FMU needed).
     #[arg(long, value_enum, default_value = "fmu")]
     pub plants: Plants,
     /// Folder of the experiment configs `<id>.toml` and (with `--plants
@@ -89,7 +89,7 @@ pub enum Plants {
 
 /// One experiment: the spec's plant data, its config and its plant.
 struct Setup {
-    /// The plant as spec/plants.md gives it (names, bounds, cost, x_0).
+    /// The plant as docs/plants.md gives it (names, bounds, cost, x_0).
     exp: Experiment,
     /// `models/<id>.toml`: the policy, optimisers and horizons of the modes.
     config: Config,
@@ -353,10 +353,10 @@ fn plan(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<Plan> {
     let id = &setup.exp.id;
     let plan = Plan::new(cfg, setup.info.clone())
         .with_context(|| format!("{}/{id}.toml", args.models.display()))?;
-    // Every mode is scored on the cost of spec/plants.md.
+    // Every mode is scored on the cost of docs/plants.md.
     if plan.resolved.cost != setup.exp.cost {
         anyhow::bail!(
-            "{}/{id}.toml: its stage cost {:?} is not the one of spec/plants.md {:?}",
+            "{}/{id}.toml: its stage cost {:?} is not the one of docs/plants.md {:?}",
             args.models.display(),
             plan.resolved.cost,
             setup.exp.cost
@@ -364,7 +364,7 @@ fn plan(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<Plan> {
     }
     if plan.problem.steps != setup.exp.steps {
         anyhow::bail!(
-            "{id}: {} control steps, spec/plants.md has {}",
+            "{id}: {} control steps, docs/plants.md has {}",
             plan.problem.steps,
             setup.exp.steps
         );
@@ -642,7 +642,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "the plant FMUs {}/<id>.fmu (plant and prediction model: two instances)",
             args.models.display()
         ),
-        Plants::Euler => "the closed-form explicit-Euler maps of spec/plants.md".to_string(),
+        Plants::Euler => "the closed-form explicit-Euler maps of docs/plants.md".to_string(),
     };
     let mode_names: Vec<&'static str> = modes.iter().map(|m| m.name()).collect();
     let json = ReportJson {

@@ -71,6 +71,39 @@ fn draws_the_pendulum_circuit() {
     );
 }
 
+/// The README's room circuit (models/room.toml [policy]: 6 qubits, 4
+/// layers, readouts 0..2) at the room's x0, wrapped at 100 columns exactly as
+/// PennyLane 0.45.1 draws it (tests/data/qml_draw/room_100.txt, trailing
+/// spaces aside).
+#[test]
+fn draws_the_room_circuit_wrapped_as_qml_draw() {
+    let out = cosim(&[
+        "--qubits",
+        "6",
+        "--layers",
+        "4",
+        "--readout",
+        "0,1,2",
+        "--x=-0.8,-0.4,0.2",
+        "--draw",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let path = format!(
+        "{}/../tests/data/qml_draw/room_100.txt",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let pennylane: String = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {path}: {e}"))
+        .lines()
+        .map(|l| l.trim_end().to_string() + "\n")
+        .collect();
+    assert_eq!(String::from_utf8(out.stdout).unwrap(), pennylane);
+}
+
 #[test]
 fn bad_input_is_an_error_with_exit_code_2() {
     for args in [

@@ -117,11 +117,21 @@ pub fn model_description_of(library: &Path) -> Result<String, PackError> {
 /// The value of attribute `name` on the first element `element` of `xml`
 /// (enough for the XML this crate writes).
 pub fn attribute(xml: &str, element: &str, name: &str) -> Option<String> {
-    let start = xml.find(&format!("<{element} "))?;
+    let open = format!("<{element}");
+    let start = xml.match_indices(&open).map(|(i, _)| i).find(|&i| {
+        xml[i + open.len()..]
+            .chars()
+            .next()
+            .is_some_and(char::is_whitespace)
+    })?;
     let end = start + xml[start..].find('>')?;
     let tag = &xml[start..end];
-    let key = format!(" {name}=\"");
-    let at = tag.find(&key)? + key.len();
+    let key = format!("{name}=\"");
+    let at = tag
+        .match_indices(&key)
+        .map(|(i, _)| i)
+        .find(|&i| tag[..i].ends_with(char::is_whitespace))?
+        + key.len();
     let len = tag[at..].find('"')?;
     Some(tag[at..at + len].to_string())
 }
@@ -129,15 +139,36 @@ pub fn attribute(xml: &str, element: &str, name: &str) -> Option<String> {
 /// Packages `library` as `out_dir/<modelIdentifier>.fmu` and returns the
 /// archive's path. Checks that all 34 entry points are exported.
 pub fn package(library: &Path, out_dir: &Path) -> Result<PathBuf, PackError> {
-    let missing = missing_entry_points(library)?;
-    if let Some(symbol) = missing.first() {
-        return Err(PackError::MissingSymbol {
+    check_entry_points(library)?;
+    let xml = model_description_of(library)?;
+    package_with_description(library, &xml, out_dir)
+}
+
+fn check_entry_points(library: &Path) -> Result<(), PackError> {
+    match missing_entry_points(library)?.first() {
+        Some(symbol) => Err(PackError::MissingSymbol {
             path: library.to_path_buf(),
             symbol: symbol.to_string(),
-        });
+        }),
+        None => Ok(()),
     }
-    let xml = model_description_of(library)?;
-    let id = attribute(&xml, "CoSimulation", "modelIdentifier").ok_or_else(|| {
+}
+
+/// Packages a library that carries no description of its own (an FMU not
+/// built with [`export_fmu!`](crate::export_fmu), e.g. written in C) with
+/// the `modelDescription.xml` text `xml`, as
+/// `out_dir/<modelIdentifier>.fmu`. Checks the 34 entry points likewise.
+pub fn package_foreign(library: &Path, xml: &str, out_dir: &Path) -> Result<PathBuf, PackError> {
+    check_entry_points(library)?;
+    package_with_description(library, xml, out_dir)
+}
+
+fn package_with_description(
+    library: &Path,
+    xml: &str,
+    out_dir: &Path,
+) -> Result<PathBuf, PackError> {
+    let id = attribute(xml, "CoSimulation", "modelIdentifier").ok_or_else(|| {
         PackError::Description {
             path: library.to_path_buf(),
             reason: "no CoSimulation modelIdentifier".into(),
@@ -196,6 +227,11 @@ mod tests {
             Some("room")
         );
         assert_eq!(attribute(xml, "CoSimulation", "c"), None);
+        let xml = "<a><CoSimulationX modelIdentifier=\"no\"/><CoSimulation\n  xmodelIdentifier=\"no\"\n  modelIdentifier=\"tank\"/></a>";
+        assert_eq!(
+            attribute(xml, "CoSimulation", "modelIdentifier").as_deref(),
+            Some("tank")
+        );
         assert_eq!(attribute(xml, "Missing", "x"), None);
     }
 

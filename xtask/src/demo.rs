@@ -53,8 +53,25 @@ pub fn ensure_fmus(root: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs the release `qimpc-cosim` with `args` from the workspace root.
+/// The release build of `qimpc-cosim`, with cargo's progress shown (the
+/// first build takes minutes; `cargo run --quiet` alone would be silent).
+fn build_command(root: &Path) -> Command {
+    let mut cmd = Command::new(env!("CARGO"));
+    cmd.current_dir(root)
+        .args(["build", "--release", "-p", "qimpc", "--bin", "qimpc-cosim"]);
+    cmd
+}
+
+/// Builds (showing progress), then runs the release `qimpc-cosim` with
+/// `args` from the workspace root.
 pub fn cosim(root: &Path, args: &[&str], extra: &[String]) -> anyhow::Result<()> {
+    let status = build_command(root)
+        .status()
+        .context("could not start cargo build")?;
+    anyhow::ensure!(
+        status.success(),
+        "building qimpc-cosim failed with {status}"
+    );
     let status = Command::new(env!("CARGO"))
         .current_dir(root)
         .args([
@@ -112,6 +129,17 @@ fn out_dir(root: &Path, args: &[String], default: &str) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_build_shows_cargo_progress() {
+        let cmd = build_command(Path::new("/w"));
+        let args: Vec<_> = cmd.get_args().map(|a| a.to_string_lossy()).collect();
+        assert_eq!(args[..2], ["build", "--release"]);
+        assert!(
+            !args.iter().any(|a| a == "--quiet" || a == "-q"),
+            "{args:?}"
+        );
+    }
 
     #[test]
     fn out_dir_follows_the_out_flag() {

@@ -8,7 +8,9 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
 mod demo;
+mod example_fmu;
 mod fmus;
+mod install;
 
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]
@@ -20,6 +22,8 @@ Examples:
   cargo xtask demo                  # FMUs if needed, then the room experiment
   cargo xtask demo --seeds 2 --mode online
   cargo xtask fmus                  # models/<id>.fmu for the five plants
+  cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
+  cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv with fmpy)
   cargo xtask test -p qimpc         # part of it"
 )]
@@ -54,6 +58,16 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Install the `qimpc-cosim` binary with `cargo install --path controller`
+    /// (into ~/.cargo/bin unless told otherwise) and say where it went.
+    Install {
+        /// Install into DIR/bin instead (cargo install --root).
+        #[arg(long, value_name = "DIR")]
+        root: Option<PathBuf>,
+    },
+    /// Compile the hand-written C FMU of examples/tank/ with `cc` and
+    /// package it as models/tank.fmu (a foreign FMU to try qimpc-cosim on).
+    ExampleFmu,
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -69,6 +83,8 @@ fn main() -> ExitCode {
         Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
         Task::Demo { args } => demo::task(&root(), &args),
         Task::Report { args } => demo::report(&root(), &args),
+        Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
+        Task::ExampleFmu => example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e)),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

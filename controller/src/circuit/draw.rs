@@ -5,9 +5,11 @@
 //! 1: ──H──RY(0.00)──Rot(0.40,0.50,0.60)─╰X──Rot(1.00,1.10,1.20)─╰X─┤
 //! ```
 //! Gates go into the leftmost column free on every wire they span; each
-//! column is padded with `─` to its widest label.
+//! column is padded with `─` to its widest label. Long circuits wrap into
+//! blocks of at most [`Circuit::DRAW_MAX_LENGTH`] (100) columns, as
+//! `qml.draw`'s `max_length` does.
 
-use super::{Axis, Circuit, Gate, Op, Slot};
+use super::{Axis, Circuit, Encoding, Entangler, Gate, Op, Slot};
 use crate::sim::kernels::EntanglerPerm;
 
 enum Item {
@@ -81,8 +83,14 @@ fn items(c: &Circuit, angles: &[f64], decimals: Option<usize>) -> Vec<Item> {
     out
 }
 
-/// The drawing of `c` with its angles.
+/// The drawing of `c` with its angles, wrapped at
+/// [`Circuit::DRAW_MAX_LENGTH`] columns.
 pub(super) fn draw(c: &Circuit, angles: &[f64], decimals: Option<usize>) -> String {
+    draw_at(c, angles, decimals, Circuit::DRAW_MAX_LENGTH)
+}
+
+/// The drawing wrapped at `max_length` columns (`qml.draw(max_length=...)`).
+fn draw_at(c: &Circuit, angles: &[f64], decimals: Option<usize>, max_length: usize) -> String {
     let n = c.n_qubits();
     // columns[col][wire] = the text of that cell (without padding)
     let mut columns: Vec<Vec<String>> = Vec::new();
@@ -125,47 +133,226 @@ pub(super) fn draw(c: &Circuit, angles: &[f64], decimals: Option<usize>) -> Stri
             *f = col + 1;
         }
     }
-    // As PennyLane's tape_text: "w: " labels padded to one width; a column
-    // is "─" + its cell padded with '─' to the widest, where a cell is "─"
-    // + a gate label, or a bracket (╭ ├ │ ╰) + symbol for a CNOT; then "─┤"
-    // and the measurement.
-    let labels: Vec<String> = (0..n).map(|w| format!("{w}: ")).collect();
-    let label_w = labels.iter().map(|l| l.len()).max().unwrap_or(0);
-    let mut lines: Vec<String> = labels.iter().map(|l| format!("{l:<label_w$}")).collect();
-    for col in &columns {
-        let width = col.iter().map(|s| s.chars().count()).max().unwrap_or(0);
-        for (line, cell) in lines.iter_mut().zip(col) {
-            line.push('─');
+    render(n, &columns, &c.spec().readout_qubits, max_length)
+}
+
+/// The text of the drawing, laid out and wrapped as PennyLane's
+/// `tape_text` (the text of `qml.draw`) does.
+///
+/// Lines start with the wire label `"w: "`, right-justified to the widest.
+/// Each layer (column) adds its filler (`─`) and its cells padded with the
+/// filler to the widest; `─┤` closes the operations; the readouts form one
+/// last layer with filler `' '` and cells `" <Z>"`. A layer that would take
+/// a line past `max_length - 4` characters (past `max_length` for the last
+/// layer) first ends the block: its lines get `" ···"`, an empty line
+/// follows, and the next block's lines start `"w: ··· "`. Trailing spaces
+/// are dropped (PennyLane pads the wires it does not read out).
+fn render(n: usize, columns: &[Vec<String>], readouts: &[usize], max_length: usize) -> String {
+    const SUFFIX: &str = " ···";
+    let labels = |prefix: &str| -> Vec<String> {
+        let l: Vec<String> = (0..n).map(|w| format!("{w}: {prefix}")).collect();
+        let width = l.iter().map(|s| s.chars().count()).max().unwrap_or(0);
+        l.iter().map(|s| format!("{s:>width$}")).collect()
+    };
+    let mut layers: Vec<(Vec<String>, char)> = columns.iter().map(|c| (c.clone(), '─')).collect();
+    if !readouts.is_empty() {
+        let cells = (0..n).map(|w| if readouts.contains(&w) { " <Z>" } else { " " }.to_string());
+        layers.push((cells.collect(), ' '));
+    }
+    let mut text = String::new();
+    let mut totals = labels("");
+    for (i, (cells, filler)) in layers.iter().enumerate() {
+        let width = cells.iter().map(|s| s.chars().count()).max().unwrap_or(0);
+        let cur_max = if i + 1 < layers.len() {
+            max_length.saturating_sub(SUFFIX.chars().count())
+        } else {
+            max_length
+        };
+        let used = totals.first().map_or(0, |t| t.chars().count());
+        if used + width + 1 > cur_max {
+            for line in &totals {
+                text.push_str(line);
+                text.push_str(SUFFIX);
+                text.push('\n');
+            }
+            text.push('\n');
+            totals = labels("··· ");
+        }
+        for (line, cell) in totals.iter_mut().zip(cells) {
+            line.push(*filler);
             line.push_str(cell);
-            line.extend(std::iter::repeat_n('─', width - cell.chars().count()));
+            line.extend(std::iter::repeat_n(*filler, width - cell.chars().count()));
+        }
+        if i + 1 == columns.len() {
+            for line in &mut totals {
+                line.push_str("─┤");
+            }
         }
     }
-    let readouts = &c.spec().readout_qubits;
-    let mut text = String::new();
-    for (w, line) in lines.iter().enumerate() {
-        text.push_str(line);
-        text.push_str("─┤");
-        if readouts.contains(&w) {
-            text.push_str("  <Z>");
-        }
+    for line in &totals {
+        text.push_str(line.trim_end_matches(' '));
         text.push('\n');
     }
     text
+}
+
+impl Circuit {
+    /// The width at which [`Circuit::draw`] wraps a drawing into blocks:
+    /// PennyLane's default `max_length` of `qml.draw`.
+    pub const DRAW_MAX_LENGTH: usize = 100;
+
+    /// The lines that go above a saved drawing (`circuit.txt`): what it
+    /// shows. `seed` is the run's seed; `trained` says whether the Rot
+    /// angles are the parameters after training (else the initial ones).
+    pub fn caption(&self, seed: u64, trained: bool) -> String {
+        let s = self.spec();
+        let readouts: Vec<String> = s.readout_qubits.iter().map(|w| w.to_string()).collect();
+        let params = if trained {
+            "the parameters after training"
+        } else {
+            "the initial parameters (the run did not train)"
+        };
+        format!(
+            "# The policy circuit of seed {seed} in qml.draw's layout (wrapped at {max} columns):\n\
+             # {n} qubits, {l} layers, {enc} encoding{re}, {ent} entangler, <Z> read out on qubit(s) {ro}.\n\
+             # Encoding angles: the normalised initial state x0; Rot angles: {params}.\n\n",
+            max = Self::DRAW_MAX_LENGTH,
+            n = s.n_qubits,
+            l = s.layers,
+            enc = match s.encoding {
+                Encoding::Rxyz => "rxyz",
+                Encoding::HadamardRy => "hadamard-ry",
+                Encoding::Ry => "ry",
+            },
+            re = if s.reupload { " (re-uploaded)" } else { "" },
+            ent = match s.entangler {
+                Entangler::Ring => "ring",
+                Entangler::Chain => "chain",
+                Entangler::None => "no",
+            },
+            ro = readouts.join(", "),
+        )
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use crate::circuit::{Circuit, CircuitSpec, Encoding, Entangler};
 
+    /// The rxyz + ring circuit of `tests/data/qml_draw/draw.py`, parameters
+    /// 0.1 (j + 1), drawn with 2 decimals wrapped at `max_length`.
+    fn drawn(n: usize, layers: usize, x: &[f64], readouts: &[usize], max_length: usize) -> String {
+        let spec = CircuitSpec {
+            n_qubits: n,
+            layers,
+            encoding: Encoding::Rxyz,
+            entangler: Entangler::Ring,
+            reupload: false,
+            n_inputs: x.len(),
+            readout_qubits: readouts.to_vec(),
+        };
+        let c = Circuit::new(&spec).unwrap();
+        let p: Vec<f64> = (0..3 * n * layers).map(|j| 0.1 * (j + 1) as f64).collect();
+        let mut angles = vec![0.0; c.slots.len()];
+        c.fill_angles(&mut angles, x, &p).unwrap();
+        super::draw_at(&c, &angles, Some(2), max_length)
+    }
+
+    /// A drawing printed by PennyLane 0.45.1 (`tests/data/qml_draw/draw.py`),
+    /// without the trailing spaces it pads unread wires with.
+    fn pennylane(text: &str) -> String {
+        text.lines()
+            .map(|l| l.trim_end_matches(' ').to_string() + "\n")
+            .collect()
+    }
+
+    #[test]
+    fn wraps_long_circuits_as_qml_draw_does() {
+        let room = [-0.8, -0.4, 0.2];
+        let cases = [
+            (
+                drawn(6, 4, &room, &[0, 1, 2], 100),
+                include_str!("../../../tests/data/qml_draw/room_100.txt"),
+            ),
+            (
+                drawn(6, 4, &room, &[0, 1, 2], 40),
+                include_str!("../../../tests/data/qml_draw/room_40.txt"),
+            ),
+            (
+                drawn(10, 1, &[0.3, -0.2], &[0, 1], 100),
+                include_str!("../../../tests/data/qml_draw/tracking_100.txt"),
+            ),
+            (
+                drawn(10, 1, &[0.3, -0.2], &[0, 1], 40),
+                include_str!("../../../tests/data/qml_draw/tracking_40.txt"),
+            ),
+            (
+                drawn(11, 1, &[0.1], &[0], 100),
+                include_str!("../../../tests/data/qml_draw/n11_100.txt"),
+            ),
+            (
+                drawn(11, 1, &[0.1], &[0], 40),
+                include_str!("../../../tests/data/qml_draw/n11_40.txt"),
+            ),
+        ];
+        for (i, (ours, theirs)) in cases.iter().enumerate() {
+            assert_eq!(*ours, pennylane(theirs), "case {i}:\n{ours}");
+        }
+    }
+
+    #[test]
+    fn the_default_drawing_fits_in_100_columns() {
+        let spec = CircuitSpec {
+            n_qubits: 6,
+            layers: 4,
+            encoding: Encoding::Rxyz,
+            entangler: Entangler::Ring,
+            reupload: false,
+            n_inputs: 3,
+            readout_qubits: vec![0, 1, 2],
+        };
+        let c = Circuit::new(&spec).unwrap();
+        let p = vec![-1.234; 72];
+        let text = c.draw(&[-0.8, -0.4, 0.2], &p, Some(2)).unwrap();
+        assert_eq!(text.matches("\n\n").count(), 2, "three blocks:\n{text}");
+        for line in text.lines() {
+            assert!(
+                line.chars().count() <= 100,
+                "{} columns: {line}",
+                line.chars().count()
+            );
+        }
+        let caption = c.caption(3, true);
+        assert!(
+            caption.starts_with("# The policy circuit of seed 3"),
+            "{caption}"
+        );
+        for part in [
+            "6 qubits, 4 layers, rxyz encoding, ring entangler",
+            "qubit(s) 0, 1, 2",
+            "after training",
+            "100 columns",
+        ] {
+            assert!(caption.contains(part), "{part}: {caption}");
+        }
+        assert!(c.caption(0, false).contains("initial parameters"));
+        assert!(caption.ends_with("\n\n"));
+    }
+
     #[test]
     fn matches_pennylane_qml_draw() {
         // Printed by PennyLane 0.45.1 qml.draw for the same circuit
-        // (H + RY encoding of x = (1, 0), L = 2, ring on 3 qubits), with
-        // its trailing spaces after the unmeasured wire removed.
+        // (H + RY encoding of x = (1, 0), L = 2, ring on 3 qubits): 100
+        // columns, so the readouts wrap into a second block. The trailing
+        // spaces PennyLane pads the unread wire 2 with are removed.
         let expected = "\
-0: ──H────────────────────RY(1.00)──Rot(0.10,0.20,0.30)─╭●────╭X──Rot(1.00,1.10,1.20)─╭●────╭X─┤  <Z>
-1: ──H────────────────────RY(0.00)──Rot(0.40,0.50,0.60)─╰X─╭●─│───Rot(1.30,1.40,1.50)─╰X─╭●─│──┤  <Z>
-2: ──Rot(0.70,0.80,0.90)───────────────────────────────────╰X─╰●──Rot(1.60,1.70,1.80)────╰X─╰●─┤
+0: ──H────────────────────RY(1.00)──Rot(0.10,0.20,0.30)─╭●────╭X──Rot(1.00,1.10,1.20)─╭●────╭X─┤ ···
+1: ──H────────────────────RY(0.00)──Rot(0.40,0.50,0.60)─╰X─╭●─│───Rot(1.30,1.40,1.50)─╰X─╭●─│──┤ ···
+2: ──Rot(0.70,0.80,0.90)───────────────────────────────────╰X─╰●──Rot(1.60,1.70,1.80)────╰X─╰●─┤ ···
+
+0: ···   <Z>
+1: ···   <Z>
+2: ···
 ";
         let spec = CircuitSpec {
             n_qubits: 3,

@@ -591,7 +591,9 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
             &r.outcome.x0
         };
         let policy = plan.policy(r.seed).ok()?;
-        policy.draw(x, &theta, Some(2)).ok()
+        let trained = !r.outcome.theta.is_empty();
+        let caption = policy.circuit().caption(r.seed, trained);
+        Some(caption + &policy.draw(x, &theta, Some(2)).ok()?)
     });
     let circuit = if plan.experiment.mode == Mode::Classical {
         None

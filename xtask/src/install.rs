@@ -1,0 +1,107 @@
+//! `cargo xtask install`: `cargo install --path controller --locked`, then
+//! says where `qimpc-cosim` went and whether that folder is on `PATH`.
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::Context;
+
+/// The folder `cargo install` puts binaries in: `--root DIR`, else
+/// `$CARGO_INSTALL_ROOT`, else `$CARGO_HOME`, else `~/.cargo` (then `bin/`).
+pub fn bin_dir(
+    root_flag: Option<&Path>,
+    install_root: Option<OsString>,
+    cargo_home: Option<OsString>,
+    home: Option<OsString>,
+) -> Option<PathBuf> {
+    let base = match (root_flag, install_root, cargo_home, home) {
+        (Some(r), ..) => r.to_path_buf(),
+        (None, Some(r), ..) => r.into(),
+        (None, None, Some(h), _) => h.into(),
+        (None, None, None, Some(h)) => PathBuf::from(h).join(".cargo"),
+        (None, None, None, None) => return None,
+    };
+    Some(base.join("bin"))
+}
+
+/// Whether `dir` is one of the folders of `path` (a `PATH` value).
+pub fn on_path(dir: &Path, path: Option<OsString>) -> bool {
+    path.is_some_and(|p| std::env::split_paths(&p).any(|d| d == dir))
+}
+
+/// The task; `root` is `--root DIR` when given.
+pub fn task(workspace: &Path, root: Option<&Path>) -> anyhow::Result<()> {
+    // Relative to where the user is, not to the workspace cargo runs in.
+    let root = root
+        .map(std::path::absolute)
+        .transpose()
+        .context("--root")?;
+    let root = root.as_deref();
+    let mut cmd = Command::new(env!("CARGO"));
+    cmd.current_dir(workspace)
+        .args(["install", "--locked", "--path", "controller"]);
+    if let Some(r) = root {
+        cmd.arg("--root").arg(r);
+    }
+    crate::run(&mut cmd).context("installing qimpc-cosim")?;
+    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
+    let dir = bin_dir(
+        root,
+        var("CARGO_INSTALL_ROOT"),
+        var("CARGO_HOME"),
+        var("HOME"),
+    )
+    .context("cannot tell where cargo installed qimpc-cosim (no HOME)")?;
+    let exe = dir.join(format!("qimpc-cosim{}", std::env::consts::EXE_SUFFIX));
+    anyhow::ensure!(
+        exe.is_file(),
+        "cargo install succeeded but {} is not there",
+        exe.display()
+    );
+    eprintln!("install: qimpc-cosim is {}", exe.display());
+    if !on_path(&dir, var("PATH")) {
+        eprintln!(
+            "install: {} is not on PATH; add it (export PATH=\"{}:$PATH\") or run {}",
+            dir.display(),
+            dir.display(),
+            exe.display()
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bin_dir_follows_cargo_install_rules() {
+        let s = |v: &str| Some(OsString::from(v));
+        assert_eq!(
+            bin_dir(Some(Path::new("/r")), s("/i"), s("/c"), s("/h")),
+            Some(PathBuf::from("/r/bin"))
+        );
+        assert_eq!(
+            bin_dir(None, s("/i"), s("/c"), s("/h")),
+            Some(PathBuf::from("/i/bin"))
+        );
+        assert_eq!(
+            bin_dir(None, None, s("/c"), s("/h")),
+            Some(PathBuf::from("/c/bin"))
+        );
+        assert_eq!(
+            bin_dir(None, None, None, s("/h")),
+            Some(PathBuf::from("/h/.cargo/bin"))
+        );
+        assert_eq!(bin_dir(None, None, None, None), None);
+    }
+
+    #[test]
+    fn on_path_compares_whole_folders() {
+        let path = Some(OsString::from("/usr/bin:/h/.cargo/bin"));
+        assert!(on_path(Path::new("/h/.cargo/bin"), path.clone()));
+        assert!(!on_path(Path::new("/h/.cargo"), path));
+        assert!(!on_path(Path::new("/h/.cargo/bin"), None));
+    }
+}

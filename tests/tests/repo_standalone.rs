@@ -136,6 +136,49 @@ fn every_relative_markdown_link_names_a_file_that_exists() {
     assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
 }
 
+/// The README's commands name files of the repository that exist (the
+/// inputs they read; what they write, `models/*.fmu` and `results/`, and
+/// the venvs the READMEs say how to make, aside).
+#[test]
+fn the_readme_commands_name_files_that_exist() {
+    let root = workspace_root();
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let mut in_code = false;
+    let mut checked = Vec::new();
+    let mut missing = Vec::new();
+    for line in readme.lines() {
+        if line.starts_with("```") {
+            in_code = !in_code;
+            continue;
+        }
+        if !in_code {
+            continue;
+        }
+        let command = line.split('#').next().unwrap_or_default();
+        for word in command.split_whitespace() {
+            let word = word.rsplit('=').next().unwrap_or(word);
+            if ["examples/", "tests/data/", "docs/", "bench/"]
+                .iter()
+                .any(|p| word.starts_with(p))
+                && !word.contains("/.venv/")
+            {
+                checked.push(word.to_string());
+                if !root.join(word).exists() {
+                    missing.push(word.to_string());
+                }
+            }
+        }
+    }
+    assert!(
+        checked.iter().any(|w| w.starts_with("examples/")),
+        "no example file found in the README's commands: {checked:?}"
+    );
+    assert!(
+        missing.is_empty(),
+        "README commands name missing files: {missing:?}"
+    );
+}
+
 #[test]
 fn link_targets_are_read_from_markdown() {
     let text = "see [a](docs/a.md) and [b](../b.md#x)\n[web](https://x.org)";

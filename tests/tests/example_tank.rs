@@ -6,6 +6,8 @@
 
 mod e2e_support;
 
+// The build-and-package step of `cargo xtask example-fmu`, shared verbatim.
+#[allow(dead_code)] // `task` serves only the xtask binary
 #[path = "../../xtask/src/example_fmu.rs"]
 mod example_fmu;
 

@@ -115,7 +115,8 @@ pub fn model_description_of(library: &Path) -> Result<String, PackError> {
 }
 
 /// The value of attribute `name` on the first element `element` of `xml`
-/// (enough for the XML this crate writes).
+/// (enough for the XML this crate writes and for hand-written descriptions:
+/// attributes separated by any whitespace; no entities, no single quotes).
 pub fn attribute(xml: &str, element: &str, name: &str) -> Option<String> {
     let open = format!("<{element}");
     let start = xml.match_indices(&open).map(|(i, _)| i).find(|&i| {

@@ -76,4 +76,12 @@ fn the_readme_example_controls_the_tank_to_its_target() {
     let last = *x.last().unwrap();
     assert!((last - 2.0).abs() < 0.05, "the tank ends at x = {last}");
     assert!(u.iter().all(|&u| (0.0..=2.0).contains(&u)), "{u:?}");
+    // circuit.txt says what it draws above the drawing.
+    let circuit = std::fs::read_to_string(results.join("circuit.txt")).unwrap();
+    assert!(
+        circuit.starts_with("# The policy circuit of seed 0")
+            && circuit.contains("the parameters after training")
+            && circuit.contains("\n0: ──"),
+        "{circuit}"
+    );
 }

@@ -52,9 +52,10 @@ fn lines_with(text: &str, needle: &str) -> Vec<usize> {
 
 #[test]
 fn no_file_points_at_the_shared_folder_outside_the_repository() {
-    // Spelled in two parts so that this file does not match itself.
+    // Spelled in parts so that this file does not match itself (nor
+    // the hook's `git grep` for the folder, whose dots match any character).
     let needles = [
-        concat!("..", "/shared"),
+        concat!("..", "/", "shared"),
         concat!("shared", "/golden"),
         concat!("shared", "/spec"),
         concat!("shared", "/seed"),

@@ -154,10 +154,12 @@ fn render(n: usize, columns: &[Vec<String>], readouts: &[usize], max_length: usi
         let width = l.iter().map(|s| s.chars().count()).max().unwrap_or(0);
         l.iter().map(|s| format!("{s:>width$}")).collect()
     };
-    let mut layers: Vec<(Vec<String>, char)> = columns.iter().map(|c| (c.clone(), '─')).collect();
+    let readout_cells: Vec<String> = (0..n)
+        .map(|w| if readouts.contains(&w) { " <Z>" } else { " " }.to_string())
+        .collect();
+    let mut layers: Vec<(&[String], char)> = columns.iter().map(|c| (&c[..], '─')).collect();
     if !readouts.is_empty() {
-        let cells = (0..n).map(|w| if readouts.contains(&w) { " <Z>" } else { " " }.to_string());
-        layers.push((cells.collect(), ' '));
+        layers.push((&readout_cells, ' '));
     }
     let mut text = String::new();
     let mut totals = labels("");
@@ -178,7 +180,7 @@ fn render(n: usize, columns: &[Vec<String>], readouts: &[usize], max_length: usi
             text.push('\n');
             totals = labels("··· ");
         }
-        for (line, cell) in totals.iter_mut().zip(cells) {
+        for (line, cell) in totals.iter_mut().zip(cells.iter()) {
             line.push(*filler);
             line.push_str(cell);
             line.extend(std::iter::repeat_n(*filler, width - cell.chars().count()));

@@ -102,7 +102,8 @@ struct Flags {
     /// Seed of the shot generator.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Print the circuit as text (PennyLane qml.draw style) instead of JSON.
+    /// Print the circuit as text instead of JSON, laid out as PennyLane's
+    /// qml.draw does and wrapped like it at 100 columns.
     #[arg(long)]
     draw: bool,
     /// Decimals of the angles in the drawing.

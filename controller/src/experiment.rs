@@ -27,6 +27,7 @@ pub use crate::circuit::{Encoding, Entangler, GradientMethod};
 use crate::cost::QuadraticCost;
 use crate::mpc::{OnlineSettings, RecedingSettings};
 use crate::optim::OptimizerConfig;
+use crate::run::limits::Limits;
 use crate::sensitivity::Differences;
 pub use crate::vqc::ActionMap;
 
@@ -329,6 +330,9 @@ pub struct Experiment {
     /// Model sensitivities.
     #[serde(default)]
     pub sensitivity: SensitivitySettings,
+    /// Size limits of a run (raise them for a larger run).
+    #[serde(default)]
+    pub limits: Limits,
 }
 
 fn one() -> usize {
@@ -344,8 +348,8 @@ impl Default for Experiment {
 
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // rejects NaN too
 fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> {
-    if p.qubits == 0 || p.qubits > 24 {
-        return Err(invalid(format!("{prefix}.qubits"), "must be in 1..=24"));
+    if p.qubits == 0 {
+        return Err(invalid(format!("{prefix}.qubits"), "must be at least 1"));
     }
     if p.layers == 0 {
         return Err(invalid(format!("{prefix}.layers"), "must be at least 1"));
@@ -372,6 +376,12 @@ fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> 
             "needs one value per encoded state",
         ));
     }
+    if let Some(v) = p.offset.iter().find(|v| !v.is_finite()) {
+        return Err(invalid(
+            format!("{prefix}.offset"),
+            format!("{v} is not a finite number"),
+        ));
+    }
     if p.scale.iter().any(|s| *s == 0.0 || !s.is_finite()) {
         return Err(invalid(
             format!("{prefix}.scale"),
@@ -382,14 +392,72 @@ fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> 
         return Err(invalid(format!("{prefix}.gradient"), reason));
     }
     if let Init::Uniform { low, high } = p.init
-        && !(low <= high)
+        && !(low <= high && low.is_finite() && high.is_finite())
     {
         return Err(invalid(
             format!("{prefix}.init"),
-            "low must not exceed high",
+            "low must not exceed high (both finite)",
         ));
     }
+    if let Init::Ramp { step } = p.init
+        && !step.is_finite()
+    {
+        return Err(invalid(format!("{prefix}.init.step"), "must be finite"));
+    }
     Ok(())
+}
+
+/// The largest learning rate accepted: beyond it an update turns the angles
+/// into noise (and 1e308 into infinity).
+pub const MAX_LR: f64 = 1e3;
+
+/// The largest experiment TOML read (1 MiB): a config is a few hundred bytes.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// Reads at most `limit` bytes of the text file `path`; a larger file (or an
+/// endless one like `/dev/zero`) is an error naming the limit.
+pub fn read_bounded(path: &Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read as _;
+    let f = std::fs::File::open(path)?;
+    let mut bytes = Vec::new();
+    f.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(std::io::Error::other(format!(
+            "larger than {limit} bytes: not an experiment config"
+        )));
+    }
+    String::from_utf8(bytes).map_err(|_| std::io::Error::other("not UTF-8 text"))
+}
+
+/// Whether `id` can name a results folder: 1 to 64 of `A-Z a-z 0-9 _ - .`,
+/// not starting with a dot (no `..`, no `/`, no absolute path).
+pub fn is_plain_name(id: &str) -> bool {
+    !id.is_empty()
+        && id.len() <= 64
+        && !id.starts_with('.')
+        && id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+}
+
+/// The line (1-based) of the key `path` (`["cost", "target", "T4"]`) in the
+/// TOML `text`, if it is there.
+pub fn key_line(text: &str, path: &[&str]) -> Option<usize> {
+    let doc = toml::de::DeTable::parse(text).ok()?;
+    let mut table = doc.get_ref();
+    let mut span = None;
+    for (i, key) in path.iter().enumerate() {
+        let (k, v) = table.iter().find(|(k, _)| k.get_ref().as_ref() == *key)?;
+        span = Some(k.span());
+        if i + 1 < path.len() {
+            match v.get_ref() {
+                toml::de::DeValue::Table(t) => table = t,
+                _ => return None,
+            }
+        }
+    }
+    let start = span?.start;
+    Some(text[..start.min(text.len())].matches('\n').count() + 1)
 }
 
 /// An experiment checked against a plant: everything by index.
@@ -416,11 +484,16 @@ pub struct Resolved {
 impl Experiment {
     /// Reads and parses a TOML file (unknown keys are errors).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = Self::read(path)?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// The text of a config file, at most [`MAX_CONFIG_BYTES`].
+    pub fn read(path: &Path) -> Result<String, ConfigError> {
+        read_bounded(path, MAX_CONFIG_BYTES).map_err(|source| ConfigError::Io {
             path: path.display().to_string(),
             source,
-        })?;
-        Self::parse(&text, &path.display().to_string())
+        })
     }
 
     /// Parses TOML text; `origin` names it in errors.
@@ -468,6 +541,17 @@ impl Experiment {
     /// Checks every value that can be checked without the plant.
     #[allow(clippy::neg_cmp_op_on_partial_ord)] // rejects NaN too
     pub fn validate(&self) -> Result<(), ConfigError> {
+        // An empty id is filled in by the caller (the FMU's file name).
+        if !self.id.is_empty() && !is_plain_name(&self.id) {
+            return Err(invalid(
+                "id",
+                format!(
+                    "`{}` is not a plain name (1 to 64 letters, digits, `_`, `-`, `.`, not \
+                     starting with `.`): it names the folder results/<id>/",
+                    self.id.escape_debug()
+                ),
+            ));
+        }
         if self.seeds == 0 {
             return Err(invalid("seeds", "must be at least 1"));
         }
@@ -488,10 +572,31 @@ impl Experiment {
             }
         }
         for (name, b) in &self.cost.comfort {
-            if !(b.min < b.max) {
+            if !(b.min < b.max) || !b.min.is_finite() || !b.max.is_finite() {
                 return Err(invalid(
                     format!("cost.comfort.{name}"),
-                    format!("min {} must be below max {}", b.min, b.max),
+                    format!("min {} must be below max {} (both finite)", b.min, b.max),
+                ));
+            }
+        }
+        for (field, map) in [
+            ("cost.target", &self.cost.target),
+            ("initial", &self.initial),
+        ] {
+            if let Some((k, v)) = map.iter().find(|(_, v)| !v.is_finite()) {
+                return Err(invalid(
+                    format!("{field}.{k}"),
+                    format!("{v} is not a finite number"),
+                ));
+            }
+        }
+        for (k, v) in &self.parameters {
+            if let ParamValue::Number(x) = v
+                && !x.is_finite()
+            {
+                return Err(invalid(
+                    format!("parameters.{k}"),
+                    format!("{x} is not a finite number"),
                 ));
             }
         }
@@ -505,12 +610,28 @@ impl Experiment {
             ("cost.control_weights", &c.control_weights),
             ("cost.rate_weights", &c.rate_weights),
         ] {
-            if let Some((k, v)) = map.iter().find(|(_, v)| !(**v >= 0.0)) {
-                return Err(invalid(format!("{field}.{k}"), format!("{v} must be >= 0")));
+            if let Some((k, v)) = map.iter().find(|(_, v)| !(**v >= 0.0 && v.is_finite())) {
+                return Err(invalid(
+                    format!("{field}.{k}"),
+                    format!("{v} must be a finite number >= 0"),
+                ));
             }
         }
-        if !(c.lambda_theta >= 0.0) {
-            return Err(invalid("cost.lambda_theta", "must be >= 0"));
+        if !(c.lambda_theta >= 0.0 && c.lambda_theta.is_finite()) {
+            return Err(invalid("cost.lambda_theta", "must be a finite number >= 0"));
+        }
+        for (field, o) in [
+            ("optimizer", Some(&self.optimizer)),
+            ("online.optimizer", self.online.optimizer.as_ref()),
+        ] {
+            if let Some(o) = o
+                && o.lr() > MAX_LR
+            {
+                return Err(invalid(
+                    format!("{field}.schedule.lr"),
+                    format!("{} is above {MAX_LR}", o.lr()),
+                ));
+            }
         }
         self.optimizer
             .validate()
@@ -522,14 +643,17 @@ impl Experiment {
         if self.online.episodes == 0 {
             return Err(invalid("online.episodes", "must be at least 1"));
         }
-        if !(self.online.tolerance >= 0.0) {
-            return Err(invalid("online.tolerance", "must be >= 0"));
+        if !(self.online.tolerance >= 0.0 && self.online.tolerance.is_finite()) {
+            return Err(invalid("online.tolerance", "must be a finite number >= 0"));
         }
         if self.receding.horizon == 0 {
             return Err(invalid("receding.horizon", "must be at least 1"));
         }
-        if !(self.receding.terminal_weight >= 0.0) {
-            return Err(invalid("receding.terminal_weight", "must be >= 0"));
+        if !(self.receding.terminal_weight >= 0.0 && self.receding.terminal_weight.is_finite()) {
+            return Err(invalid(
+                "receding.terminal_weight",
+                "must be a finite number >= 0",
+            ));
         }
         if !(self.sensitivity.rel_step > 0.0 && self.sensitivity.rel_step < 1.0) {
             return Err(invalid("sensitivity.rel_step", "must be in (0, 1)"));
@@ -596,10 +720,12 @@ impl Experiment {
                 Some(b) => (Some(b.min), Some(b.max)),
                 None => declared.get(j).copied().unwrap_or((None, None)),
             };
-            let (Some(lo), Some(hi)) = (lo, hi) else {
+            let (Some(lo), Some(hi)) = (lo.filter(|v| v.is_finite()), hi.filter(|v| v.is_finite()))
+            else {
                 return Err(invalid(
                     format!("bounds.{name}"),
-                    "the plant declares no min/max for this control: give bounds.<name> = { min = .., max = .. }",
+                    "the plant declares no finite min/max for this control: give --bounds \
+                     <name>=MIN:MAX or bounds.<name> = { min = .., max = .. }",
                 ));
             };
             if !(lo < hi) {
@@ -802,6 +928,70 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
             err.starts_with("bounds.P2: min 5 must be below max 1"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn non_finite_values_and_bad_ids_are_refused_by_name() {
+        let base = Experiment::parse(ROOM, "room.toml").unwrap();
+        type Change = Box<dyn Fn(&mut Experiment)>;
+        let cases: Vec<(Change, &str)> = vec![
+            (Box::new(|e| e.id = "../x".into()), "id"),
+            (Box::new(|e| e.id = "/abs".into()), "id"),
+            (Box::new(|e| e.id = ".hidden".into()), "id"),
+            (
+                Box::new(|e| {
+                    e.cost.target.insert("T1".into(), f64::NAN);
+                }),
+                "cost.target.T1",
+            ),
+            (
+                Box::new(|e| {
+                    e.cost.target.insert("T2".into(), f64::INFINITY);
+                }),
+                "cost.target.T2",
+            ),
+            (
+                Box::new(|e| {
+                    e.cost.control_weights.insert("P1".into(), f64::INFINITY);
+                }),
+                "cost.control_weights.P1",
+            ),
+            (
+                Box::new(|e| e.optimizer.set_lr(1e308)),
+                "optimizer.schedule.lr",
+            ),
+            (
+                Box::new(|e| {
+                    e.parameters
+                        .insert("R".into(), ParamValue::Number(f64::INFINITY));
+                }),
+                "parameters.R",
+            ),
+        ];
+        for (change, field) in cases {
+            let mut e = base.clone();
+            change(&mut e);
+            let err = e.validate().unwrap_err().to_string();
+            assert!(err.starts_with(&format!("{field}: ")), "{field}: {err}");
+        }
+        let err = Experiment::parse("[cost]\ntarget = { T1 = 1e309 }\n", "x.toml")
+            .map(|e| e.validate())
+            .map_or_else(|e| e.to_string(), |r| r.unwrap_err().to_string());
+        assert!(
+            err.contains("x.toml") || err.starts_with("cost.target.T1"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn keys_are_found_by_line_and_configs_read_bounded() {
+        let line = key_line(ROOM, &["cost", "target", "T2"]);
+        assert_eq!(line, Some(9));
+        assert_eq!(key_line(ROOM, &["cost", "target", "T9"]), None);
+        let err = read_bounded(Path::new("/dev/zero"), MAX_CONFIG_BYTES)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("larger than 1048576 bytes"), "{err}");
     }
 
     #[test]

@@ -15,6 +15,7 @@
 //! - [`mpc`]: the `online` and `receding` loops.
 //! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
 //! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
+//! - [`run`]: size limits and estimates of a run, stopping it on a signal.
 //! - [`sim`]: the state-vector simulator (2^n amplitudes, qubit 0 = most
 //!   significant bit) and its gate kernels.
 //! - [`circuit`]: the variational circuit, its gradients and its drawing.
@@ -32,6 +33,7 @@ pub mod mpc;
 pub mod optim;
 pub mod policy;
 pub mod report;
+pub mod run;
 pub mod sensitivity;
 pub mod shots;
 pub mod sim;

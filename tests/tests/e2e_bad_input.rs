@@ -55,8 +55,12 @@ fn an_inverted_bound_is_rejected() {
     .unwrap();
     let fmu = plant("room");
     let err = stderr_of(&["--fmu", s(&fmu), "--config", s(&cfg)], 2);
+    // Named by file and line: the bound comes from the config.
     assert!(
-        err.contains("error: bounds.P2: min 10 must be below max 0"),
+        err.contains(&format!(
+            "error: {}:1: bounds.P2: min 10 must be below max 0",
+            cfg.display()
+        )),
         "{err}"
     );
 }
@@ -158,6 +162,12 @@ fn an_fmu_failing_mid_run_leaves_partial_results_and_exits_1() {
     assert!(err.contains("injected error at t=1"), "{err}");
     let t = Trajectory::read(&out_dir);
     assert_eq!(t.rows.len(), 11, "10 steps and the last state");
+    let table = String::from_utf8_lossy(&out.stdout);
+    let row = table.lines().nth(1).unwrap_or_default();
+    assert!(
+        row.contains("FAILED") && row.contains("at step 10") && !row.contains("0.0000"),
+        "the table says FAILED, not a number: {table}"
+    );
     let summary = read_summary(&out_dir);
     assert_eq!(summary["failed"], true);
     assert_eq!(summary["per_seed"][0]["steps_completed"], 10);

@@ -11,11 +11,16 @@
 //! - `circuit.txt` when the caller has a drawing of the circuit.
 //!
 //! Every file is written atomically: a temporary file in the same folder,
-//! then a rename.
+//! then a rename; the main job writes the whole set into a fresh folder and
+//! swaps it in ([`folder`]). `summary.json` records where the result came
+//! from ([`Provenance`]).
 
+pub mod folder;
 pub mod plot;
+mod provenance;
 mod summary;
 
+pub use provenance::{FmuIdentity, GIT_HASH, HoeffdingShots, Provenance, VERSION, now, sha256};
 pub use summary::{SeedSummary, Stat, Summary, summarize};
 
 use std::fmt::Write as _;
@@ -140,11 +145,25 @@ pub fn write_all(
     circuit: Option<&str>,
 ) -> std::io::Result<Summary> {
     let summary = summarize(meta, runs);
+    write_files(dir, &summary, meta, units, runs, circuit)?;
+    Ok(summary)
+}
+
+/// Writes every report file into `dir` with a summary the caller made
+/// (from [`summarize`], with its provenance added).
+pub fn write_files(
+    dir: &Path,
+    summary: &Summary,
+    meta: &RunMeta,
+    units: &plot::Units,
+    runs: &[SeedRun],
+    circuit: Option<&str>,
+) -> std::io::Result<()> {
     write_atomic(
         &dir.join("trajectory.csv"),
         trajectory_csv(meta, runs).as_bytes(),
     )?;
-    let json = serde_json::to_string_pretty(&summary).map_err(std::io::Error::other)?;
+    let json = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("summary.json"), json.as_bytes())?;
     for (name, svg) in plot::run_figures(meta, units, runs) {
         write_atomic(&dir.join(name), svg.as_bytes())?;
@@ -152,34 +171,73 @@ pub fn write_all(
     if let Some(text) = circuit {
         write_atomic(&dir.join("circuit.txt"), text.as_bytes())?;
     }
-    Ok(summary)
+    Ok(())
 }
 
 /// Seeds listed one per row in [`table`]; beyond it, only the best, the
 /// worst and the failed ones.
 const MAX_SEED_ROWS: usize = 10;
 
-/// A one-screen table of the summary.
+/// `v` with `decimals` decimals in at most `width` characters (fewer
+/// decimals, then scientific notation, when it does not fit); -0 prints as 0.
+fn fit(v: f64, width: usize, decimals: usize) -> String {
+    let v = if v == 0.0 { 0.0 } else { v };
+    for d in (0..=decimals).rev() {
+        let s = format!("{v:.d$}");
+        if s.len() <= width {
+            return s;
+        }
+    }
+    format!("{v:.2e}")
+}
+
+/// The column header of [`table`]: units in the headers, 80 columns.
+const HEADER: [(&str, usize); 9] = [
+    ("seed", 4),
+    ("J_cl", 10),
+    ("final err", 9),
+    ("5% step", 7),
+    ("viol.", 5),
+    ("µs/step", 8),
+    ("wall s", 7),
+    ("execs", 8),
+    ("status", 0),
+];
+
+fn line(t: &mut String, cells: &[String]) {
+    let mut row = String::new();
+    for (i, (cell, (_, w))) in cells.iter().zip(HEADER).enumerate() {
+        if i > 0 {
+            row.push(' ');
+        }
+        if w == 0 {
+            row.push_str(cell);
+        } else {
+            let pad = w.saturating_sub(cell.chars().count());
+            row.extend(std::iter::repeat_n(' ', pad));
+            row.push_str(cell);
+        }
+    }
+    let _ = writeln!(t, "{}", row.trim_end());
+}
+
+/// A one-screen table of the summary (at most 80 columns): one row per
+/// seed (the best, the worst and the failed ones beyond ten seeds), then
+/// the mean and std over the seeds that completed, then one line naming
+/// the run. A failed seed says FAILED (an interrupted one, stopped) where
+/// its J_cl would be.
 pub fn table(s: &Summary) -> String {
     let mut t = String::new();
-    let _ = writeln!(
-        t,
-        "{} ({}), {} seed(s), {} steps of {} s",
-        s.id, s.mode, s.seeds, s.steps, s.dt
-    );
-    let _ = writeln!(
-        t,
-        "{:>6} {:>12} {:>11} {:>9} {:>10} {:>12} {:>12}  status",
-        "seed", "J_cl", "final err", "5% step", "viol.", "us/step", "executions"
-    );
+    line(&mut t, &HEADER.map(|(h, _)| h.to_string()));
     // Many seeds: the best and the worst (by J_cl) and every failed one;
     // the rest are in summary.json.
     let shown: Vec<&SeedSummary> = if s.per_seed.len() <= MAX_SEED_ROWS {
         s.per_seed.iter().collect()
     } else {
+        let ok = || s.per_seed.iter().filter(|p| !p.failed);
         let by_j = |a: &&SeedSummary, b: &&SeedSummary| a.j_cl.total_cmp(&b.j_cl);
-        let best = s.per_seed.iter().min_by(by_j);
-        let worst = s.per_seed.iter().max_by(by_j);
+        let best = ok().min_by(by_j);
+        let worst = ok().max_by(by_j);
         s.per_seed
             .iter()
             .filter(|p| {
@@ -191,26 +249,38 @@ pub fn table(s: &Summary) -> String {
             .collect()
     };
     for p in shown.iter().copied() {
-        let _ = writeln!(
-            t,
-            "{:>6} {:>12.4} {:>11.4} {:>9} {:>10} {:>12.1} {:>12}  {}",
-            p.seed,
-            p.j_cl,
-            p.final_error,
-            p.first_within_5pct
-                .map_or("-".to_string(), |k| k.to_string()),
-            p.bound_violations,
-            p.wall_seconds_per_step * 1e6,
-            p.circuit_executions,
-            if p.failed { "FAILED" } else { "ok" }
+        let stopped = s.interrupted && p.failed;
+        let verdict = if stopped { "stopped" } else { "FAILED" };
+        let (j, e, k) = if p.failed {
+            (verdict.to_string(), "-".to_string(), "-".to_string())
+        } else {
+            (
+                fit(p.j_cl, 10, 4),
+                fit(p.final_error, 9, 4),
+                p.first_within_5pct
+                    .map_or("-".to_string(), |k| k.to_string()),
+            )
+        };
+        let status = if !p.failed {
+            "ok".to_string()
+        } else {
+            format!("at step {}", p.steps_completed)
+        };
+        line(
+            &mut t,
+            &[
+                p.seed.to_string(),
+                j,
+                e,
+                k,
+                p.bound_violations.to_string(),
+                fit(p.wall_seconds_per_step * 1e6, 8, 1),
+                fit(p.wall_seconds, 7, 2),
+                fit(p.circuit_executions as f64, 8, 0),
+                status,
+            ],
         );
     }
-    let stat = |name: &str| {
-        s.stats.get(name).copied().unwrap_or(Stat {
-            mean: f64::NAN,
-            std: f64::NAN,
-        })
-    };
     if shown.len() < s.per_seed.len() {
         let _ = writeln!(
             t,
@@ -218,20 +288,43 @@ pub fn table(s: &Summary) -> String {
             s.per_seed.len() - shown.len()
         );
     }
-    let (j, e) = (stat("j_cl"), stat("final_error"));
+    let cell = |name: &str, f: &dyn Fn(Stat) -> f64, width: usize, decimals: usize| {
+        s.stats
+            .get(name)
+            .map_or("-".to_string(), |st| fit(f(*st), width, decimals))
+    };
+    for (label, f) in [
+        ("mean", &(|st: Stat| st.mean) as &dyn Fn(Stat) -> f64),
+        ("std", &|st: Stat| st.std),
+    ] {
+        let none = s.completed_seeds == 0;
+        line(
+            &mut t,
+            &[
+                label.to_string(),
+                if none {
+                    "FAILED".to_string()
+                } else {
+                    cell("j_cl", f, 10, 4)
+                },
+                cell("final_error", f, 9, 4),
+                cell("first_within_5pct", f, 7, 1),
+                cell("bound_violations", f, 5, 1),
+                cell("wall_seconds_per_step", &|st| f(st) * 1e6, 8, 1),
+                cell("wall_seconds", f, 7, 2),
+                cell("circuit_executions", f, 8, 0),
+                if label == "mean" {
+                    format!("{} of {} ok", s.completed_seeds, s.per_seed.len())
+                } else {
+                    String::new()
+                },
+            ],
+        );
+    }
     let _ = writeln!(
         t,
-        "{:>6} {:>12} {:>11}",
-        "mean",
-        format!("{:.4}", j.mean),
-        format!("{:.4}", e.mean)
-    );
-    let _ = writeln!(
-        t,
-        "{:>6} {:>12} {:>11}",
-        "std",
-        format!("{:.4}", j.std),
-        format!("{:.4}", e.std)
+        "{} ({}): {} seed(s) x {} steps of {} s",
+        s.id, s.mode, s.seeds, s.steps, s.dt
     );
     if let Some(c) = s.stats.get("time_outside_comfort") {
         let _ = writeln!(
@@ -239,16 +332,6 @@ pub fn table(s: &Summary) -> String {
             "time outside the comfort band: {:.2} s (std {:.2})",
             c.mean, c.std
         );
-    }
-    if s.failed {
-        for p in s.per_seed.iter().filter(|p| p.failed) {
-            let _ = writeln!(
-                t,
-                "seed {} failed: {}",
-                p.seed,
-                p.error.as_deref().unwrap_or("?")
-            );
-        }
     }
     t
 }
@@ -336,11 +419,50 @@ mod tests {
         assert!(t.contains("38 more seed(s)"), "{t}");
         // Seed 0 ends nearest 22 only in x_2 = 20: the worst J_cl is seed 0,
         // the best seed 39.
-        let rows: Vec<&str> = t.lines().skip(2).take(2).collect();
+        let rows: Vec<&str> = t.lines().skip(1).take(2).collect();
         assert!(
             rows[0].trim_start().starts_with("0 ") && rows[1].trim_start().starts_with("39 "),
             "{t}"
         );
+    }
+
+    #[test]
+    fn table_fits_80_columns_has_units_one_header_and_says_failed() {
+        let mut runs: Vec<SeedRun> = (0..3)
+            .map(|s| run(s, &[18.0, 21.0, 1e9], &[10.0, 6.0]))
+            .collect();
+        runs[2].executions = u64::MAX;
+        runs[1].outcome.error = Some(crate::mpc::LoopError {
+            step: 1,
+            role: "plant",
+            source: crate::model::ModelError::Failed("boom".into()),
+        });
+        let t = table(&summarize(&meta(), &runs));
+        for l in t.lines() {
+            assert!(
+                l.chars().count() <= 80,
+                "{} columns: {l}",
+                l.chars().count()
+            );
+        }
+        let header = t.lines().next().unwrap();
+        assert!(
+            header.contains("µs/step") && header.contains("wall s"),
+            "{t}"
+        );
+        assert_eq!(t.matches("J_cl").count(), 1, "one header: {t}");
+        let failed = t
+            .lines()
+            .find(|l| l.trim_start().starts_with("1 "))
+            .unwrap();
+        assert!(
+            failed.contains("FAILED") && !failed.contains("0.0000"),
+            "{failed}"
+        );
+        let mean = t.lines().find(|l| l.starts_with("mean")).unwrap();
+        assert_eq!(mean.split_whitespace().count(), 12, "every column: {mean}");
+        assert!(mean.ends_with("2 of 3 ok"), "{mean}");
+        assert!(t.lines().any(|l| l.trim_start().starts_with("std")), "{t}");
     }
 
     #[test]

@@ -86,12 +86,23 @@ pub struct Summary {
     pub dt: f64,
     /// True when any seed failed.
     pub failed: bool,
-    /// Mean and std over seeds of: j_cl, final_error, first_within_5pct
-    /// (over the seeds that got there), bound_violations,
-    /// time_outside_comfort, wall_seconds_per_step, circuit_executions.
+    /// True when the run was stopped by a signal (SIGINT, SIGTERM): the
+    /// seeds cover the steps before it.
+    #[serde(default)]
+    pub interrupted: bool,
+    /// Seeds that completed every step (the ones [`Summary::stats`] cover).
+    #[serde(default)]
+    pub completed_seeds: usize,
+    /// Mean and std over the seeds that completed of: j_cl, final_error,
+    /// first_within_5pct (over the seeds that got there), bound_violations,
+    /// time_outside_comfort, wall_seconds_per_step, wall_seconds,
+    /// circuit_executions.
     pub stats: BTreeMap<String, Stat>,
     /// Per seed, in seed order.
     pub per_seed: Vec<SeedSummary>,
+    /// Where the result came from (the main job records it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Box<super::Provenance>>,
 }
 
 fn seed_summary(meta: &RunMeta, run: &SeedRun) -> SeedSummary {
@@ -152,9 +163,10 @@ fn error_chain(e: &crate::mpc::LoopError) -> String {
     s
 }
 
-/// Figures per seed and across seeds.
+/// Figures per seed, and across the seeds that completed.
 pub fn summarize(meta: &RunMeta, runs: &[SeedRun]) -> Summary {
-    let per_seed: Vec<SeedSummary> = runs.iter().map(|r| seed_summary(meta, r)).collect();
+    let all: Vec<SeedSummary> = runs.iter().map(|r| seed_summary(meta, r)).collect();
+    let per_seed: Vec<&SeedSummary> = all.iter().filter(|p| !p.failed).collect();
     let mut stats = BTreeMap::new();
     let mut add = |name: &str, v: Vec<f64>| {
         if let Some(s) = Stat::of(&v) {
@@ -189,12 +201,18 @@ pub fn summarize(meta: &RunMeta, runs: &[SeedRun]) -> Summary {
         per_seed.iter().map(|p| p.wall_seconds_per_step).collect(),
     );
     add(
+        "wall_seconds",
+        per_seed.iter().map(|p| p.wall_seconds).collect(),
+    );
+    add(
         "circuit_executions",
         per_seed
             .iter()
             .map(|p| p.circuit_executions as f64)
             .collect(),
     );
+    let completed_seeds = per_seed.len();
+    let per_seed = all;
     Summary {
         id: meta.id.clone(),
         mode: meta.mode.clone(),
@@ -208,8 +226,11 @@ pub fn summarize(meta: &RunMeta, runs: &[SeedRun]) -> Summary {
             .unwrap_or(0),
         dt: meta.dt,
         failed: per_seed.iter().any(|p| p.failed),
+        interrupted: false,
+        completed_seeds,
         stats,
         per_seed,
+        provenance: None,
     }
 }
 
@@ -239,5 +260,22 @@ mod tests {
         assert!((j.std - (jb - 1.01) / 2.0).abs() < 1e-12);
         assert_eq!(s.stats["first_within_5pct"].mean, 2.0);
         assert!(!s.failed && s.steps == 3 && s.seeds == 2);
+    }
+
+    #[test]
+    fn stats_cover_only_the_seeds_that_completed() {
+        let mut runs = vec![
+            run(0, &[18.0, 21.0, 22.1, 22.0], &[10.0, 6.0, 6.0]),
+            run(1, &[18.0, 19.0, 25.0, 21.0], &[10.0, -1.0, 6.0]),
+        ];
+        runs[1].outcome.error = Some(crate::mpc::LoopError {
+            step: 2,
+            role: "plant",
+            source: crate::model::ModelError::Failed("boom".into()),
+        });
+        let s = summarize(&meta(), &runs);
+        assert!(s.failed && s.completed_seeds == 1);
+        assert_eq!(s.stats["j_cl"].mean, s.per_seed[0].j_cl);
+        assert_eq!(s.stats["j_cl"].std, 0.0);
     }
 }

@@ -65,7 +65,7 @@ impl Fmu {
     pub fn open_with(path: impl AsRef<Path>, options: &OpenOptions) -> Result<Arc<Self>, Error> {
         let source = path.as_ref();
         let dir = tempfile::Builder::new()
-            .prefix("qimpc-fmu-")
+            .prefix(&format!("qimpc-fmu-{}-", std::process::id()))
             .tempdir()
             .map_err(|e| io_err(std::env::temp_dir(), e))?;
         let meta = fs::metadata(source).map_err(|e| io_err(source, e))?;

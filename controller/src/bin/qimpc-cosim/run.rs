@@ -3,23 +3,29 @@
 //!
 //! In three steps: the flags are parsed ([`Args`]); the experiment is
 //! loaded (`<fmu stem>.toml` beside the FMU, or `--config`) and every flag
-//! applied on top of it ([`experiment`]); the FMUs are opened, described
-//! and the plan run for every seed in parallel ([`run`]).
+//! applied on top of it ([`experiment`]); the FMUs are opened, described,
+//! the parameters, sizes and output folder checked, all before anything is
+//! written ([`prepare`]); then the plan runs for every seed in parallel and
+//! the results are published as one set ([`execute`]).
 
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::{Context, bail};
-use fmu::desc::{Causality, ModelDescription, Value, VarType};
+use fmu::desc::{Causality, Initial, ModelDescription, Value, VarType, Variability};
 use fmu::host::Fmu;
-use qimpc::experiment::{ActionMap, Experiment, GradientMethod, Mode};
+use qimpc::experiment::{ActionMap, Band, ConfigError, Experiment, GradientMethod, Mode};
 use qimpc::fmu_model::{FmuModel, FmuModelOptions};
+use qimpc::model::Model;
 use qimpc::mpc::runner::{Plan, PlantInfo, mode_name, run_seeds};
 use qimpc::optim::Rule;
-use qimpc::report;
+use qimpc::report::{self, folder};
+use qimpc::run::interrupt::Interruptible;
+use qimpc::run::limits::{self, Limits};
+use signal_hook::consts::{SIGINT, SIGTERM};
 
 /// The action map, as a flag value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -47,11 +53,15 @@ pub enum OptimizerArg {
 Examples:
   qimpc-cosim --fmu models/room.fmu
   qimpc-cosim --fmu models/room.fmu --mode online --map clip --seeds 5
-  qimpc-cosim --fmu tank.fmu --states x --controls u --target x=2 --mode online
+  qimpc-cosim --fmu plant.fmu --states x --controls u --target x=2 --bounds u=-1:1 --mode online
 
 Settings come from <fmu stem>.toml beside the FMU (or --config); every flag \
-overrides its setting. Exit status: 0 done, 1 the run failed (partial \
-results are written), 2 bad input.")]
+overrides its setting (docs/configuration.md lists every key). In online \
+mode --layers, --qubits, --map, --shots, --epsilon, --optimizer and --lr set \
+online.policy.* / online.optimizer.* when the config has them. Results go to \
+results/<id>/<mode>/ (or --out), replaced as a whole when the run ends. \
+Exit status: 0 done, 1 the run failed (partial results are written), 2 bad \
+input, 130 interrupted by Ctrl-C (143 by SIGTERM; partial results written).")]
 pub struct Args {
     /// The plant: an FMI 2.0 Co-Simulation FMU (.fmu or extracted folder).
     #[arg(long, value_name = "FMU")]
@@ -65,7 +75,7 @@ pub struct Args {
     /// The loop [config: mode; default: receding].
     #[arg(long, value_enum)]
     pub mode: Option<Mode>,
-    /// Prediction horizon N of receding and classical [config: receding.horizon].
+    /// Prediction horizon N, receding and classical [config: receding.horizon].
     #[arg(long, value_name = "N")]
     pub horizon: Option<usize>,
     /// Optimiser steps per control step, receding [config: receding.iterations].
@@ -75,54 +85,84 @@ pub struct Args {
     /// [config: receding.warmup_iterations].
     #[arg(long, value_name = "K")]
     pub warmup: Option<usize>,
-    /// Circuit layers L [config: policy.layers, online.policy.layers in online mode].
+    /// Circuit layers L [config: policy.layers; online.policy.layers in online mode].
     #[arg(long, value_name = "L")]
     pub layers: Option<usize>,
-    /// Qubits n [config: policy.qubits, online.policy.qubits in online mode].
+    /// Qubits n [config: policy.qubits; online.policy.qubits in online mode].
     #[arg(long, value_name = "N")]
     pub qubits: Option<usize>,
-    /// Action map from readouts to controls [config: policy.map].
+    /// Action map from readouts to controls [config: policy.map; online.policy.map in online mode].
     #[arg(long, value_enum)]
     pub map: Option<MapArg>,
-    /// Shots per circuit execution, 0: exact expectation values [config: policy.shots].
+    /// Shots per circuit execution, 0: exact expectation values [config:
+    /// policy.shots; online.policy.shots in online mode].
     #[arg(long, value_name = "M", conflicts_with_all = ["epsilon", "delta"])]
     pub shots: Option<u64>,
-    /// Accuracy of each readout: shots from Hoeffding's bound (with --delta).
-    #[arg(long, requires = "delta")]
+    /// Accuracy of each readout: shots M from Hoeffding's bound (with --delta).
+    #[arg(long, requires = "delta", allow_negative_numbers = true)]
     pub epsilon: Option<f64>,
     /// Failure probability of --epsilon.
-    #[arg(long, requires = "epsilon")]
+    #[arg(long, requires = "epsilon", allow_negative_numbers = true)]
     pub delta: Option<f64>,
-    /// Number of seeds 0..K, run in parallel [config: seeds; default: 1].
+    /// Number of seeds 0..K, run in parallel [config: seeds; default: 1; classical: 1
+    /// unless given here].
     #[arg(long, value_name = "K")]
     pub seeds: Option<usize>,
-    /// The optimiser's update rule [config: optimizer.rule].
+    /// The optimiser's update rule [config: optimizer.rule; online.optimizer.rule in online mode].
     #[arg(long, value_enum)]
     pub optimizer: Option<OptimizerArg>,
-    /// Initial learning rate [config: optimizer.schedule].
-    #[arg(long)]
+    /// Initial learning rate [config: optimizer.schedule.lr; online.optimizer.schedule.lr in
+    /// online mode].
+    #[arg(long, allow_negative_numbers = true)]
     pub lr: Option<f64>,
     /// Control steps T [config: steps; default: the FMU's stopTime / stepSize].
     #[arg(long, value_name = "T")]
     pub steps: Option<usize>,
+    /// Communication step h in s [config: step_size; default: the FMU's stepSize].
+    #[arg(long, value_name = "H", allow_negative_numbers = true)]
+    pub step_size: Option<f64>,
     /// Episodes of online mode [config: online.episodes].
     #[arg(long, value_name = "E")]
     pub episodes: Option<usize>,
-    /// Output folder (default: results/ID/ with ID the experiment id).
+    /// Output folder (default: results/ID/MODE/ with ID the experiment id).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// The controls: Real inputs of the FMU, comma separated (default: all).
+    /// The controls: Real inputs of the FMU, comma separated [config: controls; default: all].
     #[arg(long, value_delimiter = ',', value_name = "NAMES")]
     pub controls: Vec<String>,
-    /// The states: Real outputs of the FMU, comma separated (default: all).
+    /// The states: Real outputs of the FMU, comma separated [config: states; default: all].
     #[arg(long, value_delimiter = ',', value_name = "NAMES")]
     pub states: Vec<String>,
-    /// Targets as name=value,..., replacing the config's [config: cost.target].
+    /// Targets x* as name=value,...; each replaces that state's target only
+    /// [config: cost.target].
     #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
     pub target: Vec<String>,
+    /// Control bounds as name=min:max,..., overriding the FMU's min/max
+    /// [config: bounds].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=MIN:MAX")]
+    pub bounds: Vec<String>,
+    /// Cost weights as name=value,...: q of a state, r of a control
+    /// [config: cost.state_weights, cost.control_weights].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub weights: Vec<String>,
+    /// Weights rd on the control changes as name=value,... [config: cost.rate_weights].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub rate_weights: Vec<String>,
+    /// Comfort bands of states as name=min:max,... (reported: time outside)
+    /// [config: cost.comfort].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=MIN:MAX")]
+    pub comfort: Vec<String>,
     /// FMU parameters as name=value,... set before initialization [config: parameters].
     #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
     pub param: Vec<String>,
+    /// Lift the size limits ([limits] in the config; docs/configuration.md)
+    /// up to 30 qubits and the machine's physical memory.
+    #[arg(long)]
+    pub allow_large: bool,
+    /// Print the resolved configuration (TOML: the config, the flags and
+    /// what the FMU gives) and exit.
+    #[arg(long)]
+    pub print_config: bool,
     /// No progress bar, no header line: only the table, warnings off.
     #[arg(long, short)]
     pub quiet: bool,
@@ -136,8 +176,127 @@ fn name_value(s: &str, flag: &str) -> anyhow::Result<(String, String)> {
     Ok((k.trim().to_string(), v.trim().to_string()))
 }
 
+/// Parses a finite number given to `flag` for `name`.
+fn finite(v: &str, flag: &str, name: &str) -> anyhow::Result<f64> {
+    let x: f64 = v
+        .parse()
+        .with_context(|| format!("{flag}: `{v}` (for {name}) is not a number"))?;
+    if !x.is_finite() {
+        bail!("{flag}: `{v}` (for {name}) is not a finite number");
+    }
+    Ok(x)
+}
+
+/// Parses `name=min:max` into a band.
+fn name_band(s: &str, flag: &str) -> anyhow::Result<(String, Band)> {
+    let (k, v) = name_value(s, flag)?;
+    let (lo, hi) = v
+        .split_once(':')
+        .with_context(|| format!("{flag}: `{s}` is not name=min:max"))?;
+    let band = Band {
+        min: finite(lo.trim(), flag, &k)?,
+        max: finite(hi.trim(), flag, &k)?,
+    };
+    if band.min >= band.max {
+        bail!(
+            "{flag}: for {k}, min {} must be below max {}",
+            band.min,
+            band.max
+        );
+    }
+    Ok((k, band))
+}
+
+/// An experiment loaded from its config and with the flags applied.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The experiment.
+    pub experiment: Experiment,
+    /// The config file read, if any.
+    pub config: Option<PathBuf>,
+    /// Its text (to point at a key's line).
+    pub text: Option<String>,
+    /// The TOML keys that flags set (`seeds`, `cost.target.T1`, ...).
+    pub flagged: Vec<String>,
+}
+
+impl Loaded {
+    /// Where the key `path` is: `room.toml:12` (or `room.toml` when the
+    /// line is unknown); `None` without a config file.
+    pub fn place(&self, path: &[&str]) -> Option<String> {
+        let file = self.config.as_ref()?.display().to_string();
+        let text = self.text.as_deref()?;
+        Some(match qimpc::experiment::key_line(text, path) {
+            Some(line) => format!("{file}:{line}"),
+            None => file,
+        })
+    }
+}
+
+/// The flag that sets the TOML key `key` (in the selected mode), if given.
+fn flag_of(args: &Args, key: &str) -> Option<&'static str> {
+    let key = key
+        .strip_prefix("online.")
+        .filter(|k| k.starts_with("policy."))
+        .unwrap_or(key);
+    let given = |b: bool, f: &'static str| b.then_some(f);
+    match key {
+        "seeds" => given(args.seeds.is_some(), "--seeds"),
+        "steps" => given(args.steps.is_some(), "--steps"),
+        "policy.qubits" => given(args.qubits.is_some(), "--qubits"),
+        "policy.layers" => given(args.layers.is_some(), "--layers"),
+        "policy.shots" => given(args.shots.is_some(), "--shots")
+            .or(given(args.epsilon.is_some(), "--epsilon/--delta")),
+        "receding.horizon" => given(args.horizon.is_some(), "--horizon"),
+        "receding.iterations" => given(args.iterations.is_some(), "--iterations"),
+        "receding.warmup_iterations" => given(args.warmup.is_some(), "--warmup"),
+        "online.episodes" => given(args.episodes.is_some(), "--episodes"),
+        _ => None,
+    }
+}
+
+/// Refuses the flags that the selected mode does not use.
+fn check_mode_flags(args: &Args, mode: Mode) -> anyhow::Result<()> {
+    let policy = [
+        (args.layers.is_some(), "--layers"),
+        (args.qubits.is_some(), "--qubits"),
+        (args.map.is_some(), "--map"),
+        (args.shots.is_some(), "--shots"),
+        (args.epsilon.is_some(), "--epsilon"),
+        (args.optimizer.is_some(), "--optimizer"),
+        (args.lr.is_some(), "--lr"),
+    ];
+    let (unused, used_by): (Vec<(bool, &str)>, &str) = match mode {
+        Mode::Online => (
+            vec![
+                (args.horizon.is_some(), "--horizon"),
+                (args.iterations.is_some(), "--iterations"),
+                (args.warmup.is_some(), "--warmup"),
+            ],
+            "receding (--horizon also classical)",
+        ),
+        Mode::Receding => (vec![(args.episodes.is_some(), "--episodes")], "online"),
+        Mode::Classical => {
+            let mut v = vec![
+                (args.iterations.is_some(), "--iterations"),
+                (args.warmup.is_some(), "--warmup"),
+                (args.episodes.is_some(), "--episodes"),
+            ];
+            v.extend(policy);
+            (v, "the circuit modes online and receding")
+        }
+    };
+    if let Some((_, flag)) = unused.iter().find(|(given, _)| *given) {
+        bail!(
+            "{flag} does nothing in {} mode (it is for {used_by}): drop it, or choose the mode with --mode",
+            mode_name(mode)
+        );
+    }
+    Ok(())
+}
+
 /// Loads the experiment for `fmu` and applies the flags.
-pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option<PathBuf>)> {
+pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
     let config = match &args.config {
         Some(c) => Some(c.clone()),
         None => {
@@ -145,18 +304,25 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
             beside.is_file().then_some(beside)
         }
     };
-    let mut e = match &config {
-        Some(path) => Experiment::load(path)?,
-        None => Experiment::default(),
+    let text = config.as_deref().map(Experiment::read).transpose()?;
+    let mut e = match (&config, &text) {
+        (Some(path), Some(text)) => Experiment::parse(text, &path.display().to_string())?,
+        _ => Experiment::default(),
     };
     if e.id.is_empty() {
         e.id = fmu
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
+            .filter(|s| qimpc::experiment::is_plain_name(s))
             .unwrap_or_else(|| "plant".into());
     }
     if let Some(m) = args.mode {
         e.mode = m;
+    }
+    check_mode_flags(args, e.mode)?;
+    if e.mode == Mode::Classical && args.seeds.is_none() {
+        // The classical NMPC is deterministic: more seeds repeat one run.
+        e.seeds = 1;
     }
     if let Some(h) = args.horizon {
         e.receding.horizon = h;
@@ -199,6 +365,12 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
     if let Some(t) = args.steps {
         e.steps = Some(t);
     }
+    if let Some(h) = args.step_size {
+        if !(h > 0.0 && h.is_finite()) {
+            bail!("--step-size: {h} is not a finite number > 0");
+        }
+        e.step_size = Some(h);
+    }
     if let Some(n) = args.episodes {
         e.online.episodes = n;
     }
@@ -214,6 +386,12 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
         };
     }
     if let Some(lr) = args.lr {
+        if !(lr > 0.0 && lr <= qimpc::experiment::MAX_LR) {
+            bail!(
+                "--lr: {lr} is not a learning rate (a number in (0, {}])",
+                qimpc::experiment::MAX_LR
+            );
+        }
         opt.set_lr(lr);
     }
     if !args.states.is_empty() {
@@ -222,15 +400,23 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
     if !args.controls.is_empty() {
         e.controls = args.controls.clone();
     }
-    if !args.target.is_empty() {
-        e.cost.target = BTreeMap::new();
-        for t in &args.target {
-            let (k, v) = name_value(t, "--target")?;
-            let v: f64 = v
-                .parse()
-                .with_context(|| format!("--target: `{v}` (for {k}) is not a number"))?;
-            e.cost.target.insert(k, v);
-        }
+    for t in &args.target {
+        let (k, v) = name_value(t, "--target")?;
+        let v = finite(&v, "--target", &k)?;
+        e.cost.target.insert(k, v);
+    }
+    for b in &args.bounds {
+        let (k, band) = name_band(b, "--bounds")?;
+        e.bounds.insert(k, band);
+    }
+    for b in &args.comfort {
+        let (k, band) = name_band(b, "--comfort")?;
+        e.cost.comfort.insert(k, band);
+    }
+    for w in &args.rate_weights {
+        let (k, v) = name_value(w, "--rate-weights")?;
+        let v = finite(&v, "--rate-weights", &k)?;
+        e.cost.rate_weights.insert(k, v);
     }
     for p in &args.param {
         let (k, v) = name_value(p, "--param")?;
@@ -238,14 +424,121 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<(Experiment, Option
             "true" => qimpc::experiment::ParamValue::Bool(true),
             "false" => qimpc::experiment::ParamValue::Bool(false),
             _ => match v.parse::<f64>() {
+                Ok(x) if !x.is_finite() => {
+                    bail!("--param: `{v}` (for {k}) is not a finite number")
+                }
                 Ok(x) => qimpc::experiment::ParamValue::Number(x),
                 Err(_) => qimpc::experiment::ParamValue::Text(v),
             },
         };
         e.parameters.insert(k, value);
     }
-    e.validate()?;
-    Ok((e, config))
+    let loaded = Loaded {
+        flagged: flagged_keys(args, &e),
+        experiment: e,
+        config,
+        text,
+    };
+    if let Err(err) = loaded.experiment.validate() {
+        // Name the file and line of a bad key from the config.
+        if let ConfigError::Invalid { field, .. } = &err {
+            let path: Vec<&str> = field.split('.').collect();
+            if let Some(place) = loaded.place(&path).filter(|_| loaded.set_in_config(&path)) {
+                return Err(anyhow::anyhow!("{place}: {err}"));
+            }
+        }
+        return Err(err.into());
+    }
+    Ok(loaded)
+}
+
+impl Loaded {
+    /// Whether the key `path` has its value from the config (no flag set it).
+    fn set_in_config(&self, path: &[&str]) -> bool {
+        let key = path.join(".");
+        let flagged = self
+            .flagged
+            .iter()
+            .any(|f| key == *f || key.starts_with(&format!("{f}.")));
+        !flagged
+            && self
+                .text
+                .as_deref()
+                .is_some_and(|t| qimpc::experiment::key_line(t, path).is_some())
+    }
+}
+
+/// The TOML keys the flags in `args` set, in mode `e.mode`.
+fn flagged_keys(args: &Args, e: &Experiment) -> Vec<String> {
+    let policy = if e.mode == Mode::Online && e.online.policy.is_some() {
+        "online.policy"
+    } else {
+        "policy"
+    };
+    let optimizer = if e.mode == Mode::Online && e.online.optimizer.is_some() {
+        "online.optimizer"
+    } else {
+        "optimizer"
+    };
+    let mut keys: Vec<String> = [
+        (args.mode.is_some(), "mode".to_string()),
+        (args.seeds.is_some(), "seeds".into()),
+        (args.steps.is_some(), "steps".into()),
+        (args.step_size.is_some(), "step_size".into()),
+        (args.horizon.is_some(), "receding.horizon".into()),
+        (args.iterations.is_some(), "receding.iterations".into()),
+        (args.warmup.is_some(), "receding.warmup_iterations".into()),
+        (args.episodes.is_some(), "online.episodes".into()),
+        (args.layers.is_some(), format!("{policy}.layers")),
+        (args.qubits.is_some(), format!("{policy}.qubits")),
+        (args.map.is_some(), format!("{policy}.map")),
+        (
+            args.shots.is_some() || args.epsilon.is_some(),
+            format!("{policy}.shots"),
+        ),
+        (args.optimizer.is_some(), format!("{optimizer}.rule")),
+        (args.lr.is_some(), format!("{optimizer}.schedule")),
+        (!args.states.is_empty(), "states".into()),
+        (!args.controls.is_empty(), "controls".into()),
+    ]
+    .into_iter()
+    .filter_map(|(given, key)| given.then_some(key))
+    .collect();
+    for (list, prefix) in [
+        (&args.target, "cost.target"),
+        (&args.bounds, "bounds"),
+        (&args.comfort, "cost.comfort"),
+        (&args.rate_weights, "cost.rate_weights"),
+        (&args.weights, "cost.state_weights"),
+        (&args.weights, "cost.control_weights"),
+        (&args.param, "parameters"),
+    ] {
+        for item in list {
+            if let Some((k, _)) = item.split_once('=') {
+                keys.push(format!("{prefix}.{}", k.trim()));
+            }
+        }
+    }
+    keys
+}
+
+/// Applies `--weights` (q of a state, r of a control: by the FMU's names).
+fn apply_weights(args: &Args, e: &mut Experiment, md: &ModelDescription) -> anyhow::Result<()> {
+    for w in &args.weights {
+        let (k, v) = name_value(w, "--weights")?;
+        let v = finite(&v, "--weights", &k)?;
+        if real_names(md, Causality::Output).contains(&k) {
+            e.cost.state_weights.insert(k, v);
+        } else if real_names(md, Causality::Input).contains(&k) {
+            e.cost.control_weights.insert(k, v);
+        } else {
+            bail!(
+                "--weights: `{k}` is neither a Real output (state) nor a Real input (control) of the FMU; {}",
+                interface(md)
+            );
+        }
+    }
+    Ok(())
 }
 
 fn real_names(md: &ModelDescription, causality: Causality) -> Vec<String> {
@@ -278,7 +571,8 @@ fn interface(md: &ModelDescription) -> String {
 
 /// Describes the plant FMU for the experiment: names checked, bounds,
 /// nominals and the default experiment read.
-pub fn plant_info(md: &ModelDescription, e: &Experiment) -> anyhow::Result<PlantInfo> {
+pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> anyhow::Result<PlantInfo> {
+    let e = &loaded.experiment;
     let pick = |given: &[String], causality: Causality, kind: &str, flag: &str| {
         let all = real_names(md, causality);
         if given.is_empty() {
@@ -311,33 +605,63 @@ pub fn plant_info(md: &ModelDescription, e: &Experiment) -> anyhow::Result<Plant
     }
     for name in e.cost.target.keys() {
         if !states.contains(name) {
+            let path = ["cost", "target", name.as_str()];
+            let at = if loaded.set_in_config(&path) {
+                loaded
+                    .place(&path)
+                    .map_or("cost.target".to_string(), |p| format!("{p}: cost.target"))
+            } else {
+                "--target".to_string()
+            };
             bail!(
-                "--target: `{name}` is not one of the states ({}); {}",
+                "{at}: `{name}` is not one of the states ({}); {}",
                 states.join(", "),
                 interface(md)
             );
         }
     }
     let var = |n: &String| md.variable(n).expect("checked above");
+    for name in states.iter().chain(&controls) {
+        if let Some(Value::Real(v)) = var(name).start
+            && !v.is_finite()
+        {
+            bail!(
+                "the FMU declares a start value of `{name}` that is not finite ({v}); an FMU \
+                 whose start values are not numbers cannot be controlled"
+            );
+        }
+    }
     let de = md.default_experiment.clone().unwrap_or_default();
-    let start = de.start_time.unwrap_or(0.0);
-    let steps = match (de.stop_time, de.step_size) {
-        (Some(stop), Some(h)) if h > 0.0 => Some(((stop - start) / h).round().max(1.0) as usize),
+    let start = de.start_time.filter(|t| t.is_finite()).unwrap_or(0.0);
+    let step_size = de.step_size.filter(|h| *h > 0.0 && h.is_finite());
+    let steps = match (de.stop_time, step_size) {
+        (Some(stop), Some(h)) if stop.is_finite() => {
+            // As f64 first: a huge count is refused by the limits, not wrapped.
+            let t = ((stop - start) / h).round().max(1.0);
+            Some(if t >= usize::MAX as f64 {
+                usize::MAX
+            } else {
+                t as usize
+            })
+        }
         _ => None,
     };
+    let positive = |v: Option<f64>| v.filter(|x| x.is_finite() && *x > 0.0);
     Ok(PlantInfo {
         id: e.id.clone(),
         bounds: controls.iter().map(|c| (var(c).min, var(c).max)).collect(),
         x_nominal: states
             .iter()
-            .map(|s| var(s).nominal.unwrap_or(1.0))
+            .map(|s| positive(var(s).nominal).unwrap_or(1.0))
             .collect(),
         u_nominal: controls
             .iter()
             .map(|c| {
                 let v = var(c);
-                v.nominal.unwrap_or_else(|| match (v.min, v.max) {
-                    (Some(a), Some(b)) => a.abs().max(b.abs()).max(1e-12),
+                positive(v.nominal).unwrap_or_else(|| match (v.min, v.max) {
+                    (Some(a), Some(b)) if a.is_finite() && b.is_finite() => {
+                        a.abs().max(b.abs()).max(1e-12)
+                    }
                     _ => 1.0,
                 })
             })
@@ -350,23 +674,63 @@ pub fn plant_info(md: &ModelDescription, e: &Experiment) -> anyhow::Result<Plant
             })
             .collect(),
         steps,
-        step_size: de.step_size,
+        step_size,
         start_time: start,
         states,
         controls,
     })
 }
 
-/// The experiment's parameters as typed FMU values.
+/// The experiment's parameters as typed FMU values, each checked against
+/// the FMU's declaration: a variable that can be set before initialization
+/// (a parameter or an input, or one with `initial` exact/approx, not a
+/// constant), of its type, inside its min/max.
 fn parameters(md: &ModelDescription, e: &Experiment) -> anyhow::Result<Vec<(String, Value)>> {
     e.parameters
         .iter()
         .map(|(name, v)| {
-            let var = md
-                .variable(name)
-                .with_context(|| format!("parameters: the FMU has no variable `{name}`"))?;
+            let at = format!("--param/parameters: {name} = {v}");
+            let var = md.variable(name).with_context(|| {
+                let params: Vec<&str> = md
+                    .variables
+                    .iter()
+                    .filter(|v| v.causality == Causality::Parameter)
+                    .map(|v| v.name.as_str())
+                    .collect();
+                format!(
+                    "{at}: the FMU has no variable `{name}` (its parameters: {})",
+                    if params.is_empty() { "none".to_string() } else { params.join(", ") }
+                )
+            })?;
+            let settable = var.variability != Variability::Constant
+                && (matches!(var.causality, Causality::Parameter | Causality::Input)
+                    || matches!(var.initial, Some(Initial::Exact | Initial::Approx)));
+            if !settable {
+                bail!(
+                    "{at}: `{name}` cannot be set before initialization (causality {}, variability {}); \
+                     only parameters, inputs and variables with an exact or approximate start value can",
+                    var.causality.name(),
+                    var.variability.name()
+                );
+            }
             let value = Value::parse(var.ty, &v.to_string())
-                .map_err(|err| anyhow::anyhow!("parameters.{name}: {err}"))?;
+                .map_err(|err| anyhow::anyhow!("{at}: {err} (`{name}` is a {})", var.ty.name()))?;
+            let x = match value {
+                Value::Real(x) => Some(x),
+                Value::Integer(i) => Some(f64::from(i)),
+                _ => None,
+            };
+            if let Some(x) = x {
+                if !x.is_finite() {
+                    bail!("{at}: not a finite number");
+                }
+                if let Some(min) = var.min.filter(|m| x < *m) {
+                    bail!("{at}: below the FMU's min = {min} for `{name}`");
+                }
+                if let Some(max) = var.max.filter(|m| x > *m) {
+                    bail!("{at}: above the FMU's max = {max} for `{name}`");
+                }
+            }
             Ok((name.clone(), value))
         })
         .collect()
@@ -416,53 +780,134 @@ fn install_logger(quiet: bool) {
     }
 }
 
-/// What [`execute`] did.
-#[derive(Debug)]
-pub struct Executed {
-    /// The summary (also in `out_dir/summary.json`).
-    pub summary: report::Summary,
-    /// Where the results are.
-    pub out_dir: PathBuf,
-    /// One line per failed seed: `seed s: <error>`.
-    pub errors: Vec<String>,
+/// The identity of an FMU for the provenance.
+fn identity(path: &Path, fmu: &Fmu) -> anyhow::Result<report::FmuIdentity> {
+    let md = fmu.description();
+    Ok(report::FmuIdentity {
+        path: path.display().to_string(),
+        model_name: md.model_name.clone(),
+        guid: md.guid.clone(),
+        sha256: report::sha256(path).with_context(|| format!("cannot read {}", path.display()))?,
+    })
+}
+
+/// The signal that stopped the run (0: none), set by the handlers.
+struct Signals {
+    stop: Arc<AtomicBool>,
+    which: Arc<AtomicUsize>,
+    ids: Vec<signal_hook::SigId>,
+}
+
+impl Signals {
+    /// From now on SIGINT and SIGTERM stop the run after its current step;
+    /// a second one ends the process at once.
+    fn install() -> anyhow::Result<Self> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let which = Arc::new(AtomicUsize::new(0));
+        let mut ids = Vec::new();
+        for sig in [SIGINT, SIGTERM] {
+            let code = 128 + sig;
+            ids.push(signal_hook::flag::register_conditional_shutdown(
+                sig,
+                code,
+                stop.clone(),
+            )?);
+            ids.push(signal_hook::flag::register_usize(
+                sig,
+                which.clone(),
+                sig as usize,
+            )?);
+            ids.push(signal_hook::flag::register(sig, stop.clone())?);
+        }
+        Ok(Self { stop, which, ids })
+    }
+
+    /// The signal received, if any.
+    fn received(&self) -> Option<i32> {
+        self.stop
+            .load(Ordering::SeqCst)
+            .then(|| self.which.load(Ordering::SeqCst) as i32)
+    }
+}
+
+impl Drop for Signals {
+    fn drop(&mut self) {
+        for id in self.ids.drain(..) {
+            signal_hook::low_level::unregister(id);
+        }
+    }
 }
 
 /// Runs the main job.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     install_logger(args.quiet);
-    let done = execute(&args)?;
+    let Some(prepared) = prepare(&args)? else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    let done = execute(&args, prepared)?;
     print!("{}", report::table(&done.summary));
-    println!("results in {}", done.out_dir.display());
+    let Some(out_dir) = &done.out_dir else {
+        eprintln!(
+            "error: cannot write the results to {}: {}",
+            done.target.display(),
+            done.write_error.as_deref().unwrap_or("?")
+        );
+        return Ok(ExitCode::from(1));
+    };
+    println!("results in {}", out_dir.display());
+    if let Some(sig) = done.signal {
+        eprintln!(
+            "interrupted ({}): the results up to the last step are in {}",
+            if sig == SIGTERM { "SIGTERM" } else { "SIGINT" },
+            out_dir.display()
+        );
+        return Ok(ExitCode::from(u8::try_from(128 + sig).unwrap_or(130)));
+    }
     if done.summary.failed {
         for e in &done.errors {
             eprintln!("error: {e}");
         }
         eprintln!(
             "error: the run failed; the results up to the failure are in {}",
-            done.out_dir.display()
+            out_dir.display()
         );
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Loads, checks, runs every seed and writes the results; prints nothing
-/// but the one-line header and the progress bar (neither with `quiet`).
-/// A bad input is an `Err`; a failed run is an `Ok` whose summary says
-/// `failed` (for the `report` subcommand as for the main job).
-pub fn execute(args: &Args) -> anyhow::Result<Executed> {
+/// Everything checked and opened, ready to run.
+pub struct Prepared {
+    plan: Plan,
+    loaded: Loaded,
+    plant_fmu: Arc<Fmu>,
+    model_fmu: Arc<Fmu>,
+    params: Vec<(String, Value)>,
+    model_params: Vec<(String, Value)>,
+    provenance: report::Provenance,
+    out_dir: PathBuf,
+}
+
+/// Loads and checks everything a run needs, without writing anything:
+/// the config and flags, the FMUs, the parameters (by instantiating the
+/// plant once), the sizes, the output folder. `None`: `--print-config`
+/// printed the resolved configuration.
+pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
+    let started = report::now();
     let Some(fmu_path) = args.fmu.clone() else {
         bail!("no plant: give --fmu plant.fmu (or a subcommand; see --help)");
     };
-    let (experiment, config) = experiment(args, &fmu_path)?;
+    let mut loaded = experiment(args, &fmu_path)?;
     let plant_fmu = open(&fmu_path)?;
     let md = plant_fmu.description();
-    let info = plant_info(md, &experiment)?;
-    let params = parameters(md, &experiment)?;
+    apply_weights(args, &mut loaded.experiment, md)?;
+    let info = plant_info(md, &loaded)?;
+    let params = parameters(md, &loaded.experiment)?;
     let model_fmu = match &args.model {
         Some(p) => open(p)?,
         None => plant_fmu.clone(),
     };
+    let experiment = &loaded.experiment;
     let mmd = model_fmu.description();
     if !mmd.co_simulation.can_get_and_set_fmu_state {
         bail!(
@@ -518,16 +963,192 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
     } else {
         params.clone()
     };
-    let seeds = experiment.seeds;
-    let plan = Plan::new(experiment, info)?;
+    let limits = if args.allow_large {
+        Limits::lifted()
+    } else {
+        experiment.limits.clone()
+    };
+    let threads = rayon::current_num_threads();
+    let name = |key: &str| -> String {
+        if let Some(flag) = flag_of(args, key) {
+            return flag.to_string();
+        }
+        let path: Vec<&str> = key.split('.').collect();
+        match loaded.place(&path).filter(|_| loaded.set_in_config(&path)) {
+            Some(place) => format!("{key} ({place})"),
+            None if key == "steps" && experiment.steps.is_none() => {
+                "steps (the FMU's stopTime / stepSize)".to_string()
+            }
+            None => key.to_string(),
+        }
+    };
+    let estimate = limits::check(
+        experiment,
+        limits::Sizes {
+            // Unknown steps are refused by the plan, naming `steps`.
+            steps: experiment.steps.or(info.steps).unwrap_or(1),
+            states: info.states.len(),
+            controls: info.controls.len(),
+            threads,
+        },
+        &limits,
+        &name,
+    )?;
+    let plan = Plan::new(experiment.clone(), info).map_err(|err| {
+        if let ConfigError::UnknownName { field, name, .. } = &err {
+            let mut path: Vec<&str> = field.split('.').collect();
+            path.push(name);
+            if let Some(place) = loaded.place(&path).filter(|_| loaded.set_in_config(&path)) {
+                return anyhow::anyhow!("{place}: {err}");
+            }
+        }
+        anyhow::Error::from(err)
+    })?;
+    // The fully resolved configuration: what the FMU gave filled in.
+    let mut resolved = plan.experiment.clone();
+    resolved.steps = Some(plan.problem.steps);
+    resolved.step_size = Some(plan.problem.dt);
+    resolved.states = plan.info.states.clone();
+    resolved.controls = plan.info.controls.clone();
+    for (j, c) in plan.info.controls.iter().enumerate() {
+        resolved.bounds.insert(
+            c.clone(),
+            Band {
+                min: plan.resolved.u_min[j],
+                max: plan.resolved.u_max[j],
+            },
+        );
+    }
+    if args.print_config {
+        print!(
+            "{}",
+            toml::to_string_pretty(&resolved).context("cannot print the configuration")?
+        );
+        return Ok(None);
+    }
+    let out_dir = match &args.out {
+        Some(o) => o.clone(),
+        None => PathBuf::from("results")
+            .join(&plan.experiment.id)
+            .join(mode_name(plan.experiment.mode)),
+    };
+    let out_dir = folder::check_target(&out_dir).map_err(|e| match e {
+        folder::FolderError::IsAFile(p) => {
+            anyhow::anyhow!(
+                "--out: {} is a file, not a folder: give a folder (it is created if missing)",
+                p.display()
+            )
+        }
+        e => anyhow::Error::from(e),
+    })?;
+    // Instantiate once: the FMU's own checks of the parameters (and its
+    // start values) before anything is written.
+    {
+        let s: Vec<&str> = plan.info.states.iter().map(String::as_str).collect();
+        let c: Vec<&str> = plan.info.controls.iter().map(String::as_str).collect();
+        let options = FmuModelOptions {
+            step_size: Some(plan.problem.dt),
+            start_time: Some(plan.info.start_time),
+            parameters: params.clone(),
+            instance_name: Some("check".into()),
+        };
+        let mut probe = FmuModel::new(&plant_fmu, &s, &c, options).map_err(|e| {
+            let given: Vec<String> = params.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            anyhow::anyhow!(
+                "the plant FMU refused to instantiate{}: {e}",
+                if given.is_empty() {
+                    String::new()
+                } else {
+                    format!(" with the parameters {}", given.join(", "))
+                }
+            )
+        })?;
+        let x = probe
+            .state()
+            .map_err(|e| anyhow::anyhow!("cannot read the plant's state: {e}"))?;
+        if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            bail!(
+                "the plant's initial state `{}` is not finite ({v})",
+                plan.info.states[i]
+            );
+        }
+    }
+    let provenance = report::Provenance {
+        started,
+        command_line: std::env::args_os()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect(),
+        qimpc_version: report::VERSION.into(),
+        git_hash: report::GIT_HASH.into(),
+        config_file: loaded.config.as_ref().map(|c| c.display().to_string()),
+        plant: identity(&fmu_path, &plant_fmu)?,
+        model: match &args.model {
+            Some(p) => Some(identity(p, &model_fmu)?),
+            None => None,
+        },
+        shots: plan.vqc.shots,
+        shots_from: match (args.shots, args.epsilon, args.delta) {
+            (None, Some(epsilon), Some(delta)) => Some(report::HoeffdingShots { epsilon, delta }),
+            _ => None,
+        },
+        allow_large: args.allow_large,
+        estimate,
+        config: resolved,
+    };
+    Ok(Some(Prepared {
+        plan,
+        loaded,
+        plant_fmu,
+        model_fmu,
+        params,
+        model_params,
+        provenance,
+        out_dir,
+    }))
+}
+
+/// What [`execute`] did.
+#[derive(Debug)]
+pub struct Executed {
+    /// The summary (also in `out_dir/summary.json`).
+    pub summary: report::Summary,
+    /// Where the results are (`None`: they could not be written).
+    pub out_dir: Option<PathBuf>,
+    /// Where they were to go.
+    pub target: PathBuf,
+    /// Why they could not be written.
+    pub write_error: Option<String>,
+    /// One line per failed seed: `seed s: <error>`.
+    pub errors: Vec<String>,
+    /// The signal that stopped the run, if any.
+    pub signal: Option<i32>,
+}
+
+/// Runs every seed and publishes the results as one set; prints nothing
+/// but the one-line header and the progress bar (neither with `quiet`).
+/// A bad input is an `Err` (a second writer on the same folder, too); a
+/// failed or interrupted run is an `Ok` whose summary says so.
+pub fn execute(args: &Args, prepared: Prepared) -> anyhow::Result<Executed> {
+    let Prepared {
+        plan,
+        loaded,
+        plant_fmu,
+        model_fmu,
+        params,
+        model_params,
+        provenance,
+        out_dir,
+    } = prepared;
+    let lock = folder::Lock::take(&out_dir)?;
+    for stale in folder::sweep(&out_dir) {
+        log::warn!("removed {} (left by a process that died)", stale.display());
+    }
+    let seeds = plan.experiment.seeds;
     let dt = plan.problem.dt;
     let start = plan.info.start_time;
     let states: Vec<String> = plan.info.states.clone();
     let controls: Vec<String> = plan.info.controls.clone();
-    let out_dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("results").join(&plan.experiment.id));
+    let signals = Signals::install()?;
     if !args.quiet {
         eprintln!(
             "{} ({}): {} seed(s) x {} steps{}; writing {}",
@@ -535,13 +1156,15 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
             mode_name(plan.experiment.mode),
             seeds,
             plan.problem.steps,
-            config
+            loaded
+                .config
+                .as_ref()
                 .map(|c| format!(", config {}", c.display()))
                 .unwrap_or_default(),
             out_dir.display()
         );
     }
-    let total = (seeds * plan.problem.steps) as u64;
+    let total = (seeds as u64).saturating_mul(plan.problem.steps as u64);
     let bar = if args.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
@@ -575,10 +1198,14 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
             &c,
             options(format!("model{seed}"), model_params.clone()),
         )?;
-        Ok((plant, model))
+        Ok((
+            Interruptible::new(plant, signals.stop.clone()),
+            Interruptible::new(model, signals.stop.clone()),
+        ))
     };
     let runs = run_seeds(&plan, seeds, make, &|| bar.inc(1));
     bar.finish_and_clear();
+    let signal = signals.received();
     let circuit = runs.first().and_then(|r| {
         let theta = if r.outcome.theta.is_empty() {
             plan.initial_params(r.seed)
@@ -598,12 +1225,19 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
     } else {
         circuit
     };
+    let md = plant_fmu.description();
     let units = report::plot::Units {
         states: units(md, &plan.info.states),
         controls: units(md, &plan.info.controls),
     };
-    let summary = report::write_all(&out_dir, &plan.meta(), &units, &runs, circuit.as_deref())
-        .with_context(|| format!("cannot write the results to {}", out_dir.display()))?;
+    let meta = plan.meta();
+    let mut summary = report::summarize(&meta, &runs);
+    summary.interrupted = signal.is_some();
+    summary.provenance = Some(Box::new(provenance));
+    let written = folder::publish(&out_dir, |dir| {
+        report::write_files(dir, &summary, &meta, &units, &runs, circuit.as_deref())
+    });
+    drop(lock);
     let errors = runs
         .iter()
         .filter_map(|r| {
@@ -613,10 +1247,17 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
                 .map(|e| format!("seed {}: {e}", r.seed))
         })
         .collect();
+    let (out, write_error) = match written {
+        Ok(()) => (Some(out_dir.clone()), None),
+        Err(e) => (None, Some(e.to_string())),
+    };
     Ok(Executed {
         summary,
-        out_dir,
+        out_dir: out,
+        target: out_dir,
+        write_error,
         errors,
+        signal,
     })
 }
 
@@ -640,10 +1281,12 @@ mod tests {
             delta: Some(0.05),
             target: vec!["T1=21".into(), "T2 = 23.5".into()],
             param: vec!["R=0.6".into(), "method=1".into()],
+            bounds: vec!["P1=0:5".into()],
             ..Args::default()
         };
-        let (e, config) = experiment(&args, &room()).unwrap();
-        assert!(config.unwrap().ends_with("room.toml"));
+        let loaded = experiment(&args, &room()).unwrap();
+        let e = &loaded.experiment;
+        assert!(loaded.config.unwrap().ends_with("room.toml"));
         assert_eq!(e.id, "room");
         let online = e.online.policy.as_ref().unwrap();
         assert_eq!((online.layers, online.map), (3, ActionMap::Clip));
@@ -655,9 +1298,18 @@ mod tests {
         assert_eq!(online.gradient, GradientMethod::ParameterShift);
         assert_eq!(e.online.optimizer.as_ref().unwrap().lr(), 0.2);
         assert_eq!(e.optimizer.lr(), 0.1);
-        assert_eq!(e.cost.target.len(), 2);
-        assert_eq!(e.cost.target["T2"], 23.5);
         assert_eq!(e.parameters.len(), 2);
+        assert_eq!(e.bounds["P1"], Band { min: 0.0, max: 5.0 });
+        // --target changes the states it names only.
+        assert_eq!(e.cost.target.len(), 3);
+        assert_eq!(
+            (
+                e.cost.target["T1"],
+                e.cost.target["T2"],
+                e.cost.target["T3"]
+            ),
+            (21.0, 23.5, 22.0)
+        );
     }
 
     #[test]
@@ -673,6 +1325,26 @@ mod tests {
             ..Args::default()
         });
         assert_eq!(e, "--target: `warm` (for T1) is not a number");
+        for v in ["NaN", "inf", "1e309"] {
+            let e = bad(Args {
+                target: vec![format!("T1={v}")],
+                ..Args::default()
+            });
+            assert_eq!(
+                e,
+                format!("--target: `{v}` (for T1) is not a finite number")
+            );
+        }
+        let e = bad(Args {
+            bounds: vec!["P1=0:inf".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--bounds: `inf` (for P1) is not a finite number");
+        let e = bad(Args {
+            lr: Some(-1.0),
+            ..Args::default()
+        });
+        assert!(e.starts_with("--lr: -1 is not a learning rate"), "{e}");
         let e = bad(Args {
             seeds: Some(0),
             ..Args::default()
@@ -684,5 +1356,102 @@ mod tests {
             ..Args::default()
         });
         assert!(e.starts_with("--epsilon/--delta"), "{e}");
+    }
+
+    #[test]
+    fn flags_of_another_mode_are_refused_naming_the_mode() {
+        let bad = |args: Args| experiment(&args, &room()).unwrap_err().to_string();
+        let e = bad(Args {
+            mode: Some(Mode::Online),
+            horizon: Some(5),
+            ..Args::default()
+        });
+        assert!(
+            e.starts_with("--horizon does nothing in online mode"),
+            "{e}"
+        );
+        let e = bad(Args {
+            episodes: Some(2),
+            ..Args::default()
+        });
+        assert!(
+            e.starts_with("--episodes does nothing in receding mode"),
+            "{e}"
+        );
+        let e = bad(Args {
+            mode: Some(Mode::Classical),
+            layers: Some(2),
+            ..Args::default()
+        });
+        assert!(
+            e.starts_with("--layers does nothing in classical mode"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn classical_runs_one_seed_unless_asked() {
+        let seeds = |seeds| {
+            let args = Args {
+                mode: Some(Mode::Classical),
+                seeds,
+                ..Args::default()
+            };
+            experiment(&args, &room()).unwrap().experiment.seeds
+        };
+        assert_eq!(seeds(None), 1);
+        assert_eq!(seeds(Some(3)), 3);
+    }
+
+    #[test]
+    fn the_cli_accepts_negative_numbers_as_values() {
+        use clap::Parser;
+        #[derive(Debug, clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            run: Args,
+        }
+        let cli = Cli::try_parse_from(["x", "--lr", "-1", "--step-size", "-0.5"]).unwrap();
+        assert_eq!((cli.run.lr, cli.run.step_size), (Some(-1.0), Some(-0.5)));
+    }
+
+    #[test]
+    fn a_bad_key_of_a_config_is_placed_by_file_and_line() {
+        let dir = std::env::temp_dir().join(format!("qimpc-run-place-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = dir.join("x.toml");
+        std::fs::write(
+            &cfg,
+            "id = \"x\"\n\n[cost]\ntarget = { T1 = 1.0 }\nstate_weights = { T1 = -1.0 }\n",
+        )
+        .unwrap();
+        let args = Args {
+            config: Some(cfg.clone()),
+            ..Args::default()
+        };
+        let e = experiment(&args, &room()).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}:5: cost.state_weights.T1: -1 must be a finite number >= 0",
+                cfg.display()
+            )
+        );
+        let loaded = experiment(
+            &Args {
+                config: Some(cfg.clone()),
+                ..Args::default()
+            },
+            &room(),
+        );
+        assert!(loaded.is_err());
+        std::fs::write(&cfg, "[cost]\ntarget = { T1 = 1.0, T9 = 2.0 }\n").unwrap();
+        let loaded = experiment(&args, &room()).unwrap();
+        assert_eq!(
+            loaded.place(&["cost", "target", "T9"]),
+            Some(format!("{}:2", cfg.display()))
+        );
+        assert!(loaded.set_in_config(&["cost", "target", "T9"]));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

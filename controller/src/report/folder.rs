@@ -1,0 +1,398 @@
+//! A results folder as one set: written in full beside it, then swapped in
+//! with one rename, under a lock that refuses a second writer.
+//!
+//! For `--out results/room/receding` the run holds the lock file
+//! `results/room/.receding.lock` (its pid inside), writes every file into
+//! `results/room/.receding.<pid>.tmp/`, and publishes it by exchanging the
+//! two folders atomically (`renameat2(RENAME_EXCHANGE)` on Linux; elsewhere
+//! two renames), so a kill at any moment leaves the old set or the new one,
+//! never a mix. [`sweep`] removes what dead processes left behind: their
+//! `.tmp` folders and files, their lock files, and their FMU unpack folders
+//! (`qimpc-fmu-<pid>-*` in the temporary directory).
+
+use std::fs;
+use std::io::{self, Write as _};
+use std::path::{Path, PathBuf};
+
+/// What can stop a run from using its output folder.
+#[derive(Debug, thiserror::Error)]
+pub enum FolderError {
+    /// `--out` names a file.
+    #[error("{0} is a file, not a folder: give --out a folder (it is created if missing)")]
+    IsAFile(PathBuf),
+    /// `--out` names a folder that holds something other than results.
+    #[error(
+        "{0} is a folder that holds no qimpc results (no summary.json): the run would replace \
+         everything in it; give --out a new or empty folder"
+    )]
+    NotResults(PathBuf),
+    /// Another process writes the same folder.
+    #[error(
+        "{path} is being written by another qimpc-cosim (pid {pid}, lock {lock}): wait for it, \
+         or give another --out"
+    )]
+    Locked {
+        /// The results folder.
+        path: PathBuf,
+        /// The other process.
+        pid: u32,
+        /// The lock file.
+        lock: PathBuf,
+    },
+    /// The lock could not be taken.
+    #[error("cannot lock {path}: {source}")]
+    Io {
+        /// The lock file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: io::Error,
+    },
+}
+
+/// `(parent, file name)` of `out`; the parent of a bare name is `.`.
+fn split(out: &Path) -> (PathBuf, String) {
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "results".into());
+    (parent, name)
+}
+
+/// Whether process `pid` is alive (on Unix; elsewhere: assumed alive).
+pub fn alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else {
+            return false;
+        };
+        if pid <= 0 {
+            return false;
+        }
+        // SAFETY: kill with signal 0 only checks that the process exists;
+        // it has no preconditions and sends nothing.
+        let r = unsafe { libc::kill(pid, 0) };
+        r == 0 || io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Checks that `out` can take a result set: missing, an empty folder, or a
+/// folder with a `summary.json` (an earlier run's). A symbolic link is
+/// followed (the set replaces the folder it points to).
+pub fn check_target(out: &Path) -> Result<PathBuf, FolderError> {
+    let out = match fs::symlink_metadata(out) {
+        Ok(m) if m.file_type().is_symlink() => fs::canonicalize(out).unwrap_or(out.to_path_buf()),
+        _ => out.to_path_buf(),
+    };
+    match fs::metadata(&out) {
+        Err(_) => Ok(out),
+        Ok(m) if !m.is_dir() => Err(FolderError::IsAFile(out)),
+        Ok(_) => {
+            let empty = fs::read_dir(&out).is_ok_and(|mut d| d.next().is_none());
+            if empty || out.join("summary.json").is_file() {
+                Ok(out)
+            } else {
+                Err(FolderError::NotResults(out))
+            }
+        }
+    }
+}
+
+/// The lock on a results folder, released (its file removed) on drop.
+#[derive(Debug)]
+pub struct Lock {
+    path: PathBuf,
+}
+
+impl Lock {
+    /// Takes the lock of `out` (an `O_EXCL` file `.<name>.lock` beside it,
+    /// holding this process's pid); a lock left by a dead process is taken
+    /// over. Creates the parent folder.
+    pub fn take(out: &Path) -> Result<Lock, FolderError> {
+        let (parent, name) = split(out);
+        let path = parent.join(format!(".{name}.lock"));
+        let io_err = |source| FolderError::Io {
+            path: path.clone(),
+            source,
+        };
+        fs::create_dir_all(&parent).map_err(io_err)?;
+        for _ in 0..3 {
+            match fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    write!(f, "{}", std::process::id()).map_err(io_err)?;
+                    return Ok(Lock { path });
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+                    let pid = fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|s| s.trim().parse::<u32>().ok());
+                    match pid {
+                        Some(pid) if pid != std::process::id() && alive(pid) => {
+                            return Err(FolderError::Locked {
+                                path: out.to_path_buf(),
+                                pid,
+                                lock: path,
+                            });
+                        }
+                        // A dead writer's lock (or one being written this
+                        // instant: the retry decides).
+                        Some(_) => {
+                            let _ = fs::remove_file(&path);
+                        }
+                        None => std::thread::sleep(std::time::Duration::from_millis(50)),
+                    }
+                }
+                Err(e) => return Err(io_err(e)),
+            }
+        }
+        Err(io_err(io::Error::other(
+            "a lock file keeps appearing; is another run starting?",
+        )))
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        let _ = fs::remove_file(&self.path);
+    }
+}
+
+/// The folder a result set for `out` is written into before [`publish`].
+pub fn staging(out: &Path) -> PathBuf {
+    let (parent, name) = split(out);
+    parent.join(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Writes a result set with `write` into [`staging`]`(out)` and swaps it in
+/// for `out`; on an error nothing at `out` changes and the staging folder
+/// is removed. Call with the [`Lock`] held.
+pub fn publish<T>(out: &Path, write: impl FnOnce(&Path) -> io::Result<T>) -> io::Result<T> {
+    let tmp = staging(out);
+    let _ = fs::remove_dir_all(&tmp);
+    let result = (|| {
+        fs::create_dir_all(&tmp)?;
+        let value = write(&tmp)?;
+        swap_in(&tmp, out)?;
+        Ok(value)
+    })();
+    let _ = fs::remove_dir_all(&tmp);
+    result
+}
+
+/// Puts `tmp` at `out`; the old `out`, if any, ends at `tmp`.
+fn swap_in(tmp: &Path, out: &Path) -> io::Result<()> {
+    if fs::symlink_metadata(out).is_err() {
+        return fs::rename(tmp, out);
+    }
+    #[cfg(target_os = "linux")]
+    {
+        use std::ffi::CString;
+        use std::os::unix::ffi::OsStrExt;
+        let c = |p: &Path| {
+            CString::new(p.as_os_str().as_bytes()).map_err(|_| io::Error::other("NUL in path"))
+        };
+        let (a, b) = (c(tmp)?, c(out)?);
+        // SAFETY: both paths are NUL-terminated strings that live across the
+        // call; AT_FDCWD makes them relative to the working directory.
+        let r = unsafe {
+            libc::renameat2(
+                libc::AT_FDCWD,
+                a.as_ptr(),
+                libc::AT_FDCWD,
+                b.as_ptr(),
+                libc::RENAME_EXCHANGE,
+            )
+        };
+        if r == 0 {
+            return Ok(());
+        }
+        let err = io::Error::last_os_error();
+        // Not supported by this file system: fall back to two renames.
+        if !matches!(err.raw_os_error(), Some(libc::EINVAL | libc::ENOSYS)) {
+            return Err(err);
+        }
+    }
+    let (parent, name) = split(out);
+    let old = parent.join(format!(".{name}.{}.old", std::process::id()));
+    fs::rename(out, &old)?;
+    if let Err(e) = fs::rename(tmp, out) {
+        let _ = fs::rename(&old, out);
+        return Err(e);
+    }
+    fs::rename(&old, tmp)
+}
+
+/// The pid in a name `<prefix><pid><rest>` (digits up to the first non-digit).
+fn pid_after<'a>(name: &'a str, prefix: &str) -> Option<(u32, &'a str)> {
+    let rest = name.strip_prefix(prefix)?;
+    let end = rest.find(|c: char| !c.is_ascii_digit())?;
+    Some((rest[..end].parse().ok()?, &rest[end..]))
+}
+
+/// Removes what dead processes left for `out`: staging folders and old
+/// sets beside it (`.<name>.<pid>.tmp`, `.<name>.<pid>.old`), temporary
+/// files inside it (`.<file>.<pid>.tmp`), and FMU unpack folders
+/// `qimpc-fmu-<pid>-*` in the temporary directory. Returns what it removed.
+pub fn sweep(out: &Path) -> Vec<PathBuf> {
+    let mut removed = Vec::new();
+    let (parent, name) = split(out);
+    let dead = |pid: u32| pid != std::process::id() && !alive(pid);
+    let mut remove = |path: PathBuf| {
+        let ok = match fs::symlink_metadata(&path) {
+            Ok(m) if m.is_dir() => fs::remove_dir_all(&path).is_ok(),
+            Ok(_) => fs::remove_file(&path).is_ok(),
+            Err(_) => false,
+        };
+        if ok {
+            removed.push(path);
+        }
+    };
+    let entries = |dir: &Path| -> Vec<String> {
+        fs::read_dir(dir)
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    for entry in entries(&parent) {
+        if let Some((pid, rest)) = pid_after(&entry, &format!(".{name}."))
+            && (rest == ".tmp" || rest == ".old")
+            && dead(pid)
+        {
+            remove(parent.join(entry));
+        }
+    }
+    for entry in entries(out) {
+        if let Some(stem) = entry.strip_prefix('.').and_then(|e| e.strip_suffix(".tmp"))
+            && let Some((_, pid)) = stem.rsplit_once('.')
+            && let Ok(pid) = pid.parse::<u32>()
+            && dead(pid)
+        {
+            remove(out.join(entry));
+        }
+    }
+    let tmp = std::env::temp_dir();
+    for entry in entries(&tmp) {
+        if let Some((pid, rest)) = pid_after(&entry, "qimpc-fmu-")
+            && rest.starts_with('-')
+            && dead(pid)
+        {
+            remove(tmp.join(entry));
+        }
+    }
+    removed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("qimpc-folder-{tag}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_set_replaces_the_old_one_whole() {
+        let d = scratch("swap");
+        let out = d.join("receding");
+        publish(&out, |dir| {
+            fs::write(dir.join("a"), "1")?;
+            fs::write(dir.join("b"), "1")
+        })
+        .unwrap();
+        publish(&out, |dir| fs::write(dir.join("a"), "2")).unwrap();
+        assert_eq!(fs::read_to_string(out.join("a")).unwrap(), "2");
+        assert!(!out.join("b").exists(), "the old set is gone whole");
+        let err = publish(&out, |_| -> io::Result<()> {
+            Err(io::Error::other("disk full"))
+        });
+        assert!(err.is_err());
+        assert_eq!(fs::read_to_string(out.join("a")).unwrap(), "2");
+        let names: Vec<_> = fs::read_dir(&d)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("receding")]);
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_second_writer_is_refused_and_a_dead_ones_lock_taken_over() {
+        let d = scratch("lock");
+        let out = d.join("online");
+        let lock = Lock::take(&out).unwrap();
+        // This process holds it: pretend to be another live process (pid 1).
+        fs::write(lock.path(), "1").unwrap();
+        let err = Lock::take(&out).unwrap_err().to_string();
+        assert!(
+            err.contains("pid 1") && err.contains("another qimpc-cosim"),
+            "{err}"
+        );
+        // A pid that cannot exist is dead.
+        fs::write(lock.path(), format!("{}", i32::MAX)).unwrap();
+        let again = Lock::take(&out).unwrap();
+        drop(lock);
+        drop(again);
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn targets_that_are_files_or_foreign_folders_are_refused() {
+        let d = scratch("target");
+        fs::write(d.join("f"), "x").unwrap();
+        let e = check_target(&d.join("f")).unwrap_err().to_string();
+        assert!(e.contains("is a file, not a folder"), "{e}");
+        fs::create_dir_all(d.join("docs")).unwrap();
+        fs::write(d.join("docs/notes.txt"), "x").unwrap();
+        let e = check_target(&d.join("docs")).unwrap_err().to_string();
+        assert!(e.contains("holds no qimpc results"), "{e}");
+        assert!(check_target(&d.join("new")).is_ok());
+        fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn sweep_removes_only_what_dead_processes_left() {
+        let d = scratch("sweep");
+        let out = d.join("receding");
+        fs::create_dir_all(&out).unwrap();
+        let dead = i32::MAX;
+        let me = std::process::id();
+        fs::create_dir_all(d.join(format!(".receding.{dead}.tmp"))).unwrap();
+        fs::create_dir_all(d.join(format!(".receding.{me}.tmp"))).unwrap();
+        fs::write(out.join(format!(".trajectory.csv.{dead}.tmp")), "x").unwrap();
+        fs::write(out.join("summary.json"), "{}").unwrap();
+        let unpack = std::env::temp_dir().join(format!("qimpc-fmu-{dead}-abc"));
+        fs::create_dir_all(&unpack).unwrap();
+        let removed = sweep(&out);
+        assert_eq!(removed.len(), 3, "{removed:?}");
+        assert!(!unpack.exists());
+        assert!(d.join(format!(".receding.{me}.tmp")).exists());
+        assert!(out.join("summary.json").exists());
+        fs::remove_dir_all(&d).unwrap();
+    }
+}

@@ -624,13 +624,37 @@ impl Experiment {
             ("optimizer", Some(&self.optimizer)),
             ("online.optimizer", self.online.optimizer.as_ref()),
         ] {
-            if let Some(o) = o
-                && o.lr() > MAX_LR
-            {
+            let Some(o) = o else { continue };
+            if o.lr() > MAX_LR {
                 return Err(invalid(
                     format!("{field}.schedule.lr"),
                     format!("{} is above {MAX_LR}", o.lr()),
                 ));
+            }
+            if let crate::optim::Schedule::Exponential { floor, .. }
+            | crate::optim::Schedule::Power { floor, .. } = o.schedule
+                && !floor.is_finite()
+            {
+                return Err(invalid(
+                    format!("{field}.schedule.floor"),
+                    format!("{floor} is not a finite number"),
+                ));
+            }
+            if let crate::optim::Schedule::Power { power, .. } = o.schedule
+                && !power.is_finite()
+            {
+                return Err(invalid(
+                    format!("{field}.schedule.power"),
+                    format!("{power} is not a finite number"),
+                ));
+            }
+        }
+        for (key, v) in [
+            ("limits.memory_mib", self.limits.memory_mib),
+            ("limits.work", self.limits.work),
+        ] {
+            if !(v > 0.0) {
+                return Err(invalid(key, format!("{v} must be a number > 0")));
             }
         }
         self.optimizer
@@ -992,6 +1016,97 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
             .unwrap_err()
             .to_string();
         assert!(err.contains("larger than 1048576 bytes"), "{err}");
+    }
+
+    /// Every key path of `v` (tables walked, leaves and empty tables kept).
+    fn key_paths(prefix: &str, v: &serde_json::Value, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::Object(m) if !m.is_empty() => {
+                for (k, v) in m {
+                    let path = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    key_paths(&path, v, out);
+                }
+            }
+            _ => out.push(prefix.to_string()),
+        }
+    }
+
+    #[test]
+    fn the_configuration_reference_lists_every_key() {
+        use crate::optim::{Clip, OptimizerConfig, Rule, Schedule};
+        // Every key the serde types accept: the default experiment with the
+        // optional tables present, and every variant of each tagged table.
+        let mut samples = Vec::new();
+        let mut e = Experiment {
+            steps: Some(1),
+            step_size: Some(0.1),
+            ..Experiment::default()
+        };
+        e.online.policy = Some(PolicySettings::default());
+        e.online.optimizer = Some(OptimizerConfig::default());
+        samples.push(e.clone());
+        let rules = [
+            Rule::Sgd { momentum: 0.9 },
+            Rule::Rmsprop {
+                decay: 0.9,
+                eps: 1e-8,
+            },
+        ];
+        let schedules = [
+            Schedule::Exponential {
+                lr: 0.1,
+                decay: 0.9,
+                floor: 0.0,
+            },
+            Schedule::Power {
+                lr: 0.1,
+                power: 1.0,
+                floor: 0.0,
+            },
+        ];
+        for (i, rule) in rules.into_iter().enumerate() {
+            let mut x = e.clone();
+            x.optimizer.rule = rule;
+            x.optimizer.schedule = schedules[i].clone();
+            x.optimizer.clip = if i == 0 {
+                Clip::Value { max: 1.0 }
+            } else {
+                Clip::Norm { max: 1.0 }
+            };
+            x.policy.init = Init::Ramp { step: 0.1 };
+            samples.push(x);
+        }
+        let mut keys = Vec::new();
+        for s in &samples {
+            key_paths("", &serde_json::to_value(s).unwrap(), &mut keys);
+        }
+        keys.sort();
+        keys.dedup();
+        let doc = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/configuration.md"),
+        )
+        .unwrap();
+        let missing: Vec<&String> = keys
+            .iter()
+            .filter(|k| {
+                // online.policy.* and online.optimizer.* take the keys of
+                // [policy] and [optimizer].
+                let k = k
+                    .strip_prefix("online.")
+                    .filter(|r| r.starts_with("policy.") || r.starts_with("optimizer."))
+                    .unwrap_or(k);
+                !doc.contains(&format!("| `{k}` |"))
+            })
+            .collect();
+        assert!(
+            missing.is_empty(),
+            "docs/configuration.md lacks {missing:?}"
+        );
+        assert!(keys.len() > 60, "{keys:?}");
     }
 
     #[test]

@@ -98,3 +98,18 @@ fn simulate_names_an_unknown_input_column_and_exits_2() {
     assert!(err.starts_with("error: "), "{err}");
     assert!(err.contains("\"P9\""), "{err}");
 }
+
+#[test]
+fn circuit_with_usize_max_layers_is_refused_not_a_panic() {
+    let out = Command::new(cosim())
+        .args(["circuit", "--qubits", "2", "--draw", "--layers"])
+        .arg(usize::MAX.to_string())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("`layers`: 18446744073709551615 layers of 2 qubits are more than 2^24"),
+        "{err}"
+    );
+}

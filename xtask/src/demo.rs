@@ -79,7 +79,7 @@ pub fn cosim(root: &Path, args: &[&str], extra: &[String]) -> anyhow::Result<()>
 pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
     ensure_fmus(root)?;
     cosim(root, &["--fmu", "models/room.fmu"], args)?;
-    let out = out_dir(root, args, "results/room");
+    let out = out_dir(root, args, "results/room/receding");
     eprintln!(
         "demo: plots (states.svg, controls.svg, loss.svg), trajectory.csv and summary.json in {}",
         out.display()

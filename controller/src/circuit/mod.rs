@@ -282,6 +282,16 @@ impl CircuitSpec {
         if self.layers == 0 {
             return Err(invalid("layers", "must be at least 1"));
         }
+        // 3 n L parameters, without overflow (usize::MAX layers included).
+        if (3 * n).checked_mul(self.layers).is_none_or(|p| p > 1 << 24) {
+            return Err(invalid(
+                "layers",
+                format!(
+                    "{} layers of {n} qubits are more than 2^24 parameters",
+                    self.layers
+                ),
+            ));
+        }
         if self.n_inputs > n {
             return Err(invalid(
                 "n_inputs",

@@ -132,9 +132,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     match &args.output_file {
         Some(path) => {
-            let file = std::fs::File::create(path)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            write_csv(std::io::BufWriter::new(file), &result)
+            // Atomic: a full disk leaves the old file (or none), not a cut CSV.
+            let mut bytes = Vec::new();
+            write_csv(&mut bytes, &result)?;
+            qimpc::report::write_atomic(path, &bytes)
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
         None => write_csv(std::io::stdout().lock(), &result)?,

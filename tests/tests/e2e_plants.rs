@@ -36,7 +36,7 @@ fn every_plant_keeps_its_controls_inside_the_bounds_in_every_mode() {
         ] {
             let dir = tempdir();
             let fmu = plant(id);
-            run_ok(&[
+            let mut args = vec![
                 "--fmu",
                 s(&fmu),
                 "--mode",
@@ -47,19 +47,18 @@ fn every_plant_keeps_its_controls_inside_the_bounds_in_every_mode() {
                 "12",
                 "--seeds",
                 "2",
-                "--horizon",
-                "3",
-                "--iterations",
-                "2",
-                "--warmup",
-                "0",
                 "--layers",
                 "2",
                 "--qubits",
                 "4",
                 "--out",
                 s(dir.path()),
-            ]);
+            ];
+            if mode == "receding" {
+                // Refused in online mode, which does not use them.
+                args.extend(["--horizon", "3", "--iterations", "2", "--warmup", "0"]);
+            }
+            run_ok(&args);
             check_bounds(id, dir.path(), 12, 2);
         }
     }

@@ -257,39 +257,30 @@ fn flag_of(args: &Args, key: &str) -> Option<&'static str> {
 
 /// Refuses the flags that the selected mode does not use.
 fn check_mode_flags(args: &Args, mode: Mode) -> anyhow::Result<()> {
-    let policy = [
-        (args.layers.is_some(), "--layers"),
-        (args.qubits.is_some(), "--qubits"),
-        (args.map.is_some(), "--map"),
-        (args.shots.is_some(), "--shots"),
-        (args.epsilon.is_some(), "--epsilon"),
-        (args.optimizer.is_some(), "--optimizer"),
-        (args.lr.is_some(), "--lr"),
+    use Mode::{Classical, Online, Receding};
+    let circuit: &[Mode] = &[Online, Receding];
+    let flags: [(bool, &str, &[Mode]); 11] = [
+        (args.horizon.is_some(), "--horizon", &[Receding, Classical]),
+        (args.iterations.is_some(), "--iterations", &[Receding]),
+        (args.warmup.is_some(), "--warmup", &[Receding]),
+        (args.episodes.is_some(), "--episodes", &[Online]),
+        (args.layers.is_some(), "--layers", circuit),
+        (args.qubits.is_some(), "--qubits", circuit),
+        (args.map.is_some(), "--map", circuit),
+        (args.shots.is_some(), "--shots", circuit),
+        (args.epsilon.is_some(), "--epsilon", circuit),
+        (args.optimizer.is_some(), "--optimizer", circuit),
+        (args.lr.is_some(), "--lr", circuit),
     ];
-    let (unused, used_by): (Vec<(bool, &str)>, &str) = match mode {
-        Mode::Online => (
-            vec![
-                (args.horizon.is_some(), "--horizon"),
-                (args.iterations.is_some(), "--iterations"),
-                (args.warmup.is_some(), "--warmup"),
-            ],
-            "receding (--horizon also classical)",
-        ),
-        Mode::Receding => (vec![(args.episodes.is_some(), "--episodes")], "online"),
-        Mode::Classical => {
-            let mut v = vec![
-                (args.iterations.is_some(), "--iterations"),
-                (args.warmup.is_some(), "--warmup"),
-                (args.episodes.is_some(), "--episodes"),
-            ];
-            v.extend(policy);
-            (v, "the circuit modes online and receding")
-        }
-    };
-    if let Some((_, flag)) = unused.iter().find(|(given, _)| *given) {
+    if let Some((_, flag, modes)) = flags
+        .iter()
+        .find(|(given, _, modes)| *given && !modes.contains(&mode))
+    {
+        let names: Vec<&str> = modes.iter().map(|m| mode_name(*m)).collect();
         bail!(
-            "{flag} does nothing in {} mode (it is for {used_by}): drop it, or choose the mode with --mode",
-            mode_name(mode)
+            "{flag} does nothing in {} mode (it is for {} mode): drop it, or choose the mode with --mode",
+            mode_name(mode),
+            names.join(" and ")
         );
     }
     Ok(())

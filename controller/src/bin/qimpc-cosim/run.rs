@@ -15,7 +15,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::{Context, bail};
-use fmu::desc::{Causality, Initial, ModelDescription, Value, VarType, Variability};
+use fmu::desc::{Causality, ModelDescription, Value};
 use fmu::host::Fmu;
 use qimpc::experiment::{ActionMap, Band, ConfigError, Experiment, GradientMethod, Mode};
 use qimpc::fmu_model::{FmuModel, FmuModelOptions};
@@ -25,6 +25,9 @@ use qimpc::optim::Rule;
 use qimpc::report::{self, folder};
 use qimpc::run::interrupt::Interruptible;
 use qimpc::run::limits::{self, Limits};
+/// The FMU's units of some variables (the `report` subcommand's plots use it too).
+pub use qimpc::run::plant::units;
+use qimpc::run::plant::{self, PlantError};
 use signal_hook::consts::{SIGINT, SIGTERM};
 
 /// The action map, as a flag value.
@@ -518,84 +521,25 @@ fn apply_weights(args: &Args, e: &mut Experiment, md: &ModelDescription) -> anyh
     for w in &args.weights {
         let (k, v) = name_value(w, "--weights")?;
         let v = finite(&v, "--weights", &k)?;
-        if real_names(md, Causality::Output).contains(&k) {
+        if plant::real_names(md, Causality::Output).contains(&k) {
             e.cost.state_weights.insert(k, v);
-        } else if real_names(md, Causality::Input).contains(&k) {
+        } else if plant::real_names(md, Causality::Input).contains(&k) {
             e.cost.control_weights.insert(k, v);
         } else {
             bail!(
                 "--weights: `{k}` is neither a Real output (state) nor a Real input (control) of the FMU; {}",
-                interface(md)
+                plant::interface(md)
             );
         }
     }
     Ok(())
 }
 
-fn real_names(md: &ModelDescription, causality: Causality) -> Vec<String> {
-    md.variables_with(causality)
-        .filter(|v| v.ty == VarType::Real)
-        .map(|v| v.name.clone())
-        .collect()
-}
-
-/// The FMU's inputs and outputs, for error messages.
-fn interface(md: &ModelDescription) -> String {
-    let list = |c| {
-        let v: Vec<String> = md
-            .variables_with(c)
-            .map(|v| format!("{} ({})", v.name, v.ty.name()))
-            .collect();
-        if v.is_empty() {
-            "none".to_string()
-        } else {
-            v.join(", ")
-        }
-    };
-    format!(
-        "{}'s inputs: {}; outputs: {}",
-        md.model_name,
-        list(Causality::Input),
-        list(Causality::Output)
-    )
-}
-
-/// Describes the plant FMU for the experiment: names checked, bounds,
-/// nominals and the default experiment read.
+/// Describes the plant FMU for the experiment; a target that is not a
+/// state is blamed on `--target` or on its file and line.
 pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> anyhow::Result<PlantInfo> {
-    let e = &loaded.experiment;
-    let pick = |given: &[String], causality: Causality, kind: &str, flag: &str| {
-        let all = real_names(md, causality);
-        if given.is_empty() {
-            if all.is_empty() {
-                bail!(
-                    "the FMU has no Real {kind}s to use as {flag}; {}",
-                    interface(md)
-                );
-            }
-            return Ok(all);
-        }
-        for name in given {
-            if !all.contains(name) {
-                bail!(
-                    "{flag}: `{name}` is not a Real {kind} of the FMU; {}",
-                    interface(md)
-                );
-            }
-        }
-        Ok(given.to_vec())
-    };
-    let states = pick(&e.states, Causality::Output, "output", "--states")?;
-    let controls = pick(&e.controls, Causality::Input, "input", "--controls")?;
-    if e.cost.target.is_empty() && e.mode != Mode::Classical {
-        bail!(
-            "no target: give --target name=value,... for some of the states ({}); {}",
-            states.join(", "),
-            interface(md)
-        );
-    }
-    for name in e.cost.target.keys() {
-        if !states.contains(name) {
+    plant::plant_info(md, &loaded.experiment).map_err(|err| match &err {
+        PlantError::UnknownTarget { name, .. } => {
             let path = ["cost", "target", name.as_str()];
             let at = if loaded.set_in_config(&path) {
                 loaded
@@ -604,139 +548,10 @@ pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> anyhow::Result<Plan
             } else {
                 "--target".to_string()
             };
-            bail!(
-                "{at}: `{name}` is not one of the states ({}); {}",
-                states.join(", "),
-                interface(md)
-            );
+            anyhow::anyhow!("{at}: {err}")
         }
-    }
-    let var = |n: &String| md.variable(n).expect("checked above");
-    for name in states.iter().chain(&controls) {
-        if let Some(Value::Real(v)) = var(name).start
-            && !v.is_finite()
-        {
-            bail!(
-                "the FMU declares a start value of `{name}` that is not finite ({v}); an FMU \
-                 whose start values are not numbers cannot be controlled"
-            );
-        }
-    }
-    let de = md.default_experiment.clone().unwrap_or_default();
-    let start = de.start_time.filter(|t| t.is_finite()).unwrap_or(0.0);
-    let step_size = de.step_size.filter(|h| *h > 0.0 && h.is_finite());
-    let steps = match (de.stop_time, step_size) {
-        (Some(stop), Some(h)) if stop.is_finite() => {
-            // As f64 first: a huge count is refused by the limits, not wrapped.
-            let t = ((stop - start) / h).round().max(1.0);
-            Some(if t >= usize::MAX as f64 {
-                usize::MAX
-            } else {
-                t as usize
-            })
-        }
-        _ => None,
-    };
-    let positive = |v: Option<f64>| v.filter(|x| x.is_finite() && *x > 0.0);
-    Ok(PlantInfo {
-        id: e.id.clone(),
-        bounds: controls.iter().map(|c| (var(c).min, var(c).max)).collect(),
-        x_nominal: states
-            .iter()
-            .map(|s| positive(var(s).nominal).unwrap_or(1.0))
-            .collect(),
-        u_nominal: controls
-            .iter()
-            .map(|c| {
-                let v = var(c);
-                positive(v.nominal).unwrap_or_else(|| match (v.min, v.max) {
-                    (Some(a), Some(b)) if a.is_finite() && b.is_finite() => {
-                        a.abs().max(b.abs()).max(1e-12)
-                    }
-                    _ => 1.0,
-                })
-            })
-            .collect(),
-        u_start: controls
-            .iter()
-            .map(|c| match var(c).start {
-                Some(Value::Real(v)) => v,
-                _ => 0.0,
-            })
-            .collect(),
-        steps,
-        step_size,
-        start_time: start,
-        states,
-        controls,
+        PlantError::Unfit(_) => err.into(),
     })
-}
-
-/// The experiment's parameters as typed FMU values, each checked against
-/// the FMU's declaration: a variable that can be set before initialization
-/// (a parameter or an input, or one with `initial` exact/approx, not a
-/// constant), of its type, inside its min/max.
-fn parameters(md: &ModelDescription, e: &Experiment) -> anyhow::Result<Vec<(String, Value)>> {
-    e.parameters
-        .iter()
-        .map(|(name, v)| {
-            let at = format!("--param/parameters: {name} = {v}");
-            let var = md.variable(name).with_context(|| {
-                let params: Vec<&str> = md
-                    .variables
-                    .iter()
-                    .filter(|v| v.causality == Causality::Parameter)
-                    .map(|v| v.name.as_str())
-                    .collect();
-                format!(
-                    "{at}: the FMU has no variable `{name}` (its parameters: {})",
-                    if params.is_empty() { "none".to_string() } else { params.join(", ") }
-                )
-            })?;
-            let settable = var.variability != Variability::Constant
-                && (matches!(var.causality, Causality::Parameter | Causality::Input)
-                    || matches!(var.initial, Some(Initial::Exact | Initial::Approx)));
-            if !settable {
-                bail!(
-                    "{at}: `{name}` cannot be set before initialization (causality {}, variability {}); \
-                     only parameters, inputs and variables with an exact or approximate start value can",
-                    var.causality.name(),
-                    var.variability.name()
-                );
-            }
-            let value = Value::parse(var.ty, &v.to_string())
-                .map_err(|err| anyhow::anyhow!("{at}: {err} (`{name}` is a {})", var.ty.name()))?;
-            let x = match value {
-                Value::Real(x) => Some(x),
-                Value::Integer(i) => Some(f64::from(i)),
-                _ => None,
-            };
-            if let Some(x) = x {
-                if !x.is_finite() {
-                    bail!("{at}: not a finite number");
-                }
-                if let Some(min) = var.min.filter(|m| x < *m) {
-                    bail!("{at}: below the FMU's min = {min} for `{name}`");
-                }
-                if let Some(max) = var.max.filter(|m| x > *m) {
-                    bail!("{at}: above the FMU's max = {max} for `{name}`");
-                }
-            }
-            Ok((name.clone(), value))
-        })
-        .collect()
-}
-
-/// The units the FMU declares for `names` ("" where none), for the plots.
-pub fn units<S: AsRef<str>>(md: &ModelDescription, names: &[S]) -> Vec<String> {
-    names
-        .iter()
-        .map(|n| {
-            md.variable(n.as_ref())
-                .and_then(|v| v.unit.clone())
-                .unwrap_or_default()
-        })
-        .collect()
 }
 
 fn open(path: &Path) -> anyhow::Result<Arc<Fmu>> {
@@ -893,62 +708,19 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
     let md = plant_fmu.description();
     apply_weights(args, &mut loaded.experiment, md)?;
     let info = plant_info(md, &loaded)?;
-    let params = parameters(md, &loaded.experiment)?;
+    let params = plant::parameters(md, &loaded.experiment)?;
     let model_fmu = match &args.model {
         Some(p) => open(p)?,
         None => plant_fmu.clone(),
     };
     let experiment = &loaded.experiment;
-    let mmd = model_fmu.description();
-    if !mmd.co_simulation.can_get_and_set_fmu_state {
-        bail!(
-            "the prediction model {} cannot get and set its FMU state (canGetAndSetFMUstate is false): \
-             give --model with an FMU that can",
-            mmd.model_name
-        );
-    }
-    for (what, d) in [("plant", md), ("prediction model", mmd)] {
-        if d.co_simulation.can_be_instantiated_only_once_per_process
-            && (args.model.is_none() || experiment.seeds > 1)
-        {
-            bail!(
-                "the {what} FMU {} can be instantiated only once per process; the run needs one plant and one model instance per seed",
-                d.model_name
-            );
-        }
-    }
-    for (names, causality, kind) in [
-        (&info.states, Causality::Output, "output"),
-        (&info.controls, Causality::Input, "input"),
-    ] {
-        if let Some(missing) = names
-            .iter()
-            .find(|n| !real_names(mmd, causality).contains(n))
-        {
-            bail!(
-                "the prediction model has no Real {kind} `{missing}` (the plant's); {}",
-                interface(mmd)
-            );
-        }
-    }
-    if experiment.mode == Mode::Receding || experiment.mode == Mode::Classical {
-        let missing: Vec<String> = info
-            .states
-            .iter()
-            .map(|s| format!("{s}_start"))
-            .filter(|p| mmd.variable(p).is_none_or(|v| v.ty != VarType::Real))
-            .collect();
-        if !missing.is_empty() {
-            bail!(
-                "{} mode differentiates the prediction model in its states, which needs a Real \
-                 parameter <state>_start for every state; {} has no {} (use --mode online, or \
-                 --model with an FMU that has them)",
-                mode_name(experiment.mode),
-                mmd.model_name,
-                missing.join(", ")
-            );
-        }
-    }
+    plant::check_model(
+        md,
+        model_fmu.description(),
+        &info,
+        experiment,
+        args.model.is_some(),
+    )?;
     let model_params = if args.model.is_some() {
         Vec::new()
     } else {

@@ -600,3 +600,54 @@ fn a_second_writer_is_refused_and_stale_leftovers_are_swept() {
     );
     assert!(out.join("summary.json").exists());
 }
+
+#[test]
+fn flags_for_a_foreign_fmu_reach_the_configuration() {
+    let cwd = tempdir();
+    let fmu = room();
+    let (printed, _) = run_in(
+        cwd.path(),
+        &[
+            "--fmu",
+            s(&fmu),
+            "--print-config",
+            "--bounds",
+            "P1=1:5",
+            "--weights",
+            "T2=3,P3=0.5",
+            "--rate-weights",
+            "P1=0.25",
+            "--comfort",
+            "T3=21:23",
+            "--step-size",
+            "0.2",
+        ],
+        0,
+    );
+    let section = |name: &str| -> Vec<String> {
+        printed
+            .lines()
+            .skip_while(|l| *l != name)
+            .skip(1)
+            .take_while(|l| !l.is_empty())
+            .map(str::to_string)
+            .collect()
+    };
+    assert_eq!(
+        section("[bounds.P1]"),
+        ["min = 1.0", "max = 5.0"],
+        "{printed}"
+    );
+    assert_eq!(section("[cost.state_weights]"), ["T2 = 3.0"]);
+    assert!(section("[cost.control_weights]").contains(&"P3 = 0.5".to_string()));
+    assert_eq!(section("[cost.rate_weights]")[0], "P1 = 0.25");
+    assert_eq!(section("[cost.comfort.T3]"), ["min = 21.0", "max = 23.0"]);
+    assert!(printed.contains("step_size = 0.2\n"), "{printed}");
+    // The FMU's stop time (20 s) in steps of 0.2 s.
+    assert!(printed.contains("steps = 100\n"), "{printed}");
+    let (_, err) = run_in(cwd.path(), &["--fmu", s(&fmu), "--weights", "Q=1"], 2);
+    assert!(
+        err.contains("--weights: `Q` is neither a Real output (state) nor a Real input"),
+        "{err}"
+    );
+}

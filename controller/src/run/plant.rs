@@ -116,7 +116,9 @@ pub fn plant_info(md: &ModelDescription, e: &Experiment) -> Result<PlantInfo, Pl
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.filter(|t| t.is_finite()).unwrap_or(0.0);
     let step_size = de.step_size.filter(|h| *h > 0.0 && h.is_finite());
-    let steps = match (de.stop_time, step_size) {
+    // T from the stop time and the step the run uses (the experiment's, if
+    // it sets one).
+    let steps = match (de.stop_time, e.step_size.or(step_size)) {
         (Some(stop), Some(h)) if stop.is_finite() => {
             // As f64 first: a huge count is refused by the limits, not wrapped.
             let t = ((stop - start) / h).round().max(1.0);

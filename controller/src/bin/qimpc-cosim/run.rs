@@ -304,11 +304,27 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
         _ => Experiment::default(),
     };
     if e.id.is_empty() {
-        e.id = fmu
+        // The FMU's file name, made a plain name (it names a folder).
+        let stem: String = fmu
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
-            .filter(|s| qimpc::experiment::is_plain_name(s))
-            .unwrap_or_else(|| "plant".into());
+            .unwrap_or_default()
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .take(64)
+            .collect();
+        let stem = stem.trim_start_matches('.');
+        e.id = if stem.is_empty() {
+            "plant".into()
+        } else {
+            stem.into()
+        };
     }
     if let Some(m) = args.mode {
         e.mode = m;

@@ -377,7 +377,9 @@ fn every_size_limit_is_refused_by_name_with_exit_2() {
         let (_, err) = run_in(cwd.path(), &args, 2);
         assert!(err.contains(message), "{extra:?}: {err}");
         assert!(
-            err.contains("[limits]") || err.contains("fewer qubits"),
+            err.contains("[limits]")
+                || err.contains("fewer qubits")
+                || err.contains("more than this machine's memory"),
             "says how to raise it: {err}"
         );
     }

@@ -126,7 +126,7 @@ impl Lock {
             source,
         };
         fs::create_dir_all(&parent).map_err(io_err)?;
-        for _ in 0..3 {
+        for attempt in 0..4 {
             match fs::OpenOptions::new()
                 .write(true)
                 .create_new(true)
@@ -151,6 +151,11 @@ impl Lock {
                         // A dead writer's lock (or one being written this
                         // instant: the retry decides).
                         Some(_) => {
+                            let _ = fs::remove_file(&path);
+                        }
+                        // No pid in it: being written this instant, or left
+                        // empty by a crash; after a few tries, stale.
+                        None if attempt == 2 => {
                             let _ = fs::remove_file(&path);
                         }
                         None => std::thread::sleep(std::time::Duration::from_millis(50)),

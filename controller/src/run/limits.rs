@@ -154,10 +154,21 @@ pub struct Sizes {
 /// Bytes as "3.1 GiB".
 pub fn bytes(b: f64) -> String {
     let mib = b / (1024.0 * 1024.0);
-    if mib >= 1024.0 {
+    if mib >= 1024.0 * 1024.0 * 1024.0 {
+        format!("{b:.2e} bytes")
+    } else if mib >= 1024.0 {
         format!("{:.1} GiB", mib / 1024.0)
     } else {
         format!("{mib:.1} MiB")
+    }
+}
+
+/// A count, in scientific notation when it is large.
+fn count(v: f64) -> String {
+    if v < 1e9 {
+        format!("{v}")
+    } else {
+        format!("{v:.3e}")
     }
 }
 
@@ -338,8 +349,9 @@ pub fn check(
             limit: format!("{:.0} MiB", limits.memory_mib),
             reason: format!(
                 "{} of state vectors and sensitivities per seed x {parallel} seeds at a time, \
-                 {params} parameters, {} of records and trajectory for {} x {} x {}",
+                 {} parameters, {} of records and trajectory for {} x {} x {}",
                 bytes(per_worker),
+                count(params),
                 bytes(records + csv),
                 name("seeds"),
                 name("steps"),
@@ -353,7 +365,11 @@ pub fn check(
                     )
                 },
             ),
-            hint: hint("memory_mib"),
+            hint: if *limits == Limits::lifted() {
+                "that is more than this machine's memory: make the run smaller".into()
+            } else {
+                hint("memory_mib")
+            },
         });
     }
     if work.is_nan() || work > limits.work {

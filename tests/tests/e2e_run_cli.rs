@@ -561,28 +561,72 @@ fn out_on_a_file_or_a_foreign_folder_is_refused() {
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
 }
 
+/// Starts a long run writing `out`; returns once it holds the lock (its
+/// header line is printed after that).
+fn start_long_run(
+    cwd: &Path,
+    out: &Path,
+) -> (std::process::Child, BufReader<std::process::ChildStderr>) {
+    let mut child = Command::new(cosim())
+        .args([
+            "--fmu",
+            s(&room()),
+            "--steps",
+            "5000",
+            "--seeds",
+            "2",
+            "--warmup",
+            "0",
+        ])
+        .args(["--out", s(out)])
+        .current_dir(cwd)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("writing") {
+        line.clear();
+        assert!(stderr.read_line(&mut line).unwrap() > 0, "no header line");
+    }
+    (child, stderr)
+}
+
+fn interrupt(child: &std::process::Child) {
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
 #[test]
 fn a_second_writer_is_refused_and_stale_leftovers_are_swept() {
     let cwd = tempdir();
     let fmu = room();
     let out = cwd.path().join("out");
-    // A live process (this test) holds the lock.
-    let lock = cwd.path().join(".out.lock");
-    std::fs::write(&lock, std::process::id().to_string()).unwrap();
     let mut args = vec!["--fmu", s(&fmu), "-q", "--out", s(&out)];
     args.extend(SMALL);
+    let (first, _stderr) = start_long_run(cwd.path(), &out);
+    let first_pid = first.id();
     let (_, err) = run_in(cwd.path(), &args, 2);
+    interrupt(&first);
+    let done = first.wait_with_output().unwrap();
     assert!(
         err.contains(&format!(
-            "is being written by another qimpc-cosim (pid {},",
-            std::process::id()
+            "is being written by another qimpc-cosim (pid {first_pid},"
         )),
         "{err}"
     );
-    assert!(!out.exists());
-    // A dead one's lock, staging folder and FMU unpack folder are swept.
+    assert_eq!(done.status.code(), Some(130));
+    assert_eq!(
+        read_summary(&out)["interrupted"],
+        true,
+        "the first run's set"
+    );
+    // What a dead process left: its staging folder and FMU unpack folder.
     let dead = i32::MAX.to_string();
-    std::fs::write(&lock, &dead).unwrap();
     let staging = cwd.path().join(format!(".out.{dead}.tmp"));
     std::fs::create_dir_all(&staging).unwrap();
     let tmp = cwd.path().join("tmp");
@@ -594,13 +638,13 @@ fn a_second_writer_is_refused_and_stale_leftovers_are_swept() {
         .status()
         .unwrap();
     assert!(status.success());
-    assert!(!staging.exists() && !unpack.exists() && !lock.exists());
+    assert!(!staging.exists() && !unpack.exists());
     assert_eq!(
         std::fs::read_dir(&tmp).unwrap().count(),
         0,
         "the run's own unpack folder is removed too"
     );
-    assert!(out.join("summary.json").exists());
+    assert_eq!(read_summary(&out)["interrupted"], false, "the new set");
 }
 
 #[test]

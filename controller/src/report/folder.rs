@@ -1,13 +1,13 @@
 //! A results folder as one set: written in full beside it, then swapped in
 //! with one rename, under a lock that refuses a second writer.
 //!
-//! For `--out results/room/receding` the run holds the lock file
+//! For `--out results/room/receding` the run holds a `flock` on
 //! `results/room/.receding.lock` (its pid inside), writes every file into
 //! `results/room/.receding.<pid>.tmp/`, and publishes it by exchanging the
 //! two folders atomically (`renameat2(RENAME_EXCHANGE)` on Linux; elsewhere
 //! two renames), so a kill at any moment leaves the old set or the new one,
 //! never a mix. [`sweep`] removes what dead processes left behind: their
-//! `.tmp` folders and files, their lock files, and their FMU unpack folders
+//! `.tmp` folders and files, and their FMU unpack folders
 //! (`qimpc-fmu-<pid>-*` in the temporary directory).
 
 use std::fs;
@@ -108,16 +108,20 @@ pub fn check_target(out: &Path) -> Result<PathBuf, FolderError> {
     }
 }
 
-/// The lock on a results folder, released (its file removed) on drop.
+/// The lock on a results folder: an exclusive `flock` on the file
+/// `.<name>.lock` beside it (holding the pid, for the message a second
+/// writer gets). The system releases it when the process ends, however it
+/// ends, so a lock is never stale; the file is removed on drop (a killed
+/// process leaves it, holding nothing).
 #[derive(Debug)]
 pub struct Lock {
     path: PathBuf,
+    _file: fs::File,
 }
 
 impl Lock {
-    /// Takes the lock of `out` (an `O_EXCL` file `.<name>.lock` beside it,
-    /// holding this process's pid); a lock left by a dead process is taken
-    /// over. Creates the parent folder.
+    /// Takes the lock of `out`, creating the parent folder; refused while
+    /// another process holds it.
     pub fn take(out: &Path) -> Result<Lock, FolderError> {
         let (parent, name) = split(out);
         let path = parent.join(format!(".{name}.lock"));
@@ -126,46 +130,36 @@ impl Lock {
             source,
         };
         fs::create_dir_all(&parent).map_err(io_err)?;
-        for attempt in 0..4 {
-            match fs::OpenOptions::new()
+        for _ in 0..5 {
+            let mut file = fs::OpenOptions::new()
+                .read(true)
                 .write(true)
-                .create_new(true)
+                .create(true)
+                .truncate(false)
                 .open(&path)
-            {
-                Ok(mut f) => {
-                    write!(f, "{}", std::process::id()).map_err(io_err)?;
-                    return Ok(Lock { path });
-                }
-                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
-                    let pid = fs::read_to_string(&path)
-                        .ok()
-                        .and_then(|s| s.trim().parse::<u32>().ok());
-                    match pid {
-                        Some(pid) if pid != std::process::id() && alive(pid) => {
-                            return Err(FolderError::Locked {
-                                path: out.to_path_buf(),
-                                pid,
-                                lock: path,
-                            });
-                        }
-                        // A dead writer's lock (or one being written this
-                        // instant: the retry decides).
-                        Some(_) => {
-                            let _ = fs::remove_file(&path);
-                        }
-                        // No pid in it: being written this instant, or left
-                        // empty by a crash; after a few tries, stale.
-                        None if attempt == 2 => {
-                            let _ = fs::remove_file(&path);
-                        }
-                        None => std::thread::sleep(std::time::Duration::from_millis(50)),
-                    }
-                }
-                Err(e) => return Err(io_err(e)),
+                .map_err(io_err)?;
+            if !try_lock(&file).map_err(io_err)? {
+                let pid = fs::read_to_string(&path)
+                    .ok()
+                    .and_then(|s| s.trim().parse::<u32>().ok())
+                    .unwrap_or(0);
+                return Err(FolderError::Locked {
+                    path: out.to_path_buf(),
+                    pid,
+                    lock: path,
+                });
             }
+            // The holder before us removes the file as it lets go: a lock
+            // on a removed file is no lock; open the new one.
+            if !same_file(&file, &path) {
+                continue;
+            }
+            file.set_len(0).map_err(io_err)?;
+            write!(file, "{}", std::process::id()).map_err(io_err)?;
+            return Ok(Lock { path, _file: file });
         }
         Err(io_err(io::Error::other(
-            "a lock file keeps appearing; is another run starting?",
+            "the lock file keeps being replaced; is another run starting?",
         )))
     }
 
@@ -175,9 +169,54 @@ impl Lock {
     }
 }
 
+/// Whether `file` is (still) the file at `path`.
+fn same_file(file: &fs::File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (file.metadata(), fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (file, path);
+        true
+    }
+}
+
 impl Drop for Lock {
     fn drop(&mut self) {
+        // Removed while still held (the file closes after this), so that a
+        // next writer never locks a file that is about to go.
         let _ = fs::remove_file(&self.path);
+    }
+}
+
+/// An exclusive, non-blocking lock on `file`: `Ok(false)` when another
+/// open file holds it.
+fn try_lock(file: &fs::File) -> io::Result<bool> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::io::AsRawFd;
+        // SAFETY: the descriptor is open for the duration of the call (the
+        // File is borrowed); flock has no other precondition.
+        let r = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        if r == 0 {
+            return Ok(true);
+        }
+        let err = io::Error::last_os_error();
+        if err.raw_os_error() == Some(libc::EWOULDBLOCK) {
+            Ok(false)
+        } else {
+            Err(err)
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = file;
+        Ok(true)
     }
 }
 
@@ -347,21 +386,20 @@ mod tests {
     }
 
     #[test]
-    fn a_second_writer_is_refused_and_a_dead_ones_lock_taken_over() {
+    fn a_second_writer_is_refused_until_the_first_lets_go() {
         let d = scratch("lock");
         let out = d.join("online");
+        // A lock file left by a process that died holds no lock.
+        fs::write(d.join(".online.lock"), format!("{}", i32::MAX)).unwrap();
         let lock = Lock::take(&out).unwrap();
-        // This process holds it: pretend to be another live process (pid 1).
-        fs::write(lock.path(), "1").unwrap();
         let err = Lock::take(&out).unwrap_err().to_string();
+        let me = std::process::id();
         assert!(
-            err.contains("pid 1") && err.contains("another qimpc-cosim"),
+            err.contains(&format!("another qimpc-cosim (pid {me},")),
             "{err}"
         );
-        // A pid that cannot exist is dead.
-        fs::write(lock.path(), format!("{}", i32::MAX)).unwrap();
-        let again = Lock::take(&out).unwrap();
         drop(lock);
+        let again = Lock::take(&out).unwrap();
         drop(again);
         fs::remove_dir_all(&d).unwrap();
     }

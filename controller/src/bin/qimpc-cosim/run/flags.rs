@@ -1,0 +1,753 @@
+//! The flags of the main job ([`Args`]) and how they become an
+//! [`Experiment`]: the config (`<fmu stem>.toml` beside the FMU, or
+//! `--config`) loaded, every flag applied on top of it and checked, each
+//! key remembered as set by a flag or by the file (and its line), so that
+//! an error names the one the user wrote ([`experiment`], [`Loaded`]).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use fmu::desc::{Causality, ModelDescription};
+use qimpc::experiment::{ActionMap, Band, ConfigError, Experiment, GradientMethod, Mode};
+use qimpc::mpc::runner::{PlantInfo, mode_name};
+use qimpc::optim::Rule;
+use qimpc::run::plant::{self, PlantError};
+
+/// The action map, as a flag value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MapArg {
+    /// u = u_min + (z + 1)/2 (u_max - u_min).
+    Scale,
+    /// u = clip(z, u_min, u_max) (the paper's).
+    Clip,
+}
+
+/// The optimiser, as a flag value (its hyper-parameters keep their defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OptimizerArg {
+    /// Adam (0.9, 0.999, 1e-8).
+    Adam,
+    /// SGD with momentum 0.9.
+    Sgd,
+    /// RMSprop (decay 0.9).
+    Rmsprop,
+}
+
+/// Flags of the main job (no subcommand).
+#[derive(Debug, Default, clap::Args)]
+#[command(after_help = "\
+Examples:
+  qimpc-cosim --fmu models/room.fmu
+  qimpc-cosim --fmu models/room.fmu --mode online --map clip --seeds 5
+  qimpc-cosim --fmu plant.fmu --states x --controls u --target x=2 --bounds u=-1:1 --mode online
+
+Settings come from <fmu stem>.toml beside the FMU (or --config); every flag \
+overrides its setting (docs/configuration.md lists every key). In online \
+mode --layers, --qubits, --map, --shots, --epsilon, --optimizer and --lr set \
+online.policy.* / online.optimizer.* when the config has them. Results go to \
+results/<id>/<mode>/ (or --out), replaced as a whole when the run ends. \
+Exit status: 0 done, 1 the run failed (partial results are written), 2 bad \
+input, 130 interrupted by Ctrl-C (143 by SIGTERM; partial results written).")]
+pub struct Args {
+    /// The plant: an FMI 2.0 Co-Simulation FMU (.fmu or extracted folder).
+    #[arg(long, value_name = "FMU")]
+    pub fmu: Option<PathBuf>,
+    /// The experiment TOML (default: the .toml of the same name beside the FMU, if any).
+    #[arg(long, value_name = "TOML")]
+    pub config: Option<PathBuf>,
+    /// A different FMU as the prediction model (default: a second instance of the plant).
+    #[arg(long, value_name = "FMU")]
+    pub model: Option<PathBuf>,
+    /// The loop [config: mode; default: receding].
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// Prediction horizon N, receding and classical [config: receding.horizon].
+    #[arg(long, value_name = "N")]
+    pub horizon: Option<usize>,
+    /// Optimiser steps per control step, receding [config: receding.iterations].
+    #[arg(long, value_name = "K")]
+    pub iterations: Option<usize>,
+    /// Optimiser steps at the first control step, receding; 0: --iterations
+    /// [config: receding.warmup_iterations].
+    #[arg(long, value_name = "K")]
+    pub warmup: Option<usize>,
+    /// Circuit layers L [config: policy.layers; online.policy.layers in online mode].
+    #[arg(long, value_name = "L")]
+    pub layers: Option<usize>,
+    /// Qubits n [config: policy.qubits; online.policy.qubits in online mode].
+    #[arg(long, value_name = "N")]
+    pub qubits: Option<usize>,
+    /// Action map from readouts to controls [config: policy.map; online.policy.map in online mode].
+    #[arg(long, value_enum)]
+    pub map: Option<MapArg>,
+    /// Shots per circuit execution, 0: exact expectation values [config:
+    /// policy.shots; online.policy.shots in online mode].
+    #[arg(long, value_name = "M", conflicts_with_all = ["epsilon", "delta"])]
+    pub shots: Option<u64>,
+    /// Accuracy of each readout: shots M from Hoeffding's bound (with --delta).
+    #[arg(long, requires = "delta", allow_negative_numbers = true)]
+    pub epsilon: Option<f64>,
+    /// Failure probability of --epsilon.
+    #[arg(long, requires = "epsilon", allow_negative_numbers = true)]
+    pub delta: Option<f64>,
+    /// Number of seeds 0..K, run in parallel [config: seeds; default: 1; classical: 1
+    /// unless given here].
+    #[arg(long, value_name = "K")]
+    pub seeds: Option<usize>,
+    /// The optimiser's update rule [config: optimizer.rule; online.optimizer.rule in online mode].
+    #[arg(long, value_enum)]
+    pub optimizer: Option<OptimizerArg>,
+    /// Initial learning rate [config: optimizer.schedule.lr; online.optimizer.schedule.lr in
+    /// online mode].
+    #[arg(long, allow_negative_numbers = true)]
+    pub lr: Option<f64>,
+    /// Control steps T [config: steps; default: the FMU's stopTime / stepSize].
+    #[arg(long, value_name = "T")]
+    pub steps: Option<usize>,
+    /// Communication step h in s [config: step_size; default: the FMU's stepSize].
+    #[arg(long, value_name = "H", allow_negative_numbers = true)]
+    pub step_size: Option<f64>,
+    /// Episodes of online mode [config: online.episodes].
+    #[arg(long, value_name = "E")]
+    pub episodes: Option<usize>,
+    /// Output folder (default: results/ID/MODE/ with ID the experiment id).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// The controls: Real inputs of the FMU, comma separated [config: controls; default: all].
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub controls: Vec<String>,
+    /// The states: Real outputs of the FMU, comma separated [config: states; default: all].
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub states: Vec<String>,
+    /// Targets x* as name=value,...; each replaces that state's target only
+    /// [config: cost.target].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub target: Vec<String>,
+    /// Control bounds as name=min:max,..., overriding the FMU's min/max
+    /// [config: bounds].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=MIN:MAX")]
+    pub bounds: Vec<String>,
+    /// Cost weights as name=value,...: q of a state, r of a control
+    /// [config: cost.state_weights, cost.control_weights].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub weights: Vec<String>,
+    /// Weights rd on the control changes as name=value,... [config: cost.rate_weights].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub rate_weights: Vec<String>,
+    /// Comfort bands of states as name=min:max,... (reported: time outside)
+    /// [config: cost.comfort].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=MIN:MAX")]
+    pub comfort: Vec<String>,
+    /// FMU parameters as name=value,... set before initialization [config: parameters].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub param: Vec<String>,
+    /// Lift the size limits ([limits] in the config; docs/configuration.md)
+    /// up to 30 qubits and the machine's physical memory.
+    #[arg(long)]
+    pub allow_large: bool,
+    /// Print the resolved configuration (TOML: the config, the flags and
+    /// what the FMU gives) and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// No progress bar, no header line: only the table, warnings off.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Parses `name=value`.
+fn name_value(s: &str, flag: &str) -> anyhow::Result<(String, String)> {
+    let (k, v) = s
+        .split_once('=')
+        .with_context(|| format!("{flag}: `{s}` is not name=value"))?;
+    Ok((k.trim().to_string(), v.trim().to_string()))
+}
+
+/// Parses a finite number given to `flag` for `name`.
+fn finite(v: &str, flag: &str, name: &str) -> anyhow::Result<f64> {
+    let x: f64 = v
+        .parse()
+        .with_context(|| format!("{flag}: `{v}` (for {name}) is not a number"))?;
+    if !x.is_finite() {
+        bail!("{flag}: `{v}` (for {name}) is not a finite number");
+    }
+    Ok(x)
+}
+
+/// Parses `name=min:max` into a band.
+fn name_band(s: &str, flag: &str) -> anyhow::Result<(String, Band)> {
+    let (k, v) = name_value(s, flag)?;
+    let (lo, hi) = v
+        .split_once(':')
+        .with_context(|| format!("{flag}: `{s}` is not name=min:max"))?;
+    let band = Band {
+        min: finite(lo.trim(), flag, &k)?,
+        max: finite(hi.trim(), flag, &k)?,
+    };
+    if band.min >= band.max {
+        bail!(
+            "{flag}: for {k}, min {} must be below max {}",
+            band.min,
+            band.max
+        );
+    }
+    Ok((k, band))
+}
+
+/// An experiment loaded from its config and with the flags applied.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The experiment.
+    pub experiment: Experiment,
+    /// The config file read, if any.
+    pub config: Option<PathBuf>,
+    /// Its text (to point at a key's line).
+    pub text: Option<String>,
+    /// The TOML keys that flags set (`seeds`, `cost.target.T1`, ...).
+    pub flagged: Vec<String>,
+}
+
+impl Loaded {
+    /// Where the key `path` is: `room.toml:12` (or `room.toml` when the
+    /// line is unknown); `None` without a config file.
+    pub fn place(&self, path: &[&str]) -> Option<String> {
+        let file = self.config.as_ref()?.display().to_string();
+        let text = self.text.as_deref()?;
+        Some(match qimpc::experiment::key_line(text, path) {
+            Some(line) => format!("{file}:{line}"),
+            None => file,
+        })
+    }
+}
+
+/// The flag that sets the TOML key `key` (in the selected mode), if given.
+pub(super) fn flag_of(args: &Args, key: &str) -> Option<&'static str> {
+    let key = key
+        .strip_prefix("online.")
+        .filter(|k| k.starts_with("policy."))
+        .unwrap_or(key);
+    let given = |b: bool, f: &'static str| b.then_some(f);
+    match key {
+        "seeds" => given(args.seeds.is_some(), "--seeds"),
+        "steps" => given(args.steps.is_some(), "--steps"),
+        "policy.qubits" => given(args.qubits.is_some(), "--qubits"),
+        "policy.layers" => given(args.layers.is_some(), "--layers"),
+        "policy.shots" => given(args.shots.is_some(), "--shots")
+            .or(given(args.epsilon.is_some(), "--epsilon/--delta")),
+        "receding.horizon" => given(args.horizon.is_some(), "--horizon"),
+        "receding.iterations" => given(args.iterations.is_some(), "--iterations"),
+        "receding.warmup_iterations" => given(args.warmup.is_some(), "--warmup"),
+        "online.episodes" => given(args.episodes.is_some(), "--episodes"),
+        _ => None,
+    }
+}
+
+/// Refuses the flags that the selected mode does not use.
+fn check_mode_flags(args: &Args, mode: Mode) -> anyhow::Result<()> {
+    use Mode::{Classical, Online, Receding};
+    let circuit: &[Mode] = &[Online, Receding];
+    let flags: [(bool, &str, &[Mode]); 11] = [
+        (args.horizon.is_some(), "--horizon", &[Receding, Classical]),
+        (args.iterations.is_some(), "--iterations", &[Receding]),
+        (args.warmup.is_some(), "--warmup", &[Receding]),
+        (args.episodes.is_some(), "--episodes", &[Online]),
+        (args.layers.is_some(), "--layers", circuit),
+        (args.qubits.is_some(), "--qubits", circuit),
+        (args.map.is_some(), "--map", circuit),
+        (args.shots.is_some(), "--shots", circuit),
+        (args.epsilon.is_some(), "--epsilon", circuit),
+        (args.optimizer.is_some(), "--optimizer", circuit),
+        (args.lr.is_some(), "--lr", circuit),
+    ];
+    if let Some((_, flag, modes)) = flags
+        .iter()
+        .find(|(given, _, modes)| *given && !modes.contains(&mode))
+    {
+        let names: Vec<&str> = modes.iter().map(|m| mode_name(*m)).collect();
+        bail!(
+            "{flag} does nothing in {} mode (it is for {} mode): drop it, or choose the mode with --mode",
+            mode_name(mode),
+            names.join(" and ")
+        );
+    }
+    Ok(())
+}
+
+/// Loads the experiment for `fmu` and applies the flags.
+pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
+    let config = match &args.config {
+        Some(c) => Some(c.clone()),
+        None => {
+            let beside = fmu.with_extension("toml");
+            beside.is_file().then_some(beside)
+        }
+    };
+    let text = config.as_deref().map(Experiment::read).transpose()?;
+    let mut e = match (&config, &text) {
+        (Some(path), Some(text)) => Experiment::parse(text, &path.display().to_string())?,
+        _ => Experiment::default(),
+    };
+    if e.id.is_empty() {
+        // The FMU's file name, made a plain name (it names a folder).
+        let stem: String = fmu
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .take(64)
+            .collect();
+        let stem = stem.trim_start_matches('.');
+        e.id = if stem.is_empty() {
+            "plant".into()
+        } else {
+            stem.into()
+        };
+    }
+    if let Some(m) = args.mode {
+        e.mode = m;
+    }
+    check_mode_flags(args, e.mode)?;
+    if e.mode == Mode::Classical && args.seeds.is_none() {
+        // The classical NMPC is deterministic: more seeds repeat one run.
+        e.seeds = 1;
+    }
+    if let Some(h) = args.horizon {
+        e.receding.horizon = h;
+    }
+    if let Some(i) = args.iterations {
+        e.receding.iterations = i;
+    }
+    if let Some(w) = args.warmup {
+        e.receding.warmup_iterations = w;
+    }
+    if let Some(l) = args.layers {
+        e.mode_policy_mut().layers = l;
+    }
+    if let Some(q) = args.qubits {
+        e.mode_policy_mut().qubits = q;
+    }
+    if let Some(m) = args.map {
+        e.mode_policy_mut().map = match m {
+            MapArg::Scale => ActionMap::Scale,
+            MapArg::Clip => ActionMap::Clip,
+        };
+    }
+    let shots = match (args.shots, args.epsilon, args.delta) {
+        (Some(s), _, _) => Some(s),
+        (None, Some(eps), Some(delta)) => {
+            Some(qimpc::shots::hoeffding_shots(eps, delta).context("--epsilon/--delta")?)
+        }
+        _ => None,
+    };
+    if let Some(s) = shots {
+        let p = e.mode_policy_mut();
+        p.shots = s;
+        if s > 0 && p.gradient == GradientMethod::Adjoint {
+            p.gradient = GradientMethod::ParameterShift;
+        }
+    }
+    if let Some(k) = args.seeds {
+        e.seeds = k;
+    }
+    if let Some(t) = args.steps {
+        e.steps = Some(t);
+    }
+    if let Some(h) = args.step_size {
+        if !(h > 0.0 && h.is_finite()) {
+            bail!("--step-size: {h} is not a finite number > 0");
+        }
+        e.step_size = Some(h);
+    }
+    if let Some(n) = args.episodes {
+        e.online.episodes = n;
+    }
+    let opt = e.mode_optimizer_mut();
+    if let Some(rule) = args.optimizer {
+        opt.rule = match rule {
+            OptimizerArg::Adam => Rule::default(),
+            OptimizerArg::Sgd => Rule::Sgd { momentum: 0.9 },
+            OptimizerArg::Rmsprop => Rule::Rmsprop {
+                decay: 0.9,
+                eps: 1e-8,
+            },
+        };
+    }
+    if let Some(lr) = args.lr {
+        if !(lr > 0.0 && lr <= qimpc::experiment::MAX_LR) {
+            bail!(
+                "--lr: {lr} is not a learning rate (a number in (0, {}])",
+                qimpc::experiment::MAX_LR
+            );
+        }
+        opt.set_lr(lr);
+    }
+    if !args.states.is_empty() {
+        e.states = args.states.clone();
+    }
+    if !args.controls.is_empty() {
+        e.controls = args.controls.clone();
+    }
+    for t in &args.target {
+        let (k, v) = name_value(t, "--target")?;
+        let v = finite(&v, "--target", &k)?;
+        e.cost.target.insert(k, v);
+    }
+    for b in &args.bounds {
+        let (k, band) = name_band(b, "--bounds")?;
+        e.bounds.insert(k, band);
+    }
+    for b in &args.comfort {
+        let (k, band) = name_band(b, "--comfort")?;
+        e.cost.comfort.insert(k, band);
+    }
+    for w in &args.rate_weights {
+        let (k, v) = name_value(w, "--rate-weights")?;
+        let v = finite(&v, "--rate-weights", &k)?;
+        e.cost.rate_weights.insert(k, v);
+    }
+    for p in &args.param {
+        let (k, v) = name_value(p, "--param")?;
+        let value = match v.as_str() {
+            "true" => qimpc::experiment::ParamValue::Bool(true),
+            "false" => qimpc::experiment::ParamValue::Bool(false),
+            _ => match v.parse::<f64>() {
+                Ok(x) if !x.is_finite() => {
+                    bail!("--param: `{v}` (for {k}) is not a finite number")
+                }
+                Ok(x) => qimpc::experiment::ParamValue::Number(x),
+                Err(_) => qimpc::experiment::ParamValue::Text(v),
+            },
+        };
+        e.parameters.insert(k, value);
+    }
+    let loaded = Loaded {
+        flagged: flagged_keys(args, &e),
+        experiment: e,
+        config,
+        text,
+    };
+    if let Err(err) = loaded.experiment.validate() {
+        // Name the file and line of a bad key from the config.
+        if let ConfigError::Invalid { field, .. } = &err {
+            let path: Vec<&str> = field.split('.').collect();
+            if let Some(place) = loaded.place(&path).filter(|_| loaded.set_in_config(&path)) {
+                return Err(anyhow::anyhow!("{place}: {err}"));
+            }
+        }
+        return Err(err.into());
+    }
+    Ok(loaded)
+}
+
+impl Loaded {
+    /// Whether the key `path` has its value from the config (no flag set it).
+    pub(super) fn set_in_config(&self, path: &[&str]) -> bool {
+        let key = path.join(".");
+        let flagged = self
+            .flagged
+            .iter()
+            .any(|f| key == *f || key.starts_with(&format!("{f}.")));
+        !flagged
+            && self
+                .text
+                .as_deref()
+                .is_some_and(|t| qimpc::experiment::key_line(t, path).is_some())
+    }
+}
+
+/// The TOML keys the flags in `args` set, in mode `e.mode`.
+fn flagged_keys(args: &Args, e: &Experiment) -> Vec<String> {
+    let policy = if e.mode == Mode::Online && e.online.policy.is_some() {
+        "online.policy"
+    } else {
+        "policy"
+    };
+    let optimizer = if e.mode == Mode::Online && e.online.optimizer.is_some() {
+        "online.optimizer"
+    } else {
+        "optimizer"
+    };
+    let mut keys: Vec<String> = [
+        (args.mode.is_some(), "mode".to_string()),
+        (args.seeds.is_some(), "seeds".into()),
+        (args.steps.is_some(), "steps".into()),
+        (args.step_size.is_some(), "step_size".into()),
+        (args.horizon.is_some(), "receding.horizon".into()),
+        (args.iterations.is_some(), "receding.iterations".into()),
+        (args.warmup.is_some(), "receding.warmup_iterations".into()),
+        (args.episodes.is_some(), "online.episodes".into()),
+        (args.layers.is_some(), format!("{policy}.layers")),
+        (args.qubits.is_some(), format!("{policy}.qubits")),
+        (args.map.is_some(), format!("{policy}.map")),
+        (
+            args.shots.is_some() || args.epsilon.is_some(),
+            format!("{policy}.shots"),
+        ),
+        (args.optimizer.is_some(), format!("{optimizer}.rule")),
+        (args.lr.is_some(), format!("{optimizer}.schedule")),
+        (!args.states.is_empty(), "states".into()),
+        (!args.controls.is_empty(), "controls".into()),
+    ]
+    .into_iter()
+    .filter_map(|(given, key)| given.then_some(key))
+    .collect();
+    for (list, prefix) in [
+        (&args.target, "cost.target"),
+        (&args.bounds, "bounds"),
+        (&args.comfort, "cost.comfort"),
+        (&args.rate_weights, "cost.rate_weights"),
+        (&args.weights, "cost.state_weights"),
+        (&args.weights, "cost.control_weights"),
+        (&args.param, "parameters"),
+    ] {
+        for item in list {
+            if let Some((k, _)) = item.split_once('=') {
+                keys.push(format!("{prefix}.{}", k.trim()));
+            }
+        }
+    }
+    keys
+}
+
+/// Applies `--weights` (q of a state, r of a control: by the FMU's names).
+pub(super) fn apply_weights(
+    args: &Args,
+    e: &mut Experiment,
+    md: &ModelDescription,
+) -> anyhow::Result<()> {
+    for w in &args.weights {
+        let (k, v) = name_value(w, "--weights")?;
+        let v = finite(&v, "--weights", &k)?;
+        if plant::real_names(md, Causality::Output).contains(&k) {
+            e.cost.state_weights.insert(k, v);
+        } else if plant::real_names(md, Causality::Input).contains(&k) {
+            e.cost.control_weights.insert(k, v);
+        } else {
+            bail!(
+                "--weights: `{k}` is neither a Real output (state) nor a Real input (control) of the FMU; {}",
+                plant::interface(md)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Describes the plant FMU for the experiment; a target that is not a
+/// state is blamed on `--target` or on its file and line.
+pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> anyhow::Result<PlantInfo> {
+    plant::plant_info(md, &loaded.experiment).map_err(|err| match &err {
+        PlantError::UnknownTarget { name, .. } => {
+            let path = ["cost", "target", name.as_str()];
+            let at = if loaded.set_in_config(&path) {
+                loaded
+                    .place(&path)
+                    .map_or("cost.target".to_string(), |p| format!("{p}: cost.target"))
+            } else {
+                "--target".to_string()
+            };
+            anyhow::anyhow!("{at}: {err}")
+        }
+        PlantError::Unfit(_) => err.into(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn room() -> PathBuf {
+        // The config beside it is what counts; the FMU itself is not opened.
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/room.fmu")
+    }
+
+    #[test]
+    fn flags_override_the_config_of_the_selected_mode() {
+        let args = Args {
+            mode: Some(Mode::Online),
+            lr: Some(0.2),
+            layers: Some(3),
+            map: Some(MapArg::Clip),
+            epsilon: Some(0.1),
+            delta: Some(0.05),
+            target: vec!["T1=21".into(), "T2 = 23.5".into()],
+            param: vec!["R=0.6".into(), "method=1".into()],
+            bounds: vec!["P1=0:5".into()],
+            ..Args::default()
+        };
+        let loaded = experiment(&args, &room()).unwrap();
+        let e = &loaded.experiment;
+        assert!(loaded.config.unwrap().ends_with("room.toml"));
+        assert_eq!(e.id, "room");
+        let online = e.online.policy.as_ref().unwrap();
+        assert_eq!((online.layers, online.map), (3, ActionMap::Clip));
+        assert_eq!(e.policy.layers, 4, "the receding policy is untouched");
+        assert_eq!(
+            online.shots,
+            qimpc::shots::hoeffding_shots(0.1, 0.05).unwrap()
+        );
+        assert_eq!(online.gradient, GradientMethod::ParameterShift);
+        assert_eq!(e.online.optimizer.as_ref().unwrap().lr(), 0.2);
+        assert_eq!(e.optimizer.lr(), 0.1);
+        assert_eq!(e.parameters.len(), 2);
+        assert_eq!(e.bounds["P1"], Band { min: 0.0, max: 5.0 });
+        // --target changes the states it names only.
+        assert_eq!(e.cost.target.len(), 3);
+        assert_eq!(
+            (
+                e.cost.target["T1"],
+                e.cost.target["T2"],
+                e.cost.target["T3"]
+            ),
+            (21.0, 23.5, 22.0)
+        );
+    }
+
+    #[test]
+    fn malformed_flags_name_themselves() {
+        let bad = |args: Args| experiment(&args, &room()).unwrap_err().to_string();
+        let e = bad(Args {
+            target: vec!["T1".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--target: `T1` is not name=value");
+        let e = bad(Args {
+            target: vec!["T1=warm".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--target: `warm` (for T1) is not a number");
+        for v in ["NaN", "inf", "1e309"] {
+            let e = bad(Args {
+                target: vec![format!("T1={v}")],
+                ..Args::default()
+            });
+            assert_eq!(
+                e,
+                format!("--target: `{v}` (for T1) is not a finite number")
+            );
+        }
+        let e = bad(Args {
+            bounds: vec!["P1=0:inf".into()],
+            ..Args::default()
+        });
+        assert_eq!(e, "--bounds: `inf` (for P1) is not a finite number");
+        let e = bad(Args {
+            lr: Some(-1.0),
+            ..Args::default()
+        });
+        assert!(e.starts_with("--lr: -1 is not a learning rate"), "{e}");
+        let e = bad(Args {
+            seeds: Some(0),
+            ..Args::default()
+        });
+        assert_eq!(e, "seeds: must be at least 1");
+        let e = bad(Args {
+            epsilon: Some(0.0),
+            delta: Some(0.1),
+            ..Args::default()
+        });
+        assert!(e.starts_with("--epsilon/--delta"), "{e}");
+    }
+
+    #[test]
+    fn flags_of_another_mode_are_refused_naming_the_mode() {
+        let bad = |args: Args| experiment(&args, &room()).unwrap_err().to_string();
+        let e = bad(Args {
+            mode: Some(Mode::Online),
+            horizon: Some(5),
+            ..Args::default()
+        });
+        assert!(
+            e.starts_with("--horizon does nothing in online mode"),
+            "{e}"
+        );
+        let e = bad(Args {
+            episodes: Some(2),
+            ..Args::default()
+        });
+        assert!(
+            e.starts_with("--episodes does nothing in receding mode"),
+            "{e}"
+        );
+        let e = bad(Args {
+            mode: Some(Mode::Classical),
+            layers: Some(2),
+            ..Args::default()
+        });
+        assert!(
+            e.starts_with("--layers does nothing in classical mode"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn classical_runs_one_seed_unless_asked() {
+        let seeds = |seeds| {
+            let args = Args {
+                mode: Some(Mode::Classical),
+                seeds,
+                ..Args::default()
+            };
+            experiment(&args, &room()).unwrap().experiment.seeds
+        };
+        assert_eq!(seeds(None), 1);
+        assert_eq!(seeds(Some(3)), 3);
+    }
+
+    #[test]
+    fn the_cli_accepts_negative_numbers_as_values() {
+        use clap::Parser;
+        #[derive(Debug, clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            run: Args,
+        }
+        let cli = Cli::try_parse_from(["x", "--lr", "-1", "--step-size", "-0.5"]).unwrap();
+        assert_eq!((cli.run.lr, cli.run.step_size), (Some(-1.0), Some(-0.5)));
+    }
+
+    #[test]
+    fn a_bad_key_of_a_config_is_placed_by_file_and_line() {
+        let dir = std::env::temp_dir().join(format!("qimpc-run-place-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = dir.join("x.toml");
+        std::fs::write(
+            &cfg,
+            "id = \"x\"\n\n[cost]\ntarget = { T1 = 1.0 }\nstate_weights = { T1 = -1.0 }\n",
+        )
+        .unwrap();
+        let args = Args {
+            config: Some(cfg.clone()),
+            ..Args::default()
+        };
+        let e = experiment(&args, &room()).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}:5: cost.state_weights.T1: -1 must be a finite number >= 0",
+                cfg.display()
+            )
+        );
+        let loaded = experiment(
+            &Args {
+                config: Some(cfg.clone()),
+                ..Args::default()
+            },
+            &room(),
+        );
+        assert!(loaded.is_err());
+        std::fs::write(&cfg, "[cost]\ntarget = { T1 = 1.0, T9 = 2.0 }\n").unwrap();
+        let loaded = experiment(&args, &room()).unwrap();
+        assert_eq!(
+            loaded.place(&["cost", "target", "T9"]),
+            Some(format!("{}:2", cfg.display()))
+        );
+        assert!(loaded.set_in_config(&["cost", "target", "T9"]));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -200,6 +200,15 @@ fn print_config_prints_every_section_and_writes_nothing() {
         assert!(printed.contains(want), "`{want}` missing:\n{printed}");
     }
     assert!(!cwd.path().join("results").exists());
+    // It is a config: read back, it resolves to itself.
+    let again = cwd.path().join("resolved.toml");
+    std::fs::write(&again, &printed).unwrap();
+    let (twice, _) = run_in(
+        cwd.path(),
+        &["--fmu", s(&fmu), "--config", s(&again), "--print-config"],
+        0,
+    );
+    assert_eq!(twice, printed);
 }
 
 #[test]

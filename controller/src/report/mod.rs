@@ -303,7 +303,7 @@ pub fn table(s: &Summary) -> String {
             &[
                 label.to_string(),
                 if none {
-                    "FAILED".to_string()
+                    if s.interrupted { "stopped" } else { "FAILED" }.to_string()
                 } else {
                     cell("j_cl", f, 10, 4)
                 },

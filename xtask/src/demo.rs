@@ -2,7 +2,7 @@
 //! into `models/` when they are missing or older than their sources, then
 //! runs `qimpc-cosim --fmu models/room.fmu` (release build) with the
 //! defaults of `models/room.toml`: receding-horizon QI-MPC on the
-//! three-room building, 5 seeds, results in `results/room/`.
+//! three-room building, 5 seeds, results in `results/room/<mode>/`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -96,7 +96,8 @@ pub fn cosim(root: &Path, args: &[&str], extra: &[String]) -> anyhow::Result<()>
 pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
     ensure_fmus(root)?;
     cosim(root, &["--fmu", "models/room.fmu"], args)?;
-    let out = out_dir(root, args, "results/room/receding");
+    let mode = flag_value(args, "--mode").unwrap_or_else(|| "receding".into());
+    let out = out_dir(root, args, &format!("results/room/{mode}"));
     eprintln!(
         "demo: plots (states.svg, controls.svg, loss.svg), trajectory.csv and summary.json in {}",
         out.display()
@@ -119,11 +120,20 @@ pub fn report(root: &Path, args: &[String]) -> anyhow::Result<()> {
 /// Where qimpc-cosim writes: `--out DIR` (or `--out=DIR`) among `args`,
 /// else `default`, relative to `root`.
 fn out_dir(root: &Path, args: &[String], default: &str) -> PathBuf {
-    let given = args.iter().enumerate().find_map(|(i, a)| match a.as_str() {
-        "--out" => args.get(i + 1).cloned(),
-        _ => a.strip_prefix("--out=").map(str::to_string),
-    });
-    root.join(given.unwrap_or_else(|| default.into()))
+    root.join(flag_value(args, "--out").unwrap_or_else(|| default.into()))
+}
+
+/// The value of `flag` among `args`, given as `flag VALUE` or `flag=VALUE`.
+fn flag_value(args: &[String], flag: &str) -> Option<String> {
+    args.iter().enumerate().find_map(|(i, a)| {
+        if a == flag {
+            args.get(i + 1).cloned()
+        } else {
+            a.strip_prefix(flag)
+                .and_then(|rest| rest.strip_prefix('='))
+                .map(str::to_string)
+        }
+    })
 }
 
 #[cfg(test)]
@@ -154,5 +164,10 @@ mod tests {
             Path::new("/tmp/x")
         );
         assert_eq!(out_dir(root, &args(&["--out=r"]), "d"), Path::new("/w/r"));
+        assert_eq!(
+            flag_value(&args(&["--seeds", "2", "--mode=online"]), "--mode").as_deref(),
+            Some("online")
+        );
+        assert_eq!(flag_value(&args(&["--modes", "x"]), "--mode"), None);
     }
 }

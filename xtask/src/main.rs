@@ -42,7 +42,7 @@ enum Task {
     /// runs receding-horizon QI-MPC on the three-room building with the
     /// settings of models/room.toml (5 seeds, 200 steps; a few seconds in
     /// release mode) and prints where the results are (default
-    /// results/room/: states.svg, controls.svg, loss.svg, trajectory.csv,
+    /// results/room/<mode>/: states.svg, controls.svg, loss.svg, trajectory.csv,
     /// summary.json).
     Demo {
         /// Extra flags for qimpc-cosim, e.g. `--seeds 2 --mode online`

@@ -61,6 +61,8 @@ pub struct FmuModel {
     steps: u64,
     x: Vec<f64>,
     control_bounds: Vec<(f64, f64)>,
+    /// (min, max) of each `<state>_start` parameter and its output.
+    state_bounds: Vec<(f64, f64)>,
     control_nominals: Vec<f64>,
     state_nominals: Vec<f64>,
 }
@@ -141,6 +143,19 @@ impl FmuModel {
                 )
             })
             .collect();
+        let state_bounds = states
+            .iter()
+            .map(|s| {
+                let start = md.variable(&format!("{s}_start"));
+                let out = md.variable(s);
+                let lo = [start.and_then(|v| v.min), out.and_then(|v| v.min)];
+                let hi = [start.and_then(|v| v.max), out.and_then(|v| v.max)];
+                (
+                    lo.into_iter().flatten().fold(f64::NEG_INFINITY, f64::max),
+                    hi.into_iter().flatten().fold(f64::INFINITY, f64::min),
+                )
+            })
+            .collect();
         let nominal = |n: &&str| md.variable(n).and_then(|v| v.nominal).unwrap_or(1.0);
         let control_nominals = controls.iter().map(nominal).collect();
         let state_nominals = states.iter().map(nominal).collect();
@@ -160,6 +175,7 @@ impl FmuModel {
             h,
             steps: 0,
             control_bounds,
+            state_bounds,
             control_nominals,
             state_nominals,
         };
@@ -327,5 +343,13 @@ impl Model for FmuModel {
             .map_err(|e| failed(t, e))?;
         self.steps = snapshot.steps;
         Ok(())
+    }
+
+    fn control_limits(&self) -> Vec<(f64, f64)> {
+        self.control_bounds.clone()
+    }
+
+    fn state_limits(&self) -> Vec<(f64, f64)> {
+        self.state_bounds.clone()
     }
 }

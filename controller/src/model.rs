@@ -45,6 +45,21 @@ pub trait Model {
     fn save(&mut self) -> Result<Self::Snapshot, ModelError>;
     /// Restores a state saved by [`Model::save`].
     fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), ModelError>;
+    /// The range `[min, max]` of each control: what the model accepts
+    /// without saturating (default: unbounded). Finite differences never
+    /// probe outside it.
+    fn control_limits(&self) -> Vec<(f64, f64)> {
+        unbounded(self.control_names().len())
+    }
+    /// The range `[min, max]` [`Model::set_state`] accepts for each state
+    /// (default: unbounded).
+    fn state_limits(&self) -> Vec<(f64, f64)> {
+        unbounded(self.state_names().len())
+    }
+}
+
+fn unbounded(n: usize) -> Vec<(f64, f64)> {
+    vec![(f64::NEG_INFINITY, f64::INFINITY); n]
 }
 
 /// A [`Model`] given by a closure `f(x, u) -> x_next`.
@@ -53,6 +68,8 @@ pub struct FnModel<F> {
     x: Vec<f64>,
     states: Vec<String>,
     controls: Vec<String>,
+    control_limits: Option<Vec<(f64, f64)>>,
+    state_limits: Option<Vec<(f64, f64)>>,
 }
 
 impl<F: FnMut(&[f64], &[f64]) -> Vec<f64>> FnModel<F> {
@@ -63,7 +80,21 @@ impl<F: FnMut(&[f64], &[f64]) -> Vec<f64>> FnModel<F> {
             x: x0,
             states: states.iter().map(|s| s.to_string()).collect(),
             controls: controls.iter().map(|s| s.to_string()).collect(),
+            control_limits: None,
+            state_limits: None,
         }
+    }
+
+    /// The same model declaring control ranges (see [`Model::control_limits`]).
+    pub fn with_control_limits(mut self, limits: Vec<(f64, f64)>) -> Self {
+        self.control_limits = Some(limits);
+        self
+    }
+
+    /// The same model declaring state ranges (see [`Model::state_limits`]).
+    pub fn with_state_limits(mut self, limits: Vec<(f64, f64)>) -> Self {
+        self.state_limits = Some(limits);
+        self
     }
 }
 
@@ -100,6 +131,16 @@ impl<F: FnMut(&[f64], &[f64]) -> Vec<f64>> Model for FnModel<F> {
     fn restore(&mut self, snapshot: &Vec<f64>) -> Result<(), ModelError> {
         self.x = snapshot.clone();
         Ok(())
+    }
+    fn control_limits(&self) -> Vec<(f64, f64)> {
+        self.control_limits
+            .clone()
+            .unwrap_or_else(|| unbounded(self.controls.len()))
+    }
+    fn state_limits(&self) -> Vec<(f64, f64)> {
+        self.state_limits
+            .clone()
+            .unwrap_or_else(|| unbounded(self.states.len()))
     }
 }
 

@@ -144,6 +144,10 @@ pub(crate) struct Instance {
     /// FMU states handed out by `fmi2GetFMUstate`/`fmi2DeSerializeFMUstate`
     /// and not yet freed; owned by this instance.
     pub saved: Vec<*mut Snapshot>,
+    /// Per input: its saturation warning was given. Kept per instance for
+    /// its whole life, outside the saved state: neither `fmi2SetFMUstate`
+    /// nor `fmi2Reset` re-arms it.
+    warned: Vec<bool>,
     /// Work space of `fmi2DoStep`: inputs, states, 5 stages (no allocation
     /// per step).
     work: Vec<f64>,
@@ -191,6 +195,7 @@ impl Instance {
             mode: Mode::Instantiated,
             data: Data::initial(desc),
             saved: Vec::new(),
+            warned: vec![false; desc.nu],
             work: vec![0.0; desc.nu + 6 * desc.nx],
         }
     }
@@ -379,8 +384,8 @@ impl Instance {
             let hi = v.max.unwrap_or(f64::INFINITY);
             let clamped = ui.clamp(lo, hi);
             if clamped != *ui {
-                if !self.data.warned[i] {
-                    self.data.warned[i] = true;
+                if !self.warned[i] {
+                    self.warned[i] = true;
                     if self.categories[0] {
                         log_to(
                             &self.callbacks,

@@ -303,3 +303,36 @@ fn every_truncation_of_a_serialized_state_is_rejected() {
     let other = instance::deserialize(description::<Panicky>(), &bytes).unwrap_err();
     assert!(other.contains("belongs to another model"), "{other}");
 }
+
+#[test]
+fn restoring_a_state_does_not_rearm_the_saturation_warning() {
+    let c = new::<Toy>();
+    init::<Toy>(c);
+    let mut s: fmi2FMUstate = null_mut();
+    // SAFETY: a live instance and its own state.
+    unsafe {
+        // Saved before the warning was given.
+        assert_eq!(fmi2_get_fmu_state::<Toy>(c, &mut s), fmi2OK);
+        assert_eq!(set::<Toy>(c, 1, 2.0), fmi2OK);
+        assert_eq!(fmi2_do_step::<Toy>(c, 0.0, 0.1, 0), fmi2Warning, "first saturation");
+        assert_eq!(fmi2_do_step::<Toy>(c, 0.1, 0.1, 0), fmi2OK, "said once");
+        assert_eq!(fmi2_set_fmu_state::<Toy>(c, s), fmi2OK);
+        assert_eq!(get::<Toy>(c, 0), 1.0, "the state is restored");
+        assert_eq!(set::<Toy>(c, 1, 2.0), fmi2OK);
+        assert_eq!(fmi2_do_step::<Toy>(c, 0.0, 0.1, 0), fmi2OK, "not re-armed by a restore");
+        assert_eq!(fmi2_reset::<Toy>(c), fmi2OK);
+        init::<Toy>(c);
+        assert_eq!(set::<Toy>(c, 1, -5.0), fmi2OK);
+        assert_eq!(fmi2_do_step::<Toy>(c, 0.0, 0.1, 0), fmi2OK, "nor by a reset");
+        fmi2_free_instance::<Toy>(c);
+    }
+    // Another instance warns on its own.
+    let d = new::<Toy>();
+    init::<Toy>(d);
+    assert_eq!(set::<Toy>(d, 1, 2.0), fmi2OK);
+    // SAFETY: a live instance.
+    unsafe {
+        assert_eq!(fmi2_do_step::<Toy>(d, 0.0, 0.1, 0), fmi2Warning);
+        fmi2_free_instance::<Toy>(d);
+    }
+}

@@ -75,8 +75,6 @@ pub(crate) struct Data {
     pub reals: Vec<f64>,
     /// The `method` parameter.
     pub method: i32,
-    /// Per input: the saturation warning was given.
-    pub warned: Vec<bool>,
 }
 
 /// A saved FMU state: the model data and the mode it was taken in
@@ -124,7 +122,6 @@ impl Data {
             time: 0.0,
             reals,
             method: 0,
-            warned: vec![false; desc.nu],
         }
     }
 }
@@ -488,11 +485,12 @@ impl Drop for Instance {
 }
 
 /// Serialized FMU state: `MAGIC`, version (u32), GUID (u32 length + bytes),
-/// mode (u32), time (f64), method (i32), reals (u32 count + f64s), warned
-/// flags (u32 count + one byte each); little-endian throughout.
+/// mode (u32), time (f64), method (i32), reals (u32 count + f64s);
+/// little-endian throughout. (Version 1 also carried the saturation-warning
+/// flags, which now live per instance outside the state.)
 pub(crate) const MAGIC: &[u8; 8] = b"QIMPCFMU";
 /// The version of the serialized layout.
-pub(crate) const SERIAL_VERSION: u32 = 1;
+pub(crate) const SERIAL_VERSION: u32 = 2;
 
 pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
     let data = &snap.data;
@@ -508,8 +506,6 @@ pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
     for r in &data.reals {
         b.extend_from_slice(&r.to_le_bytes());
     }
-    b.extend_from_slice(&(data.warned.len() as u32).to_le_bytes());
-    b.extend(data.warned.iter().map(|&w| u8::from(w)));
     b
 }
 
@@ -580,18 +576,6 @@ pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, 
     for _ in 0..n {
         reals.push(r.f64("the values")?);
     }
-    let n = r.u32("the flag count")? as usize;
-    if n != desc.nu {
-        return Err(format!(
-            "serialized FMU state has {n} input flags, {} has {}",
-            desc.id, desc.nu
-        ));
-    }
-    let warned = r
-        .take(n, "the input flags")?
-        .iter()
-        .map(|&b| b != 0)
-        .collect();
     if r.at != bytes.len() {
         return Err(format!(
             "serialized FMU state has {} trailing bytes",
@@ -608,7 +592,6 @@ pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, 
             time,
             reals,
             method,
-            warned,
         },
     })
 }

@@ -286,7 +286,6 @@ fn every_truncation_of_a_serialized_state_is_rejected() {
     let mut data = Data::initial(d);
     data.time = 1.5;
     data.reals[0] = -2.25;
-    data.warned[0] = true;
     let snap = Snapshot {
         mode: Mode::StepComplete,
         data,

@@ -313,16 +313,28 @@ fn restoring_a_state_does_not_rearm_the_saturation_warning() {
         // Saved before the warning was given.
         assert_eq!(fmi2_get_fmu_state::<Toy>(c, &mut s), fmi2OK);
         assert_eq!(set::<Toy>(c, 1, 2.0), fmi2OK);
-        assert_eq!(fmi2_do_step::<Toy>(c, 0.0, 0.1, 0), fmi2Warning, "first saturation");
+        assert_eq!(
+            fmi2_do_step::<Toy>(c, 0.0, 0.1, 0),
+            fmi2Warning,
+            "first saturation"
+        );
         assert_eq!(fmi2_do_step::<Toy>(c, 0.1, 0.1, 0), fmi2OK, "said once");
         assert_eq!(fmi2_set_fmu_state::<Toy>(c, s), fmi2OK);
         assert_eq!(get::<Toy>(c, 0), 1.0, "the state is restored");
         assert_eq!(set::<Toy>(c, 1, 2.0), fmi2OK);
-        assert_eq!(fmi2_do_step::<Toy>(c, 0.0, 0.1, 0), fmi2OK, "not re-armed by a restore");
+        assert_eq!(
+            fmi2_do_step::<Toy>(c, 0.0, 0.1, 0),
+            fmi2OK,
+            "not re-armed by a restore"
+        );
         assert_eq!(fmi2_reset::<Toy>(c), fmi2OK);
         init::<Toy>(c);
         assert_eq!(set::<Toy>(c, 1, -5.0), fmi2OK);
-        assert_eq!(fmi2_do_step::<Toy>(c, 0.0, 0.1, 0), fmi2OK, "nor by a reset");
+        assert_eq!(
+            fmi2_do_step::<Toy>(c, 0.0, 0.1, 0),
+            fmi2OK,
+            "nor by a reset"
+        );
         fmi2_free_instance::<Toy>(c);
     }
     // Another instance warns on its own.

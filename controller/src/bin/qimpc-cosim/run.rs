@@ -388,6 +388,15 @@ fn open(path: &Path) -> anyhow::Result<Arc<Fmu>> {
     Fmu::open(path).with_context(|| format!("cannot open {}", path.display()))
 }
 
+/// The progress bar being drawn, if any: log lines are printed through it.
+static LOG_BAR: std::sync::Mutex<Option<indicatif::ProgressBar>> = std::sync::Mutex::new(None);
+
+/// Prints log lines through `bar` (clearing and redrawing it) until called
+/// with `None`.
+fn log_through(bar: Option<&indicatif::ProgressBar>) {
+    *LOG_BAR.lock().unwrap_or_else(|e| e.into_inner()) = bar.cloned();
+}
+
 fn install_logger(quiet: bool) {
     struct Stderr;
     impl log::Log for Stderr {
@@ -401,7 +410,12 @@ fn install_logger(quiet: bool) {
                 } else {
                     "warning"
                 };
-                eprintln!("{level}: {}", r.args());
+                let line = format!("{level}: {}", r.args());
+                let bar = LOG_BAR.lock().unwrap_or_else(|e| e.into_inner()).clone();
+                match bar {
+                    Some(bar) => bar.suspend(|| eprintln!("{line}")),
+                    None => eprintln!("{line}"),
+                }
             }
         }
         fn flush(&self) {}
@@ -577,7 +591,9 @@ pub fn execute(args: &Args) -> anyhow::Result<Executed> {
         )?;
         Ok((plant, model))
     };
+    log_through(Some(&bar));
     let runs = run_seeds(&plan, seeds, make, &|| bar.inc(1));
+    log_through(None);
     bar.finish_and_clear();
     let circuit = runs.first().and_then(|r| {
         let theta = if r.outcome.theta.is_empty() {

@@ -4,11 +4,18 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::ClassicalError;
-use super::qp::solve_box_qp;
+use super::qp::{Attempt, QpStatus, solve_box_qp};
 use crate::cost::QuadraticCost;
 use crate::model::{Model, ModelError};
 use crate::mpc::diff;
 use crate::sensitivity::{Differences, FdSettings, linearize};
+
+/// Levenberg-Marquardt tries per SQP iteration (QP failures and line
+/// searches without decrease, each raising mu).
+const LM_TRIES: usize = 6;
+/// Above this mu the QP is given up on (the Jacobi-scaled Hessian has a
+/// unit diagonal: mu = 1e2 is nearly a scaled gradient step).
+const LM_MAX: f64 = 1e2;
 
 /// Settings of the classical NMPC. Every field has a default
 /// ([`NmpcSettings::default`]); [`Nmpc::new`] checks them.
@@ -37,8 +44,9 @@ pub struct NmpcSettings {
     pub backtrack: f64,
     /// Most backtracking steps per iteration (default 30).
     pub max_backtracks: usize,
-    /// Levenberg-Marquardt term added to the diagonal of the scaled
-    /// Gauss-Newton Hessian (default 1e-8).
+    /// Smallest Levenberg-Marquardt term mu added to the diagonal of the
+    /// Jacobi-scaled Gauss-Newton Hessian (unit diagonal; default 1e-8).
+    /// mu adapts per SQP iteration above it.
     pub regularization: f64,
 }
 
@@ -102,6 +110,10 @@ pub enum SolveStatus {
     /// The line search found no sufficient decrease along the QP step
     /// (the iterate before it is used).
     Stalled,
+    /// Clarabel failed on the QP with every setting and damping tried: the
+    /// last accepted iterate is used (at the first iteration, the shifted
+    /// plan of the previous control step), and a warning is logged.
+    Fallback,
 }
 
 /// The result of one control step.
@@ -347,6 +359,15 @@ impl Nmpc {
     }
 
     /// The SQP; returns (U, iterations, J(U), status).
+    ///
+    /// Each iteration's QP is posed in the scaled controls v = u / s and
+    /// then Jacobi-scaled (z_i = sqrt(H_ii) v_i: unit diagonal), with a
+    /// Levenberg-Marquardt term mu I. mu shrinks after a full step and
+    /// grows when the line search finds no decrease or Clarabel fails
+    /// (which it then retries with relaxed settings). When every retry
+    /// fails, the last accepted iterate is returned with
+    /// [`SolveStatus::Fallback`] and a warning: at the first iteration that
+    /// is the shifted plan of the previous control step.
     fn solve<M: Model>(
         &self,
         model: &mut M,
@@ -367,17 +388,15 @@ impl Nmpc {
         let mut status = SolveStatus::MaxIterations;
         let mut cost = f64::NAN;
         let mut iterations = 0;
-        while iterations < s.max_iterations {
+        let mut mu = s.regularization;
+        'sqp: while iterations < s.max_iterations {
             let ro = self
                 .linearized_rollout(model, x0, &u, u_prev)
                 .map_err(model_err)?;
             cost = ro.cost;
             let (h, g) = self.condense(&ro, &u, u_prev, n, m);
-            // Scaled variables v_i = u_i / s_i.
-            let mut hv = DMatrix::from_fn(nv, nv, |i, j| h[(i, j)] * scale[i] * scale[j]);
-            for i in 0..nv {
-                hv[(i, i)] += s.regularization;
-            }
+            // Scaled variables v_i = u_i / s_i, then z_i = d_i v_i.
+            let hv = DMatrix::from_fn(nv, nv, |i, j| h[(i, j)] * scale[i] * scale[j]);
             let gv = DVector::from_fn(nv, |i, _| g[i] * scale[i]);
             let lb: Vec<f64> = (0..nv)
                 .map(|i| ((self.u_min[i % m] - u[i]) / scale[i]).min(0.0))
@@ -385,67 +404,144 @@ impl Nmpc {
             let ub: Vec<f64> = (0..nv)
                 .map(|i| ((self.u_max[i % m] - u[i]) / scale[i]).max(0.0))
                 .collect();
+            let top = (0..nv).fold(0.0f64, |a, i| a.max(hv[(i, i)]));
+            let floor = (1e-12 * top).max(f64::MIN_POSITIVE);
+            let d: Vec<f64> = (0..nv).map(|i| hv[(i, i)].max(floor).sqrt()).collect();
             // Cheap first-order test before the QP: the projected
             // diagonal-Newton step -g_i / H_ii clipped to the box. It is zero
             // exactly at a KKT point; below the tolerance, the QP would only
             // confirm convergence.
             let diag_step = (0..nv).fold(0.0f64, |acc, i| {
-                let d = -gv[i] / hv[(i, i)].max(f64::MIN_POSITIVE);
-                acc.max(d.clamp(lb[i], ub[i]).abs())
+                let step = -gv[i] / (d[i] * d[i] * (1.0 + mu));
+                acc.max(step.clamp(lb[i], ub[i]).abs())
             });
-            if diag_step < s.tolerance {
+            // (Non-finite data go on to the QP, which names them.)
+            let finite = hv.iter().chain(gv.iter()).all(|v| v.is_finite());
+            if finite && diag_step < s.tolerance {
                 status = SolveStatus::Converged;
                 break;
             }
             iterations += 1;
-            let dv = solve_box_qp(&hv, &gv, &lb, &ub).map_err(|status| ClassicalError::Qp {
-                step,
-                iteration: iterations - 1,
-                status,
-            })?;
-            let norm = dv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            let slope: f64 = dv.iter().zip(gv.iter()).map(|(d, g)| d * g).sum();
-            if norm < s.tolerance || slope >= 0.0 {
-                // Nothing left to gain along the step (to first order).
-                status = SolveStatus::Converged;
-                break;
-            }
-            // Backtracking (Armijo) on the true horizon cost.
-            let mut alpha = 1.0;
-            let mut accepted = None;
-            for _ in 0..=s.max_backtracks {
-                let mut trial: Vec<f64> =
-                    (0..nv).map(|i| u[i] + alpha * dv[i] * scale[i]).collect();
-                self.clip(&mut trial);
-                let jt = self
-                    .rollout_cost(model, x0, &trial, u_prev)
-                    .map_err(model_err)?;
-                if jt <= cost + s.armijo * alpha * slope {
-                    accepted = Some((trial, jt));
-                    break;
+            let hz = DMatrix::from_fn(nv, nv, |i, j| hv[(i, j)] / (d[i] * d[j]));
+            let gz = DVector::from_fn(nv, |i, _| gv[i] / d[i]);
+            let lbz: Vec<f64> = (0..nv).map(|i| lb[i] * d[i]).collect();
+            let ubz: Vec<f64> = (0..nv).map(|i| ub[i] * d[i]).collect();
+            let mut last_norm = f64::INFINITY;
+            for _ in 0..LM_TRIES {
+                let dz = match self.qp(&hz, &gz, &lbz, &ubz, mu) {
+                    Ok(dz) => dz,
+                    Err(QpStatus::Solver(e)) => {
+                        // An ill-conditioned QP: more damping, then again.
+                        mu = (mu * 100.0).max(1e-4);
+                        if mu > LM_MAX {
+                            log::warn!(
+                                "classical NMPC, control step {step}: the QP of SQP iteration {} failed \
+                                 ({e}) with every setting tried; applying {}",
+                                iterations - 1,
+                                if iterations == 1 {
+                                    "the shifted previous plan"
+                                } else {
+                                    "the last accepted iterate"
+                                }
+                            );
+                            status = SolveStatus::Fallback;
+                            break 'sqp;
+                        }
+                        continue;
+                    }
+                    Err(e) => {
+                        return Err(ClassicalError::Qp {
+                            step,
+                            iteration: iterations - 1,
+                            status: e,
+                        });
+                    }
+                };
+                let dv: Vec<f64> = (0..nv).map(|i| dz[i] / d[i]).collect();
+                let norm = dv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                let slope: f64 = dv.iter().zip(gv.iter()).map(|(d, g)| d * g).sum();
+                if norm < s.tolerance || slope >= 0.0 {
+                    // Nothing left to gain along the step (to first order).
+                    status = SolveStatus::Converged;
+                    break 'sqp;
                 }
-                alpha *= s.backtrack;
-            }
-            match accepted {
-                Some((trial, jt)) => {
+                last_norm = norm;
+                if let Some((trial, jt, alpha)) = self
+                    .line_search(model, x0, &u, u_prev, &dv, &scale, cost, slope)
+                    .map_err(model_err)?
+                {
                     u = trial;
                     cost = jt;
+                    if alpha == 1.0 {
+                        mu = (mu / 10.0).max(s.regularization);
+                    }
                     if alpha * norm < s.tolerance {
                         status = SolveStatus::Converged;
-                        break;
+                        break 'sqp;
                     }
+                    continue 'sqp;
                 }
-                None => {
-                    status = if norm < 10.0 * s.tolerance {
-                        SolveStatus::Converged
-                    } else {
-                        SolveStatus::Stalled
-                    };
-                    break;
-                }
+                // No decrease along the step: damp it (towards steepest descent).
+                mu = (mu * 10.0).max(1e-6);
             }
+            status = if last_norm < 10.0 * s.tolerance {
+                SolveStatus::Converged
+            } else {
+                SolveStatus::Stalled
+            };
+            break;
         }
         Ok((u, iterations, cost, status))
+    }
+
+    /// The Jacobi-scaled QP with the Levenberg-Marquardt term `mu`: fast
+    /// settings first, relaxed ones when Clarabel does not solve it.
+    fn qp(
+        &self,
+        hz: &DMatrix<f64>,
+        gz: &DVector<f64>,
+        lb: &[f64],
+        ub: &[f64],
+        mu: f64,
+    ) -> Result<Vec<f64>, QpStatus> {
+        let mut h = hz.clone();
+        for i in 0..h.nrows() {
+            h[(i, i)] += mu;
+        }
+        match solve_box_qp(&h, gz, lb, ub, Attempt::Fast) {
+            Err(QpStatus::Solver(_)) => solve_box_qp(&h, gz, lb, ub, Attempt::Relaxed),
+            other => other,
+        }
+    }
+
+    /// Backtracking (Armijo) on the true horizon cost along `dv` (scaled
+    /// controls) from `u`: the accepted (U, J(U), alpha), if any.
+    #[allow(clippy::too_many_arguments)]
+    fn line_search<M: Model>(
+        &self,
+        model: &mut M,
+        x0: &[f64],
+        u: &[f64],
+        u_prev: &[f64],
+        dv: &[f64],
+        scale: &[f64],
+        cost: f64,
+        slope: f64,
+    ) -> Result<Option<(Vec<f64>, f64, f64)>, ModelError> {
+        let s = &self.settings;
+        let mut alpha = 1.0;
+        for _ in 0..=s.max_backtracks {
+            let mut trial: Vec<f64> = (0..u.len())
+                .map(|i| u[i] + alpha * dv[i] * scale[i])
+                .collect();
+            self.clip(&mut trial);
+            let jt = self.rollout_cost(model, x0, &trial, u_prev)?;
+            if jt <= cost + s.armijo * alpha * slope {
+                return Ok(Some((trial, jt, alpha)));
+            }
+            alpha *= s.backtrack;
+        }
+        Ok(None)
     }
 
     /// The Gauss-Newton QP in the unscaled increments d of U:
@@ -538,5 +634,69 @@ impl Nmpc {
             }
         }
         (h, g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::FnModel;
+
+    fn cost(target: f64) -> QuadraticCost {
+        QuadraticCost {
+            target: vec![target],
+            q: vec![1.0],
+            r: vec![0.1],
+            rd: vec![0.0],
+            u_scale: vec![1.0],
+        }
+    }
+
+    #[test]
+    fn a_qp_clarabel_cannot_solve_falls_back_to_the_shifted_plan() {
+        // A target of 1e150: the scaled gradient is ~1e150, which Clarabel
+        // cannot solve with any setting; the costs stay finite (~1e300).
+        let settings = NmpcSettings {
+            horizon: 3,
+            ..NmpcSettings::default()
+        };
+        let mut nmpc = Nmpc::new(settings, cost(1e150), &[-1.0], &[1.0]).unwrap();
+        let mut model = FnModel::new(
+            |x: &[f64], u: &[f64]| vec![0.5 * x[0] + u[0]],
+            vec![0.0],
+            &["x"],
+            &["u"],
+        );
+        let first = nmpc.control(&mut model, &[0.0], &[0.25]).unwrap();
+        assert_eq!(first.status, SolveStatus::Fallback);
+        assert_eq!(first.u, vec![0.25], "no plan yet: u_prev held");
+        assert!(
+            first.cost.is_finite() && first.cost > 1e299,
+            "{}",
+            first.cost
+        );
+        assert_eq!(
+            model.state().unwrap(),
+            vec![0.0],
+            "the model is left as found"
+        );
+    }
+
+    #[test]
+    fn an_ordinary_qp_is_solved_without_falling_back() {
+        let settings = NmpcSettings {
+            horizon: 3,
+            ..NmpcSettings::default()
+        };
+        let mut nmpc = Nmpc::new(settings, cost(0.5), &[-1.0], &[1.0]).unwrap();
+        let mut model = FnModel::new(
+            |x: &[f64], u: &[f64]| vec![0.5 * x[0] + u[0]],
+            vec![0.0],
+            &["x"],
+            &["u"],
+        );
+        let step = nmpc.control(&mut model, &[0.0], &[0.0]).unwrap();
+        assert_eq!(step.status, SolveStatus::Converged);
+        assert!(step.u[0] > 0.0 && step.u[0] < 1.0, "{:?}", step.u);
     }
 }

@@ -7,6 +7,11 @@
 //! with H (nv x nv, symmetric positive semidefinite) dense. In Clarabel's
 //! form the bounds are A d + s = b, s in the nonnegative cone, with
 //! A = [I; -I] (2 nv x nv) and b = [ub; -lb].
+//!
+//! The caller hands in a Jacobi-scaled H (unit diagonal, see
+//! `Nmpc::solve`); [`Attempt`] picks Clarabel's settings: fast first, then
+//! relaxed (iterative refinement, more iterations, looser tolerances) when
+//! the fast one does not reach `Solved`.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -33,6 +38,18 @@ impl std::fmt::Display for QpStatus {
     }
 }
 
+/// Clarabel's settings for one try at a QP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Attempt {
+    /// No presolve, no iterative refinement, 100 iterations: enough for
+    /// almost every QP, and the fastest.
+    Fast,
+    /// Iterative refinement, 500 iterations, stronger static
+    /// regularisation and tolerances of 1e-6: for the ill-conditioned QPs
+    /// the fast settings stop on (`InsufficientProgress`).
+    Relaxed,
+}
+
 /// Solves the QP; returns d, or the status if Clarabel did not reach
 /// `Solved` (`AlmostSolved` is accepted too: the line search that follows
 /// checks the step on the true cost anyway).
@@ -41,6 +58,7 @@ pub(crate) fn solve_box_qp(
     g: &DVector<f64>,
     lb: &[f64],
     ub: &[f64],
+    attempt: Attempt,
 ) -> Result<Vec<f64>, QpStatus> {
     let nv = g.len();
     let finite = h
@@ -82,13 +100,26 @@ pub(crate) fn solve_box_qp(
     );
     let b: Vec<f64> = ub.iter().copied().chain(lb.iter().map(|l| -l)).collect();
     let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(2 * nv)];
-    let settings = DefaultSettings {
+    let fast = DefaultSettings {
         verbose: false,
         max_iter: 100,
         // Bounds are never infinite here; presolve would only cost time.
         presolve_enable: false,
         iterative_refinement_enable: false,
         ..DefaultSettings::default()
+    };
+    let settings = match attempt {
+        Attempt::Fast => fast,
+        Attempt::Relaxed => DefaultSettings {
+            max_iter: 500,
+            iterative_refinement_enable: true,
+            static_regularization_constant: 1e-7,
+            tol_gap_abs: 1e-6,
+            tol_gap_rel: 1e-6,
+            tol_feas: 1e-6,
+            tol_ktratio: 1e-4,
+            ..fast
+        },
     };
     let mut solver = DefaultSolver::new(&p, g.as_slice(), &a, &b, &cones, settings)
         .map_err(|e| QpStatus::Setup(e.to_string()))?;
@@ -108,7 +139,7 @@ mod tests {
         // min (d0 - 2)^2 + (d1 + 0.5)^2 on [-1, 1]^2: d = (1, -0.5).
         let h = DMatrix::from_row_slice(2, 2, &[2.0, 0.0, 0.0, 2.0]);
         let g = DVector::from_vec(vec![-4.0, 1.0]);
-        let d = solve_box_qp(&h, &g, &[-1.0, -1.0], &[1.0, 1.0]).unwrap();
+        let d = solve_box_qp(&h, &g, &[-1.0, -1.0], &[1.0, 1.0], Attempt::Fast).unwrap();
         assert!((d[0] - 1.0).abs() < 1e-7, "{d:?}");
         assert!((d[1] + 0.5).abs() < 1e-7, "{d:?}");
     }
@@ -117,7 +148,7 @@ mod tests {
     fn non_finite_data_is_a_setup_error() {
         let h = DMatrix::from_row_slice(1, 1, &[f64::NAN]);
         let g = DVector::from_vec(vec![1.0]);
-        let err = solve_box_qp(&h, &g, &[-1.0], &[1.0]).unwrap_err();
+        let err = solve_box_qp(&h, &g, &[-1.0], &[1.0], Attempt::Relaxed).unwrap_err();
         assert!(err.to_string().contains("not finite"), "{err}");
     }
 }

@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 
 mod demo;
 mod fmus;
+mod scenarios;
 
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]
@@ -54,6 +55,13 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Receding vs classical on 15 untuned scenarios (3 per plant) at the
+    /// TOML horizon and at N = 20; table in results/scenarios/README.md.
+    Scenarios {
+        /// `--seeds K` for the receding runs (default 2).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -69,6 +77,7 @@ fn main() -> ExitCode {
         Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
         Task::Demo { args } => demo::task(&root(), &args),
         Task::Report { args } => demo::report(&root(), &args),
+        Task::Scenarios { args } => scenarios::task(&root(), &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -51,6 +51,34 @@ pub struct RecedingSettings {
     /// (an initial solve from theta_0; 0: `iterations`). Default 0.
     #[serde(default)]
     pub warmup_iterations: usize,
+    /// Control horizon N_c: when below N, the stages k < N_c roll out the
+    /// policy with theta (the parameters applied to the plant) and the
+    /// stages N_c..N with a second parameter set theta_tail, trained
+    /// alongside and warm-started like theta. theta_tail stands for the
+    /// policy the loop will have re-optimised by then: one theta over a
+    /// long horizon must also fit the states near the target, at the cost
+    /// of the action applied now. Default (none): N_c = N, one theta.
+    #[serde(default)]
+    pub control_horizon: Option<usize>,
+}
+
+impl RecedingSettings {
+    /// N_c: the stages rolled out with theta (at most N).
+    pub fn control_stages(&self) -> usize {
+        self.control_horizon
+            .unwrap_or(self.horizon)
+            .min(self.horizon)
+    }
+
+    /// Parameter sets in the optimised vector: 2 (theta, theta_tail) when
+    /// N_c < N, else 1.
+    pub fn parameter_sets(&self) -> usize {
+        if self.control_stages() < self.horizon {
+            2
+        } else {
+            1
+        }
+    }
 }
 
 fn ten() -> usize {
@@ -68,13 +96,15 @@ impl Default for RecedingSettings {
             terminal_weight: 1.0,
             reset_optimizer: false,
             warmup_iterations: 0,
+            control_horizon: None,
         }
     }
 }
 
 /// J(theta) over the horizon from `x0` (with u_{-1} = `u_prev`) and its
 /// gradient, by backpropagation through a rollout on `model`, which must be
-/// in state `x0` and is left in x_N.
+/// in state `x0` and is left in x_N. With [`RecedingSettings::parameter_sets`]
+/// = 2, `theta` is (theta, theta_tail) and so is the gradient.
 pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     model: &mut M,
     policy: &mut Pi,
@@ -86,12 +116,16 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
 ) -> Result<(f64, Vec<f64>), ModelError> {
     let cost = &problem.cost;
     let n_hor = settings.horizon;
+    let n_control = settings.control_stages();
+    let p = theta.len() / settings.parameter_sets();
+    // The parameters of stage k, and where their gradient goes.
+    let block = |k: usize| if k < n_control { 0..p } else { p..theta.len() };
     let mut xs = Vec::with_capacity(n_hor + 1);
     let mut us: Vec<Vec<f64>> = Vec::with_capacity(n_hor);
     let mut lins: Vec<(DMatrix<f64>, DMatrix<f64>)> = Vec::with_capacity(n_hor);
     xs.push(x0.to_vec());
     for k in 0..n_hor {
-        let u = policy.act(&xs[k], theta);
+        let u = policy.act(&xs[k], &theta[block(k)]);
         let lin = linearize(model, &xs[k], &u, &problem.fd)?;
         xs.push(lin.x_next);
         lins.push((lin.a, lin.b));
@@ -140,8 +174,11 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
                 v + (0..n).map(|i| b[(i, c)] * lam[i]).sum::<f64>()
             })
             .collect();
-        let vjp = policy.vjp(&xs[k], theta, &w);
-        grad.iter_mut().zip(&vjp.dtheta).for_each(|(g, d)| *g += d);
+        let vjp = policy.vjp(&xs[k], &theta[block(k)], &w);
+        grad[block(k)]
+            .iter_mut()
+            .zip(&vjp.dtheta)
+            .for_each(|(g, d)| *g += d);
         if k == 0 {
             break;
         }
@@ -155,7 +192,9 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
 }
 
 /// Runs `receding` mode from the plant's current state with parameters
-/// `theta`. `on_step` is called after every control step.
+/// `theta`. `opt` must be built for [`RecedingSettings::parameter_sets`]
+/// times `theta.len()` parameters (theta_tail starts as theta). `on_step`
+/// is called after every control step.
 #[allow(clippy::too_many_arguments)]
 pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
     plant: &mut P,
@@ -171,12 +210,15 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
         out.x0 = plant.state().map_err(plant_err(0))?;
         let mut x = out.x0.clone();
         let mut u_prev = problem.u_start.clone();
+        // (theta, theta_tail) or theta; theta_tail starts as theta_0.
+        let p = out.theta.len();
+        let mut params: Vec<f64> = out.theta.repeat(settings.parameter_sets());
         for k in 0..problem.steps {
             let t_start = Instant::now();
             if settings.reset_optimizer {
                 opt.reset();
             }
-            let (mut loss, mut grad) = (f64::NAN, vec![0.0; out.theta.len()]);
+            let (mut loss, mut grad) = (f64::NAN, vec![0.0; p]);
             let iterations = if k == 0 && settings.warmup_iterations > 0 {
                 settings.warmup_iterations
             } else {
@@ -187,12 +229,14 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
             if iterations > 0 {
                 for _ in 0..iterations {
                     model.restore(&snapshot).map_err(model_err(k))?;
-                    let (j, g) =
-                        horizon_gradient(model, policy, &x, &u_prev, &out.theta, problem, settings)
+                    let (j, mut g) =
+                        horizon_gradient(model, policy, &x, &u_prev, &params, problem, settings)
                             .map_err(model_err(k))?;
-                    opt.step(&mut out.theta, &g);
+                    opt.step(&mut params, &g);
+                    g.truncate(p);
                     (loss, grad) = (j, g);
                 }
+                out.theta.copy_from_slice(&params[..p]);
             }
             let u = policy.act(&x, &out.theta);
             let x_next = plant.step(&u).map_err(plant_err(k))?;
@@ -286,6 +330,77 @@ mod tests {
                 "param {p}: {fd} vs {gp}"
             );
         }
+    }
+
+    #[test]
+    fn with_a_control_horizon_the_tail_has_its_own_parameters_and_gradient() {
+        let mut problem = room_problem(1);
+        problem.lambda_theta = 0.01;
+        let settings = RecedingSettings {
+            horizon: 7,
+            control_horizon: Some(3),
+            terminal_weight: 2.0,
+            ..RecedingSettings::default()
+        };
+        assert_eq!(settings.parameter_sets(), 2);
+        let mut policy = room_policy();
+        let params: Vec<f64> = (0..24).map(|j| 0.02 * (j as f64) - 0.25).collect();
+        let (x0, up) = ([19.0, 21.5, 23.0], [2.0, 5.0, 1.0]);
+        // J with theta for stages 0..3 and theta_tail for 3..7.
+        let reference = |policy: &mut TanhPolicy, params: &[f64]| {
+            let (mut x, mut last, mut j) = (x0.to_vec(), up.to_vec(), 0.0);
+            for k in 0..7 {
+                let th = if k < 3 { &params[..12] } else { &params[12..] };
+                let u = policy.act(&x, th);
+                x = room_step(&x, &u);
+                j += problem.cost.stage(&x, &u, &diff(&u, &last));
+                last = u;
+            }
+            j + problem.cost.state_term(&x)
+                + problem.lambda_theta * params.iter().map(|t| t * t).sum::<f64>()
+        };
+        let mut model = room();
+        model.set_state(&x0).unwrap();
+        let (j, g) = horizon_gradient(
+            &mut model,
+            &mut policy,
+            &x0,
+            &up,
+            &params,
+            &problem,
+            &settings,
+        )
+        .unwrap();
+        assert!((j - reference(&mut policy, &params)).abs() < 1e-9);
+        assert_eq!(g.len(), 24);
+        for (p, gp) in g.iter().enumerate() {
+            let fd = central_difference(&params, p, 1e-6, |th| reference(&mut policy, th));
+            assert!(
+                (fd - gp).abs() < 1e-5 * (1.0 + fd.abs()),
+                "param {p}: {fd} vs {gp}"
+            );
+        }
+        // The tail's parameters matter, and the run applies theta only.
+        assert!(g[12..].iter().any(|v| v.abs() > 1e-3));
+        let cfg = OptimizerConfig::default();
+        let mut opt = cfg.build(24);
+        let out = receding(
+            &mut room(),
+            &mut room(),
+            &mut room_policy(),
+            params[..12].to_vec(),
+            opt.as_mut(),
+            &room_problem(3),
+            &settings,
+            &mut |_| {},
+        );
+        assert!(out.error.is_none(), "{:?}", out.error);
+        assert_eq!(out.theta.len(), 12);
+        assert!(
+            out.records
+                .iter()
+                .all(|r| r.grad.len() == 12 && r.params_after.len() == 12)
+        );
     }
 
     #[test]

@@ -272,7 +272,12 @@ fn run_inner<P: Model, M: Model>(
                 Ok(p) => p,
                 Err(e) => return Outcome::failed(failed(0, "policy", e.to_string())),
             };
-            let mut opt = exp.mode_optimizer().build(theta.len());
+            let sets = if exp.mode == Mode::Receding {
+                exp.receding.parameter_sets()
+            } else {
+                1
+            };
+            let mut opt = exp.mode_optimizer().build(theta.len() * sets);
             let out = if exp.mode == Mode::Online {
                 online(
                     plant,

@@ -127,6 +127,41 @@ impl Drop for LogEnv {
     }
 }
 
+/// Reads a C string that may be NULL or not UTF-8.
+///
+/// # Safety
+/// `p` is NULL or points to a NUL-terminated string.
+unsafe fn text(p: *const c_char) -> String {
+    if p.is_null() {
+        String::new()
+    } else {
+        // SAFETY: not NULL, and NUL-terminated by the caller's contract.
+        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+    }
+}
+
+/// Called by the C shim with the formatted message.
+unsafe extern "C" fn log_sink(
+    env: *mut c_void,
+    _instance: *const c_char,
+    status: c_int,
+    category: *const c_char,
+    message: *const c_char,
+) {
+    // Nothing may unwind into the FMU.
+    let _ = std::panic::catch_unwind(|| {
+        if env.is_null() {
+            return;
+        }
+        // SAFETY: the environment the host passed to fmi2Instantiate is a
+        // LogEnv that lives until after fmi2FreeInstance; the strings come
+        // from the FMU, which passes NUL-terminated strings or NULL.
+        let (env, category, message) =
+            unsafe { (&*(env as *const LogEnv), text(category), text(message)) };
+        env.record(status, &category, &message);
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -170,39 +205,4 @@ mod tests {
         );
         assert!(!r.note(log::Level::Warn, "0"));
     }
-}
-
-/// Reads a C string that may be NULL or not UTF-8.
-///
-/// # Safety
-/// `p` is NULL or points to a NUL-terminated string.
-unsafe fn text(p: *const c_char) -> String {
-    if p.is_null() {
-        String::new()
-    } else {
-        // SAFETY: not NULL, and NUL-terminated by the caller's contract.
-        unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
-    }
-}
-
-/// Called by the C shim with the formatted message.
-unsafe extern "C" fn log_sink(
-    env: *mut c_void,
-    _instance: *const c_char,
-    status: c_int,
-    category: *const c_char,
-    message: *const c_char,
-) {
-    // Nothing may unwind into the FMU.
-    let _ = std::panic::catch_unwind(|| {
-        if env.is_null() {
-            return;
-        }
-        // SAFETY: the environment the host passed to fmi2Instantiate is a
-        // LogEnv that lives until after fmi2FreeInstance; the strings come
-        // from the FMU, which passes NUL-terminated strings or NULL.
-        let (env, category, message) =
-            unsafe { (&*(env as *const LogEnv), text(category), text(message)) };
-        env.record(status, &category, &message);
-    });
 }

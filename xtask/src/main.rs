@@ -11,6 +11,7 @@ mod demo;
 mod example_fmu;
 mod fmus;
 mod install;
+mod scenarios;
 
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]
@@ -68,6 +69,13 @@ enum Task {
     /// Compile the hand-written C FMU of examples/tank/ with `cc` and
     /// package it as models/tank.fmu (a foreign FMU to try qimpc-cosim on).
     ExampleFmu,
+    /// Receding vs classical on 15 untuned scenarios (3 per plant) at the
+    /// TOML horizon and at N = 20; table in results/scenarios/README.md.
+    Scenarios {
+        /// `--seeds K` for the receding runs (default 2).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -85,6 +93,7 @@ fn main() -> ExitCode {
         Task::Report { args } => demo::report(&root(), &args),
         Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
         Task::ExampleFmu => example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e)),
+        Task::Scenarios { args } => scenarios::task(&root(), &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

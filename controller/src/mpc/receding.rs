@@ -18,6 +18,12 @@
 //!
 //! runs from l_N = dj_{N-1}/dx + (w_f - 1) ds/dx. theta is warm-started from
 //! step t-1; the plant then gets pi(x_t; theta).
+//!
+//! With a control horizon N_c < N ([`RecedingSettings::control_horizon`]),
+//! the stages N_c..N roll out a second parameter set theta_tail. The adjoint
+//! stops at x_{N_c} on its way into the head: theta is trained on the first
+//! N_c stages (plus the rate term that joins u_{N_c-1} to the tail's
+//! u_{N_c}), theta_tail on the tail from where the head leaves it.
 
 use std::time::Instant;
 
@@ -57,7 +63,12 @@ pub struct RecedingSettings {
     /// alongside and warm-started like theta. theta_tail stands for the
     /// policy the loop will have re-optimised by then: one theta over a
     /// long horizon must also fit the states near the target, at the cost
-    /// of the action applied now. Default (none): N_c = N, one theta.
+    /// of the action applied now. The tail's cost is not backpropagated
+    /// through x_{N_c} into theta: a fixed-parameter tail is not the
+    /// re-optimised loop, and its cost-to-go's slope in x_{N_c} pulls theta
+    /// off the policy the first N_c stages want (measured in
+    /// `cargo xtask scenarios`). theta keeps only the rate term joining
+    /// u_{N_c-1} to the tail. Default (none): N_c = N, one theta.
     #[serde(default)]
     pub control_horizon: Option<usize>,
 }
@@ -104,7 +115,8 @@ impl Default for RecedingSettings {
 /// J(theta) over the horizon from `x0` (with u_{-1} = `u_prev`) and its
 /// gradient, by backpropagation through a rollout on `model`, which must be
 /// in state `x0` and is left in x_N. With [`RecedingSettings::parameter_sets`]
-/// = 2, `theta` is (theta, theta_tail) and so is the gradient.
+/// = 2, `theta` is (theta, theta_tail) and so is the gradient; theta's part
+/// then treats x_{N_c} as given to the tail (see the module doc).
 pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     model: &mut M,
     policy: &mut Pi,
@@ -181,6 +193,11 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
             .for_each(|(g, d)| *g += d);
         if k == 0 {
             break;
+        }
+        if k == n_control {
+            // The head sees x_{N_c} through its own stage cost only.
+            lam = grads[k - 1].dx.clone();
+            continue;
         }
         lam = (0..n)
             .map(|c| {
@@ -346,10 +363,14 @@ mod tests {
         let mut policy = room_policy();
         let params: Vec<f64> = (0..24).map(|j| 0.02 * (j as f64) - 0.25).collect();
         let (x0, up) = ([19.0, 21.5, 23.0], [2.0, 5.0, 1.0]);
-        // J with theta for stages 0..3 and theta_tail for 3..7.
-        let reference = |policy: &mut TanhPolicy, params: &[f64]| {
+        // J with theta for stages 0..3 and theta_tail for 3..7; the tail
+        // starts from `x3` when given (x_3 held fixed), else from the head's x_3.
+        let reference = |policy: &mut TanhPolicy, params: &[f64], x3: Option<&[f64]>| {
             let (mut x, mut last, mut j) = (x0.to_vec(), up.to_vec(), 0.0);
             for k in 0..7 {
+                if let (3, Some(x3)) = (k, x3) {
+                    x = x3.to_vec();
+                }
                 let th = if k < 3 { &params[..12] } else { &params[12..] };
                 let u = policy.act(&x, th);
                 x = room_step(&x, &u);
@@ -358,6 +379,13 @@ mod tests {
             }
             j + problem.cost.state_term(&x)
                 + problem.lambda_theta * params.iter().map(|t| t * t).sum::<f64>()
+        };
+        let x3 = {
+            let mut x = x0.to_vec();
+            for _ in 0..3 {
+                x = room_step(&x, &policy.act(&x, &params[..12]));
+            }
+            x
         };
         let mut model = room();
         model.set_state(&x0).unwrap();
@@ -371,15 +399,26 @@ mod tests {
             &settings,
         )
         .unwrap();
-        assert!((j - reference(&mut policy, &params)).abs() < 1e-9);
+        assert!((j - reference(&mut policy, &params, None)).abs() < 1e-9);
         assert_eq!(g.len(), 24);
+        // theta_tail: the gradient of J. theta: the gradient of J with the
+        // tail's start x_3 held fixed (no path through x_3 into the head).
+        let mut through_x3 = 0.0_f64;
         for (p, gp) in g.iter().enumerate() {
-            let fd = central_difference(&params, p, 1e-6, |th| reference(&mut policy, th));
+            let fd =
+                central_difference(&params, p, 1e-6, |th| reference(&mut policy, th, Some(&x3)));
             assert!(
                 (fd - gp).abs() < 1e-5 * (1.0 + fd.abs()),
                 "param {p}: {fd} vs {gp}"
             );
+            if p < 12 {
+                let full =
+                    central_difference(&params, p, 1e-6, |th| reference(&mut policy, th, None));
+                through_x3 = through_x3.max((full - gp).abs());
+            }
         }
+        // ... and that path is not negligible here, so the test tells them apart.
+        assert!(through_x3 > 1e-3, "{through_x3}");
         // The tail's parameters matter, and the run applies theta only.
         assert!(g[12..].iter().any(|v| v.abs() > 1e-3));
         let cfg = OptimizerConfig::default();

@@ -23,7 +23,8 @@
 //! the stages N_c..N roll out a second parameter set theta_tail. The adjoint
 //! stops at x_{N_c} on its way into the head: theta is trained on the first
 //! N_c stages (plus the rate term that joins u_{N_c-1} to the tail's
-//! u_{N_c}), theta_tail on the tail from where the head leaves it.
+//! u_{N_c}), theta_tail on the tail from where the head leaves it; the
+//! iterate kept at each control step is the one of least J over all N stages.
 
 use std::time::Instant;
 
@@ -68,7 +69,10 @@ pub struct RecedingSettings {
     /// re-optimised loop, and its cost-to-go's slope in x_{N_c} pulls theta
     /// off the policy the first N_c stages want (measured in
     /// `cargo xtask scenarios`). theta keeps only the rate term joining
-    /// u_{N_c-1} to the tail. Default (none): N_c = N, one theta.
+    /// u_{N_c-1} to the tail. As theta's steps then follow a gradient that
+    /// is not J's, each control step keeps the iterate of least J over the
+    /// whole horizon (the look-ahead judges, the head gradient steers).
+    /// Default (none): N_c = N, one theta, the last iterate.
     #[serde(default)]
     pub control_horizon: Option<usize>,
 }
@@ -244,14 +248,34 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
             sync(model, &x).map_err(model_err(k))?;
             let snapshot = model.save().map_err(model_err(k))?;
             if iterations > 0 {
-                for _ in 0..iterations {
+                // With a tail, theta steps along its head gradient, not J's:
+                // the iterate kept is the best by J over the whole horizon
+                // (the K + 1 iterates 0..=K, one evaluation each).
+                let keep_best = settings.parameter_sets() == 2;
+                let mut best: Option<(f64, Vec<f64>)> = None;
+                for i in 0..=iterations {
+                    let last = i == iterations;
+                    if last && !keep_best {
+                        break;
+                    }
                     model.restore(&snapshot).map_err(model_err(k))?;
                     let (j, mut g) =
                         horizon_gradient(model, policy, &x, &u_prev, &params, problem, settings)
                             .map_err(model_err(k))?;
-                    opt.step(&mut params, &g);
+                    let improved = best.as_ref().is_none_or(|(jb, _)| j < *jb);
+                    if keep_best && improved {
+                        best = Some((j, params.clone()));
+                    }
+                    if !last {
+                        opt.step(&mut params, &g);
+                    }
                     g.truncate(p);
-                    (loss, grad) = (j, g);
+                    if !keep_best || improved {
+                        (loss, grad) = (j, g);
+                    }
+                }
+                if let Some((_, kept)) = best {
+                    params = kept;
                 }
                 out.theta.copy_from_slice(&params[..p]);
             }
@@ -440,6 +464,97 @@ mod tests {
                 .iter()
                 .all(|r| r.grad.len() == 12 && r.params_after.len() == 12)
         );
+    }
+
+    #[test]
+    fn with_a_tail_the_iterate_kept_is_the_one_of_least_horizon_cost() {
+        let problem = room_problem(1);
+        let settings = RecedingSettings {
+            horizon: 8,
+            control_horizon: Some(3),
+            iterations: 12,
+            ..RecedingSettings::default()
+        };
+        // A large step, so that the iterates overshoot and the last is not the best.
+        let cfg = OptimizerConfig {
+            schedule: Schedule::Constant { lr: 0.8 },
+            ..OptimizerConfig::default()
+        };
+        let theta0: Vec<f64> = (0..12).map(|j| 0.05 * (j as f64) - 0.3).collect();
+        // The iterates 0..=K by hand, with J over the whole horizon.
+        let (x0, up) = (room().state().unwrap(), problem.u_start.clone());
+        let mut opt = cfg.build(24);
+        let mut params = theta0.repeat(2);
+        let mut iterates = Vec::new();
+        for i in 0..=settings.iterations {
+            let mut model = room();
+            let (j, g) = horizon_gradient(
+                &mut model,
+                &mut room_policy(),
+                &x0,
+                &up,
+                &params,
+                &problem,
+                &settings,
+            )
+            .unwrap();
+            iterates.push((j, params.clone()));
+            if i < settings.iterations {
+                opt.step(&mut params, &g);
+            }
+        }
+        let (i_best, (j_best, best)) = iterates
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.0.total_cmp(&b.1.0))
+            .unwrap();
+        assert!(i_best < settings.iterations, "the last iterate is the best");
+        let mut opt = cfg.build(24);
+        let out = receding(
+            &mut room(),
+            &mut room(),
+            &mut room_policy(),
+            theta0.clone(),
+            opt.as_mut(),
+            &problem,
+            &settings,
+            &mut |_| {},
+        );
+        assert!(out.error.is_none(), "{:?}", out.error);
+        assert_eq!(out.theta, best[..12]);
+        assert_eq!(out.records[0].training_loss, *j_best);
+        // Without a tail the loop keeps its last iterate, as before.
+        let one = RecedingSettings {
+            control_horizon: None,
+            ..settings.clone()
+        };
+        let mut opt = cfg.build(12);
+        let mut last = theta0.clone();
+        for _ in 0..one.iterations {
+            let (_, g) = horizon_gradient(
+                &mut room(),
+                &mut room_policy(),
+                &x0,
+                &up,
+                &last,
+                &problem,
+                &one,
+            )
+            .unwrap();
+            opt.step(&mut last, &g);
+        }
+        let mut opt = cfg.build(12);
+        let out = receding(
+            &mut room(),
+            &mut room(),
+            &mut room_policy(),
+            theta0,
+            opt.as_mut(),
+            &problem,
+            &one,
+            &mut |_| {},
+        );
+        assert_eq!(out.theta, last);
     }
 
     #[test]

@@ -673,6 +673,9 @@ impl Experiment {
         if self.receding.horizon == 0 {
             return Err(invalid("receding.horizon", "must be at least 1"));
         }
+        if self.receding.control_horizon == Some(0) {
+            return Err(invalid("receding.control_horizon", "must be at least 1"));
+        }
         if !(self.receding.terminal_weight >= 0.0 && self.receding.terminal_weight.is_finite()) {
             return Err(invalid(
                 "receding.terminal_weight",
@@ -1123,6 +1126,10 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
             (Box::new(|e| e.policy.offset = vec![1.0]), "policy.offset"),
             (Box::new(|e| e.policy.shots = 100), "policy.gradient"),
             (Box::new(|e| e.receding.horizon = 0), "receding.horizon"),
+            (
+                Box::new(|e| e.receding.control_horizon = Some(0)),
+                "receding.control_horizon",
+            ),
             (
                 Box::new(|e| e.optimizer.set_lr(0.0)),
                 "optimizer.schedule.lr",

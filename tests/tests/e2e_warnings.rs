@@ -22,28 +22,30 @@ fn every_plant_in_every_mode_warns_at_most_once_per_input_and_instance() {
         ] {
             let dir = tempdir();
             let fmu = plant(id);
-            let args = [
+            let mut args = vec![
                 "--fmu",
                 s(&fmu),
                 "--mode",
                 mode,
-                "--map",
-                map,
                 "--steps",
                 "8",
                 "--seeds",
                 "1",
-                "--horizon",
-                "5",
-                "--iterations",
-                "2",
-                "--warmup",
-                "0",
                 "--out",
                 s(dir.path()),
             ];
+            // Only the flags each mode uses: the CLI refuses the others.
+            if mode != "classical" {
+                args.extend(["--map", map]);
+            }
+            if mode != "online" {
+                args.extend(["--horizon", "5"]);
+            }
+            if mode == "receding" {
+                args.extend(["--iterations", "2", "--warmup", "0"]);
+            }
             // Not --quiet: the warnings are what is under test.
-            let out = Command::new(cosim()).args(args).output().unwrap();
+            let out = Command::new(cosim()).args(&args).output().unwrap();
             let stderr = String::from_utf8_lossy(&out.stderr);
             assert!(out.status.success(), "{id} {mode} {map}: {stderr}");
             let mut saturations: HashMap<(String, String), usize> = HashMap::new();

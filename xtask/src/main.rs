@@ -160,7 +160,7 @@ fn test(args: &[String]) -> anyhow::Result<()> {
     let mut child = Command::new(env!("CARGO"))
         .current_dir(root())
         .env("QIMPC_PYTHON", &python)
-        .args(["test", "--workspace"])
+        .args(["test", "--workspace", "--no-fail-fast"])
         .args(args)
         .stdout(Stdio::piped())
         .spawn()

@@ -23,7 +23,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-pub use crate::circuit::{Encoding, Entangler, GradientMethod};
+pub use crate::circuit::{Encoding, Entangler, GradientMethod, SpsaSettings};
 use crate::cost::QuadraticCost;
 use crate::mpc::{OnlineSettings, RecedingSettings};
 use crate::optim::OptimizerConfig;
@@ -162,6 +162,10 @@ pub struct PolicySettings {
     /// Circuit gradient. Default `adjoint`.
     #[serde(default)]
     pub gradient: GradientMethod,
+    /// Settings of `gradient = "spsa"` (`[policy.spsa]`: h, directions,
+    /// gamma). Default h = 0.2, one direction, a fixed step.
+    #[serde(default)]
+    pub spsa: SpsaSettings,
     /// Initial parameters. Default uniform in [-0.1, 0.1).
     #[serde(default)]
     pub init: Init,
@@ -188,6 +192,7 @@ impl Default for PolicySettings {
             map: ActionMap::default(),
             shots: 0,
             gradient: GradientMethod::default(),
+            spsa: SpsaSettings::default(),
             init: Init::default(),
         }
     }
@@ -380,6 +385,9 @@ fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> 
     }
     if let Some(reason) = p.gradient.refuses_shots(p.shots) {
         return Err(invalid(format!("{prefix}.gradient"), reason));
+    }
+    if let Err(crate::circuit::CircuitError::Invalid { field, reason }) = p.spsa.validate() {
+        return Err(invalid(format!("{prefix}.{field}"), reason));
     }
     if let Init::Uniform { low, high } = p.init
         && !(low <= high)

@@ -15,8 +15,9 @@
 //! | `action_map` | `scale`: u = u_min + (z+1)/2 (u_max-u_min); `clip`: u = clip(z, u_min, u_max) | `scale` |
 //! | `u_min`, `u_max` | control bounds, one per control; m = their length, readouts are qubits 0..m-1 | required |
 //! | `shots` | 0 = exact expectations; M > 0 = M samples per circuit execution | 0 |
-//! | `gradient` | `adjoint`, `parameter-shift`, `finite-difference`; absent = adjoint when exact, parameter-shift with shots | absent |
-//! | `seed` | seed of the ChaCha generator of the shots | 0 |
+//! | `gradient` | `adjoint`, `parameter-shift`, `spsa`, `finite-difference`; absent = adjoint when exact, parameter-shift with shots | absent |
+//! | `seed` | seed of the ChaCha generator of the shots and of the SPSA directions | 0 |
+//! | `spsa` | `{ h, directions, gamma }` of the `spsa` gradient (see [`SpsaSettings`]) | `{ h = 0.2, directions = 1, gamma = 0 }` |
 //!
 //! Parameters theta are flattened j = 3 (l n + q) + k (k: phi, theta, omega
 //! of Rot), `3 n L` in all. The VJP returns w^T du/dtheta and w^T du/dx with
@@ -39,7 +40,8 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::circuit::{
-    Circuit, CircuitError, CircuitSpec, Encoding, Entangler, GradientMethod, Workspace,
+    Circuit, CircuitError, CircuitSpec, Encoding, Entangler, GradientMethod, SpsaSettings,
+    Workspace,
 };
 use crate::policy::{Policy, PolicyVjp};
 use crate::sim::sample::ShotRng;
@@ -101,6 +103,10 @@ pub struct VqcConfig {
     /// Seed of the shot generator (default 0).
     #[serde(default)]
     pub seed: u64,
+    /// Settings of the `spsa` gradient (default: h = 0.2, one direction,
+    /// fixed step).
+    #[serde(default)]
+    pub spsa: SpsaSettings,
 }
 
 impl VqcConfig {
@@ -127,6 +133,7 @@ impl VqcConfig {
             shots: 0,
             gradient: None,
             seed: 0,
+            spsa: SpsaSettings::default(),
         }
     }
 
@@ -229,6 +236,7 @@ impl VqcConfig {
         if let Some(reason) = self.gradient.and_then(|g| g.refuses_shots(self.shots)) {
             return bad("gradient", reason.into());
         }
+        self.spsa.validate().map_err(map_circuit_field)?;
         self.circuit_spec().validate().map_err(map_circuit_field)
     }
 }
@@ -306,6 +314,10 @@ pub struct VqcPolicy {
     ws: Workspace,
     rng: ShotRng,
     executions: u64,
+    /// the parameters of the last gradient, and how many distinct ones
+    /// there were (the optimiser step k of the SPSA gain)
+    last_theta: Vec<f64>,
+    gradient_steps: u64,
     offset: Vec<f64>,
     scale: Vec<f64>,
     xh: Vec<f64>,
@@ -318,7 +330,8 @@ impl VqcPolicy {
     pub fn new(cfg: VqcConfig) -> Result<Self, VqcError> {
         cfg.validate()?;
         let circuit = Circuit::new(&cfg.circuit_spec()).map_err(map_circuit_field)?;
-        let ws = circuit.workspace()?;
+        let mut ws = circuit.workspace()?;
+        ws.set_spsa(cfg.spsa.clone()).map_err(map_circuit_field)?;
         let k = cfg.encoded_states.len();
         let m = cfg.n_controls();
         let offset = if cfg.offset.is_empty() {
@@ -336,6 +349,8 @@ impl VqcPolicy {
             circuit,
             ws,
             executions: 0,
+            last_theta: Vec::new(),
+            gradient_steps: 0,
             offset,
             scale,
             xh: vec![0.0; k],
@@ -381,6 +396,20 @@ impl VqcPolicy {
             *h = (x[s] - self.offset[i]) / self.scale[i];
         }
         Ok(())
+    }
+
+    /// Counts the optimiser steps for the SPSA gain: every mode takes all
+    /// gradients of one optimiser step at the same theta, so k advances when
+    /// theta changes.
+    fn note_theta(&mut self, theta: &[f64]) {
+        if self.last_theta.as_slice() != theta {
+            if !self.last_theta.is_empty() {
+                self.gradient_steps += 1;
+            }
+            self.last_theta.clear();
+            self.last_theta.extend_from_slice(theta);
+            self.ws.set_spsa_step(self.gradient_steps);
+        }
     }
 
     fn load_xh(&mut self, x: &[f64]) -> Result<(), VqcError> {
@@ -432,6 +461,7 @@ impl VqcPolicy {
         let mut u = vec![0.0; w.len()];
         let mut dtheta = vec![0.0; self.circuit.n_params()];
         let method = self.cfg.gradient_method();
+        self.note_theta(theta);
         let (cfg, circuit, ws, rng) = (&self.cfg, &self.circuit, &mut self.ws, &mut self.rng);
         circuit.vjp_from_readouts(
             ws,
@@ -451,7 +481,7 @@ impl VqcPolicy {
             &mut dtheta,
             &mut self.dxh,
         )?;
-        self.executions += method.executions(&self.circuit);
+        self.executions += method.executions_with(&self.circuit, &self.cfg.spsa);
         let mut dx = vec![0.0; x.len()];
         for (i, &s) in self.cfg.encoded_states.iter().enumerate() {
             dx[s] = self.dxh[i] / self.scale[i];
@@ -464,6 +494,7 @@ impl VqcPolicy {
     pub fn try_jacobian(&mut self, x: &[f64], theta: &[f64]) -> Result<PolicyJacobian, VqcError> {
         self.load_xh(x)?;
         let method = self.cfg.gradient_method();
+        self.note_theta(theta);
         let jac = self.circuit.jacobian(
             &mut self.ws,
             method,
@@ -472,7 +503,7 @@ impl VqcPolicy {
             self.cfg.shots,
             &mut self.rng,
         )?;
-        self.executions += method.executions(&self.circuit);
+        self.executions += method.executions_with(&self.circuit, &self.cfg.spsa);
         let (u, du) = self.map_action(&jac.expvals);
         let du_dtheta = jac
             .d_params

@@ -1,7 +1,21 @@
-//! Gradients of the readouts: adjoint, parameter-shift, finite differences.
+//! Gradients of the readouts: adjoint, parameter-shift, SPSA, finite
+//! differences.
 //!
-//! All three differentiate per angle slot and then gather into d/dparams
+//! All four differentiate per angle slot and then gather into d/dparams
 //! and d/dxh (an input's slots add up, weighted by their coefficient).
+//!
+//! SPSA follows PennyLane's `qml.gradients.spsa_grad` (central strategy,
+//! `approx_order = 2`): the slots are PennyLane's trainable tape
+//! parameters, and for each of `num_directions` Rademacher directions Delta
+//! (entries +-1, independent, from the run's seeded generator) the
+//! estimate of d<Z_w>/d(slot s) is
+//! (<Z_w>(a + h Delta) - <Z_w>(a - h Delta)) / (2h) / Delta_s, averaged over
+//! the directions. It is a drop-in replacement for parameter-shift in the
+//! VJP (two executions per direction instead of two per angle), so every
+//! mode uses it the same way: the estimate of cot^T dZ/d(slots) is gathered
+//! into d/dparams and d/dxh, and backpropagation through a rollout proceeds
+//! unchanged. The step follows `SPSAOptimizer`'s gain c_k = h / (k + 1)^gamma
+//! (gamma = 0 by default: `spsa_grad`'s fixed h).
 //!
 //! The adjoint sweep keeps, per single-qubit block, only the 2x2 matrix
 //! R = sum psi_pair lam_pair^H of the block's output: the derivative of
@@ -16,9 +30,16 @@ use serde::{Deserialize, Serialize};
 
 use num_complex::Complex64;
 
+use rand::Rng;
+
 use super::{Axis, Circuit, CircuitError, Gate, Op, Slot, Workspace, check_len, gate_matrix};
 use crate::sim::kernels::{self, Mat2, mat_dagger, mat_mul};
 use crate::sim::sample::ShotRng;
+
+/// 1 / delta, and 0 for an unperturbed slot (as PennyLane's `spsa_grad`).
+fn inverse(delta: f64) -> f64 {
+    if delta == 0.0 { 0.0 } else { 1.0 / delta }
+}
 
 /// How gradients of the readouts are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -29,8 +50,96 @@ pub enum GradientMethod {
     Adjoint,
     /// Two circuits per angle shifted by +-pi/2; works with shots.
     ParameterShift,
+    /// Simultaneous perturbation (PennyLane's `spsa_grad`): two circuits
+    /// per random direction, settings in [`SpsaSettings`]; works with shots.
+    Spsa,
     /// Central differences with step 1e-5 (for tests).
     FiniteDifference,
+}
+
+/// The settings of [`GradientMethod::Spsa`] (`[policy.spsa]` in an
+/// experiment config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpsaSettings {
+    /// Perturbation step h (rad): `spsa_grad`'s `h`, `SPSAOptimizer`'s `c`.
+    /// Default 0.2 (SPSAOptimizer's c; spsa_grad's 1e-5 suits exact
+    /// expectations only: shot noise is amplified by 1/h).
+    #[serde(default = "default_h")]
+    pub h: f64,
+    /// Directions averaged per estimate (`num_directions`). Default 1.
+    #[serde(default = "one")]
+    pub directions: usize,
+    /// Decay of the step, h_k = h / (k + 1)^gamma with k the optimiser step
+    /// (`SPSAOptimizer`'s gamma, 0.101 there). Default 0: a fixed step.
+    #[serde(default)]
+    pub gamma: f64,
+}
+
+fn default_h() -> f64 {
+    0.2
+}
+fn one() -> usize {
+    1
+}
+
+impl Default for SpsaSettings {
+    fn default() -> Self {
+        Self {
+            h: default_h(),
+            directions: one(),
+            gamma: 0.0,
+        }
+    }
+}
+
+impl SpsaSettings {
+    /// Checks the settings; the error names the field at fault.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // rejects NaN too
+    pub fn validate(&self) -> Result<(), CircuitError> {
+        let bad = |field, reason: String| Err(CircuitError::Invalid { field, reason });
+        if !(self.h > 0.0 && self.h.is_finite()) {
+            return bad("spsa.h", format!("{} is not a finite step > 0", self.h));
+        }
+        if self.directions == 0 {
+            return bad("spsa.directions", "must be at least 1".into());
+        }
+        if !(self.gamma >= 0.0 && self.gamma.is_finite()) {
+            return bad(
+                "spsa.gamma",
+                format!("{} is not a finite number >= 0", self.gamma),
+            );
+        }
+        Ok(())
+    }
+
+    /// The step h_k = h / (k + 1)^gamma at optimiser step k.
+    pub fn step(&self, k: u64) -> f64 {
+        if self.gamma == 0.0 {
+            self.h
+        } else {
+            self.h / ((k + 1) as f64).powf(self.gamma)
+        }
+    }
+}
+
+impl Workspace {
+    /// The SPSA settings gradients through this workspace use.
+    pub fn spsa(&self) -> &SpsaSettings {
+        &self.spsa
+    }
+
+    /// Sets the SPSA settings (checked; the error names the field).
+    pub fn set_spsa(&mut self, spsa: SpsaSettings) -> Result<(), CircuitError> {
+        spsa.validate()?;
+        self.spsa = spsa;
+        Ok(())
+    }
+
+    /// Sets the optimiser step k of the SPSA gain h_k = h / (k + 1)^gamma.
+    pub fn set_spsa_step(&mut self, k: u64) {
+        self.spsa_k = k;
+    }
 }
 
 /// Step of [`GradientMethod::FiniteDifference`].
@@ -49,10 +158,17 @@ pub struct Jacobian {
 
 impl GradientMethod {
     /// Circuit executions one gradient (VJP) of `circuit` costs, the
-    /// forward pass included.
+    /// forward pass included (SPSA with the default settings; see
+    /// [`GradientMethod::executions_with`]).
     pub fn executions(self, circuit: &Circuit) -> u64 {
+        self.executions_with(circuit, &SpsaSettings::default())
+    }
+
+    /// Circuit executions one gradient costs with these SPSA settings.
+    pub fn executions_with(self, circuit: &Circuit, spsa: &SpsaSettings) -> u64 {
         match self {
             GradientMethod::Adjoint => 1,
+            GradientMethod::Spsa => 1 + 2 * spsa.directions as u64,
             _ => 1 + 2 * circuit.n_angles() as u64,
         }
     }
@@ -160,6 +276,19 @@ impl Circuit {
                 });
                 ws.dslot = dslot;
             }
+            GradientMethod::Spsa => {
+                let mut dslot = std::mem::take(&mut ws.dslot);
+                dslot.iter_mut().for_each(|d| *d = 0.0);
+                let h = ws.spsa.step(ws.spsa_k);
+                let reps = ws.spsa.directions;
+                self.spsa_directions(ws, h, reps, None, shots, rng, |dz, delta| {
+                    let c: f64 = dz.iter().zip(&cot).map(|(d, c)| d * c).sum();
+                    for (d, &dl) in dslot.iter_mut().zip(delta) {
+                        *d += c * inverse(dl) / reps as f64;
+                    }
+                });
+                ws.dslot = dslot;
+            }
         }
         ws.cot = cot;
         self.gather(&ws.dslot, d_params, d_x);
@@ -229,6 +358,11 @@ impl Circuit {
                     row.copy_from_slice(&ws.dslot);
                 }
             }
+            GradientMethod::Spsa => {
+                let h = ws.spsa.step(ws.spsa_k);
+                let reps = ws.spsa.directions;
+                self.spsa_rows(ws, h, reps, None, shots, rng, &mut d_slots);
+            }
             _ => self.shifted_slots(ws, method, shots, rng, |s, dz| {
                 for (row, d) in d_slots.iter_mut().zip(dz) {
                     row[s] = *d;
@@ -245,6 +379,132 @@ impl Circuit {
             d_params,
             d_x,
         })
+    }
+
+    /// The SPSA Jacobian with the perturbation directions given (one entry
+    /// per angle slot each, in circuit order: per layer and qubit, the
+    /// encoding angles then phi, theta, omega, as PennyLane's tape
+    /// parameters when the inputs are trainable) and step `h`: exactly
+    /// `qml.gradients.spsa_grad(h=h, num_directions=directions.len())` with
+    /// a sampler returning these directions.
+    #[allow(clippy::too_many_arguments)]
+    pub fn spsa_jacobian(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        params: &[f64],
+        h: f64,
+        directions: &[Vec<f64>],
+        shots: u64,
+        rng: &mut ShotRng,
+    ) -> Result<Jacobian, CircuitError> {
+        if !(h > 0.0 && h.is_finite()) || directions.is_empty() {
+            return Err(CircuitError::Invalid {
+                field: "spsa",
+                reason: format!("needs a step h > 0 (got {h}) and at least one direction"),
+            });
+        }
+        for d in directions {
+            check_len("direction", self.slots.len(), d.len())?;
+            super::check_finite("direction", d)?;
+        }
+        let m = self.n_readouts();
+        let mut expvals = vec![0.0; m];
+        self.gradient_forward(
+            ws,
+            GradientMethod::Spsa,
+            x,
+            params,
+            shots,
+            rng,
+            &mut expvals,
+        )?;
+        let mut d_slots = vec![vec![0.0; self.slots.len()]; m];
+        self.spsa_rows(
+            ws,
+            h,
+            directions.len(),
+            Some(directions),
+            shots,
+            rng,
+            &mut d_slots,
+        );
+        let mut d_params = vec![vec![0.0; self.n_params()]; m];
+        let mut d_x = vec![vec![0.0; self.n_inputs()]; m];
+        for ((ds, dp), dx) in d_slots.iter().zip(&mut d_params).zip(&mut d_x) {
+            self.gather(ds, dp, dx);
+        }
+        Ok(Jacobian {
+            expvals,
+            d_params,
+            d_x,
+        })
+    }
+
+    /// Per-readout SPSA rows d_slots[w][s], averaged over `reps` directions.
+    #[allow(clippy::too_many_arguments)]
+    fn spsa_rows(
+        &self,
+        ws: &mut Workspace,
+        h: f64,
+        reps: usize,
+        given: Option<&[Vec<f64>]>,
+        shots: u64,
+        rng: &mut ShotRng,
+        d_slots: &mut [Vec<f64>],
+    ) {
+        self.spsa_directions(ws, h, reps, given, shots, rng, |dz, delta| {
+            for (row, d) in d_slots.iter_mut().zip(dz) {
+                for (r, &dl) in row.iter_mut().zip(delta) {
+                    *r += d * inverse(dl) / reps as f64;
+                }
+            }
+        });
+    }
+
+    /// Calls `f(dz, delta)` for each of `reps` directions delta (the `given`
+    /// ones, else Rademacher draws from `rng`) with the central difference
+    /// dz = (<Z>(a + h delta) - <Z>(a - h delta)) / (2h). ws.angles must be
+    /// set.
+    #[allow(clippy::too_many_arguments)]
+    fn spsa_directions(
+        &self,
+        ws: &mut Workspace,
+        h: f64,
+        reps: usize,
+        given: Option<&[Vec<f64>]>,
+        shots: u64,
+        rng: &mut ShotRng,
+        mut f: impl FnMut(&[f64], &[f64]),
+    ) {
+        let mut plus = std::mem::take(&mut ws.zbuf);
+        let mut minus = std::mem::take(&mut ws.zbuf2);
+        let mut delta = std::mem::take(&mut ws.delta);
+        for r in 0..reps {
+            match given {
+                Some(g) => delta.copy_from_slice(&g[r]),
+                None => delta
+                    .iter_mut()
+                    .for_each(|d| *d = if rng.random::<bool>() { 1.0 } else { -1.0 }),
+            }
+            for ((s, a), d) in ws.shifted.iter_mut().zip(&ws.angles).zip(&delta) {
+                *s = a + h * d;
+            }
+            self.run_angles(ws, true, false);
+            self.readout(ws, shots, rng, &mut plus);
+            for ((s, a), d) in ws.shifted.iter_mut().zip(&ws.angles).zip(&delta) {
+                *s = a - h * d;
+            }
+            self.run_angles(ws, true, false);
+            self.readout(ws, shots, rng, &mut minus);
+            for (p, mi) in plus.iter_mut().zip(&minus) {
+                *p = (*p - mi) / (2.0 * h);
+            }
+            f(&plus, &delta);
+        }
+        ws.zbuf = plus;
+        ws.zbuf2 = minus;
+        ws.delta = delta;
     }
 
     /// d/dparams and d/dxh from per-slot derivatives.

@@ -40,10 +40,10 @@ use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
 use crate::sim::kernels::{self, EntanglerPerm, Mat2};
-use crate::sim::sample::{ShotRng, sample_expval_z};
+use crate::sim::sample::{ShotRng, sample_expval_parity};
 use crate::sim::{self, SimError};
 
-pub use grad::{GradientMethod, Jacobian};
+pub use grad::{GradientMethod, Jacobian, SpsaSettings};
 
 /// How the inputs xh are written onto the qubits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -187,8 +187,8 @@ pub struct Circuit {
     /// the readouts as Z strings on the state *before* the last entangler
     /// (which is never applied for exact readouts)
     pub(crate) masks: Vec<usize>,
-    /// 2^(max readout + 1): size of the readout marginal
-    marginal_len: usize,
+    /// 2^(number of readouts): the joint outcomes of the readouts
+    outcomes: usize,
 }
 
 /// Reusable buffers for evaluating one [`Circuit`].
@@ -213,8 +213,14 @@ pub struct Workspace {
     pub(crate) zbuf2: Vec<f64>,
     pub(crate) cot: Vec<f64>,
     pub(crate) vecs: Vec<[Complex64; 2]>,
-    pub(crate) marginal: Vec<f64>,
-    pub(crate) cdf: Vec<f64>,
+    /// probabilities and shot counts of the readouts' joint outcomes
+    pub(crate) outcome_probs: Vec<f64>,
+    pub(crate) counts: Vec<u64>,
+    /// one SPSA perturbation direction (one entry per slot)
+    pub(crate) delta: Vec<f64>,
+    pub(crate) spsa: grad::SpsaSettings,
+    /// the SPSA iteration k of the gain c_k = h / (k + 1)^gamma
+    pub(crate) spsa_k: u64,
 }
 
 impl Workspace {
@@ -378,7 +384,6 @@ impl Circuit {
                 None => z_mask(w),
             })
             .collect();
-        let wmax = spec.readout_qubits.iter().copied().max().unwrap_or(0);
         Ok(Circuit {
             spec: spec.clone(),
             slots,
@@ -388,7 +393,7 @@ impl Circuit {
             prefix: n,
             layers,
             masks,
-            marginal_len: 1 << (wmax + 1),
+            outcomes: 1 << spec.readout_qubits.len(),
         })
     }
 
@@ -457,8 +462,11 @@ impl Circuit {
             zbuf2: vec![0.0; m],
             cot: vec![0.0; m],
             vecs: vec![[Complex64::new(0.0, 0.0); 2]; n],
-            marginal: vec![0.0; self.marginal_len],
-            cdf: vec![0.0; self.marginal_len],
+            outcome_probs: vec![0.0; self.outcomes],
+            counts: vec![0; self.outcomes],
+            delta: vec![0.0; self.slots.len()],
+            spsa: grad::SpsaSettings::default(),
+            spsa_k: 0,
         })
     }
 
@@ -595,7 +603,9 @@ impl Circuit {
         Ok(())
     }
 
-    /// Readouts of ws.psi, exact or sampled.
+    /// Readouts of ws.psi (the state before the last entangler, which the
+    /// readout masks account for), exact or sampled: with shots, the counts
+    /// of the readouts' joint outcomes are one multinomial draw.
     pub(crate) fn readout(
         &self,
         ws: &mut Workspace,
@@ -603,25 +613,16 @@ impl Circuit {
         rng: &mut ShotRng,
         out: &mut [f64],
     ) {
-        let n = self.n_qubits();
         if shots == 0 {
-            kernels::expval_parity_many(&ws.psi, n, &self.masks, out);
+            kernels::expval_parity_many(&ws.psi, self.n_qubits(), &self.masks, out);
         } else {
-            let state = match self.final_entangler() {
-                Some(p) => {
-                    kernels::apply_entangler(&ws.psi, &mut ws.tmp, n, p, false);
-                    &ws.tmp
-                }
-                None => &ws.psi,
-            };
-            sample_expval_z(
-                state,
-                n,
-                &self.spec.readout_qubits,
+            sample_expval_parity(
+                &ws.psi,
+                &self.masks,
                 shots,
                 rng,
-                &mut ws.marginal,
-                &mut ws.cdf,
+                &mut ws.outcome_probs,
+                &mut ws.counts,
                 out,
             );
         }

@@ -103,6 +103,7 @@ impl Plan {
             shots: p.shots,
             gradient: Some(p.gradient),
             seed: 0,
+            spsa: p.spsa.clone(),
         };
         vqc.validate()
             .map_err(|e| invalid("policy", &e.to_string()))?;

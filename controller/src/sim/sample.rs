@@ -1,20 +1,110 @@
 //! Shot sampling from |psi|^2 with a seeded ChaCha generator.
 //!
-//! One execution with M shots draws M basis-state outcomes; each <Z_w> is
-//! estimated as the sample mean of the +-1 values of bit w (one set of
-//! samples serves all readouts, algorithm.md section 2). Because only the
-//! readout bits are looked at, outcomes are drawn from the marginal of the
-//! top qubits 0..k-1 (k = max readout + 1), which has the same distribution
-//! for those bits as drawing full basis states.
+//! One execution with M shots stands for M basis-state outcomes; each <Z_w>
+//! is estimated as the sample mean of the +-1 values of readout w (one set
+//! of samples serves all readouts, algorithm.md section 2). The estimator
+//! only needs how often each of the 2^m joint outcomes of the m readouts
+//! occurred, so [`multinomial`] draws those counts at once (sequential
+//! binomials), at a cost independent of M: the counts have exactly the
+//! distribution of M independent shots. [`draw`] is the per-shot sampler
+//! (one inverse-CDF look-up per shot), kept as the reference the tests
+//! compare against.
 
 use num_complex::Complex64;
 use rand::Rng;
+use rand_distr::{Binomial, Distribution};
 
 /// The generator every sampled run uses: same seed, same bits.
 pub type ShotRng = rand_chacha::ChaCha8Rng;
 
-/// Draws `shots` outcomes from the distribution `probs` (need not be exactly
-/// normalised) and calls `f(outcome)` for each, by inverse-CDF lookup in a
+/// Draws the counts of `shots` independent draws from the distribution
+/// `probs` (need not be exactly normalised; negative entries count as 0)
+/// into `counts` (`counts.len() == probs.len()`), as one multinomial:
+/// count_j ~ Binomial(shots left, p_j / mass left), the last cell with mass
+/// taking what is left. Cost O(len), independent of `shots`.
+pub fn multinomial<R: Rng + ?Sized>(probs: &[f64], shots: u64, rng: &mut R, counts: &mut [u64]) {
+    debug_assert_eq!(probs.len(), counts.len());
+    counts.iter_mut().for_each(|c| *c = 0);
+    let Some(last) = probs.iter().rposition(|&p| p > 0.0) else {
+        return;
+    };
+    let mut left = shots;
+    let mut mass: f64 = probs[..=last].iter().map(|p| p.max(0.0)).sum();
+    for (j, (c, &p)) in counts.iter_mut().zip(probs).enumerate().take(last + 1) {
+        if left == 0 {
+            break;
+        }
+        let p = p.max(0.0);
+        if j == last {
+            *c = left;
+            break;
+        }
+        let q = p / mass;
+        *c = if q >= 1.0 {
+            left
+        } else if q > 0.0 {
+            Binomial::new(left, q).expect("0 < q < 1").sample(rng)
+        } else {
+            0
+        };
+        left -= *c;
+        mass -= p;
+    }
+}
+
+/// The distribution of the joint outcome of the parities `masks` (one
+/// readout each) in `state`: `out[code]` = the probability that readout w
+/// reads bit w of `code` (1 for the -1 outcome), `out.len() == 2^masks.len()`.
+/// A readout <Z_w> through the circuit's last entangler is the parity of
+/// `masks[w]` on the state before it, so this needs no entangler pass.
+pub fn parity_distribution(state: &[Complex64], masks: &[usize], out: &mut [f64]) {
+    debug_assert_eq!(out.len(), 1 << masks.len());
+    out.iter_mut().for_each(|o| *o = 0.0);
+    for (i, a) in state.iter().enumerate() {
+        let code = masks.iter().enumerate().fold(0usize, |c, (w, &m)| {
+            c | (((i & m).count_ones() & 1) as usize) << w
+        });
+        out[code] += a.norm_sqr();
+    }
+}
+
+/// The sample means of the +-1 readouts from the `counts` of their joint
+/// outcomes (as [`parity_distribution`] codes them) out of `shots`.
+pub fn expvals_from_counts(counts: &[u64], shots: u64, out: &mut [f64]) {
+    for (w, o) in out.iter_mut().enumerate() {
+        let minus: u64 = counts
+            .iter()
+            .enumerate()
+            .filter(|(code, _)| code >> w & 1 == 1)
+            .map(|(_, c)| c)
+            .sum();
+        *o = (shots as f64 - 2.0 * minus as f64) / shots as f64;
+    }
+}
+
+/// Estimates the readouts of parities `masks` on `state` from `shots`
+/// samples (one multinomial draw of the joint outcome counts). `probs` and
+/// `counts` are scratch of length 2^masks.len().
+pub fn sample_expval_parity<R: Rng + ?Sized>(
+    state: &[Complex64],
+    masks: &[usize],
+    shots: u64,
+    rng: &mut R,
+    probs: &mut [f64],
+    counts: &mut [u64],
+    out: &mut [f64],
+) {
+    if masks.is_empty() || shots == 0 {
+        out.iter_mut().for_each(|o| *o = 0.0);
+        return;
+    }
+    parity_distribution(state, masks, probs);
+    multinomial(probs, shots, rng, counts);
+    expvals_from_counts(counts, shots, out);
+}
+
+/// The per-shot reference sampler: draws `shots` outcomes from `probs` (need
+/// not be exactly normalised) and calls `f(outcome)` for each, by inverse-CDF lookup in a
 /// cumulative table written into `cdf` (`cdf.len() == probs.len()`).
 pub fn draw<R: Rng + ?Sized>(
     probs: &[f64],
@@ -35,40 +125,6 @@ pub fn draw<R: Rng + ?Sized>(
         // first index with cdf > u
         let k = cdf.partition_point(|&c| c <= u).min(last);
         f(k);
-    }
-}
-
-/// Estimates <Z_w> for each wire in `wires` from `shots` samples of `state`.
-///
-/// `marginal` and `cdf` are scratch of length 2^(max wire + 1). `out[k]` is
-/// the sample mean of `(-1)^{bit wires[k]}`.
-#[allow(clippy::too_many_arguments)]
-pub fn sample_expval_z<R: Rng + ?Sized>(
-    state: &[Complex64],
-    n: usize,
-    wires: &[usize],
-    shots: u64,
-    rng: &mut R,
-    marginal: &mut [f64],
-    cdf: &mut [f64],
-    out: &mut [f64],
-) {
-    out.iter_mut().for_each(|o| *o = 0.0);
-    if wires.is_empty() || shots == 0 {
-        return;
-    }
-    let k = marginal.len().trailing_zeros() as usize;
-    super::kernels::marginal_top(state, n, marginal);
-    // Readout wires are distinct qubits, so there are at most MAX_QUBITS.
-    let mut plus = [0u64; super::MAX_QUBITS];
-    let wires = &wires[..wires.len().min(super::MAX_QUBITS)];
-    draw(marginal, cdf, shots, rng, |b| {
-        for (j, &w) in wires.iter().enumerate() {
-            plus[j] += u64::from(b >> (k - 1 - w) & 1 == 0);
-        }
-    });
-    for (o, &p) in out.iter_mut().zip(&plus) {
-        *o = (2.0 * p as f64 - shots as f64) / shots as f64;
     }
 }
 
@@ -122,6 +178,145 @@ mod tests {
         }
         let mut rng = ShotRng::seed_from_u64(1);
         draw(&probs, &mut cdf, 10, &mut rng, |k| assert!(k < 4));
+    }
+
+    #[test]
+    fn multinomial_counts_are_seeded_complete_and_skip_empty_cells() {
+        let probs = [0.0, 0.25, 0.0, 0.5, 0.25, 0.0];
+        let run = |seed, shots| {
+            let mut rng = ShotRng::seed_from_u64(seed);
+            let mut counts = [0u64; 6];
+            multinomial(&probs, shots, &mut rng, &mut counts);
+            counts
+        };
+        assert_eq!(run(5, 1000), run(5, 1000));
+        assert_ne!(run(5, 1000), run(6, 1000));
+        for shots in [0, 1, 7, 1000, 1 << 40] {
+            let c = run(1, shots);
+            assert_eq!(c.iter().sum::<u64>(), shots);
+            assert_eq!(c[0] + c[2] + c[5], 0, "{c:?}");
+        }
+        // a distribution not normalised, and one with all mass in one cell
+        let mut rng = ShotRng::seed_from_u64(2);
+        let mut c = [0u64; 3];
+        multinomial(&[0.0, 3.0, 0.0], 50, &mut rng, &mut c);
+        assert_eq!(c, [0, 50, 0]);
+        multinomial(&[0.0, 0.0, 0.0], 50, &mut rng, &mut c);
+        assert_eq!(c, [0, 0, 0]);
+    }
+
+    /// Many estimates of three readouts from one multinomial draw each
+    /// against as many from M per-shot draws (the reference): the same mean,
+    /// variance, covariance and Hoeffding failure rate, and both as theory
+    /// says ((1 - z^2) / M; failure rate at most delta).
+    #[test]
+    fn multinomial_estimates_are_distributed_as_per_shot_estimates() {
+        // three readouts: bits 0, 1, 2 of the outcome code
+        let probs = [0.30, 0.05, 0.10, 0.15, 0.02, 0.08, 0.20, 0.10];
+        let (shots, reps, delta) = (100u64, 20_000usize, 0.2);
+        let eps = crate::shots::hoeffding_epsilon(shots, delta);
+        let exact: Vec<f64> = (0..3)
+            .map(|w| {
+                probs
+                    .iter()
+                    .enumerate()
+                    .map(|(c, p)| if c >> w & 1 == 1 { -p } else { *p })
+                    .sum()
+            })
+            .collect();
+        // (mean, variance, covariance of readouts 0 and 1, failure rate)
+        let stats = |per_shot: bool| {
+            let mut rng = ShotRng::seed_from_u64(if per_shot { 11 } else { 12 });
+            let (mut cdf, mut counts) = ([0.0; 8], [0u64; 8]);
+            let mut est = vec![[0.0; 3]; reps];
+            for e in &mut est {
+                if per_shot {
+                    counts = [0; 8];
+                    draw(&probs, &mut cdf, shots, &mut rng, |k| counts[k] += 1);
+                } else {
+                    multinomial(&probs, shots, &mut rng, &mut counts);
+                }
+                expvals_from_counts(&counts, shots, e);
+            }
+            let r = reps as f64;
+            let mean: Vec<f64> = (0..3)
+                .map(|w| est.iter().map(|e| e[w]).sum::<f64>() / r)
+                .collect();
+            let var: Vec<f64> = (0..3)
+                .map(|w| est.iter().map(|e| (e[w] - mean[w]).powi(2)).sum::<f64>() / (r - 1.0))
+                .collect();
+            let cov = est
+                .iter()
+                .map(|e| (e[0] - mean[0]) * (e[1] - mean[1]))
+                .sum::<f64>()
+                / (r - 1.0);
+            let fail: Vec<f64> = (0..3)
+                .map(|w| est.iter().filter(|e| (e[w] - exact[w]).abs() > eps).count() as f64 / r)
+                .collect();
+            (mean, var, cov, fail)
+        };
+        let (m1, v1, c1, f1) = stats(false);
+        let (m2, v2, c2, f2) = stats(true);
+        let r = reps as f64;
+        for w in 0..3 {
+            let var_th = (1.0 - exact[w] * exact[w]) / shots as f64;
+            let se = (var_th / r).sqrt();
+            for m in [m1[w], m2[w]] {
+                assert!((m - exact[w]).abs() < 5.0 * se, "mean {m} vs {}", exact[w]);
+            }
+            // the sample variance has relative standard error ~ sqrt(2 / reps) = 1%
+            for v in [v1[w], v2[w]] {
+                assert!((v / var_th - 1.0).abs() < 0.05, "variance {v} vs {var_th}");
+            }
+            assert!((v1[w] / v2[w] - 1.0).abs() < 0.07);
+            for f in [f1[w], f2[w]] {
+                assert!(f <= delta, "failure rate {f} above delta {delta}");
+            }
+            let fse = (f2[w] * (1.0 - f2[w]) / r).sqrt().max(1.0 / r);
+            assert!(
+                (f1[w] - f2[w]).abs() < 5.0 * 2f64.sqrt() * fse,
+                "{f1:?} vs {f2:?}"
+            );
+        }
+        // Cov(Z0, Z1) = (E[Z0 Z1] - z0 z1) / M
+        let e01: f64 = probs
+            .iter()
+            .enumerate()
+            .map(|(c, p)| if (c & 1) ^ (c >> 1 & 1) == 1 { -p } else { *p })
+            .sum();
+        let cov_th = (e01 - exact[0] * exact[1]) / shots as f64;
+        for c in [c1, c2] {
+            assert!(
+                (c - cov_th).abs() < 0.1 * (v1[0] * v1[1]).sqrt(),
+                "cov {c} vs {cov_th}"
+            );
+        }
+    }
+
+    #[test]
+    fn parity_distribution_reads_through_the_masks() {
+        // |psi> = (|00> + |11>)/sqrt2 on 2 qubits: Z0 Z1 parity (mask 0b11)
+        // is always +1, Z0 (mask 0b10) is +-1 with probability 1/2
+        let s = 0.5f64.sqrt();
+        let z = Complex64::new(0.0, 0.0);
+        let state = [Complex64::new(s, 0.0), z, z, Complex64::new(0.0, s)];
+        let mut out = [0.0; 4];
+        parity_distribution(&state, &[0b10, 0b11], &mut out);
+        assert!((out[0] - 0.5).abs() < 1e-15 && (out[1] - 0.5).abs() < 1e-15);
+        assert_eq!(out[2] + out[3], 0.0);
+        let mut rng = ShotRng::seed_from_u64(3);
+        let (mut probs, mut counts, mut est) = ([0.0; 4], [0u64; 4], [0.0; 2]);
+        sample_expval_parity(
+            &state,
+            &[0b10, 0b11],
+            500,
+            &mut rng,
+            &mut probs,
+            &mut counts,
+            &mut est,
+        );
+        assert_eq!(est[1], 1.0);
+        assert!(est[0].abs() < 0.25);
     }
 
     #[test]

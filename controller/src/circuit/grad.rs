@@ -7,7 +7,8 @@
 //! SPSA follows PennyLane's `qml.gradients.spsa_grad` (central strategy,
 //! `approx_order = 2`): the slots are PennyLane's trainable tape
 //! parameters, and for each of `num_directions` Rademacher directions Delta
-//! (entries +-1, independent, from the run's seeded generator) the
+//! (entries +-1, independent, from the run's seeded generator; 0 for a slot
+//! outside the readouts' causal cone, which spsa_grad leaves out too) the
 //! estimate of d<Z_w>/d(slot s) is
 //! (<Z_w>(a + h Delta) - <Z_w>(a - h Delta)) / (2h) / Delta_s, averaged over
 //! the directions. It is a drop-in replacement for parameter-shift in the
@@ -483,9 +484,15 @@ impl Circuit {
         for r in 0..reps {
             match given {
                 Some(g) => delta.copy_from_slice(&g[r]),
-                None => delta
-                    .iter_mut()
-                    .for_each(|d| *d = if rng.random::<bool>() { 1.0 } else { -1.0 }),
+                None => {
+                    for (d, &live) in delta.iter_mut().zip(&self.live) {
+                        *d = match (live, live && rng.random::<bool>()) {
+                            (false, _) => 0.0,
+                            (true, true) => 1.0,
+                            (true, false) => -1.0,
+                        };
+                    }
+                }
             }
             for ((s, a), d) in ws.shifted.iter_mut().zip(&ws.angles).zip(&delta) {
                 *s = a + h * d;

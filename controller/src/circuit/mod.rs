@@ -189,6 +189,9 @@ pub struct Circuit {
     pub(crate) masks: Vec<usize>,
     /// 2^(number of readouts): the joint outcomes of the readouts
     outcomes: usize,
+    /// per slot: whether its rotation lies in the causal cone of a readout
+    /// (the slots SPSA perturbs, as PennyLane's graph check)
+    pub(crate) live: Vec<bool>,
 }
 
 /// Reusable buffers for evaluating one [`Circuit`].
@@ -384,7 +387,9 @@ impl Circuit {
                 None => z_mask(w),
             })
             .collect();
+        let live = causal_slots(n, &slots, &blocks, &ops, &spec.readout_qubits);
         Ok(Circuit {
+            live,
             spec: spec.clone(),
             slots,
             blocks,
@@ -426,6 +431,15 @@ impl Circuit {
     /// parameter-shift gradient executes the circuit twice per angle.
     pub fn n_angles(&self) -> usize {
         self.slots.len()
+    }
+
+    /// Per angle slot, whether its rotation can influence a readout (it
+    /// lies in the readouts' causal cone: an entangler joins both wires of
+    /// each CNOT). SPSA perturbs only these, as `spsa_grad` perturbs only
+    /// the parameters it does not find to have zero gradient from the
+    /// circuit graph.
+    pub fn live_slots(&self) -> &[bool] {
+        &self.live
     }
 
     /// Allocates the buffers for evaluating this circuit.
@@ -640,6 +654,46 @@ impl Circuit {
         self.fill_angles(&mut angles, x, params)?;
         Ok(draw::draw(self, &angles, decimals))
     }
+}
+
+/// Which slots' rotations lie in the causal cone of the readouts: walking
+/// the circuit backwards from the readout qubits, a CNOT joins its two wires
+/// to the cone when either is in it.
+fn causal_slots(
+    n: usize,
+    slots: &[Slot],
+    blocks: &[Block],
+    ops: &[Op],
+    readouts: &[usize],
+) -> Vec<bool> {
+    let mut cone = vec![false; n];
+    readouts.iter().for_each(|&w| cone[w] = true);
+    let mut live = vec![false; slots.len()];
+    for op in ops.iter().rev() {
+        match *op {
+            Op::Block(b) if cone[blocks[b].qubit] => {
+                for g in &blocks[b].gates {
+                    if let Gate::R(_, s) = *g {
+                        live[s] = true;
+                    }
+                }
+            }
+            Op::Block(_) => {}
+            Op::Entangle(p) => {
+                let mut cnots: Vec<(usize, usize)> = (0..n - 1).map(|q| (q, q + 1)).collect();
+                if p == EntanglerPerm::Ring {
+                    cnots.push((n - 1, 0));
+                }
+                for &(c, t) in cnots.iter().rev() {
+                    if cone[c] || cone[t] {
+                        cone[c] = true;
+                        cone[t] = true;
+                    }
+                }
+            }
+        }
+    }
+    live
 }
 
 pub(crate) fn gate_matrix(g: Gate, angles: &[f64]) -> Mat2 {

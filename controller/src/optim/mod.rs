@@ -12,7 +12,11 @@
 //!   a <- d a + (1 - d) g^2, theta <- theta - lr_k g / sqrt(a + eps).
 //!
 //! The learning rate lr_k follows a [`Schedule`] in the optimiser's own step
-//! count k = 0, 1, ...; the gradient is first clipped by a [`Clip`]. Every
+//! count k = 0, 1, ...; the gradient is first clipped by a [`Clip`].
+//! PennyLane's `SPSAOptimizer` is `Sgd` with momentum 0 and the
+//! [`Schedule::Spsa`] gain a_k = a / (A + k + 1)^alpha, fed by the `spsa`
+//! circuit gradient (whose step follows c_k = c / (k + 1)^gamma, see
+//! [`crate::circuit::SpsaSettings`]). Every
 //! optimiser implements [`Optimizer`]; [`OptimizerConfig`] is the serde form
 //! used in `models/<id>.toml`.
 

@@ -31,6 +31,29 @@ pub enum Schedule {
         #[serde(default)]
         floor: f64,
     },
+    /// PennyLane `SPSAOptimizer`'s gain a_k = a / (A + k + 1)^alpha (with
+    /// `rule = { kind = "sgd", momentum = 0 }` its update theta - a_k g).
+    Spsa {
+        /// Scale a. Default 0.05 (A + 1)^alpha (so a_0 = 0.05), as PennyLane.
+        #[serde(default)]
+        a: Option<f64>,
+        /// Stability constant A >= 0 (PennyLane: 10% of the expected
+        /// iterations). Default 0.
+        #[serde(default, rename = "A")]
+        stability: f64,
+        /// Exponent alpha >= 0. Default 0.602.
+        #[serde(default = "spsa_alpha")]
+        alpha: f64,
+    },
+}
+
+fn spsa_alpha() -> f64 {
+    0.602
+}
+
+/// a of [`Schedule::Spsa`], PennyLane's default when absent.
+fn spsa_a(a: Option<f64>, stability: f64, alpha: f64) -> f64 {
+    a.unwrap_or_else(|| 0.05 * (stability + 1.0).powf(alpha))
 }
 
 impl Default for Schedule {
@@ -46,6 +69,11 @@ impl Schedule {
             Schedule::Constant { lr } => lr,
             Schedule::Exponential { lr, decay, floor } => (lr * decay.powf(k as f64)).max(floor),
             Schedule::Power { lr, power, floor } => (lr * (1.0 + k as f64).powf(-power)).max(floor),
+            Schedule::Spsa {
+                a,
+                stability,
+                alpha,
+            } => spsa_a(a, stability, alpha) / (stability + k as f64 + 1.0).powf(alpha),
         }
     }
 
@@ -55,6 +83,7 @@ impl Schedule {
             Schedule::Constant { lr }
             | Schedule::Exponential { lr, .. }
             | Schedule::Power { lr, .. } => lr,
+            Schedule::Spsa { .. } => self.at(0),
         }
     }
 
@@ -64,6 +93,11 @@ impl Schedule {
             Schedule::Constant { lr }
             | Schedule::Exponential { lr, .. }
             | Schedule::Power { lr, .. } => *lr = new,
+            Schedule::Spsa {
+                a,
+                stability,
+                alpha,
+            } => *a = Some(new * (*stability + 1.0).powf(*alpha)),
         }
     }
 
@@ -78,6 +112,12 @@ impl Schedule {
             }
             Schedule::Power { power, .. } if !(power >= 0.0) => {
                 Err(("schedule.power", "must be >= 0"))
+            }
+            Schedule::Spsa { stability, .. } if !(stability >= 0.0 && stability.is_finite()) => {
+                Err(("schedule.A", "must be a finite number >= 0"))
+            }
+            Schedule::Spsa { alpha, .. } if !(alpha >= 0.0 && alpha.is_finite()) => {
+                Err(("schedule.alpha", "must be a finite number >= 0"))
             }
             Schedule::Exponential { floor, .. } | Schedule::Power { floor, .. }
                 if !(floor >= 0.0) =>
@@ -164,6 +204,26 @@ mod tests {
         assert_eq!(s.at(0), 1.0);
         assert!((s.at(3) - 0.5).abs() < 1e-15);
         assert_eq!(Schedule::Constant { lr: 0.2 }.at(99), 0.2);
+    }
+
+    #[test]
+    fn spsa_gain_is_pennylanes() {
+        // SPSAOptimizer(maxiter=100): A = 10, a = 0.05 * 11^0.602, and the
+        // k-th step (k = 0, 1, ...) uses a / (A + k + 1)^alpha
+        let s: Schedule = toml::from_str("kind = \"spsa\"\nA = 10.0").unwrap();
+        assert!((s.at(0) - 0.05).abs() < 1e-15);
+        let a = 0.05 * 11f64.powf(0.602);
+        assert!((s.at(9) - a / 20f64.powf(0.602)).abs() < 1e-15);
+        assert!(s.validate().is_ok());
+        let mut t = s.clone();
+        t.set_initial(0.2);
+        assert!((t.initial() - 0.2).abs() < 1e-15 && t.at(5) > 0.0);
+        let bad = Schedule::Spsa {
+            a: Some(1.0),
+            stability: -0.5,
+            alpha: 0.602,
+        };
+        assert_eq!(bad.validate().unwrap_err().0, "schedule.A");
     }
 
     #[test]

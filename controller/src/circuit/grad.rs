@@ -660,13 +660,14 @@ impl Circuit {
         };
         let mut plus = std::mem::take(&mut ws.zbuf);
         let mut minus = std::mem::take(&mut ws.zbuf2);
+        // only the shifted angle's block changes, and the state before its
+        // layer does not: each shifted circuit restarts there
+        self.prepare_restarts(ws);
         for s in 0..self.slots.len() {
-            ws.shifted.copy_from_slice(&ws.angles);
-            ws.shifted[s] += step;
-            self.run_angles(ws, true, false);
+            let a = ws.angles[s];
+            self.run_shifted_slot(ws, s, a + step);
             self.readout(ws, shots, rng, &mut plus);
-            ws.shifted[s] -= 2.0 * step;
-            self.run_angles(ws, true, false);
+            self.run_shifted_slot(ws, s, a + step - 2.0 * step);
             self.readout(ws, shots, rng, &mut minus);
             for (p, mi) in plus.iter_mut().zip(&minus) {
                 *p = (*p - mi) / denom;

@@ -189,6 +189,9 @@ pub struct Circuit {
     pub(crate) masks: Vec<usize>,
     /// 2^(number of readouts): the joint outcomes of the readouts
     outcomes: usize,
+    /// per slot: its block; per block: its layer
+    pub(crate) slot_block: Vec<usize>,
+    pub(crate) block_layer: Vec<usize>,
     /// per slot: whether its rotation lies in the causal cone of a readout
     /// (the slots SPSA perturbs, as PennyLane's graph check)
     pub(crate) live: Vec<bool>,
@@ -203,6 +206,11 @@ pub struct Workspace {
     pub(crate) saved: Vec<Complex64>,
     /// the state after the blocks of layers 1..L-2 (adjoint without undo)
     pub(crate) stored: Vec<Vec<Complex64>>,
+    /// the state entering the blocks of layers 1..L-1 and the block
+    /// matrices of the unshifted angles (parameter-shift restarts a shifted
+    /// circuit at the layer of the shifted angle); allocated on first use
+    pub(crate) entering: Vec<Vec<Complex64>>,
+    pub(crate) base_mats: Vec<Mat2>,
     pub(crate) low_memory: bool,
     pub(crate) rdms: Vec<Mat2>,
     /// (qubit, matrix) of one layer's blocks, and their qubits
@@ -388,8 +396,22 @@ impl Circuit {
             })
             .collect();
         let live = causal_slots(n, &slots, &blocks, &ops, &spec.readout_qubits);
+        let mut slot_block = vec![0; slots.len()];
+        let mut block_layer = vec![0; blocks.len()];
+        for (l, (range, _)) in layers.iter().enumerate() {
+            for b in range.clone() {
+                block_layer[b] = l;
+                for g in &blocks[b].gates {
+                    if let Gate::R(_, s) = *g {
+                        slot_block[s] = b;
+                    }
+                }
+            }
+        }
         Ok(Circuit {
             live,
+            slot_block,
+            block_layer,
             spec: spec.clone(),
             slots,
             blocks,
@@ -464,6 +486,8 @@ impl Circuit {
             tmp: zeros()?,
             saved: Vec::new(),
             stored,
+            entering: Vec::new(),
+            base_mats: Vec::new(),
             low_memory,
             rdms: vec![kernels::mat_identity(); n],
             layer_gates: Vec::with_capacity(n),
@@ -564,6 +588,112 @@ impl Circuit {
                 std::mem::swap(psi, tmp);
             }
         }
+    }
+
+    /// Runs the circuit from the blocks of layer `from` with the block
+    /// matrices in ws.mats, up to but excluding the last entangler: from
+    /// the product state when `from == 0`, else from ws.entering[from - 1].
+    pub(crate) fn run_mats_from(&self, ws: &mut Workspace, from: usize) {
+        let n = self.n_qubits();
+        let Workspace {
+            psi,
+            tmp,
+            mats,
+            vecs,
+            entering,
+            layer_gates,
+            ..
+        } = ws;
+        if from == 0 {
+            for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
+                let Op::Block(b) = *op else {
+                    unreachable!("the first n ops are blocks")
+                };
+                *v = [mats[b][0][0], mats[b][1][0]];
+            }
+            kernels::product_state(psi, n, vecs, tmp);
+        } else {
+            psi.copy_from_slice(&entering[from - 1]);
+        }
+        let last = self.layers.len() - 1;
+        for (l, (blocks, ent)) in self.layers.iter().enumerate().skip(from) {
+            if l > 0 {
+                layer_gates.clear();
+                layer_gates.extend(blocks.clone().map(|b| (self.blocks[b].qubit, mats[b])));
+                kernels::apply_mat2_many(psi, n, layer_gates);
+            }
+            if let (Some(p), true) = (ent, l < last) {
+                kernels::apply_entangler(psi, tmp, n, *p, false);
+                std::mem::swap(psi, tmp);
+            }
+        }
+    }
+
+    /// Keeps the block matrices of ws.angles in ws.base_mats and the states
+    /// entering layers 1..L-1 in ws.entering (none in low-memory mode or
+    /// above 1 GiB), for
+    /// shifted circuits that restart at their layer. Leaves ws.mats set.
+    pub(crate) fn prepare_restarts(&self, ws: &mut Workspace) {
+        for (m, b) in ws.mats.iter_mut().zip(&self.blocks) {
+            *m = block_matrix(b, &ws.angles);
+        }
+        ws.base_mats.clone_from(&ws.mats);
+        let keep = self.layers.len() - 1;
+        let n = self.n_qubits();
+        if ws.low_memory || sim::state_bytes(n) * keep as u128 > 1 << 30 {
+            ws.entering.clear();
+            return;
+        }
+        let len = ws.psi.len();
+        ws.entering
+            .resize_with(keep, || vec![Complex64::new(0.0, 0.0); len]);
+        // replay layer by layer, keeping the state entering each layer
+        let Workspace {
+            psi,
+            tmp,
+            mats,
+            vecs,
+            entering,
+            layer_gates,
+            ..
+        } = ws;
+        for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
+            let Op::Block(b) = *op else {
+                unreachable!("the first n ops are blocks")
+            };
+            *v = [mats[b][0][0], mats[b][1][0]];
+        }
+        kernels::product_state(psi, n, vecs, tmp);
+        for (l, (blocks, ent)) in self.layers.iter().enumerate().take(keep) {
+            if l > 0 {
+                layer_gates.clear();
+                layer_gates.extend(blocks.clone().map(|b| (self.blocks[b].qubit, mats[b])));
+                kernels::apply_mat2_many(psi, n, layer_gates);
+            }
+            match ent {
+                Some(p) => kernels::apply_entangler(psi, &mut entering[l], n, *p, false),
+                None => entering[l].copy_from_slice(psi),
+            }
+            psi.copy_from_slice(&entering[l]);
+        }
+    }
+
+    /// The circuit with slot `s` at `angle` (the others at ws.angles) into
+    /// ws.psi, restarting at the slot's layer (after
+    /// [`Circuit::prepare_restarts`]); ws.mats is left as ws.base_mats.
+    pub(crate) fn run_shifted_slot(&self, ws: &mut Workspace, s: usize, angle: f64) {
+        let b = self.slot_block[s];
+        let saved = ws.angles[s];
+        ws.angles[s] = angle;
+        ws.mats[b] = block_matrix(&self.blocks[b], &ws.angles);
+        ws.angles[s] = saved;
+        let from = if ws.entering.is_empty() {
+            0
+        } else {
+            self.block_layer[b]
+        };
+        self.run_mats_from(ws, from);
+        ws.mats[b] = ws.base_mats[b];
     }
 
     /// The last entangler, which [`Circuit::run_angles`] leaves out.

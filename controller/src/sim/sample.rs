@@ -59,12 +59,36 @@ pub fn multinomial<R: Rng + ?Sized>(probs: &[f64], shots: u64, rng: &mut R, coun
 /// `masks[w]` on the state before it, so this needs no entangler pass.
 pub fn parity_distribution(state: &[Complex64], masks: &[usize], out: &mut [f64]) {
     debug_assert_eq!(out.len(), 1 << masks.len());
+    debug_assert!(state.len().is_power_of_two());
     out.iter_mut().for_each(|o| *o = 0.0);
-    for (i, a) in state.iter().enumerate() {
-        let code = masks.iter().enumerate().fold(0usize, |c, (w, &m)| {
+    // The code is linear over GF(2) in the index bits: code(i) = XOR of the
+    // codes of the set bits of i. A table covers the low bits; the high
+    // bits give one code per chunk.
+    let code_of = |i: usize| {
+        masks.iter().enumerate().fold(0usize, |c, (w, &m)| {
             c | (((i & m).count_ones() & 1) as usize) << w
-        });
-        out[code] += a.norm_sqr();
+        })
+    };
+    const LOW_BITS: usize = 8;
+    let low_len = state.len().min(1 << LOW_BITS);
+    let mut col = [0usize; LOW_BITS];
+    for (b, c) in col
+        .iter_mut()
+        .enumerate()
+        .take(low_len.trailing_zeros() as usize)
+    {
+        *c = code_of(1 << b);
+    }
+    let mut low = [0usize; 1 << LOW_BITS];
+    for j in 1..low_len {
+        low[j] = low[j & (j - 1)] ^ col[j.trailing_zeros() as usize];
+    }
+    let low = &low[..low_len];
+    for (c, chunk) in state.chunks_exact(low_len).enumerate() {
+        let high = code_of(c * low_len);
+        for (a, &l) in chunk.iter().zip(low) {
+            out[high ^ l] += a.norm_sqr();
+        }
     }
 }
 
@@ -289,6 +313,31 @@ mod tests {
             assert!(
                 (c - cov_th).abs() < 0.1 * (v1[0] * v1[1]).sqrt(),
                 "cov {c} vs {cov_th}"
+            );
+        }
+    }
+
+    #[test]
+    fn parity_distribution_equals_the_per_index_parities() {
+        // 10 qubits: the low-bit table and the per-chunk high part
+        let n = 10;
+        let state: Vec<Complex64> = (0..1usize << n)
+            .map(|i| Complex64::new((i as f64 * 0.37).sin(), (i as f64 * 0.11).cos()))
+            .collect();
+        let masks = [0b10_0000_0001, 0b00_1100_0000, 0b11_1111_1111];
+        let mut fast = [0.0; 8];
+        parity_distribution(&state, &masks, &mut fast);
+        let mut slow = [0.0; 8];
+        for (i, a) in state.iter().enumerate() {
+            let code: usize = (0..3)
+                .map(|w| (((i & masks[w]).count_ones() & 1) as usize) << w)
+                .sum();
+            slow[code] += a.norm_sqr();
+        }
+        for (f, s) in fast.iter().zip(&slow) {
+            assert!(
+                (f - s).abs() < 1e-9 * s.abs().max(1.0),
+                "{fast:?} vs {slow:?}"
             );
         }
     }

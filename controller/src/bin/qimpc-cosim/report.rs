@@ -9,7 +9,11 @@
 //!   the states with a cost weight, then the controls, one row per unit,
 //!   each row on one y scale; mean over seeds with a +-1 std band), drawn
 //!   with [`qimpc::report::plot`];
-//! - `report.json`: every figure of the table, per seed and aggregated.
+//! - `report.json`: every figure of the table, per seed and aggregated;
+//! - with `--shots M` (default 1000; 0 leaves it out) a second table: the
+//!   online+scale mode of every experiment with exact readouts, with M shots
+//!   and parameter-shift, and with M shots and SPSA (J_cl and wall time per
+//!   step side by side).
 //!
 //! A run that fails keeps its data: its figures cover the steps taken, the
 //! table marks it, and the command exits with 1 after writing everything.
@@ -24,7 +28,7 @@ use std::sync::Arc;
 use anyhow::Context as _;
 use fmu::host::Fmu;
 use qimpc::classical::experiments::{Experiment, IDS};
-use qimpc::experiment::{ActionMap, Experiment as Config, Mode as LoopMode};
+use qimpc::experiment::{ActionMap, Experiment as Config, GradientMethod, Mode as LoopMode};
 use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::mpc::error;
 use qimpc::mpc::runner::{Plan, PlantInfo, run_seeds};
@@ -76,6 +80,10 @@ pub struct Args {
     /// ||x_k - x*|| <= threshold * ||x_0 - x*|| (states with a cost weight).
     #[arg(long, value_name = "FRACTION", default_value_t = 0.05)]
     pub within: f64,
+    /// Shots of the shots table (online+scale: exact, parameter-shift and
+    /// SPSA at M shots per execution); 0 leaves the table out.
+    #[arg(long, value_name = "M", default_value_t = 1000)]
+    pub shots: u64,
 }
 
 /// Where the plants come from.
@@ -332,9 +340,25 @@ fn row(exp: &Experiment, mode: Mode, seeds: Vec<SeedFigures>) -> Row {
     }
 }
 
-/// The experiment's config set to `mode`, resolved against the plant.
-fn plan(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<Plan> {
+/// The experiment's config set to `mode`, resolved against the plant; with
+/// `shots`, the mode's policy measured with that many shots and
+/// differentiated by that gradient.
+fn plan_with(
+    setup: &Setup,
+    mode: Mode,
+    args: &Args,
+    shots: Option<(u64, GradientMethod)>,
+) -> anyhow::Result<Plan> {
     let mut cfg = setup.config.clone();
+    if let Some((m, gradient)) = shots {
+        cfg.mode = match mode {
+            Mode::OnlineClip | Mode::OnlineScale => LoopMode::Online,
+            _ => LoopMode::Receding,
+        };
+        let p = cfg.mode_policy_mut();
+        p.shots = m;
+        p.gradient = gradient;
+    }
     cfg.mode = match mode {
         Mode::OnlineClip | Mode::OnlineScale => LoopMode::Online,
         Mode::Receding => LoopMode::Receding,
@@ -394,7 +418,17 @@ fn trajectory(exp: &Experiment, run: SeedRun) -> Trajectory {
 /// Runs seeds 0..K of `mode` (in parallel), each on its own plant and
 /// prediction-model instances.
 fn run_mode(setup: &Setup, mode: Mode, args: &Args) -> anyhow::Result<(Vec<Trajectory>, usize)> {
-    let plan = plan(setup, mode, args)?;
+    run_mode_with(setup, mode, args, None)
+}
+
+/// [`run_mode`] with shots and a gradient method (see [`plan_with`]).
+fn run_mode_with(
+    setup: &Setup,
+    mode: Mode,
+    args: &Args,
+    shots: Option<(u64, GradientMethod)>,
+) -> anyhow::Result<(Vec<Trajectory>, usize)> {
+    let plan = plan_with(setup, mode, args, shots)?;
     let horizon = plan.experiment.receding.horizon;
     let exp = &setup.exp;
     let seeds = args.seeds as usize;
@@ -526,6 +560,59 @@ fn table(rows: &[Row], seeds: u64, within: f64) -> String {
     t
 }
 
+/// The readouts and gradients of one column of the shots table.
+const SHOTS_COLUMNS: [(&str, GradientMethod, bool); 3] = [
+    ("exact", GradientMethod::Adjoint, false),
+    ("parameter-shift", GradientMethod::ParameterShift, true),
+    ("spsa", GradientMethod::Spsa, true),
+];
+
+/// One experiment of the shots table: online+scale with exact readouts,
+/// then with shots and parameter-shift, then with shots and SPSA.
+#[derive(Debug, Clone, Serialize)]
+struct ShotsRow {
+    experiment: String,
+    shots: u64,
+    /// SPSA directions per estimate and step h (from `online.policy.spsa`).
+    spsa_directions: usize,
+    spsa_h: f64,
+    /// In [`SHOTS_COLUMNS`] order.
+    columns: Vec<Row>,
+}
+
+fn shots_table(rows: &[ShotsRow], seeds: u64) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "| experiment | J_cl exact | J_cl parameter-shift | J_cl SPSA | wall time per step (ms): exact / parameter-shift / SPSA |"
+    );
+    let _ = writeln!(t, "|---|---|---|---|---|");
+    for r in rows {
+        let cell = |c: &Row| {
+            let mut s = fmt_stat(&c.j_cl, 4);
+            if c.failed_seeds > 0 {
+                let _ = write!(s, " (failed: {}/{seeds} seeds)", c.failed_seeds);
+            }
+            s
+        };
+        let ms: Vec<String> = r
+            .columns
+            .iter()
+            .map(|c| format!("{:.3}", c.wall_ms_per_step.mean))
+            .collect();
+        let _ = writeln!(
+            t,
+            "| {} | {} | {} | {} | {} |",
+            r.experiment,
+            cell(&r.columns[0]),
+            cell(&r.columns[1]),
+            cell(&r.columns[2]),
+            ms.join(" / "),
+        );
+    }
+    t
+}
+
 /// Writes `text` to `path` through a temporary file and a rename.
 fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp");
@@ -541,6 +628,7 @@ struct ReportJson<'a> {
     modes: Vec<&'static str>,
     total_seconds: f64,
     rows: &'a [Row],
+    shots_rows: &'a [ShotsRow],
 }
 
 /// Runs `report`.
@@ -635,6 +723,42 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let svg = plot::render(&side_by_side(setup, &per_mode));
         write_atomic(&args.out.join(format!("{}.svg", exp.id)), &svg)?;
     }
+    let mut shots_rows = Vec::new();
+    for setup in (args.shots > 0).then_some(&setups).into_iter().flatten() {
+        let exp = &setup.exp;
+        let started = Instant::now();
+        let mut columns = Vec::new();
+        for (name, gradient, sampled) in SHOTS_COLUMNS {
+            let m = if sampled { args.shots } else { 0 };
+            let (trajectories, _) =
+                run_mode_with(setup, Mode::OnlineScale, &args, Some((m, gradient)))?;
+            let mut seeds = Vec::new();
+            for (seed, tr) in trajectories.iter().enumerate() {
+                if let Some(f) = &tr.failure {
+                    any_failed = true;
+                    eprintln!("warning: {} online+scale {name} seed {seed}: {f}", exp.id);
+                }
+                seeds.push(figures(exp, seed as u64, tr, args.within));
+            }
+            columns.push(row(exp, Mode::OnlineScale, seeds));
+        }
+        let mut online = setup.config.clone();
+        online.mode = LoopMode::Online;
+        let spsa = online.mode_policy().spsa.clone();
+        eprintln!(
+            "{} online+scale, {} shots: {:.1} s",
+            exp.id,
+            args.shots,
+            started.elapsed().as_secs_f64()
+        );
+        shots_rows.push(ShotsRow {
+            experiment: exp.id.to_string(),
+            shots: args.shots,
+            spsa_directions: spsa.directions,
+            spsa_h: spsa.h,
+            columns,
+        });
+    }
     let total = start.elapsed().as_secs_f64();
 
     let plants_text = match args.plants {
@@ -652,6 +776,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         modes: mode_names.clone(),
         total_seconds: total,
         rows: &rows,
+        shots_rows: &shots_rows,
     };
     write_atomic(
         &args.out.join("report.json"),
@@ -696,6 +821,30 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
          onto [u_min, u_max]; where the bounds are [-1, 1] (tracking) the two maps are \
          the same.\n"
     );
+    if !shots_rows.is_empty() {
+        let _ = writeln!(md, "## Shots: {} per circuit execution\n", args.shots);
+        let _ = writeln!(
+            md,
+            "The online+scale mode of each experiment with exact expectation values \
+             (adjoint gradient), then with {} shots per circuit execution and the \
+             parameter-shift gradient (1 + 2 per angle executions per gradient), then with \
+             {} shots and SPSA (PennyLane's `spsa_grad`: 1 + 2 D executions; D and h from \
+             `online.policy.spsa`, here {}). J_cl mean ± population std over the same seeds \
+             as above.\n",
+            args.shots,
+            args.shots,
+            shots_rows
+                .iter()
+                .map(|r| format!(
+                    "{} D = {}, h = {}",
+                    r.experiment, r.spsa_directions, r.spsa_h
+                ))
+                .collect::<Vec<_>>()
+                .join("; "),
+        );
+        md.push_str(&shots_table(&shots_rows, args.seeds));
+        md.push('\n');
+    }
     let _ = writeln!(md, "## Plots\n");
     let _ = writeln!(
         md,
@@ -709,6 +858,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let _ = writeln!(md, "All figures, per seed: [`report.json`](report.json).");
     write_atomic(&args.out.join("README.md"), &md)?;
     println!("{}", table(&rows, args.seeds, args.within));
+    if !shots_rows.is_empty() {
+        println!("{}", shots_table(&shots_rows, args.seeds));
+    }
     println!(
         "wrote {} ({total:.1} s)",
         args.out.join("README.md").display()
@@ -760,8 +912,23 @@ mod tests {
             plants: Plants::Euler,
             models,
             within: 0.05,
+            shots: 1000,
         };
-        let map = |mode| plan(&setup, mode, &args).unwrap().vqc.action_map;
+        let map = |mode| plan_with(&setup, mode, &args, None).unwrap().vqc.action_map;
+        // the shots table sets shots and gradient on the online policy
+        let p = plan_with(
+            &setup,
+            Mode::OnlineScale,
+            &args,
+            Some((1000, GradientMethod::Spsa)),
+        )
+        .unwrap();
+        assert_eq!(
+            (p.vqc.shots, p.vqc.gradient),
+            (1000, Some(GradientMethod::Spsa))
+        );
+        assert_eq!(p.vqc.action_map, ActionMap::Scale);
+        assert_eq!(p.vqc.layers, 2, "the online policy, not the receding one");
         assert_eq!(map(Mode::OnlineClip), ActionMap::Clip);
         assert_eq!(map(Mode::OnlineScale), ActionMap::Scale);
     }

@@ -16,8 +16,8 @@ of all seeds, which a shared machine's load does not inflate; the wall time
 per step the binary reports is printed beside it.
 
     cargo build --release -p qimpc && cargo xtask fmus
-    python3 bench/shots.py [--seeds 5] [--shots 1000] [--directions 8] [--h 0.2]
-                           [--only receding|online] [--plants room,vehicle]
+    python3 bench/shots.py [--seeds 5] [--shots 1000] [--directions 8] [--h 0.15]
+                           [--lr 0.07] [--only receding|online] [--plants room,vehicle]
 
 Needs nothing beyond the Python standard library.
 """
@@ -55,6 +55,9 @@ def config_text(plant, mode, gradient, directions, h):
     return new
 
 
+LR = []  # extra flags for every run (--lr)
+
+
 def run(plant, mode, gradient, shots, seeds, directions, h, tmp):
     name = f"{plant}-{mode}-{gradient or 'adjoint'}-{shots}"
     cfg = Path(tmp) / f"{name}.toml"
@@ -62,7 +65,7 @@ def run(plant, mode, gradient, shots, seeds, directions, h, tmp):
     out = Path(tmp) / name
     cmd = [str(BIN), "--fmu", str(ROOT / f"models/{plant}.fmu"), "--config", str(cfg),
            "--mode", mode, "--seeds", str(seeds), "--shots", str(shots), "--quiet",
-           "--out", str(out)]
+           "--out", str(out)] + LR
     env = dict(os.environ, RAYON_NUM_THREADS="1")
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
@@ -99,20 +102,24 @@ def main():
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--shots", type=int, default=1000)
     ap.add_argument("--directions", type=int, default=8, help="SPSA directions per estimate")
-    ap.add_argument("--h", type=float, default=0.2, help="SPSA step")
+    ap.add_argument("--h", type=float, default=0.15, help="SPSA step")
     ap.add_argument("--online-directions", type=int, default=None,
                     help="SPSA directions in online mode (default: --directions)")
     ap.add_argument("--only", choices=["receding", "online"])
+    ap.add_argument("--lr", type=float, help="learning rate of every run (default: each config's)")
     ap.add_argument("--plants", default=",".join(PLANTS))
     a = ap.parse_args()
     if not BIN.is_file():
         sys.exit(f"error: {BIN} not found: cargo build --release -p qimpc")
     plants = a.plants.split(",")
+    if a.lr is not None:
+        LR.extend(["--lr", str(a.lr)])
     for p in plants:
         if not (ROOT / f"models/{p}.fmu").is_file():
             sys.exit(f"error: models/{p}.fmu not found: cargo xtask fmus")
     print(f"seeds 0..{a.seeds - 1}, {a.shots} shots, SPSA h = {a.h}, "
-          f"{a.directions} direction(s) (online: {a.online_directions or a.directions})")
+          f"{a.directions} direction(s) (online: {a.online_directions or a.directions}), "
+          f"learning rate {a.lr or 'of each config'}")
     with tempfile.TemporaryDirectory() as tmp:
         if a.only in (None, "receding") and "room" in plants:
             base = run("room", "receding", None, 0, a.seeds, a.directions, a.h, tmp)

@@ -835,10 +835,73 @@ pub(crate) fn gate_matrix(g: Gate, angles: &[f64]) -> Mat2 {
     }
 }
 
+/// The product of a block's gates, each applied to the rows of the running
+/// product by its own sparse form (RZ is diagonal, RY real, RX and H two
+/// terms per entry) instead of a general 2x2 product.
 fn block_matrix(b: &Block, angles: &[f64]) -> Mat2 {
     let mut m = kernels::mat_identity();
     for &g in &b.gates {
-        m = kernels::mat_mul(&gate_matrix(g, angles), &m);
+        let [r0, r1] = m;
+        m = match g {
+            Gate::H => {
+                let h = std::f64::consts::FRAC_1_SQRT_2;
+                [
+                    [(r0[0] + r1[0]) * h, (r0[1] + r1[1]) * h],
+                    [(r0[0] - r1[0]) * h, (r0[1] - r1[1]) * h],
+                ]
+            }
+            Gate::R(axis, slot) => {
+                let (sn, cs) = (angles[slot] / 2.0).sin_cos();
+                match axis {
+                    // [[c - i s, 0], [0, c + i s]]
+                    Axis::Z => {
+                        let (d0, d1) = (Complex64::new(cs, -sn), Complex64::new(cs, sn));
+                        [[r0[0] * d0, r0[1] * d0], [r1[0] * d1, r1[1] * d1]]
+                    }
+                    // [[c, -s], [s, c]]
+                    Axis::Y => [
+                        [r0[0] * cs - r1[0] * sn, r0[1] * cs - r1[1] * sn],
+                        [r0[0] * sn + r1[0] * cs, r0[1] * sn + r1[1] * cs],
+                    ],
+                    // [[c, -i s], [-i s, c]]
+                    Axis::X => {
+                        let mis = Complex64::new(0.0, -sn);
+                        [
+                            [r0[0] * cs + r1[0] * mis, r0[1] * cs + r1[1] * mis],
+                            [r0[0] * mis + r1[0] * cs, r0[1] * mis + r1[1] * cs],
+                        ]
+                    }
+                }
+            }
+        };
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn block_matrix_equals_the_product_of_the_gate_matrices() {
+        let angles = [0.3, -1.7, 2.9, 0.45, -0.05, 4.0];
+        let gates = vec![
+            Gate::H,
+            Gate::R(Axis::Y, 0),
+            Gate::R(Axis::X, 1),
+            Gate::R(Axis::Z, 2),
+            Gate::R(Axis::Z, 3),
+            Gate::R(Axis::Y, 4),
+            Gate::R(Axis::Z, 5),
+        ];
+        let block = Block { qubit: 0, gates };
+        let mut want = kernels::mat_identity();
+        for &g in &block.gates {
+            want = kernels::mat_mul(&gate_matrix(g, &angles), &want);
+        }
+        let got = block_matrix(&block, &angles);
+        for (a, b) in got.iter().flatten().zip(want.iter().flatten()) {
+            assert!((a - b).norm() < 1e-15, "{got:?} vs {want:?}");
+        }
+    }
 }

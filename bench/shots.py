@@ -16,7 +16,7 @@ of all seeds, which a shared machine's load does not inflate; the wall time
 per step the binary reports is printed beside it.
 
     cargo build --release -p qimpc && cargo xtask fmus
-    python3 bench/shots.py [--seeds 5] [--shots 1000] [--directions 8] [--h 0.15]
+    python3 bench/shots.py [--seeds 5] [--shots 1000] [--directions 10] [--h 0.15]
                            [--lr 0.07] [--only receding|online] [--plants room,vehicle]
 
 Needs nothing beyond the Python standard library.
@@ -101,7 +101,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--shots", type=int, default=1000)
-    ap.add_argument("--directions", type=int, default=8, help="SPSA directions per estimate")
+    ap.add_argument("--directions", type=int, default=10, help="SPSA directions per estimate")
     ap.add_argument("--h", type=float, default=0.15, help="SPSA step")
     ap.add_argument("--online-directions", type=int, default=None,
                     help="SPSA directions in online mode (default: --directions)")

@@ -12,8 +12,8 @@
 //! - `report.json`: every figure of the table, per seed and aggregated;
 //! - with `--shots M` (default 1000; 0 leaves it out) a second table: the
 //!   online+scale mode of every experiment with exact readouts, with M shots
-//!   and parameter-shift, and with M shots and SPSA (J_cl and wall time per
-//!   step side by side).
+//!   and parameter-shift, and with M shots and SPSA (`--spsa-directions`,
+//!   `--spsa-h`; J_cl and wall time per step side by side).
 //!
 //! A run that fails keeps its data: its figures cover the steps taken, the
 //! table marks it, and the command exits with 1 after writing everything.
@@ -84,6 +84,12 @@ pub struct Args {
     /// SPSA at M shots per execution); 0 leaves the table out.
     #[arg(long, value_name = "M", default_value_t = 1000)]
     pub shots: u64,
+    /// SPSA directions per gradient estimate in the shots table.
+    #[arg(long, value_name = "D", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub spsa_directions: u64,
+    /// SPSA step h (rad) in the shots table.
+    #[arg(long, value_name = "H", default_value_t = 0.15)]
+    pub spsa_h: f64,
 }
 
 /// Where the plants come from.
@@ -358,6 +364,8 @@ fn plan_with(
         let p = cfg.mode_policy_mut();
         p.shots = m;
         p.gradient = gradient;
+        p.spsa.directions = args.spsa_directions as usize;
+        p.spsa.h = args.spsa_h;
     }
     cfg.mode = match mode {
         Mode::OnlineClip | Mode::OnlineScale => LoopMode::Online,
@@ -573,7 +581,8 @@ const SHOTS_COLUMNS: [(&str, GradientMethod, bool); 3] = [
 struct ShotsRow {
     experiment: String,
     shots: u64,
-    /// SPSA directions per estimate and step h (from `online.policy.spsa`).
+    /// SPSA directions per estimate and step h (`--spsa-directions`,
+    /// `--spsa-h`).
     spsa_directions: usize,
     spsa_h: f64,
     /// In [`SHOTS_COLUMNS`] order.
@@ -636,6 +645,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let start = Instant::now();
     if !(args.within > 0.0 && args.within < 1.0) {
         anyhow::bail!("--within must lie in (0, 1), got {}", args.within);
+    }
+    if !(args.spsa_h > 0.0 && args.spsa_h.is_finite()) {
+        anyhow::bail!("--spsa-h must be a finite step > 0, got {}", args.spsa_h);
     }
     let ids: Vec<String> = if args.experiments.is_empty() {
         IDS.iter().map(|s| s.to_string()).collect()
@@ -742,9 +754,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
             columns.push(row(exp, Mode::OnlineScale, seeds));
         }
-        let mut online = setup.config.clone();
-        online.mode = LoopMode::Online;
-        let spsa = online.mode_policy().spsa.clone();
         eprintln!(
             "{} online+scale, {} shots: {:.1} s",
             exp.id,
@@ -754,8 +763,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         shots_rows.push(ShotsRow {
             experiment: exp.id.to_string(),
             shots: args.shots,
-            spsa_directions: spsa.directions,
-            spsa_h: spsa.h,
+            spsa_directions: args.spsa_directions as usize,
+            spsa_h: args.spsa_h,
             columns,
         });
     }
@@ -828,19 +837,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "The online+scale mode of each experiment with exact expectation values \
              (adjoint gradient), then with {} shots per circuit execution and the \
              parameter-shift gradient (1 + 2 per angle executions per gradient), then with \
-             {} shots and SPSA (PennyLane's `spsa_grad`: 1 + 2 D executions; D and h from \
-             `online.policy.spsa`, here {}). J_cl mean ± population std over the same seeds \
-             as above.\n",
-            args.shots,
-            args.shots,
-            shots_rows
-                .iter()
-                .map(|r| format!(
-                    "{} D = {}, h = {}",
-                    r.experiment, r.spsa_directions, r.spsa_h
-                ))
-                .collect::<Vec<_>>()
-                .join("; "),
+             {} shots and SPSA (PennyLane's `spsa_grad`: 1 + 2 D executions per gradient, \
+             D = {} directions, step h = {}; `--spsa-directions`, `--spsa-h`). J_cl mean ± \
+             population std over the same seeds as above.\n",
+            args.shots, args.shots, args.spsa_directions, args.spsa_h,
         );
         md.push_str(&shots_table(&shots_rows, args.seeds));
         md.push('\n');
@@ -913,6 +913,8 @@ mod tests {
             models,
             within: 0.05,
             shots: 1000,
+            spsa_directions: 10,
+            spsa_h: 0.15,
         };
         let map = |mode| plan_with(&setup, mode, &args, None).unwrap().vqc.action_map;
         // the shots table sets shots and gradient on the online policy
@@ -927,6 +929,7 @@ mod tests {
             (p.vqc.shots, p.vqc.gradient),
             (1000, Some(GradientMethod::Spsa))
         );
+        assert_eq!((p.vqc.spsa.directions, p.vqc.spsa.h), (10, 0.15));
         assert_eq!(p.vqc.action_map, ActionMap::Scale);
         assert_eq!(p.vqc.layers, 2, "the online policy, not the receding one");
         assert_eq!(map(Mode::OnlineClip), ActionMap::Clip);

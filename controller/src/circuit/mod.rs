@@ -40,10 +40,10 @@ use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
 use crate::sim::kernels::{self, EntanglerPerm, Mat2};
-use crate::sim::sample::{ShotRng, sample_expval_z};
+use crate::sim::sample::{ShotRng, sample_expval_parity};
 use crate::sim::{self, SimError};
 
-pub use grad::{GradientMethod, Jacobian};
+pub use grad::{GradientMethod, Jacobian, SpsaSettings};
 
 /// How the inputs xh are written onto the qubits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -187,8 +187,14 @@ pub struct Circuit {
     /// the readouts as Z strings on the state *before* the last entangler
     /// (which is never applied for exact readouts)
     pub(crate) masks: Vec<usize>,
-    /// 2^(max readout + 1): size of the readout marginal
-    marginal_len: usize,
+    /// 2^(number of readouts): the joint outcomes of the readouts
+    outcomes: usize,
+    /// per slot: its block; per block: its layer
+    pub(crate) slot_block: Vec<usize>,
+    pub(crate) block_layer: Vec<usize>,
+    /// per slot: whether its rotation lies in the causal cone of a readout
+    /// (the slots SPSA perturbs, as PennyLane's graph check)
+    pub(crate) live: Vec<bool>,
 }
 
 /// Reusable buffers for evaluating one [`Circuit`].
@@ -200,6 +206,11 @@ pub struct Workspace {
     pub(crate) saved: Vec<Complex64>,
     /// the state after the blocks of layers 1..L-2 (adjoint without undo)
     pub(crate) stored: Vec<Vec<Complex64>>,
+    /// the state entering the blocks of layers 1..L-1 and the block
+    /// matrices of the unshifted angles (parameter-shift restarts a shifted
+    /// circuit at the layer of the shifted angle); allocated on first use
+    pub(crate) entering: Vec<Vec<Complex64>>,
+    pub(crate) base_mats: Vec<Mat2>,
     pub(crate) low_memory: bool,
     pub(crate) rdms: Vec<Mat2>,
     /// (qubit, matrix) of one layer's blocks, and their qubits
@@ -213,8 +224,14 @@ pub struct Workspace {
     pub(crate) zbuf2: Vec<f64>,
     pub(crate) cot: Vec<f64>,
     pub(crate) vecs: Vec<[Complex64; 2]>,
-    pub(crate) marginal: Vec<f64>,
-    pub(crate) cdf: Vec<f64>,
+    /// probabilities and shot counts of the readouts' joint outcomes
+    pub(crate) outcome_probs: Vec<f64>,
+    pub(crate) counts: Vec<u64>,
+    /// one SPSA perturbation direction (one entry per slot)
+    pub(crate) delta: Vec<f64>,
+    pub(crate) spsa: grad::SpsaSettings,
+    /// the SPSA iteration k of the gain c_k = h / (k + 1)^gamma
+    pub(crate) spsa_k: u64,
 }
 
 impl Workspace {
@@ -388,8 +405,23 @@ impl Circuit {
                 None => z_mask(w),
             })
             .collect();
-        let wmax = spec.readout_qubits.iter().copied().max().unwrap_or(0);
+        let live = causal_slots(n, &slots, &blocks, &ops, &spec.readout_qubits);
+        let mut slot_block = vec![0; slots.len()];
+        let mut block_layer = vec![0; blocks.len()];
+        for (l, (range, _)) in layers.iter().enumerate() {
+            for b in range.clone() {
+                block_layer[b] = l;
+                for g in &blocks[b].gates {
+                    if let Gate::R(_, s) = *g {
+                        slot_block[s] = b;
+                    }
+                }
+            }
+        }
         Ok(Circuit {
+            live,
+            slot_block,
+            block_layer,
             spec: spec.clone(),
             slots,
             blocks,
@@ -398,7 +430,7 @@ impl Circuit {
             prefix: n,
             layers,
             masks,
-            marginal_len: 1 << (wmax + 1),
+            outcomes: 1 << spec.readout_qubits.len(),
         })
     }
 
@@ -433,6 +465,15 @@ impl Circuit {
         self.slots.len()
     }
 
+    /// Per angle slot, whether its rotation can influence a readout (it
+    /// lies in the readouts' causal cone: an entangler joins both wires of
+    /// each CNOT). SPSA perturbs only these, as `spsa_grad` perturbs only
+    /// the parameters it does not find to have zero gradient from the
+    /// circuit graph.
+    pub fn live_slots(&self) -> &[bool] {
+        &self.live
+    }
+
     /// Allocates the buffers for evaluating this circuit.
     pub fn workspace(&self) -> Result<Workspace, CircuitError> {
         let n = self.n_qubits();
@@ -455,6 +496,8 @@ impl Circuit {
             tmp: zeros()?,
             saved: Vec::new(),
             stored,
+            entering: Vec::new(),
+            base_mats: Vec::new(),
             low_memory,
             rdms: vec![kernels::mat_identity(); n],
             layer_gates: Vec::with_capacity(n),
@@ -467,8 +510,11 @@ impl Circuit {
             zbuf2: vec![0.0; m],
             cot: vec![0.0; m],
             vecs: vec![[Complex64::new(0.0, 0.0); 2]; n],
-            marginal: vec![0.0; self.marginal_len],
-            cdf: vec![0.0; self.marginal_len],
+            outcome_probs: vec![0.0; self.outcomes],
+            counts: vec![0; self.outcomes],
+            delta: vec![0.0; self.slots.len()],
+            spsa: grad::SpsaSettings::default(),
+            spsa_k: 0,
         })
     }
 
@@ -554,6 +600,112 @@ impl Circuit {
         }
     }
 
+    /// Runs the circuit from the blocks of layer `from` with the block
+    /// matrices in ws.mats, up to but excluding the last entangler: from
+    /// the product state when `from == 0`, else from ws.entering[from - 1].
+    pub(crate) fn run_mats_from(&self, ws: &mut Workspace, from: usize) {
+        let n = self.n_qubits();
+        let Workspace {
+            psi,
+            tmp,
+            mats,
+            vecs,
+            entering,
+            layer_gates,
+            ..
+        } = ws;
+        if from == 0 {
+            for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
+                let Op::Block(b) = *op else {
+                    unreachable!("the first n ops are blocks")
+                };
+                *v = [mats[b][0][0], mats[b][1][0]];
+            }
+            kernels::product_state(psi, n, vecs, tmp);
+        } else {
+            psi.copy_from_slice(&entering[from - 1]);
+        }
+        let last = self.layers.len() - 1;
+        for (l, (blocks, ent)) in self.layers.iter().enumerate().skip(from) {
+            if l > 0 {
+                layer_gates.clear();
+                layer_gates.extend(blocks.clone().map(|b| (self.blocks[b].qubit, mats[b])));
+                kernels::apply_mat2_many(psi, n, layer_gates);
+            }
+            if let (Some(p), true) = (ent, l < last) {
+                kernels::apply_entangler(psi, tmp, n, *p, false);
+                std::mem::swap(psi, tmp);
+            }
+        }
+    }
+
+    /// Keeps the block matrices of ws.angles in ws.base_mats and the states
+    /// entering layers 1..L-1 in ws.entering (none in low-memory mode or
+    /// above 1 GiB), for
+    /// shifted circuits that restart at their layer. Leaves ws.mats set.
+    pub(crate) fn prepare_restarts(&self, ws: &mut Workspace) {
+        for (m, b) in ws.mats.iter_mut().zip(&self.blocks) {
+            *m = block_matrix(b, &ws.angles);
+        }
+        ws.base_mats.clone_from(&ws.mats);
+        let keep = self.layers.len() - 1;
+        let n = self.n_qubits();
+        if ws.low_memory || sim::state_bytes(n) * keep as u128 > 1 << 30 {
+            ws.entering.clear();
+            return;
+        }
+        let len = ws.psi.len();
+        ws.entering
+            .resize_with(keep, || vec![Complex64::new(0.0, 0.0); len]);
+        // replay layer by layer, keeping the state entering each layer
+        let Workspace {
+            psi,
+            tmp,
+            mats,
+            vecs,
+            entering,
+            layer_gates,
+            ..
+        } = ws;
+        for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
+            let Op::Block(b) = *op else {
+                unreachable!("the first n ops are blocks")
+            };
+            *v = [mats[b][0][0], mats[b][1][0]];
+        }
+        kernels::product_state(psi, n, vecs, tmp);
+        for (l, (blocks, ent)) in self.layers.iter().enumerate().take(keep) {
+            if l > 0 {
+                layer_gates.clear();
+                layer_gates.extend(blocks.clone().map(|b| (self.blocks[b].qubit, mats[b])));
+                kernels::apply_mat2_many(psi, n, layer_gates);
+            }
+            match ent {
+                Some(p) => kernels::apply_entangler(psi, &mut entering[l], n, *p, false),
+                None => entering[l].copy_from_slice(psi),
+            }
+            psi.copy_from_slice(&entering[l]);
+        }
+    }
+
+    /// The circuit with slot `s` at `angle` (the others at ws.angles) into
+    /// ws.psi, restarting at the slot's layer (after
+    /// [`Circuit::prepare_restarts`]); ws.mats is left as ws.base_mats.
+    pub(crate) fn run_shifted_slot(&self, ws: &mut Workspace, s: usize, angle: f64) {
+        let b = self.slot_block[s];
+        let saved = ws.angles[s];
+        ws.angles[s] = angle;
+        ws.mats[b] = block_matrix(&self.blocks[b], &ws.angles);
+        ws.angles[s] = saved;
+        let from = if ws.entering.is_empty() {
+            0
+        } else {
+            self.block_layer[b]
+        };
+        self.run_mats_from(ws, from);
+        ws.mats[b] = ws.base_mats[b];
+    }
+
     /// The last entangler, which [`Circuit::run_angles`] leaves out.
     pub(crate) fn final_entangler(&self) -> Option<EntanglerPerm> {
         self.layers.last().and_then(|l| l.1)
@@ -605,7 +757,9 @@ impl Circuit {
         Ok(())
     }
 
-    /// Readouts of ws.psi, exact or sampled.
+    /// Readouts of ws.psi (the state before the last entangler, which the
+    /// readout masks account for), exact or sampled: with shots, the counts
+    /// of the readouts' joint outcomes are one multinomial draw.
     pub(crate) fn readout(
         &self,
         ws: &mut Workspace,
@@ -613,25 +767,16 @@ impl Circuit {
         rng: &mut ShotRng,
         out: &mut [f64],
     ) {
-        let n = self.n_qubits();
         if shots == 0 {
-            kernels::expval_parity_many(&ws.psi, n, &self.masks, out);
+            kernels::expval_parity_many(&ws.psi, self.n_qubits(), &self.masks, out);
         } else {
-            let state = match self.final_entangler() {
-                Some(p) => {
-                    kernels::apply_entangler(&ws.psi, &mut ws.tmp, n, p, false);
-                    &ws.tmp
-                }
-                None => &ws.psi,
-            };
-            sample_expval_z(
-                state,
-                n,
-                &self.spec.readout_qubits,
+            sample_expval_parity(
+                &ws.psi,
+                &self.masks,
                 shots,
                 rng,
-                &mut ws.marginal,
-                &mut ws.cdf,
+                &mut ws.outcome_probs,
+                &mut ws.counts,
                 out,
             );
         }
@@ -651,6 +796,46 @@ impl Circuit {
     }
 }
 
+/// Which slots' rotations lie in the causal cone of the readouts: walking
+/// the circuit backwards from the readout qubits, a CNOT joins its two wires
+/// to the cone when either is in it.
+fn causal_slots(
+    n: usize,
+    slots: &[Slot],
+    blocks: &[Block],
+    ops: &[Op],
+    readouts: &[usize],
+) -> Vec<bool> {
+    let mut cone = vec![false; n];
+    readouts.iter().for_each(|&w| cone[w] = true);
+    let mut live = vec![false; slots.len()];
+    for op in ops.iter().rev() {
+        match *op {
+            Op::Block(b) if cone[blocks[b].qubit] => {
+                for g in &blocks[b].gates {
+                    if let Gate::R(_, s) = *g {
+                        live[s] = true;
+                    }
+                }
+            }
+            Op::Block(_) => {}
+            Op::Entangle(p) => {
+                let mut cnots: Vec<(usize, usize)> = (0..n - 1).map(|q| (q, q + 1)).collect();
+                if p == EntanglerPerm::Ring {
+                    cnots.push((n - 1, 0));
+                }
+                for &(c, t) in cnots.iter().rev() {
+                    if cone[c] || cone[t] {
+                        cone[c] = true;
+                        cone[t] = true;
+                    }
+                }
+            }
+        }
+    }
+    live
+}
+
 pub(crate) fn gate_matrix(g: Gate, angles: &[f64]) -> Mat2 {
     match g {
         Gate::H => kernels::mat_h(),
@@ -660,10 +845,73 @@ pub(crate) fn gate_matrix(g: Gate, angles: &[f64]) -> Mat2 {
     }
 }
 
+/// The product of a block's gates, each applied to the rows of the running
+/// product by its own sparse form (RZ is diagonal, RY real, RX and H two
+/// terms per entry) instead of a general 2x2 product.
 fn block_matrix(b: &Block, angles: &[f64]) -> Mat2 {
     let mut m = kernels::mat_identity();
     for &g in &b.gates {
-        m = kernels::mat_mul(&gate_matrix(g, angles), &m);
+        let [r0, r1] = m;
+        m = match g {
+            Gate::H => {
+                let h = std::f64::consts::FRAC_1_SQRT_2;
+                [
+                    [(r0[0] + r1[0]) * h, (r0[1] + r1[1]) * h],
+                    [(r0[0] - r1[0]) * h, (r0[1] - r1[1]) * h],
+                ]
+            }
+            Gate::R(axis, slot) => {
+                let (sn, cs) = (angles[slot] / 2.0).sin_cos();
+                match axis {
+                    // [[c - i s, 0], [0, c + i s]]
+                    Axis::Z => {
+                        let (d0, d1) = (Complex64::new(cs, -sn), Complex64::new(cs, sn));
+                        [[r0[0] * d0, r0[1] * d0], [r1[0] * d1, r1[1] * d1]]
+                    }
+                    // [[c, -s], [s, c]]
+                    Axis::Y => [
+                        [r0[0] * cs - r1[0] * sn, r0[1] * cs - r1[1] * sn],
+                        [r0[0] * sn + r1[0] * cs, r0[1] * sn + r1[1] * cs],
+                    ],
+                    // [[c, -i s], [-i s, c]]
+                    Axis::X => {
+                        let mis = Complex64::new(0.0, -sn);
+                        [
+                            [r0[0] * cs + r1[0] * mis, r0[1] * cs + r1[1] * mis],
+                            [r0[0] * mis + r1[0] * cs, r0[1] * mis + r1[1] * cs],
+                        ]
+                    }
+                }
+            }
+        };
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn block_matrix_equals_the_product_of_the_gate_matrices() {
+        let angles = [0.3, -1.7, 2.9, 0.45, -0.05, 4.0];
+        let gates = vec![
+            Gate::H,
+            Gate::R(Axis::Y, 0),
+            Gate::R(Axis::X, 1),
+            Gate::R(Axis::Z, 2),
+            Gate::R(Axis::Z, 3),
+            Gate::R(Axis::Y, 4),
+            Gate::R(Axis::Z, 5),
+        ];
+        let block = Block { qubit: 0, gates };
+        let mut want = kernels::mat_identity();
+        for &g in &block.gates {
+            want = kernels::mat_mul(&gate_matrix(g, &angles), &want);
+        }
+        let got = block_matrix(&block, &angles);
+        for (a, b) in got.iter().flatten().zip(want.iter().flatten()) {
+            assert!((a - b).norm() < 1e-15, "{got:?} vs {want:?}");
+        }
+    }
 }

@@ -1091,6 +1091,13 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
             x.policy.init = Init::Ramp { step: 0.1 };
             samples.push(x);
         }
+        let mut x = e.clone();
+        x.optimizer.schedule = Schedule::Spsa {
+            a: Some(0.1),
+            stability: 1.0,
+            alpha: 0.602,
+        };
+        samples.push(x);
         let mut keys = Vec::new();
         for s in &samples {
             key_paths("", &serde_json::to_value(s).unwrap(), &mut keys);

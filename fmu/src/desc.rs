@@ -40,6 +40,16 @@ pub enum DescError {
     /// Not well-formed XML.
     #[error("modelDescription.xml is not well-formed XML: {0}")]
     Xml(String),
+    /// Elements nested deeper than [`crate::limits::MAX_XML_DEPTH`].
+    #[error(
+        "modelDescription.xml nests elements deeper than {limit} levels (line {line}); refused before parsing"
+    )]
+    TooDeep {
+        /// The line of the first element past the limit.
+        line: usize,
+        /// The limit.
+        limit: usize,
+    },
     /// The root element is not `fmiModelDescription`.
     #[error("modelDescription.xml: root element is <{0}>, expected <fmiModelDescription>")]
     Root(String),
@@ -272,6 +282,14 @@ impl ModelDescription {
     /// Parses the text of a `modelDescription.xml`.
     pub fn parse(xml: &str) -> Result<Self, DescError> {
         let xml = xml.strip_prefix('\u{feff}').unwrap_or(xml);
+        // roxmltree and fmi-schema recurse per element: a deep document
+        // would overflow the stack, so depth is checked first, flat.
+        crate::limits::check_xml_depth(xml, crate::limits::MAX_XML_DEPTH).map_err(|d| {
+            DescError::TooDeep {
+                line: d.line,
+                limit: d.limit,
+            }
+        })?;
         let doc = roxmltree::Document::parse(xml).map_err(|e| DescError::Xml(e.to_string()))?;
         let root = doc.root_element();
         if root.tag_name().name() != "fmiModelDescription" {
@@ -315,25 +333,41 @@ impl ModelDescription {
             path: path.display().to_string(),
             message,
         };
+        let limit = crate::limits::MAX_DESCRIPTION_SIZE;
         let text = if path.is_dir() {
-            std::fs::read_to_string(path.join("modelDescription.xml"))
-                .map_err(|e| read_err(format!("modelDescription.xml: {e}")))?
+            // Inside a folder FMU: a link (to /dev/zero, to a file outside)
+            // or a special file is not read.
+            let bytes =
+                crate::limits::read_inside_limited(&path.join("modelDescription.xml"), limit)
+                    .map_err(|e| {
+                        read_err(if e.kind() == std::io::ErrorKind::NotFound {
+                            "there is no modelDescription.xml".into()
+                        } else {
+                            format!("modelDescription.xml: {e}")
+                        })
+                    })?;
+            String::from_utf8(bytes)
+                .map_err(|e| read_err(format!("modelDescription.xml is not UTF-8: {e}")))?
         } else if path.extension().is_some_and(|e| e == "xml") {
-            std::fs::read_to_string(path).map_err(|e| read_err(e.to_string()))?
+            crate::limits::read_to_string_limited(path, limit)
+                .map_err(|e| read_err(e.to_string()))?
         } else {
-            let file = std::fs::File::open(path).map_err(|e| read_err(e.to_string()))?;
+            let mut file = std::fs::File::open(path).map_err(|e| read_err(e.to_string()))?;
+            let mut magic = [0u8; 4];
+            if file.read_exact(&mut magic).is_err()
+                || !(magic == *b"PK\x03\x04" || magic == *b"PK\x05\x06")
+            {
+                return Err(read_err("not an FMU (not a zip archive)".into()));
+            }
             let mut zip = zip::ZipArchive::new(file)
                 .map_err(|e| read_err(format!("not a readable zip archive: {e}")))?;
-            let mut entry = zip
+            let entry = zip
                 .by_name("modelDescription.xml")
                 .map_err(|e| read_err(format!("modelDescription.xml: {e}")))?;
-            let mut text = String::new();
-            entry
-                .by_ref()
-                .take(crate::host::MAX_DESCRIPTION_SIZE)
-                .read_to_string(&mut text)
+            let bytes = crate::limits::read_limited_from(entry, limit)
                 .map_err(|e| read_err(format!("modelDescription.xml: {e}")))?;
-            text
+            String::from_utf8(bytes)
+                .map_err(|e| read_err(format!("modelDescription.xml is not UTF-8: {e}")))?
         };
         Self::parse(&text)
     }
@@ -368,6 +402,7 @@ impl ModelDescription {
                 "<CoSimulation> has an empty modelIdentifier".into(),
             ));
         }
+        check_model_identifier(&co_simulation.model_identifier)?;
 
         // Type defaults from <TypeDefinitions>.
         let mut types: HashMap<&str, &schema::SimpleType> = HashMap::new();
@@ -538,6 +573,30 @@ impl ModelDescription {
 
 /// Finds the first variable whose type element carries a malformed start
 /// value or bound, for a clearer error than the schema parser's.
+/// `modelIdentifier` names the library `binaries/<platform>/<id>.so`: a
+/// plain file name, so that the host never loads a library outside the FMU.
+fn check_model_identifier(id: &str) -> Result<(), DescError> {
+    let bad = |why: &str| {
+        Err(DescError::Schema(format!(
+            "modelIdentifier \"{}\" is not a plain file name ({why})",
+            id.escape_debug()
+        )))
+    };
+    if id.contains(['/', '\\']) {
+        return bad("it contains a path separator");
+    }
+    if id == "." || id == ".." {
+        return bad("it is a folder name");
+    }
+    if id.chars().any(char::is_control) {
+        return bad("it contains a control character");
+    }
+    if id.len() > 200 {
+        return bad("it is longer than 200 bytes");
+    }
+    Ok(())
+}
+
 fn lint_variables(doc: &roxmltree::Document<'_>) -> Result<(), DescError> {
     let vars = doc
         .descendants()

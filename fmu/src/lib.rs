@@ -7,6 +7,8 @@
 //!   `fmi-schema` and a lenient fallback.
 //! - [`host`] (feature `host`): open a `.fmu`, load its library, drive
 //!   instances through a safe API.
+//! - [`limits`]: the size and depth caps on everything read from outside,
+//!   and a file read under a cap.
 //!
 //! The export layer (feature `export`) turns a Rust plant into the 34
 //! `fmi2*` entry points of a Co-Simulation FMU plus its
@@ -21,6 +23,7 @@ pub mod desc;
 pub mod export;
 #[cfg(feature = "host")]
 pub mod host;
+pub mod limits;
 #[cfg(feature = "pack")]
 pub mod pack;
 pub mod vocab;

@@ -40,7 +40,7 @@ fn zip_slip_entries_are_refused_by_name() {
         (
             "resources/escape",
             Entry::Link("../../../etc".into()),
-            "leaves the directory",
+            "symbolic links are not allowed in an FMU",
         ),
     ];
     for (i, (name, entry, why)) in cases.into_iter().enumerate() {
@@ -83,7 +83,7 @@ fn a_link_to_the_root_cannot_be_used_to_escape() {
     );
     let e = open_err(&path);
     assert!(
-        e.contains("unsafe archive entry \"a/b\"") && e.contains("passes through a link"),
+        e.contains("unsafe archive entry \"a\"") && e.contains("symbolic links are not allowed"),
         "{e}"
     );
 }
@@ -120,7 +120,10 @@ fn truncated_and_non_zip_archives_are_refused() {
     let text = dir.path().join("text.fmu");
     std::fs::write(&text, "not a zip file").unwrap();
     let e = open_err(&text);
-    assert!(e.contains("text.fmu: cannot read the archive"), "{e}");
+    assert!(
+        e.contains("text.fmu: not an FMU (not a zip archive)"),
+        "{e}"
+    );
 
     let e = open_err(&dir.path().join("absent.fmu"));
     assert!(

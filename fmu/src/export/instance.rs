@@ -274,13 +274,7 @@ impl Instance {
                 v.name
             ));
         }
-        if !value.is_finite() {
-            return Err(format!("`{}` cannot be set to {value}", v.name));
-        }
-        match v.role {
-            Role::Dt if value <= 0.0 => Err(format!("`dt` must be positive, not {value}")),
-            _ => Ok(()),
-        }
+        check_value(v, value)
     }
 
     /// `fmi2GetReal`.
@@ -539,6 +533,18 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// The values a variable may hold, whoever sets them (`fmi2SetReal`,
+/// `fmi2DeSerializeFMUstate`): finite, and `dt` positive.
+fn check_value(v: &super::table::ModelVariable, value: f64) -> Result<(), String> {
+    if !value.is_finite() {
+        return Err(format!("`{}` cannot be set to {value}", v.name));
+    }
+    match v.role {
+        Role::Dt if value <= 0.0 => Err(format!("`dt` must be positive, not {value}")),
+        _ => Ok(()),
+    }
+}
+
 pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, String> {
     let mut r = Reader { bytes, at: 0 };
     if r.take(8, "the magic number")? != MAGIC {
@@ -572,8 +578,10 @@ pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, 
         ));
     }
     let mut reals = Vec::with_capacity(n);
-    for _ in 0..n {
-        reals.push(r.f64("the values")?);
+    for v in &desc.variables {
+        let x = r.f64("the values")?;
+        check_value(v, x).map_err(|e| format!("serialized FMU state is refused: {e}"))?;
+        reals.push(x);
     }
     let n = r.u32("the flag count")? as usize;
     if n != desc.nu {

@@ -303,3 +303,29 @@ fn every_truncation_of_a_serialized_state_is_rejected() {
     let other = instance::deserialize(description::<Panicky>(), &bytes).unwrap_err();
     assert!(other.contains("belongs to another model"), "{other}");
 }
+
+#[test]
+fn a_serialized_state_is_validated_like_set_real() {
+    let d = description::<Toy>();
+    for (vr, bad, why) in [
+        (0, f64::NAN, "`x` cannot be set to NaN"),
+        (3, f64::INFINITY, "`k` cannot be set to inf"),
+        (d.vr_dt(), 0.0, "`dt` must be positive, not 0"),
+        (d.vr_dt(), -1.0, "`dt` must be positive, not -1"),
+    ] {
+        let mut data = Data::initial(d);
+        data.reals[vr] = bad;
+        let bytes = instance::serialize(
+            d,
+            &Snapshot {
+                mode: Mode::StepComplete,
+                data,
+            },
+        );
+        let err = instance::deserialize(d, &bytes).unwrap_err();
+        assert!(
+            err.contains("serialized FMU state is refused") && err.contains(why),
+            "{err}"
+        );
+    }
+}

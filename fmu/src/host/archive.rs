@@ -1,14 +1,16 @@
 //! Opening an FMU: unpack (or copy) into a private temporary directory,
 //! parse the description, load the library.
 
+use std::collections::HashMap;
 use std::ffi::CString;
 use std::fs;
 use std::io::{self, Read};
 use std::marker::PhantomData;
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::desc::{ModelDescription, VarType};
+use crate::desc::{DescError, ModelDescription, VarType};
 
 use super::instance::{Instance, InstanceOptions, Refs};
 use super::library::Library;
@@ -39,7 +41,13 @@ pub struct Fmu {
     resource_uri: CString,
     dir: tempfile::TempDir,
     source: PathBuf,
+    /// Unique in the process, never reused (unlike an address): ties
+    /// [`Refs`] to this FMU.
+    id: u64,
 }
+
+/// The next [`Fmu`] identity.
+static NEXT_FMU_ID: AtomicU64 = AtomicU64::new(1);
 
 impl std::fmt::Debug for Fmu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -64,19 +72,43 @@ impl Fmu {
     /// and resolves its entry points.
     pub fn open_with(path: impl AsRef<Path>, options: &OpenOptions) -> Result<Arc<Self>, Error> {
         let source = path.as_ref();
+        let meta = fs::metadata(source).map_err(|e| io_err(source, e))?;
+        if !meta.is_dir() && !meta.is_file() {
+            return Err(Error::NotAnFmu {
+                path: source.to_path_buf(),
+                reason: "neither a .fmu archive nor a folder".into(),
+            });
+        }
         let dir = tempfile::Builder::new()
             .prefix("qimpc-fmu-")
             .tempdir()
             .map_err(|e| io_err(std::env::temp_dir(), e))?;
-        let meta = fs::metadata(source).map_err(|e| io_err(source, e))?;
         if meta.is_dir() {
             copy_folder(source, dir.path(), options.max_unpacked_size)?;
         } else {
             unpack(source, dir.path(), options.max_unpacked_size)?;
         }
-        let description = ModelDescription::read(dir.path())?;
+        // Errors name the archive or folder the user gave, not the copy.
+        let text = crate::limits::read_inside_limited(
+            &dir.path().join("modelDescription.xml"),
+            crate::limits::MAX_DESCRIPTION_SIZE,
+        )
+        .map_err(|e| DescError::Read {
+            path: source.display().to_string(),
+            message: if e.kind() == io::ErrorKind::NotFound {
+                "there is no modelDescription.xml".into()
+            } else {
+                format!("modelDescription.xml: {e}")
+            },
+        })?;
+        let text = String::from_utf8(text).map_err(|e| DescError::Read {
+            path: source.display().to_string(),
+            message: format!("modelDescription.xml is not UTF-8: {e}"),
+        })?;
+        let description = ModelDescription::parse(&text)?;
         let binary = dir.path().join(description.linux64_binary());
-        if !binary.is_file() {
+        let is_file = fs::symlink_metadata(&binary).is_ok_and(|m| m.is_file());
+        if !is_file {
             let present = fs::read_dir(dir.path().join("binaries"))
                 .map(|rd| {
                     let mut names: Vec<String> = rd
@@ -105,7 +137,13 @@ impl Fmu {
             resource_uri,
             dir,
             source: source.to_path_buf(),
+            id: NEXT_FMU_ID.fetch_add(1, Ordering::Relaxed),
         }))
+    }
+
+    /// The identity [`Refs`] carry.
+    pub(crate) fn id(&self) -> u64 {
+        self.id
     }
 
     /// The parsed `modelDescription.xml`.
@@ -190,7 +228,7 @@ impl Fmu {
         Ok(Refs {
             vrs,
             names: names.iter().map(|n| n.as_ref().to_string()).collect(),
-            fmu: self as *const Self as usize,
+            fmu: self.id,
             _t: PhantomData,
         })
     }
@@ -198,7 +236,8 @@ impl Fmu {
 
 /// The platforms an FMU (archive or folder) has binaries for, as fmpy's
 /// `supported_platforms` lists them: the folders under `binaries/` holding a
-/// file, and `c-code` when `sources/` has a `.c` file. Nothing is unpacked.
+/// file, and `c-code` when `sources/` has a `.c` file. Nothing is unpacked;
+/// in a folder, links are not followed.
 pub fn platforms(path: &Path) -> Result<Vec<String>, Error> {
     let names: Vec<String> = if path.is_dir() {
         let mut names = vec![];
@@ -208,15 +247,17 @@ pub fn platforms(path: &Path) -> Result<Vec<String>, Error> {
             for e in fs::read_dir(&dir).map_err(|e| io_err(&dir, e))? {
                 let e = e.map_err(|e| io_err(&dir, e))?;
                 let r = rel.join(e.file_name());
-                if e.path().is_dir() {
+                let ty = e.file_type().map_err(|err| io_err(e.path(), err))?;
+                if ty.is_dir() {
                     stack.push(r);
-                } else {
+                } else if ty.is_file() {
                     names.push(r.to_string_lossy().replace('\\', "/"));
                 }
             }
         }
         names
     } else {
+        check_zip_magic(path)?;
         let file = fs::File::open(path).map_err(|e| io_err(path, e))?;
         let zip = zip::ZipArchive::new(file).map_err(|e| Error::Archive {
             path: path.to_path_buf(),
@@ -294,77 +335,108 @@ fn safe_relative(name: &str) -> Result<Option<PathBuf>, Error> {
     Ok((rel.components().next().is_some()).then_some(rel))
 }
 
-/// Whether the link at `rel` (relative to the root) pointing to `target`
-/// stays inside the root, judged lexically.
-fn link_stays_inside(rel: &Path, target: &str) -> bool {
-    let target = target.replace('\\', "/");
-    if target.starts_with('/') || target.as_bytes().get(1) == Some(&b':') {
-        return false;
-    }
-    let mut depth: Vec<&str> = rel
-        .parent()
-        .map(|p| {
-            p.components()
-                .filter_map(|c| match c {
-                    Component::Normal(s) => s.to_str(),
-                    _ => None,
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    for part in target.split('/') {
-        match part {
-            "" | "." => {}
-            ".." => {
-                if depth.pop().is_none() {
-                    return false;
-                }
-            }
-            p => depth.push(p),
-        }
-    }
-    true
-}
-
-/// Refuses a path below `root` that passes through a symbolic link already
-/// created (so a link to `.` cannot be used to escape with a second link).
-fn check_no_link_on_path(root: &Path, rel: &Path, entry: &str) -> Result<(), Error> {
+/// Creates the folder `rel` below `root` one component at a time, refusing
+/// any component that exists as something else than a folder (a file, or a
+/// link, which is never followed).
+fn make_dirs(root: &Path, rel: &Path, entry: &str) -> Result<(), Error> {
     let mut p = root.to_path_buf();
-    let mut comps = rel.components().peekable();
-    while let Some(c) = comps.next() {
-        if comps.peek().is_none() {
-            break;
-        }
+    for c in rel.components() {
         p.push(c);
-        if fs::symlink_metadata(&p).is_ok_and(|m| m.file_type().is_symlink()) {
-            return Err(Error::UnsafeEntry {
-                entry: entry.to_string(),
-                reason: "path passes through a link".into(),
-            });
+        match fs::symlink_metadata(&p) {
+            Ok(m) if m.is_dir() => {}
+            Ok(_) => {
+                return Err(Error::UnsafeEntry {
+                    entry: entry.to_string(),
+                    reason: format!("\"{}\" is not a folder", c.as_os_str().to_string_lossy()),
+                });
+            }
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                fs::create_dir(&p).map_err(|e| io_err(&p, e))?;
+            }
+            Err(e) => return Err(io_err(&p, e)),
         }
     }
     Ok(())
 }
 
-/// Unpacks a zip archive into `dest`, refusing zip-slip entries and
-/// archives larger than `limit` once unpacked.
+/// Creates a new file: fails if anything (a file, a link) is there already,
+/// and never follows a link.
+fn create_new(path: &Path) -> Result<fs::File, Error> {
+    use std::os::unix::fs::OpenOptionsExt;
+    fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)
+        .map_err(|e| io_err(path, e))
+}
+
+/// Refuses a path that is not a zip archive, with the path the user gave.
+fn check_zip_magic(archive: &Path) -> Result<(), Error> {
+    let mut magic = [0u8; 4];
+    let n = fs::File::open(archive)
+        .and_then(|mut f| {
+            let mut n = 0;
+            while n < 4 {
+                match f.read(&mut magic[n..])? {
+                    0 => break,
+                    k => n += k,
+                }
+            }
+            Ok(n)
+        })
+        .map_err(|e| io_err(archive, e))?;
+    // Local file header, or the end record of an empty archive.
+    if n < 4 || !(magic == *b"PK\x03\x04" || magic == *b"PK\x05\x06") {
+        return Err(Error::NotAnFmu {
+            path: archive.to_path_buf(),
+            reason: "not a zip archive".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Unpacks a zip archive into `dest`. Refused before anything is written:
+/// names that leave the directory (absolute, `..`, NUL), symbolic links
+/// (an FMU has no use for them), names repeated after normalisation, and
+/// archives larger than `limit` once unpacked. Files are created new,
+/// without following links.
 fn unpack(archive: &Path, dest: &Path, limit: u64) -> Result<(), Error> {
     let zip_err = |entry: Option<&str>, e: &dyn std::fmt::Display| Error::Archive {
         path: archive.to_path_buf(),
         entry: entry.map(str::to_string),
         message: e.to_string(),
     };
+    check_zip_magic(archive)?;
     let file = fs::File::open(archive).map_err(|e| io_err(archive, e))?;
     let mut zip = zip::ZipArchive::new(file).map_err(|e| zip_err(None, &e))?;
 
-    // First pass: names and declared sizes, before anything is written.
+    // First pass: names, kinds and declared sizes, before anything is written.
     let mut total: u64 = 0;
+    let mut seen: HashMap<PathBuf, bool> = HashMap::new();
     for i in 0..zip.len() {
         let entry = zip
             .by_index_raw(i)
             .map_err(|e| zip_err(Some(&format!("#{i}")), &e))?;
         let name = entry.name().to_string();
-        safe_relative(&name)?;
+        let unsafe_entry = |reason: &str| Error::UnsafeEntry {
+            entry: name.clone(),
+            reason: reason.to_string(),
+        };
+        let rel = safe_relative(&name)?;
+        if entry.is_symlink() {
+            return Err(unsafe_entry("symbolic links are not allowed in an FMU"));
+        }
+        if let Some(rel) = rel {
+            let is_dir = entry.is_dir();
+            match seen.insert(rel, is_dir) {
+                Some(true) if is_dir => {}
+                Some(_) => {
+                    return Err(unsafe_entry("the name occurs twice in the archive"));
+                }
+                None => {}
+            }
+        }
         total = total.saturating_add(entry.size());
         if total > limit {
             return Err(Error::TooLarge { entry: name, limit });
@@ -381,32 +453,15 @@ fn unpack(archive: &Path, dest: &Path, limit: u64) -> Result<(), Error> {
         let Some(rel) = safe_relative(&name)? else {
             continue;
         };
-        check_no_link_on_path(dest, &rel, &name)?;
-        let out = dest.join(&rel);
         if entry.is_dir() {
-            fs::create_dir_all(&out).map_err(|e| io_err(&out, e))?;
+            make_dirs(dest, &rel, &name)?;
             continue;
         }
-        if let Some(parent) = out.parent() {
-            fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
+        if let Some(parent) = rel.parent() {
+            make_dirs(dest, parent, &name)?;
         }
-        if entry.is_symlink() {
-            let mut target = String::new();
-            entry
-                .by_ref()
-                .take(4096)
-                .read_to_string(&mut target)
-                .map_err(|e| zip_err(Some(&name), &e))?;
-            if !link_stays_inside(&rel, &target) {
-                return Err(Error::UnsafeEntry {
-                    entry: name,
-                    reason: format!("link to \"{target}\" leaves the directory"),
-                });
-            }
-            std::os::unix::fs::symlink(&target, &out).map_err(|e| io_err(&out, e))?;
-            continue;
-        }
-        let mut f = fs::File::create(&out).map_err(|e| io_err(&out, e))?;
+        let out = dest.join(&rel);
+        let mut f = create_new(&out)?;
         let budget = limit - written;
         let n = io::copy(&mut entry.by_ref().take(budget + 1), &mut f)
             .map_err(|e| zip_err(Some(&name), &e))?;
@@ -418,10 +473,11 @@ fn unpack(archive: &Path, dest: &Path, limit: u64) -> Result<(), Error> {
     Ok(())
 }
 
-/// Copies an extracted FMU folder into `dest`. Links are followed only when
-/// they resolve inside the folder.
+/// Copies an extracted FMU folder into `dest`. Symbolic links and special
+/// files (FIFOs, devices, sockets) anywhere below it are refused.
 fn copy_folder(src: &Path, dest: &Path, limit: u64) -> Result<(), Error> {
-    let root = src.canonicalize().map_err(|e| io_err(src, e))?;
+    use std::os::unix::fs::OpenOptionsExt;
+    let root = src.to_path_buf();
     let mut total = 0u64;
     let mut stack = vec![PathBuf::new()];
     while let Some(rel) = stack.pop() {
@@ -430,27 +486,37 @@ fn copy_folder(src: &Path, dest: &Path, limit: u64) -> Result<(), Error> {
             let entry = entry.map_err(|e| io_err(&dir, e))?;
             let rel_child = rel.join(entry.file_name());
             let path = entry.path();
-            let real = path.canonicalize().map_err(|e| io_err(&path, e))?;
-            if !real.starts_with(&root) {
-                return Err(Error::UnsafeEntry {
-                    entry: rel_child.display().to_string(),
-                    reason: format!("link to {} leaves the directory", real.display()),
-                });
-            }
+            let refuse = |reason: &str| Error::UnsafeEntry {
+                entry: rel_child.display().to_string(),
+                reason: format!("{reason} (in {})", src.display()),
+            };
+            // Not followed: the type of the entry itself.
+            let ty = entry.file_type().map_err(|e| io_err(&path, e))?;
             let out = dest.join(&rel_child);
-            let meta = fs::metadata(&real).map_err(|e| io_err(&real, e))?;
-            if meta.is_dir() {
-                fs::create_dir_all(&out).map_err(|e| io_err(&out, e))?;
+            if ty.is_symlink() {
+                return Err(refuse("symbolic links are not allowed in an FMU"));
+            } else if ty.is_dir() {
+                fs::create_dir(&out).map_err(|e| io_err(&out, e))?;
                 stack.push(rel_child);
-            } else {
-                total = total.saturating_add(meta.len());
-                if total > limit {
+            } else if ty.is_file() {
+                let mut from = fs::OpenOptions::new()
+                    .read(true)
+                    .custom_flags(libc::O_NOFOLLOW)
+                    .open(&path)
+                    .map_err(|e| io_err(&path, e))?;
+                let mut to = create_new(&out)?;
+                let budget = limit - total;
+                let n = io::copy(&mut (&mut from).take(budget + 1), &mut to)
+                    .map_err(|e| io_err(&path, e))?;
+                if n > budget {
                     return Err(Error::TooLarge {
                         entry: rel_child.display().to_string(),
                         limit,
                     });
                 }
-                fs::copy(&real, &out).map_err(|e| io_err(&real, e))?;
+                total += n;
+            } else {
+                return Err(refuse("not a regular file or folder"));
             }
         }
     }
@@ -477,17 +543,6 @@ mod tests {
             let e = safe_relative(bad).unwrap_err().to_string();
             assert!(e.contains(bad) && e.contains(why), "{e}");
         }
-    }
-
-    #[test]
-    fn links_are_judged_from_their_folder() {
-        assert!(link_stays_inside(
-            Path::new("binaries/linux64/m.so"),
-            "../../resources/x"
-        ));
-        assert!(!link_stays_inside(Path::new("binaries/m.so"), "../../x"));
-        assert!(!link_stays_inside(Path::new("a"), "/etc/passwd"));
-        assert!(link_stays_inside(Path::new("a"), "."));
     }
 
     #[test]

@@ -11,31 +11,49 @@ use super::Error;
 use super::archive::Fmu;
 use super::logger::{LogEnv, qimpc_fmu_logger};
 
-/// Calls an FMI function declared to return `fmi2Status`, reading the
-/// status as the C `int` it is, so that an out-of-range value from a broken
-/// FMU becomes an error rather than an invalid Rust enum.
-///
-/// The arguments are first checked against the declared signature (in a
-/// branch that never runs); the call then goes through the same parameter
-/// types with `c_int` as the return type. The caller guarantees what the
-/// FMI function needs (a live component, valid pointers).
+/// An FMI function pointer declared in [`crate::abi`] to return
+/// `fmi2Status`, and the same pointer typed to return the C `int` the
+/// status is, so that an out-of-range value from a broken FMU is read as a
+/// number (an error) rather than as an invalid Rust enum. The parameter
+/// types are the declared ones: nothing is inferred from the arguments.
+trait StatusFn: Copy {
+    type Raw: Copy;
+    fn raw(self) -> Self::Raw;
+}
+
+macro_rules! status_fn {
+    ($($a:ident),+) => {
+        impl<$($a),+> StatusFn for unsafe extern "C" fn($($a),+) -> fmi2Status {
+            type Raw = unsafe extern "C" fn($($a),+) -> c_int;
+            fn raw(self) -> Self::Raw {
+                // SAFETY: the same function with the same parameter types;
+                // `fmi2Status` is a `#[repr(C)]` enum, returned by the C ABI
+                // as the `int` it is, so reading it as `c_int` is the same
+                // call. Both are plain function pointers of one size.
+                unsafe { std::mem::transmute::<Self, Self::Raw>(self) }
+            }
+        }
+    };
+}
+status_fn!(A);
+status_fn!(A, B);
+status_fn!(A, B, C);
+status_fn!(A, B, C, D);
+status_fn!(A, B, C, D, E);
+status_fn!(A, B, C, D, E, F);
+status_fn!(A, B, C, D, E, F, G);
+
+/// Calls an FMI function declared to return `fmi2Status`, through the
+/// signature declared once in [`crate::abi`] (so a literal `1` is the
+/// `size_t` the standard asks for), and returns the status as a `c_int`.
+/// The caller guarantees what the FMI function needs (a live component,
+/// valid pointers).
 macro_rules! fmi_call {
     ($f:expr; $($arg:expr),* $(,)?) => {{
-        let f = $f;
-        #[allow(unreachable_code, unused_unsafe, clippy::diverging_sub_expression)]
-        if false {
-            // SAFETY: never runs; type-checks the arguments only.
-            let _ = unsafe { f($($arg),*) };
-        }
-        // SAFETY: the same function pointer with the same parameters (their
-        // types are inferred from the checked arguments); the C ABI returns
-        // the enum `fmi2Status` as an `int`.
-        #[allow(clippy::missing_transmute_annotations)]
-        let g: unsafe extern "C" fn($(fmi_call!(@ty $arg)),*) -> std::ffi::c_int = unsafe { std::mem::transmute(f) };
+        let g = StatusFn::raw($f);
         // SAFETY: guaranteed by the caller (see the comment at each use).
         unsafe { g($($arg),*) }
     }};
-    (@ty $x:expr) => { _ };
 }
 
 /// Options of `fmi2Instantiate`.
@@ -53,7 +71,8 @@ pub struct InstanceOptions {
 pub struct Refs<T> {
     pub(crate) vrs: Vec<fmi2ValueReference>,
     pub(crate) names: Vec<String>,
-    pub(crate) fmu: usize,
+    /// The [`Fmu::id`] of the FMU the references were resolved in.
+    pub(crate) fmu: u64,
     pub(crate) _t: PhantomData<fn() -> T>,
 }
 
@@ -138,7 +157,10 @@ impl Drop for Inner {
     fn drop(&mut self) {
         let fns = &self.fmu.library().fns;
         let raw = self.raw.get_mut().unwrap_or_else(|e| e.into_inner());
-        if matches!(raw.phase, Phase::Initializing | Phase::Stepping) {
+        // FMI 2.0 allows fmi2Terminate only once initialized (stepComplete
+        // and friends), not in initialization mode: from there, or after an
+        // error, the instance is only freed.
+        if raw.phase == Phase::Stepping {
             // SAFETY: a live component in a phase where fmi2Terminate is allowed.
             let _ = fmi_call!(fns.terminate; raw.comp);
         }
@@ -233,10 +255,18 @@ impl Instance {
             )
         };
         if comp.is_null() {
-            return Err(Error::Instantiate {
+            let err = Error::Instantiate {
                 instance: name.to_string(),
                 log: log.last_lines(),
-            });
+            };
+            // Deliberately leaked (some hundred bytes): a failed FMU may
+            // have kept the callback struct or its environment and log
+            // through them later (from another instance, a thread or its
+            // unload), and there is no fmi2FreeInstance after which that is
+            // known to stop.
+            std::mem::forget(callbacks);
+            std::mem::forget(log);
+            return Err(err);
         }
         Ok(Self {
             inner: Arc::new(Inner {
@@ -327,7 +357,7 @@ impl Instance {
     }
 
     fn own<T>(&self, refs: &Refs<T>) -> Result<(), Error> {
-        if refs.fmu != Arc::as_ptr(&self.inner.fmu) as usize {
+        if refs.fmu != self.inner.fmu.id() {
             return Err(Error::Foreign("value-reference handle"));
         }
         Ok(())
@@ -848,6 +878,10 @@ impl Instance {
         // SAFETY: live component and one of its states; one output slot.
         let s = fmi_call!(fns.serialized_fmu_state_size; raw.comp, state.ptr, &mut size);
         self.check(&mut raw, "fmi2SerializedFMUstateSize", s)?;
+        let limit = crate::limits::MAX_SERIALIZED_STATE_SIZE;
+        if size > limit {
+            return Err(Error::StateTooLarge { size, limit });
+        }
         let mut bytes = vec![0u8; size];
         // SAFETY: the buffer has the size the FMU asked for.
         let s = fmi_call!(fns.serialize_fmu_state; raw.comp, state.ptr, bytes.as_mut_ptr() as *mut fmi2Byte, size);

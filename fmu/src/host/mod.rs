@@ -44,11 +44,7 @@ pub use table::{read_csv, write_csv};
 use crate::abi::fmi2Status;
 use crate::desc::DescError;
 
-/// The largest `modelDescription.xml` read from an archive (64 MiB).
-pub const MAX_DESCRIPTION_SIZE: u64 = 64 << 20;
-
-/// The default limit on the total unpacked size of an archive (1 GiB).
-pub const DEFAULT_MAX_UNPACKED_SIZE: u64 = 1 << 30;
+pub use crate::limits::{DEFAULT_MAX_UNPACKED_SIZE, MAX_DESCRIPTION_SIZE};
 
 /// Everything that can go wrong while loading or driving an FMU.
 #[derive(Debug, thiserror::Error)]
@@ -71,7 +67,16 @@ pub enum Error {
         /// What the zip reader said.
         message: String,
     },
-    /// An archive entry would be written outside the unpack directory.
+    /// The path is neither a zip archive nor a folder.
+    #[error("{path}: not an FMU ({reason})")]
+    NotAnFmu {
+        /// The path the user gave.
+        path: PathBuf,
+        /// What it is instead.
+        reason: String,
+    },
+    /// An archive entry (or a file of a folder FMU) is refused: it would be
+    /// written outside the unpack directory, is a link, or repeats a name.
     #[error("unsafe archive entry \"{entry}\": {reason}")]
     UnsafeEntry {
         /// The entry's name as stored in the archive.
@@ -205,6 +210,33 @@ pub enum Error {
         path: PathBuf,
         /// What is wrong.
         message: String,
+    },
+    /// A run would record more rows than the limit.
+    #[error(
+        "the output interval {interval:?} from {start} to {stop} gives about {estimate:.3e} rows, more than the limit of {limit}"
+    )]
+    TooManyRows {
+        /// The communication step.
+        interval: f64,
+        /// The start time.
+        start: f64,
+        /// The stop time.
+        stop: f64,
+        /// The estimated row count.
+        estimate: f64,
+        /// The limit ([`SimulateOptions::max_rows`]).
+        limit: u64,
+    },
+    /// The FMU reported a serialized state larger than the host allocates.
+    #[error(
+        "fmi2SerializedFMUstateSize reported {size} bytes, more than the limit of {}",
+        crate::limits::bytes_text(*limit as u64)
+    )]
+    StateTooLarge {
+        /// The size the FMU reported.
+        size: usize,
+        /// [`crate::limits::MAX_SERIALIZED_STATE_SIZE`].
+        limit: usize,
     },
     /// A slice has the wrong length for the handles.
     #[error("{function}: {given} values for {expected} variables")]

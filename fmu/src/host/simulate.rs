@@ -55,6 +55,10 @@ pub struct SimulateOptions {
     pub output_variables: Option<Vec<String>>,
     /// `loggingOn` of `fmi2Instantiate`.
     pub logging_on: bool,
+    /// The most rows to record; a run estimated to record more is refused
+    /// before it starts ([`Error::TooManyRows`]). Default:
+    /// [`crate::limits::DEFAULT_MAX_ROWS`].
+    pub max_rows: Option<u64>,
 }
 
 /// The recorded trajectories.
@@ -313,31 +317,61 @@ impl Inputs {
 pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationResult, Error> {
     let md = fmu.description();
     let de = md.default_experiment.clone().unwrap_or_default();
+    let bad = |name: &str, message: String| Error::BadValue {
+        name: name.into(),
+        message,
+    };
     let start = options.start_time.or(de.start_time).unwrap_or(0.0);
+    if !start.is_finite() {
+        return Err(bad("start time", format!("{start} is not a finite time")));
+    }
     let stop = options.stop_time.or(de.stop_time).unwrap_or(start + 1.0);
+    if !stop.is_finite() {
+        return Err(bad("stop time", format!("{stop} is not a finite time")));
+    }
+    if stop < start {
+        return Err(bad(
+            "stop time",
+            format!("{stop} is before the start time {start}"),
+        ));
+    }
     let tolerance = options.relative_tolerance.or(de.tolerance);
+    let positive = |h: f64| h > 0.0 && h.is_finite();
     let interval = match options.output_interval {
+        Some(h) if !positive(h) => {
+            return Err(bad(
+                "step",
+                format!("the output interval {h} is not a positive number"),
+            ));
+        }
         Some(h) => h,
+        // Checked before the doubling loop, which would never end at 0.
         None => match de.step_size {
+            Some(h) if !positive(h) => {
+                return Err(bad(
+                    "DefaultExperiment stepSize",
+                    format!("{h} is not a positive number (give a step)"),
+                ));
+            }
             Some(mut h) => {
                 while (stop - start) / h > 1000.0 {
                     h *= 2.0;
                 }
                 h
             }
-            None => auto_interval(stop - start),
+            None if stop > start => auto_interval(stop - start),
+            None => 1.0,
         },
     };
-    if !(interval > 0.0 && interval.is_finite()) {
-        return Err(Error::BadValue {
-            name: "step".into(),
-            message: format!("the output interval {interval} is not positive"),
-        });
-    }
-    if stop < start || stop.is_nan() {
-        return Err(Error::BadValue {
-            name: "stop time".into(),
-            message: format!("{stop} is before the start time {start}"),
+    let limit = options.max_rows.unwrap_or(crate::limits::DEFAULT_MAX_ROWS);
+    let estimate = (stop - start) / interval + 1.0;
+    if estimate.is_nan() || estimate > limit as f64 {
+        return Err(Error::TooManyRows {
+            interval,
+            start,
+            stop,
+            estimate,
+            limit,
         });
     }
 
@@ -417,6 +451,16 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
         row.extend(rbuf.iter().map(|&x| Value::Real(x)));
         row.extend(ibuf.iter().map(|&x| Value::Integer(x)));
         row.extend(bbuf.iter().map(|&x| Value::Boolean(x)));
+        if rows.len() as u64 >= limit {
+            // Input events and repeated steps can add rows beyond the estimate.
+            return Err(Error::TooManyRows {
+                interval,
+                start,
+                stop,
+                estimate: rows.len() as f64 + 1.0,
+                limit,
+            });
+        }
         rows.push((time, row));
         Ok(())
     };

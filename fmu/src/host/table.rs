@@ -15,12 +15,62 @@ fn bad(path: &Path, message: String) -> Error {
     }
 }
 
-/// Reads an input table. Every field must be a number.
+/// Passes bytes through while counting them: more than `total` bytes in
+/// all, or a line longer than `line`, is an error, so that an endless or
+/// line-less source (`/dev/zero`) is refused after a bounded read.
+struct Capped<R> {
+    inner: R,
+    read: u64,
+    since_newline: u64,
+    total: u64,
+    line: u64,
+}
+
+impl<R: std::io::Read> std::io::Read for Capped<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read += n as u64;
+        if self.read > self.total {
+            return Err(crate::limits::too_large(self.total));
+        }
+        for &b in &buf[..n] {
+            if b == b'\n' {
+                self.since_newline = 0;
+            } else {
+                self.since_newline += 1;
+                if self.since_newline > self.line {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::InvalidData,
+                        format!(
+                            "a line is longer than the limit of {}",
+                            crate::limits::bytes_text(self.line)
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(n)
+    }
+}
+
+/// Reads an input table. Every field must be a number. The file may hold
+/// at most [`crate::limits::MAX_TABLE_SIZE`] bytes, in lines of at most
+/// [`crate::limits::MAX_TABLE_LINE`].
 pub fn read_csv(path: &Path) -> Result<InputTable, Error> {
+    let file = std::fs::File::open(path).map_err(|e| bad(path, e.to_string()))?;
+    if file.metadata().is_ok_and(|m| m.is_dir()) {
+        return Err(bad(path, "is a folder, not a CSV file".into()));
+    }
+    let capped = Capped {
+        inner: file,
+        read: 0,
+        since_newline: 0,
+        total: crate::limits::MAX_TABLE_SIZE,
+        line: crate::limits::MAX_TABLE_LINE,
+    };
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| bad(path, e.to_string()))?;
+        .from_reader(capped);
     let header: Vec<String> = reader
         .headers()
         .map_err(|e| bad(path, format!("no header line: {e}")))?

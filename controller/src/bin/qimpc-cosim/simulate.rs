@@ -1,18 +1,19 @@
 //! `qimpc-cosim simulate`: simulate an FMU with an input table, like
 //! `fmpy simulate`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use fmu::host::{Fmu, SimulateOptions, read_csv, write_csv};
+use fmu::host::{Error, Fmu, SimulateOptions, read_csv, write_csv};
 
 /// Flags of `simulate`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "\
 Times default to the FMU's DefaultExperiment (start 0, stop start + 1 when \
 absent); the step defaults to its stepSize, doubled until there are at most \
-1000 steps, as in fmpy.
+1000 steps, as in fmpy. A run that would record more than --max-rows rows \
+(default 1000000) is refused before it starts.
 
 Input and output tables use the FMI cross-check CSV format: a header of \
 quoted names with time first, then one row per time stamp. Continuous Real \
@@ -23,17 +24,20 @@ Examples:
   qimpc-cosim simulate models/room.fmu --output-file room.csv
   qimpc-cosim simulate models/room.fmu --input-file heat.csv --start-values T_out=10 dt=0.05")]
 pub struct Args {
-    /// The FMU: a .fmu archive or an extracted folder.
-    pub fmu: PathBuf,
+    /// The FMU: a .fmu archive or an extracted folder (anywhere on the line).
+    pub fmu: Option<PathBuf>,
     /// Start time (s) [default: DefaultExperiment startTime, else 0].
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     pub start_time: Option<f64>,
     /// Stop time (s) [default: DefaultExperiment stopTime, else start + 1].
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     pub stop_time: Option<f64>,
     /// Communication step and output interval (s) [default: DefaultExperiment stepSize].
-    #[arg(long, value_name = "H")]
+    #[arg(long, value_name = "H", allow_negative_numbers = true, visible_aliases = ["step-size", "output-interval"])]
     pub step: Option<f64>,
+    /// The most rows to record: a longer run is refused before it starts.
+    #[arg(long, value_name = "N", default_value_t = fmu::limits::DEFAULT_MAX_ROWS)]
+    pub max_rows: u64,
     /// Relative tolerance passed to fmi2SetupExperiment [default: DefaultExperiment tolerance].
     #[arg(long, value_name = "TOL")]
     pub relative_tolerance: Option<f64>,
@@ -41,8 +45,8 @@ pub struct Args {
     #[arg(long, value_name = "CSV")]
     pub input_file: Option<PathBuf>,
     /// Start values and parameters, set before initialization.
-    #[arg(long, value_name = "NAME=VALUE", num_args = 1.., value_parser = parse_start_value)]
-    pub start_values: Vec<(String, String)>,
+    #[arg(long, value_name = "NAME=VALUE", num_args = 1..)]
+    pub start_values: Vec<String>,
     /// Where to write the results as CSV [default: standard output].
     #[arg(long, value_name = "CSV")]
     pub output_file: Option<PathBuf>,
@@ -98,34 +102,123 @@ pub(crate) fn install_logger(verbose: bool) {
     }
 }
 
+/// The FMU positional, also when it follows a list flag (`--start-values
+/// a=1 room.fmu`, `--output-variables T1 room.fmu`), where clap takes it for
+/// one more value: a trailing value that is no `NAME=VALUE` (start values)
+/// or that names an existing file or folder (output variables) is the FMU.
+fn take_fmu(args: &mut Args) -> anyhow::Result<PathBuf> {
+    if let Some(p) = args.fmu.take() {
+        return Ok(p);
+    }
+    if args.start_values.last().is_some_and(|v| !v.contains('=')) {
+        return Ok(PathBuf::from(args.start_values.pop().unwrap_or_default()));
+    }
+    if let Some(vars) = &mut args.output_variables
+        && vars.len() > 1
+        && vars.last().is_some_and(|v| Path::new(v).exists())
+    {
+        return Ok(PathBuf::from(vars.pop().unwrap_or_default()));
+    }
+    anyhow::bail!("no FMU given: qimpc-cosim simulate <FMU> [flags]")
+}
+
+/// Up to three names of `candidates` close to `name`, best first.
+fn near_names<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut scored: Vec<(f64, &str)> = candidates
+        .map(|c| (strsim::jaro_winkler(name, c), c))
+        .filter(|(score, _)| *score >= 0.8)
+        .collect();
+    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(b.1)));
+    scored.into_iter().take(3).map(|(_, c)| c).collect()
+}
+
+/// The error for an unknown variable, with the near names.
+fn unknown_variable(fmu: &Fmu, name: &str, path: &Path) -> anyhow::Error {
+    let md = fmu.description();
+    let near = near_names(name, md.variables.iter().map(|v| v.name.as_str()));
+    let hint = match near.as_slice() {
+        [] => String::new(),
+        names => format!(
+            "; did you mean {}?",
+            names
+                .iter()
+                .map(|n| format!("\"{n}\""))
+                .collect::<Vec<_>>()
+                .join(" or ")
+        ),
+    };
+    anyhow::anyhow!(
+        "{} has no variable \"{name}\"{hint} (`qimpc-cosim info {}` lists them)",
+        path.display(),
+        path.display()
+    )
+}
+
 /// Runs `simulate`.
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
     install_logger(args.debug_logging);
+    let fmu_path = take_fmu(&mut args)?;
+    let start_values = args
+        .start_values
+        .iter()
+        .map(|s| parse_start_value(s).map_err(|e| anyhow::anyhow!("--start-values: {e}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let input = args
         .input_file
         .as_deref()
         .map(|p| read_csv(p).context("cannot read the --input-file table"))
         .transpose()?;
     let fmu =
-        Fmu::open(&args.fmu).with_context(|| format!("cannot open {}", args.fmu.display()))?;
+        Fmu::open(&fmu_path).with_context(|| format!("cannot open {}", fmu_path.display()))?;
     let options = SimulateOptions {
         start_time: args.start_time,
         stop_time: args.stop_time,
         output_interval: args.step,
         relative_tolerance: args.relative_tolerance,
-        start_values: args.start_values,
+        start_values,
         input,
         output_variables: args.output_variables,
         logging_on: args.debug_logging,
+        max_rows: Some(args.max_rows),
     };
     let result = match fmu::host::simulate(&fmu, &options) {
         Ok(r) => r,
         // A failing FMU is a failed run (1), not bad input (2).
-        Err(e @ (fmu::host::Error::Call { .. } | fmu::host::Error::Instantiate { .. })) => {
-            eprintln!("error: simulating {}: {e}", args.fmu.display());
+        Err(e @ (Error::Call { .. } | Error::Instantiate { .. })) => {
+            eprintln!("error: simulating {}: {e}", fmu_path.display());
             return Ok(ExitCode::from(1));
         }
-        Err(e) => return Err(e).with_context(|| format!("cannot simulate {}", args.fmu.display())),
+        Err(Error::UnknownVariable(name)) => {
+            return Err(unknown_variable(&fmu, &name, &fmu_path));
+        }
+        Err(e @ Error::TooManyRows { .. }) => {
+            anyhow::bail!(
+                "--step: {e} (set by --step, --start-time, --stop-time or the FMU's \
+                 DefaultExperiment); raise the limit with --max-rows N"
+            )
+        }
+        Err(Error::BadValue { name, message }) if name == "step" => {
+            anyhow::bail!("--step: {message}")
+        }
+        Err(Error::BadValue { name, message }) if name.ends_with(" time") => {
+            let flag = format!("--{}", name.replace(' ', "-"));
+            let given = if name == "start time" {
+                args.start_time.is_some()
+            } else {
+                args.stop_time.is_some()
+            };
+            if given {
+                anyhow::bail!("{flag}: {message}")
+            }
+            anyhow::bail!(
+                "{}: the DefaultExperiment {name}: {message} (give {flag})",
+                fmu_path.display()
+            )
+        }
+        Err(Error::BadValue { name, message }) if name.starts_with("DefaultExperiment") => {
+            anyhow::bail!("{}: {name} {message}", fmu_path.display())
+        }
+        Err(e) => return Err(e).with_context(|| format!("cannot simulate {}", fmu_path.display())),
     };
     for w in &result.warnings {
         eprintln!("warning: {w}");
@@ -168,16 +261,32 @@ mod tests {
         ])
         .unwrap();
         assert_eq!(cli.args.stop_time, Some(5.0));
-        assert_eq!(
-            cli.args.start_values,
-            [
-                ("T_out".to_string(), "10".to_string()),
-                ("dt".into(), "0.05".into())
-            ]
-        );
+        assert_eq!(cli.args.start_values, ["T_out=10", "dt=0.05"]);
         assert_eq!(cli.args.output_variables, Some(vec!["T1".to_string()]));
-        let e =
-            Cli::try_parse_from(["simulate", "room.fmu", "--start-values", "T_out"]).unwrap_err();
-        assert!(e.to_string().contains("\"T_out\" is not NAME=VALUE"), "{e}");
+        let e = parse_start_value("T_out").unwrap_err();
+        assert!(e.contains("\"T_out\" is not NAME=VALUE"), "{e}");
+    }
+
+    #[test]
+    fn fmpy_spellings_and_the_fmu_anywhere() {
+        for flag in ["--step", "--step-size", "--output-interval"] {
+            let cli = Cli::try_parse_from(["simulate", flag, "0.5", "room.fmu"]).unwrap();
+            assert_eq!(cli.args.step, Some(0.5), "{flag}");
+        }
+        let mut cli =
+            Cli::try_parse_from(["simulate", "--start-values", "a=1", "room.fmu"]).unwrap();
+        assert_eq!(take_fmu(&mut cli.args).unwrap(), PathBuf::from("room.fmu"));
+        assert_eq!(cli.args.start_values, ["a=1"]);
+        let mut cli = Cli::try_parse_from(["simulate", "--stop-time", "1"]).unwrap();
+        let e = take_fmu(&mut cli.args).unwrap_err().to_string();
+        assert!(e.contains("no FMU given"), "{e}");
+    }
+
+    #[test]
+    fn near_names_are_suggested() {
+        let names = ["T1", "T2", "T_out", "P1", "heat_loss"];
+        assert_eq!(near_names("T_ou", names.into_iter()), ["T_out"]);
+        assert_eq!(near_names("heat_los", names.into_iter()), ["heat_loss"]);
+        assert!(near_names("zzzz", names.into_iter()).is_empty());
     }
 }

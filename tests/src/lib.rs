@@ -6,7 +6,9 @@
 //!   that records what the FMU says;
 //! - [`check`]: plant checks generic over the plant type (tables against
 //!   plants.md, fmpy against the Rust integration, convergence orders);
-//! - [`fmpy_python`] and [`python`]: run fmpy.
+//! - [`fmpy_python`] and [`python`]: run fmpy;
+//! - [`fuzz`]: the fuzzing harness (seeded mutation of archives,
+//!   descriptions, configs and flags, each case a `qimpc-cosim` process).
 //!
 //! Each plant crate exports the `fmi2*` symbols, so a test binary may use at
 //! most one of them (a binary links only the crates it references).
@@ -17,6 +19,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 pub mod check;
+pub mod fuzz;
 pub mod raw;
 
 // The build-and-package step of `cargo xtask fmus`, shared verbatim.

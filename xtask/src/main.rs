@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 
 mod demo;
 mod fmus;
+mod fuzz;
 
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]
@@ -21,7 +22,8 @@ Examples:
   cargo xtask demo --seeds 2 --mode online
   cargo xtask fmus                  # models/<id>.fmu for the five plants
   cargo xtask test                  # the whole test suite (makes .venv with fmpy)
-  cargo xtask test -p qimpc         # part of it"
+  cargo xtask test -p qimpc         # part of it
+  cargo xtask fuzz --minutes 10     # the fuzzing harness, longer than in the tests"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -54,6 +56,20 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Run the fuzzing harness for a while (release build, huge sizes too);
+    /// bad cases are kept under target/fuzz-failures/.
+    Fuzz {
+        /// How long, in minutes.
+        #[arg(long, default_value_t = 5.0)]
+        minutes: f64,
+        /// The seed (a case is reproducible from the seed and its number).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Extra flags for qimpc-fuzz: --targets, --jobs, --timeout-secs,
+        /// --no-extreme-sizes, --verbose.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -69,6 +85,11 @@ fn main() -> ExitCode {
         Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
         Task::Demo { args } => demo::task(&root(), &args),
         Task::Report { args } => demo::report(&root(), &args),
+        Task::Fuzz {
+            minutes,
+            seed,
+            args,
+        } => fuzz::task(&root(), minutes, seed, &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

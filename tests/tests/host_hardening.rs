@@ -511,11 +511,25 @@ fn messages_name_what_the_user_gave() {
     let fmu = foreign_fmu(&sb.input());
     sb.refused(
         &["simulate", s(&fmu), "--output-variables", "gian"],
-        &["no variable \"gian\"", "did you mean \"gain\""],
+        &[
+            "--output-variables: ",
+            "no variable \"gian\"",
+            "did you mean \"gain\"",
+        ],
     );
     sb.refused(
         &["simulate", s(&fmu), "--start-values", "x_strat=1"],
-        &["no variable \"x_strat\"", "did you mean \"x_start\""],
+        &[
+            "--start-values: ",
+            "no variable \"x_strat\"",
+            "did you mean \"x_start\"",
+        ],
+    );
+    let csv = sb.input().join("in.csv");
+    std::fs::write(&csv, "\"time\",\"P9\"\n0,6\n").unwrap();
+    sb.refused(
+        &["simulate", s(&fmu), "--input-file", s(&csv)],
+        &["--input-file column: ", "no variable \"P9\""],
     );
     // The FMU after a list flag, and fmpy's spellings.
     let out = sb.run(&[

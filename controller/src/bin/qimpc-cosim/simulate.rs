@@ -133,7 +133,7 @@ fn near_names<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Vec<
 }
 
 /// The error for an unknown variable, with the near names.
-fn unknown_variable(fmu: &Fmu, name: &str, path: &Path) -> anyhow::Error {
+fn unknown_variable(fmu: &Fmu, name: &str, path: &Path, flag: &str) -> anyhow::Error {
     let md = fmu.description();
     let near = near_names(name, md.variables.iter().map(|v| v.name.as_str()));
     let hint = match near.as_slice() {
@@ -148,7 +148,7 @@ fn unknown_variable(fmu: &Fmu, name: &str, path: &Path) -> anyhow::Error {
         ),
     };
     anyhow::anyhow!(
-        "{} has no variable \"{name}\"{hint} (`qimpc-cosim info {}` lists them)",
+        "{flag}: {} has no variable \"{name}\"{hint} (`qimpc-cosim info {}` lists them)",
         path.display(),
         path.display()
     )
@@ -189,7 +189,19 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(1));
         }
         Err(Error::UnknownVariable(name)) => {
-            return Err(unknown_variable(&fmu, &name, &fmu_path));
+            let flag = if options.start_values.iter().any(|(n, _)| *n == name) {
+                "--start-values"
+            } else if options
+                .output_variables
+                .iter()
+                .flatten()
+                .any(|n| *n == name)
+            {
+                "--output-variables"
+            } else {
+                "--input-file column"
+            };
+            return Err(unknown_variable(&fmu, &name, &fmu_path, flag));
         }
         Err(e @ Error::TooManyRows { .. }) => {
             anyhow::bail!(

@@ -358,6 +358,25 @@ fn a_zero_or_negative_default_step_does_not_hang() {
 }
 
 #[test]
+fn an_overflowing_default_experiment_is_refused() {
+    let sb = Sandbox::new();
+    let xml = FOREIGN_XML.replace(
+        "startTime=\"0\" stopTime=\"2\"",
+        "startTime=\"-1e308\" stopTime=\"1e308\"",
+    );
+    assert_ne!(xml, FOREIGN_XML);
+    let path = package_foreign(&sb.input(), "span", &xml, FOREIGN_SO);
+    sb.refused(
+        &["simulate", s(&path)],
+        &[
+            "span.fmu: the DefaultExperiment stop time",
+            "the span from -1e308 to 1e308 is too large",
+            "(give --stop-time)",
+        ],
+    );
+}
+
+#[test]
 fn a_step_giving_too_many_rows_is_refused_up_front() {
     let sb = Sandbox::new();
     let fmu = foreign_fmu(&sb.input());

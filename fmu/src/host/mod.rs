@@ -213,7 +213,7 @@ pub enum Error {
     },
     /// A run would record more rows than the limit.
     #[error(
-        "the output interval {interval:?} from {start} to {stop} gives about {estimate:.3e} rows, more than the limit of {limit}"
+        "the output interval {interval:?} from {start:?} to {stop:?} gives about {estimate:.3e} rows, more than the limit of {limit}"
     )]
     TooManyRows {
         /// The communication step.

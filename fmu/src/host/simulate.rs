@@ -335,6 +335,12 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
             format!("{stop} is before the start time {start}"),
         ));
     }
+    if !(stop - start).is_finite() {
+        return Err(bad(
+            "stop time",
+            format!("the span from {start:?} to {stop:?} is too large"),
+        ));
+    }
     let tolerance = options.relative_tolerance.or(de.tolerance);
     let positive = |h: f64| h > 0.0 && h.is_finite();
     let interval = match options.output_interval {
@@ -363,6 +369,14 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
             None => 1.0,
         },
     };
+    if !positive(interval) {
+        return Err(bad(
+            "step",
+            format!(
+                "the output interval {interval} derived from {start}..{stop} is not a positive number"
+            ),
+        ));
+    }
     let limit = options.max_rows.unwrap_or(crate::limits::DEFAULT_MAX_ROWS);
     let estimate = (stop - start) / interval + 1.0;
     if estimate.is_nan() || estimate > limit as f64 {

@@ -500,8 +500,10 @@ fn toml_values(text: &str) -> Vec<(String, usize, usize)> {
         if &b[i..i + 3] == b" = " {
             let key_end = i;
             let key_start = text[..key_end]
-                .rfind(|c: char| !(c.is_alphanumeric() || c == '_'))
-                .map_or(0, |p| p + 1);
+                .char_indices()
+                .rev()
+                .find(|(_, c)| !(c.is_alphanumeric() || *c == '_'))
+                .map_or(0, |(p, c)| p + c.len_utf8());
             let key = text[key_start..key_end].to_string();
             let start = i + 3;
             let mut depth = 0i32;
@@ -1401,6 +1403,7 @@ mod tests {
             .into_iter()
             .map(|(k, a, b)| (k, t[a..b].to_string()))
             .collect();
+        assert_eq!(toml_values("é = 1\n§x = 2").len(), 2);
         assert_eq!(
             keys,
             [

@@ -19,10 +19,16 @@ use qimpc_integration::fuzz::{Budget, Options, Target, run};
 fn main() -> ExitCode {
     match parse(std::env::args().skip(1).collect()) {
         Ok(options) => {
+            let budget = match options.budget {
+                Budget::Cases(n) => format!("{n} cases per target"),
+                Budget::Until(t) => format!(
+                    "{:.1} minutes",
+                    t.saturating_duration_since(Instant::now()).as_secs_f64() / 60.0
+                ),
+            };
             eprintln!(
-                "qimpc-fuzz: seed {}, {:?}, targets {}, {} jobs, timeout {:?}, extreme sizes {}",
+                "qimpc-fuzz: seed {}, {budget}, targets {}, {} jobs, timeout {:?}, extreme sizes {}",
                 options.seed,
-                options.budget,
                 options
                     .targets
                     .iter()

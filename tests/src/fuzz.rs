@@ -30,9 +30,9 @@
 //! whose only effect is a long run are excluded that way. Without
 //! [`Options::extreme_sizes`] the size settings (layers, qubits, horizon,
 //! iterations, steps, seeds, shots, episodes, epsilon) only get small or
-//! malformed values; with it they also get huge ones (1e6, 1e9,
-//! `usize::MAX`, 24 qubits, epsilon 1e-9), which only the validation of
-//! the run's configuration can refuse.
+//! malformed values (and `--epsilon` no value below 0.2); with it they
+//! also get huge ones (1e6, 1e9, `i64::MAX`, 24 qubits, epsilon 1e-3 and
+//! 1e-9), which only the validation of the run's configuration can refuse.
 
 use std::ffi::OsString;
 use std::io::{Read, Write};
@@ -1096,10 +1096,15 @@ fn main_flags(rng: &mut ChaCha8Rng, fmu: &Path, work: &Path, extreme: bool) -> V
                 a.push(format!("--lr={}", real(rng)));
             }
             8 => {
+                // Small epsilons only make long runs (Hoeffding: 1e-3 and
+                // 1e-3 give 3.8 million shots): extreme profile only.
                 let eps = if extreme && rng.random_bool(0.5) {
-                    "1e-9".to_string()
+                    (*["1e-9", "1e-3"].choose(rng).unwrap()).to_string()
                 } else {
-                    real(rng)
+                    (*["NaN", "inf", "-1", "0", "0.5", "0.2", "x", ""]
+                        .choose(rng)
+                        .unwrap())
+                    .to_string()
                 };
                 a.push(format!("--epsilon={eps}"));
                 a.push(format!("--delta={}", real(rng)));

@@ -175,7 +175,7 @@ fn names_repeated_after_normalisation_are_refused() {
 }
 
 #[test]
-fn links_and_special_files_in_a_folder_fmu_are_refused() {
+fn links_in_a_folder_fmu_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let root = foreign_folder(dir.path());
     std::os::unix::fs::symlink("/etc", root.join("resources")).unwrap();

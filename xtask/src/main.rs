@@ -12,6 +12,7 @@ mod example_fmu;
 mod fmus;
 mod install;
 mod scenarios;
+mod fuzz;
 
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]
@@ -26,7 +27,8 @@ Examples:
   cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv with fmpy)
-  cargo xtask test -p qimpc         # part of it"
+  cargo xtask test -p qimpc         # part of it
+  cargo xtask fuzz --minutes 10     # the fuzzing harness, longer than in the tests"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -76,6 +78,20 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Run the fuzzing harness for a while (release build, huge sizes too);
+    /// bad cases are kept under target/fuzz-failures/.
+    Fuzz {
+        /// How long, in minutes.
+        #[arg(long, default_value_t = 5.0)]
+        minutes: f64,
+        /// The seed (a case is reproducible from the seed and its number).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Extra flags for qimpc-fuzz: --targets, --jobs, --timeout-secs,
+        /// --no-extreme-sizes, --verbose.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
@@ -94,6 +110,11 @@ fn main() -> ExitCode {
         Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
         Task::ExampleFmu => example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e)),
         Task::Scenarios { args } => scenarios::task(&root(), &args),
+        Task::Fuzz {
+            minutes,
+            seed,
+            args,
+        } => fuzz::task(&root(), minutes, seed, &args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

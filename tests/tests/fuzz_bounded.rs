@@ -33,10 +33,7 @@ fn options(targets: Vec<Target>, scratch: &tempfile::TempDir) -> Options {
 
 fn check(report: &Report) {
     println!("{}", report.table());
-    let failing: Vec<_> = report
-        .bad
-        .iter()
-        .collect();
+    let failing: Vec<_> = report.bad.iter().collect();
     assert!(
         failing.is_empty(),
         "{} bad cases (see the table above; inputs kept under target/fuzz-failures/)",

@@ -10,9 +10,9 @@ use clap::{Parser, Subcommand};
 mod demo;
 mod example_fmu;
 mod fmus;
+mod fuzz;
 mod install;
 mod scenarios;
-mod fuzz;
 
 /// Project tasks for qimpc.
 #[derive(Debug, Parser)]

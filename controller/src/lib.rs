@@ -32,6 +32,7 @@ pub mod model;
 pub mod mpc;
 pub mod optim;
 pub mod policy;
+pub mod policy_file;
 pub mod report;
 pub mod run;
 pub mod sensitivity;

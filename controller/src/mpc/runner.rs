@@ -18,7 +18,9 @@ use super::{LoopError, Outcome, Problem, StepRecord, online, plant_err, receding
 use crate::classical::{Nmpc, NmpcSettings, Stop, drive};
 use crate::experiment::{ConfigError, Experiment, Init, Mode, Resolved};
 use crate::model::{Model, ModelError};
+use crate::optim::Optimizer;
 use crate::policy::Policy;
+use crate::policy_file::{PlantRef, PolicyFile, Trained};
 use crate::report::{RunMeta, SeedRun};
 use crate::sensitivity::FdSettings;
 use crate::vqc::{VqcConfig, VqcPolicy};
@@ -62,6 +64,12 @@ pub struct Plan {
     pub problem: Problem,
     /// The VQC policy's configuration (its seed is set per run).
     pub vqc: VqcConfig,
+    /// The saved policy the run starts from (`--init-policy`), if any: its
+    /// parameters are theta_0 of every seed.
+    pub init_policy: Option<PolicyFile>,
+    /// The policy stays as it starts (`evaluate`): online mode with an
+    /// optimiser that never moves theta.
+    pub frozen: bool,
 }
 
 impl Plan {
@@ -125,14 +133,60 @@ impl Plan {
             info,
             problem,
             vqc,
+            init_policy: None,
+            frozen: false,
         })
+    }
+
+    /// Starts from a saved policy: its circuit, normalisation, action map
+    /// and bounds replace the experiment's, its parameters become theta_0;
+    /// the shots and gradient method stay the run's. The caller has
+    /// checked it against the plant ([`PolicyFile::check_plant`]).
+    pub fn start_from(&mut self, file: PolicyFile) {
+        let mut vqc = file.vqc.clone();
+        vqc.shots = self.vqc.shots;
+        vqc.gradient = self.vqc.gradient;
+        vqc.seed = 0;
+        self.vqc = vqc;
+        self.init_policy = Some(file);
+    }
+
+    /// The name of what this plan runs (`evaluate` when frozen, else the mode).
+    pub fn run_name(&self) -> &'static str {
+        if self.frozen {
+            "evaluate"
+        } else {
+            mode_name(self.experiment.mode)
+        }
+    }
+
+    /// The policy document of `seed` with parameters `theta`, for a plant
+    /// `plant`. A frozen run keeps where the policy came from.
+    pub fn policy_file(&self, plant: PlantRef, seed: u64, theta: &[f64]) -> PolicyFile {
+        let trained = match (&self.init_policy, self.frozen) {
+            (Some(p), true) => p.trained.clone(),
+            _ => Trained {
+                mode: mode_name(self.experiment.mode).into(),
+                seed,
+            },
+        };
+        let mut vqc = self.vqc.clone();
+        vqc.seed = seed;
+        PolicyFile::new(
+            plant,
+            &self.info.states,
+            &self.info.controls,
+            &vqc,
+            theta,
+            trained,
+        )
     }
 
     /// The reports' view of the plan.
     pub fn meta(&self) -> RunMeta {
         RunMeta {
             id: self.experiment.id.clone(),
-            mode: mode_name(self.experiment.mode).into(),
+            mode: self.run_name().into(),
             states: self.info.states.clone(),
             controls: self.info.controls.clone(),
             u_min: self.resolved.u_min.clone(),
@@ -145,6 +199,9 @@ impl Plan {
 
     /// theta_0 for `seed`.
     pub fn initial_params(&self, seed: u64) -> Vec<f64> {
+        if let Some(p) = &self.init_policy {
+            return p.parameters.clone();
+        }
         let n = 3 * self.vqc.n_qubits * self.vqc.layers;
         match self.experiment.mode_policy().init {
             Init::Ramp { step } => (0..n).map(|j| step * (j + 1) as f64).collect(),
@@ -277,7 +334,11 @@ fn run_inner<P: Model, M: Model>(
             } else {
                 1
             };
-            let mut opt = exp.mode_optimizer().build(theta.len() * sets);
+            let mut opt: Box<dyn Optimizer> = if plan.frozen {
+                Box::new(Frozen)
+            } else {
+                exp.mode_optimizer().build(theta.len() * sets)
+            };
             let out = if exp.mode == Mode::Online {
                 online(
                     plant,
@@ -306,6 +367,18 @@ fn run_inner<P: Model, M: Model>(
         }
         Mode::Classical => classical(plan, plant, model, on_step),
     }
+}
+
+/// The optimiser of a frozen run: theta never moves, so the online loop
+/// is the closed loop of the policy as it is.
+struct Frozen;
+
+impl Optimizer for Frozen {
+    fn step(&mut self, _theta: &mut [f64], _grad: &[f64]) {}
+    fn steps(&self) -> u64 {
+        0
+    }
+    fn reset(&mut self) {}
 }
 
 /// The classical NMPC baseline in the same closed loop and records.

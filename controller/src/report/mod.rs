@@ -9,6 +9,8 @@
 //!   bands ([`plot::run_figures`]; the `report` subcommand draws its
 //!   side-by-side figures with the same [`plot`] module).
 //! - `circuit.txt` when the caller has a drawing of the circuit.
+//! - `policy.json` (the best seed's) and `seeds/<seed>/policy.json` for
+//!   the VQC modes ([`write_policies`], [`crate::policy_file`]).
 //!
 //! Every file is written atomically: a temporary file in the same folder,
 //! then a rename; the main job writes the whole set into a fresh folder and
@@ -172,6 +174,34 @@ pub fn write_files(
         write_atomic(&dir.join("circuit.txt"), text.as_bytes())?;
     }
     Ok(())
+}
+
+/// Writes each seed's policy as `seeds/<seed>/policy.json` in `dir`, and
+/// the one of seed `best` (the lowest J_cl) as `policy.json` too.
+pub fn write_policies(
+    dir: &Path,
+    policies: &[(u64, crate::policy_file::PolicyFile)],
+    best: Option<u64>,
+) -> std::io::Result<()> {
+    for (seed, p) in policies {
+        let path = dir.join("seeds").join(seed.to_string()).join("policy.json");
+        p.save(&path).map_err(std::io::Error::other)?;
+        if best == Some(*seed) {
+            p.save(&dir.join("policy.json"))
+                .map_err(std::io::Error::other)?;
+        }
+    }
+    Ok(())
+}
+
+/// The seed with the lowest J_cl among those that completed every step.
+pub fn best_seed(summary: &Summary) -> Option<u64> {
+    summary
+        .per_seed
+        .iter()
+        .filter(|s| !s.failed && s.j_cl.is_finite())
+        .min_by(|a, b| a.j_cl.total_cmp(&b.j_cl))
+        .map(|s| s.seed)
 }
 
 /// Seeds listed one per row in [`table`]; beyond it, only the best, the

@@ -66,6 +66,10 @@ pub struct Provenance {
     pub shots: u64,
     /// Where the shots came from, when derived from epsilon and delta.
     pub shots_from: Option<HoeffdingShots>,
+    /// The saved policy the run started from (`--init-policy`,
+    /// `evaluate --policy`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_policy: Option<String>,
     /// Whether the size limits were lifted (`--allow-large`).
     pub allow_large: bool,
     /// The run's estimated cost.

@@ -5,6 +5,7 @@
 //! `error: ...` chain, and sets the exit code.
 
 mod circuit;
+mod evaluate;
 mod info;
 mod report;
 mod run;
@@ -33,6 +34,8 @@ struct Cli {
 enum Command {
     /// Evaluate a variational circuit: readouts and Jacobians as JSON, or draw it.
     Circuit(circuit::Args),
+    /// Run a saved policy (policy.json) frozen in closed loop with a plant FMU.
+    Evaluate(evaluate::Args),
     /// Print what an FMU declares: model, capabilities, experiment, variables.
     Info(info::Args),
     /// Simulate an FMU with an input table, like `fmpy simulate`.
@@ -48,6 +51,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Circuit(a)) => circuit::run(a),
+        Some(Command::Evaluate(a)) => evaluate::run(a),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Simulate(a)) => simulate::run(a),
         Some(Command::Report(a)) => report::run(a),

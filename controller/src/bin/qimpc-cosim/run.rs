@@ -20,7 +20,8 @@ use fmu::host::Fmu;
 use qimpc::experiment::{Band, ConfigError, Mode};
 use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::model::Model;
-use qimpc::mpc::runner::{Plan, mode_name, run_seeds};
+use qimpc::mpc::runner::{Plan, run_seeds};
+use qimpc::policy_file::PolicyFile;
 use qimpc::report::{self, folder};
 use qimpc::run::interrupt::Interruptible;
 use qimpc::run::limits::{self, Limits};
@@ -30,6 +31,7 @@ pub use qimpc::run::plant::units;
 use signal_hook::consts::{SIGINT, SIGTERM};
 
 mod flags;
+mod init_policy;
 
 pub use flags::{Args, Loaded, experiment};
 use flags::{apply_weights, flag_of, plant_info};
@@ -200,6 +202,25 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
     let mut loaded = experiment(args, &fmu_path)?;
     let plant_fmu = open(&fmu_path)?;
     let md = plant_fmu.description();
+    let policy_flag = if args.evaluate {
+        "--policy"
+    } else {
+        "--init-policy"
+    };
+    let init = match &args.init_policy {
+        Some(path) => {
+            init_policy::check_flags(args, policy_flag)?;
+            let file = PolicyFile::load(path)?;
+            init_policy::apply(path, &file, &mut loaded.experiment, md, &fmu_path)?;
+            Some((path.clone(), file))
+        }
+        None => None,
+    };
+    if args.evaluate {
+        // One pass over the run, every step.
+        loaded.experiment.online.episodes = 1;
+        loaded.experiment.online.tolerance = 0.0;
+    }
     apply_weights(args, &mut loaded.experiment, md)?;
     let info = plant_info(md, &loaded)?;
     let params = plant::parameters(md, &loaded.experiment)?;
@@ -251,7 +272,7 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
         &limits,
         &name,
     )?;
-    let plan = Plan::new(experiment.clone(), info).map_err(|err| {
+    let mut plan = Plan::new(experiment.clone(), info).map_err(|err| {
         if let ConfigError::UnknownName { field, name, .. } = &err {
             let mut path: Vec<&str> = field.split('.').collect();
             path.push(name);
@@ -261,6 +282,17 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
         }
         anyhow::Error::from(err)
     })?;
+    if let Some((path, file)) = init {
+        let origin = path.display().to_string();
+        let plant = init_policy::plant_ref(md);
+        if let Some(w) =
+            file.check_plant(&origin, &plant, &plan.info.states, &plan.info.controls)?
+        {
+            log::warn!("{w}");
+        }
+        plan.start_from(file);
+    }
+    plan.frozen = args.evaluate;
     // The fully resolved configuration: what the FMU gave filled in.
     let mut resolved = plan.experiment.clone();
     resolved.steps = Some(plan.problem.steps);
@@ -287,7 +319,7 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
         Some(o) => o.clone(),
         None => PathBuf::from("results")
             .join(&plan.experiment.id)
-            .join(mode_name(plan.experiment.mode)),
+            .join(plan.run_name()),
     };
     let out_dir = folder::check_target(&out_dir).map_err(|e| match e {
         folder::FolderError::IsAFile(p) => {
@@ -348,6 +380,7 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
             (None, Some(epsilon), Some(delta)) => Some(report::HoeffdingShots { epsilon, delta }),
             _ => None,
         },
+        init_policy: args.init_policy.as_ref().map(|p| p.display().to_string()),
         allow_large: args.allow_large,
         estimate,
         config: resolved,
@@ -410,7 +443,7 @@ pub fn execute(args: &Args, prepared: Prepared) -> anyhow::Result<Executed> {
         eprintln!(
             "{} ({}): {} seed(s) x {} steps{}; writing {}",
             plan.experiment.id,
-            mode_name(plan.experiment.mode),
+            plan.run_name(),
             seeds,
             plan.problem.steps,
             loaded
@@ -495,8 +528,24 @@ pub fn execute(args: &Args, prepared: Prepared) -> anyhow::Result<Executed> {
     let mut summary = report::summarize(&meta, &runs);
     summary.interrupted = signal.is_some();
     summary.provenance = Some(Box::new(provenance));
+    let policies: Vec<_> = if plan.experiment.mode == Mode::Classical {
+        Vec::new()
+    } else {
+        let plant = init_policy::plant_ref(md);
+        runs.iter()
+            .filter(|r| !r.outcome.theta.is_empty())
+            .map(|r| {
+                (
+                    r.seed,
+                    plan.policy_file(plant.clone(), r.seed, &r.outcome.theta),
+                )
+            })
+            .collect()
+    };
+    let best = report::best_seed(&summary);
     let written = folder::publish(&out_dir, |dir| {
-        report::write_files(dir, &summary, &meta, &units, &runs, circuit.as_deref())
+        report::write_files(dir, &summary, &meta, &units, &runs, circuit.as_deref())?;
+        report::write_policies(dir, &policies, best)
     });
     drop(lock);
     let errors = runs

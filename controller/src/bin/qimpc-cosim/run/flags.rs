@@ -110,6 +110,14 @@ pub struct Args {
     /// Episodes of online mode [config: online.episodes].
     #[arg(long, value_name = "E")]
     pub episodes: Option<usize>,
+    /// Start from a saved policy (a policy.json of an earlier run): its
+    /// circuit, normalisation, action map, bounds and parameters; online
+    /// and receding.
+    #[arg(long, value_name = "JSON")]
+    pub init_policy: Option<PathBuf>,
+    /// Set by `evaluate`: the policy stays frozen.
+    #[arg(skip)]
+    pub evaluate: bool,
     /// Output folder (default: results/ID/MODE/ with ID the experiment id).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -245,7 +253,8 @@ pub(super) fn flag_of(args: &Args, key: &str) -> Option<&'static str> {
 fn check_mode_flags(args: &Args, mode: Mode) -> anyhow::Result<()> {
     use Mode::{Classical, Online, Receding};
     let circuit: &[Mode] = &[Online, Receding];
-    let flags: [(bool, &str, &[Mode]); 11] = [
+    let flags: [(bool, &str, &[Mode]); 12] = [
+        (args.init_policy.is_some(), "--init-policy", circuit),
         (args.horizon.is_some(), "--horizon", &[Receding, Classical]),
         (args.iterations.is_some(), "--iterations", &[Receding]),
         (args.warmup.is_some(), "--warmup", &[Receding]),
@@ -313,8 +322,9 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
         e.mode = m;
     }
     check_mode_flags(args, e.mode)?;
-    if e.mode == Mode::Classical && args.seeds.is_none() {
-        // The classical NMPC is deterministic: more seeds repeat one run.
+    if (e.mode == Mode::Classical || args.evaluate) && args.seeds.is_none() {
+        // The classical NMPC and an exact frozen policy are deterministic:
+        // more seeds repeat one run.
         e.seeds = 1;
     }
     if let Some(h) = args.horizon {

@@ -540,6 +540,47 @@ iterations = 2
     }
 
     #[test]
+    fn a_frozen_plan_from_a_saved_policy_keeps_its_parameters() {
+        let ex = experiments::Experiment::get("room").unwrap();
+        let trained = Plan::new(room_experiment(Mode::Online), info_of(&ex)).unwrap();
+        let theta: Vec<f64> = (0..trained.vqc.circuit_spec().n_params())
+            .map(|j| 0.05 * j as f64 - 0.3)
+            .collect();
+        let plant = PlantRef {
+            model_name: "room".into(),
+            guid: "{g}".into(),
+        };
+        let file = trained.policy_file(plant, 4, &theta);
+        assert_eq!(file.trained.seed, 4);
+        let controls = |mode: Mode, frozen: bool, iterations: usize| {
+            let mut e = room_experiment(mode);
+            e.receding.iterations = iterations;
+            let mut plan = Plan::new(e, info_of(&ex)).unwrap();
+            plan.start_from(file.clone());
+            plan.frozen = frozen;
+            let run = run_seed(&plan, 0, &mut ex.model(), &mut ex.model(), &mut |_| {});
+            assert!(run.outcome.error.is_none());
+            let u: Vec<_> = run.outcome.records.iter().map(|r| r.u.clone()).collect();
+            (u, run.outcome.theta, plan)
+        };
+        let (frozen, kept, plan) = controls(Mode::Online, true, 2);
+        assert_eq!(kept, theta, "frozen: theta never moves");
+        assert_eq!(plan.meta().mode, "evaluate");
+        assert_eq!(
+            plan.policy_file(file.plant.clone(), 0, &kept).trained.seed,
+            4
+        );
+        let (receding, _, _) = controls(Mode::Receding, false, 0);
+        assert_eq!(frozen, receding, "= receding without optimiser steps");
+        let (trained_u, moved, _) = controls(Mode::Online, false, 2);
+        assert_eq!(
+            trained_u[0], frozen[0],
+            "a warm start acts first with theta"
+        );
+        assert_ne!(moved, theta);
+    }
+
+    #[test]
     fn a_plant_that_cannot_be_created_fails_only_its_seed() {
         let ex = experiments::Experiment::get("room").unwrap();
         let plan = Plan::new(room_experiment(Mode::Online), info_of(&ex)).unwrap();

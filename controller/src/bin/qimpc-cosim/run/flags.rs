@@ -40,6 +40,7 @@ Examples:
   qimpc-cosim --fmu models/room.fmu
   qimpc-cosim --fmu models/room.fmu --mode online --map clip --seeds 5
   qimpc-cosim --fmu plant.fmu --states x --controls u --target x=2 --bounds u=-1:1 --mode online
+  qimpc-cosim --fmu models/room.fmu --mode online --init-policy results/room/receding/policy.json
 
 Settings come from <fmu stem>.toml beside the FMU (or --config); every flag \
 overrides its setting (docs/configuration.md lists every key). In online \

@@ -342,3 +342,69 @@ fn a_policy_that_does_not_fit_is_refused_naming_the_file_and_field() {
         "{e}"
     );
 }
+
+#[test]
+fn the_top_policy_is_the_seed_with_the_lowest_closed_loop_cost() {
+    let tmp = tempdir();
+    let out = tmp.path().join("r");
+    let fmu = room();
+    run_code(
+        &[
+            "--fmu",
+            s(&fmu),
+            "--mode",
+            "receding",
+            "--seeds",
+            "3",
+            "--steps",
+            "3",
+            "--horizon",
+            "2",
+            "--iterations",
+            "1",
+            "--warmup",
+            "0",
+            "--out",
+            s(&out),
+        ],
+        0,
+    );
+    let summary = read_summary(&out);
+    let per_seed = summary["per_seed"].as_array().unwrap();
+    let j: Vec<f64> = per_seed
+        .iter()
+        .map(|p| p["j_cl"].as_f64().unwrap())
+        .collect();
+    let best = (0..3).min_by(|&a, &b| j[a].total_cmp(&j[b])).unwrap();
+    assert!(j.iter().any(|&x| x != j[best]), "the seeds differ: {j:?}");
+    for (seed, p) in per_seed.iter().enumerate() {
+        let doc = json(&out.join(format!("seeds/{seed}/policy.json")));
+        assert_eq!(doc["trained"]["seed"], seed);
+        assert_eq!(doc["trained"]["mode"], "receding");
+        assert_eq!(floats(&doc["parameters"]), floats(&p["final_params"]));
+    }
+    assert_eq!(
+        std::fs::read(out.join("policy.json")).unwrap(),
+        std::fs::read(out.join(format!("seeds/{best}/policy.json"))).unwrap(),
+        "J_cl {j:?}"
+    );
+    // The classical NMPC has no policy to save.
+    let classical = tmp.path().join("c");
+    run_code(
+        &[
+            "--fmu",
+            s(&fmu),
+            "--mode",
+            "classical",
+            "--steps",
+            "2",
+            "--horizon",
+            "2",
+            "--out",
+            s(&classical),
+        ],
+        0,
+    );
+    assert!(classical.join("summary.json").is_file());
+    assert!(!classical.join("policy.json").exists());
+}

@@ -46,7 +46,8 @@ pub struct Args {
     /// Seeds 0..K (they differ only with shots) [default: 1].
     #[arg(long, value_name = "K")]
     pub seeds: Option<usize>,
-    /// Shots per circuit execution, 0: exact [default: the config's policy.shots].
+    /// Shots per circuit execution, 0: exact [default: the config's online.policy.shots,
+    /// else policy.shots].
     #[arg(long, value_name = "M")]
     pub shots: Option<u64>,
     /// FMU parameters as name=value,... set before initialization.

@@ -419,6 +419,11 @@ fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> 
 /// into noise (and 1e308 into infinity).
 pub const MAX_LR: f64 = 1e3;
 
+/// The largest magnitude of a cost target or initial state and the largest
+/// cost weight accepted: beyond them a squared error times a weight
+/// overflows to infinity and the gradient to NaN.
+pub const MAX_COST_MAGNITUDE: f64 = 1e12;
+
 /// The largest experiment TOML read (1 MiB): a config is a few hundred bytes.
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 
@@ -597,6 +602,12 @@ impl Experiment {
                     format!("{v} is not a finite number"),
                 ));
             }
+            if let Some((k, v)) = map.iter().find(|(_, v)| v.abs() > MAX_COST_MAGNITUDE) {
+                return Err(invalid(
+                    format!("{field}.{k}"),
+                    format!("{v} is beyond +-{MAX_COST_MAGNITUDE:e}"),
+                ));
+            }
         }
         for (k, v) in &self.parameters {
             if let ParamValue::Number(x) = v
@@ -618,10 +629,13 @@ impl Experiment {
             ("cost.control_weights", &c.control_weights),
             ("cost.rate_weights", &c.rate_weights),
         ] {
-            if let Some((k, v)) = map.iter().find(|(_, v)| !(**v >= 0.0 && v.is_finite())) {
+            if let Some((k, v)) = map
+                .iter()
+                .find(|(_, v)| !(**v >= 0.0 && **v <= MAX_COST_MAGNITUDE))
+            {
                 return Err(invalid(
                     format!("{field}.{k}"),
-                    format!("{v} must be a finite number >= 0"),
+                    format!("{v} must be a number in [0, {MAX_COST_MAGNITUDE:e}]"),
                 ));
             }
         }
@@ -1141,6 +1155,18 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
             (Box::new(|e| e.policy.offset = vec![1.0]), "policy.offset"),
             (Box::new(|e| e.policy.shots = 100), "policy.gradient"),
             (Box::new(|e| e.receding.horizon = 0), "receding.horizon"),
+            (
+                Box::new(|e| {
+                    e.cost.target.insert("T1".into(), -1e308);
+                }),
+                "cost.target.T1",
+            ),
+            (
+                Box::new(|e| {
+                    e.cost.state_weights.insert("T2".into(), 1e308);
+                }),
+                "cost.state_weights.T2",
+            ),
             (
                 Box::new(|e| e.receding.control_horizon = Some(0)),
                 "receding.control_horizon",

@@ -181,3 +181,28 @@ fn an_fmu_failing_mid_run_leaves_partial_results_and_exits_1() {
         assert!(out_dir.join(f).exists(), "{f}");
     }
 }
+
+/// Found by the fuzzing harness: finite but huge targets and weights made
+/// the loss overflow and the run trip an internal assertion on NaN angles.
+#[test]
+fn huge_targets_and_weights_are_refused_before_the_run() {
+    let dir = tempdir();
+    let base = std::fs::read_to_string(plant_dir().join("room.toml")).unwrap();
+    for (from, to, key) in [
+        ("T1 = 22.0", "T1 = 1e308", "cost.target.T1"),
+        ("P1 = 0.01", "P1 = 1e308", "cost.control_weights.P1"),
+    ] {
+        assert!(base.contains(from), "room.toml has {from}");
+        let cfg = dir.path().join("room.toml");
+        std::fs::write(&cfg, base.replacen(from, to, 1)).unwrap();
+        let out_dir = dir.path().join("out");
+        let fmu = plant("room");
+        let err = stderr_of(
+            &["--fmu", s(&fmu), "--config", s(&cfg), "--out", s(&out_dir)],
+            2,
+        );
+        assert!(err.contains(key) && err.contains("1e12"), "{err}");
+        assert!(!err.contains("internal error"), "{err}");
+        assert!(!out_dir.exists(), "nothing written");
+    }
+}

@@ -91,7 +91,7 @@ pub struct StepRecord {
 pub struct LoopError {
     /// The control step k at which it failed.
     pub step: usize,
-    /// "plant" or "prediction model".
+    /// "plant", "prediction model" or "optimiser".
     pub role: &'static str,
     /// The model's error (for an FMU it names the call).
     #[source]
@@ -164,6 +164,24 @@ pub(crate) fn plant_err(step: usize) -> impl Fn(ModelError) -> LoopError {
         step,
         role: "plant",
         source,
+    }
+}
+
+/// Fails control step `step` when the optimiser's `values` (`what`: "the
+/// gradient" before a step, "parameter" after it) are not finite: an
+/// overflowing loss or gradient, instead of acting on NaN angles.
+pub(crate) fn check_finite(step: usize, what: &str, values: &[f64]) -> Result<(), LoopError> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(LoopError {
+            step,
+            role: "optimiser",
+            source: ModelError::Failed(format!(
+                "{what} {i} is {}: the loss or its gradient overflowed (check the \
+                 cost's weights and targets, and the learning rate)",
+                values[i]
+            )),
+        }),
     }
 }
 

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
+use super::{Outcome, Problem, StepRecord, check_finite, diff, model_err, plant_err, sync};
 use crate::model::Model;
 use crate::optim::Optimizer;
 use crate::policy::Policy;
@@ -112,7 +112,9 @@ pub fn online<P: Model, M: Model, Pi: Policy + ?Sized>(
                     .zip(theta.iter())
                     .map(|(d, t)| d + 2.0 * lambda * t)
                     .collect();
+                check_finite(k, "gradient entry", &grad)?;
                 opt.step(theta, &grad);
+                check_finite(k, "parameter", theta)?;
                 out.records.push(StepRecord {
                     step: k,
                     time: problem.t0 + k as f64 * problem.dt,
@@ -280,6 +282,27 @@ mod tests {
         assert!(
             err.to_string().contains("control step 5: plant: state T1"),
             "{err}"
+        );
+    }
+
+    #[test]
+    fn an_overflowing_gradient_fails_the_step_instead_of_acting_on_nan() {
+        let mut problem = room_problem(10);
+        problem.cost.target = vec![1e308; 3];
+        let mut opt = OptimizerConfig::default().build(12);
+        let out = on_the_room(
+            &mut room_policy(),
+            vec![0.0; 12],
+            opt.as_mut(),
+            &problem,
+            &OnlineSettings::default(),
+        );
+        let err = out.error.expect("the run fails");
+        assert_eq!((err.step, err.role), (0, "optimiser"));
+        assert!(err.to_string().contains("overflowed"), "{err}");
+        assert!(
+            out.theta.iter().all(|t| t.is_finite()),
+            "theta kept as it was"
         );
     }
 }

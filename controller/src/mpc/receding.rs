@@ -24,7 +24,7 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use super::{Outcome, Problem, StepRecord, diff, model_err, plant_err, sync};
+use super::{Outcome, Problem, StepRecord, check_finite, diff, model_err, plant_err, sync};
 use crate::model::{Model, ModelError};
 use crate::optim::Optimizer;
 use crate::policy::Policy;
@@ -232,7 +232,9 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
                     let (j, mut g) =
                         horizon_gradient(model, policy, &x, &u_prev, &params, problem, settings)
                             .map_err(model_err(k))?;
+                    check_finite(k, "gradient entry", &g)?;
                     opt.step(&mut params, &g);
+                    check_finite(k, "parameter", &params)?;
                     g.truncate(p);
                     (loss, grad) = (j, g);
                 }

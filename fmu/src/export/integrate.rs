@@ -30,8 +30,10 @@ impl Method {
     }
 }
 
-/// The largest number of substeps one communication step may take.
-pub const MAX_SUBSTEPS: usize = 10_000_000;
+/// The largest number of substeps one communication step may take (about
+/// 10 ms of work for the plants here): a larger step is refused with
+/// `fmi2Error` rather than keeping the caller waiting.
+pub const MAX_SUBSTEPS: usize = 1_000_000;
 
 /// `ceil(h / dt)`, forgiving the rounding of the division (0.3 / 0.1 is
 /// 3 substeps, not 4), at least 1. `None` when `h` or `dt` is not positive
@@ -132,6 +134,8 @@ mod tests {
         assert_eq!(substeps(0.05, 0.1), Some(1));
         assert_eq!(substeps(0.25, 0.1), Some(3));
         assert_eq!(substeps(0.0, 0.1), None);
+        assert_eq!(substeps(1e5, 0.1), Some(MAX_SUBSTEPS));
+        assert_eq!(substeps(1e5 + 1.0, 0.1), None);
         assert_eq!(substeps(1.0, -0.1), None);
         assert_eq!(substeps(f64::NAN, 0.1), None);
         assert_eq!(substeps(1e300, 1e-300), None);

@@ -740,7 +740,7 @@ mod tests {
         assert_eq!(
             e,
             format!(
-                "{}:5: cost.state_weights.T1: -1 must be a finite number >= 0",
+                "{}:5: cost.state_weights.T1: -1 must be a number in [0, 1e12]",
                 cfg.display()
             )
         );

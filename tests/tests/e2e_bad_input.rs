@@ -8,17 +8,10 @@ mod host_support;
 
 use e2e_support::*;
 
-fn stderr_of(args: &[&str], code: i32) -> String {
-    let out = run(args);
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
-    err
-}
-
 #[test]
 fn an_unknown_target_variable_is_named_with_the_fmus_variables() {
     let fmu = plant("room");
-    let err = stderr_of(&["--fmu", s(&fmu), "--target", "T4=22", "--steps", "2"], 2);
+    let err = run_code(&["--fmu", s(&fmu), "--target", "T4=22", "--steps", "2"], 2);
     assert!(
         err.contains("error: --target: `T4` is not one of the states (T1, T2, T3)"),
         "{err}"
@@ -35,7 +28,7 @@ fn an_unknown_config_key_is_rejected() {
     let cfg = dir.path().join("room.toml");
     std::fs::write(&cfg, "id = \"room\"\n[receding]\nhorizn = 5\n").unwrap();
     let fmu = plant("room");
-    let err = stderr_of(&["--fmu", s(&fmu), "--config", s(&cfg)], 2);
+    let err = run_code(&["--fmu", s(&fmu), "--config", s(&cfg)], 2);
     assert!(
         err.contains("error: ") && err.contains("unknown field `horizn`"),
         "{err}"
@@ -54,7 +47,7 @@ fn an_inverted_bound_is_rejected() {
     )
     .unwrap();
     let fmu = plant("room");
-    let err = stderr_of(&["--fmu", s(&fmu), "--config", s(&cfg)], 2);
+    let err = run_code(&["--fmu", s(&fmu), "--config", s(&cfg)], 2);
     // Named by file and line: the bound comes from the config.
     assert!(
         err.contains(&format!(
@@ -69,7 +62,7 @@ fn an_inverted_bound_is_rejected() {
 fn a_foreign_fmu_without_a_target_lists_its_inputs_and_outputs() {
     let dir = tempdir();
     let fmu = host_support::foreign_fmu(dir.path());
-    let err = stderr_of(
+    let err = run_code(
         &[
             "--fmu",
             s(&fmu),
@@ -92,7 +85,7 @@ fn a_foreign_fmu_without_a_target_lists_its_inputs_and_outputs() {
         ),
         "{err}"
     );
-    let err = stderr_of(
+    let err = run_code(
         &["--fmu", s(&fmu), "--states", "volume", "--target", "x=1"],
         2,
     );
@@ -107,7 +100,7 @@ fn receding_on_an_fmu_that_cannot_set_its_states_is_refused() {
     let dir = tempdir();
     let fmu = host_support::foreign_fmu(dir.path());
     let out = dir.path().join("out");
-    let err = stderr_of(
+    let err = run_code(
         &[
             "--fmu",
             s(&fmu),
@@ -197,7 +190,7 @@ fn huge_targets_and_weights_are_refused_before_the_run() {
         std::fs::write(&cfg, base.replacen(from, to, 1)).unwrap();
         let out_dir = dir.path().join("out");
         let fmu = plant("room");
-        let err = stderr_of(
+        let err = run_code(
             &["--fmu", s(&fmu), "--config", s(&cfg), "--out", s(&out_dir)],
             2,
         );

@@ -20,19 +20,6 @@ fn room() -> PathBuf {
     plant("room")
 }
 
-/// Runs with `--quiet`; asserts the exit code; returns stderr.
-fn run_code(args: &[&str], code: i32) -> String {
-    let out = run(args);
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(
-        out.status.code(),
-        Some(code),
-        "{args:?}:\n{}\n{err}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    err
-}
-
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }

@@ -75,6 +75,19 @@ pub fn run(args: &[&str]) -> Output {
         .expect("running qimpc-cosim")
 }
 
+/// Runs, asserts the exit status `code`, and returns stderr.
+pub fn run_code(args: &[&str], code: i32) -> String {
+    let out = run(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(code),
+        "{args:?}:\n{}\n{err}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    err
+}
+
 /// Runs and asserts success, returning stdout.
 pub fn run_ok(args: &[&str]) -> String {
     let out = run(args);

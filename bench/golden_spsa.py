@@ -1,6 +1,6 @@
 """Golden SPSA gradients from PennyLane's qml.gradients.spsa_grad.
 
-Writes tests/data/golden/spsa.json: for a few circuits of spec/algorithm.md
+Writes tests/data/golden/spsa.json: for a few circuits of docs/algorithm.md
 section 1, the Jacobians of the readouts in the parameters and the inputs as
 spsa_grad computes them (central strategy, approx_order 2) with a fixed step
 h and fixed Rademacher directions, passed through spsa_grad's `sampler`.

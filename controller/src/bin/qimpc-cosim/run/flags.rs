@@ -150,7 +150,7 @@ pub struct Args {
     /// FMU parameters as name=value,... set before initialization [config: parameters].
     #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
     pub param: Vec<String>,
-    /// Lift the size limits ([limits] in the config; docs/configuration.md)
+    /// Lift the size limits (`[limits]` in the config; docs/configuration.md)
     /// up to 30 qubits and the machine's physical memory.
     #[arg(long)]
     pub allow_large: bool,

@@ -2,17 +2,13 @@
 //! reproduced: readouts to 1e-10, Jacobians to 1e-9, by adjoint and by
 //! parameter-shift. New cases in the file are picked up automatically.
 
-use std::path::PathBuf;
+mod common;
 
+use common::{golden_dir, max_diff};
 use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod};
 use qimpc::sim::sample::ShotRng;
 use rand::SeedableRng;
 use serde::Deserialize;
-
-/// The project's golden data (`tests/data/golden/`).
-fn golden_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/golden")
-}
 
 #[derive(Deserialize)]
 struct Case {
@@ -33,17 +29,6 @@ struct Case {
 #[derive(Deserialize)]
 struct File {
     cases: Vec<Case>,
-}
-
-fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .flat_map(|(r, s)| {
-            assert_eq!(r.len(), s.len());
-            r.iter().zip(s).map(|(x, y)| (x - y).abs())
-        })
-        .fold(0.0, f64::max)
 }
 
 #[test]

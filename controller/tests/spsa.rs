@@ -9,8 +9,9 @@
 //! - the policy with `gradient = "spsa"`: seeded, 1 + 2 D executions per
 //!   gradient, settings checked by name.
 
-use std::path::PathBuf;
+mod common;
 
+use common::{golden_dir, max_diff};
 use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod, SpsaSettings};
 use qimpc::experiment::Experiment;
 use qimpc::policy::Policy;
@@ -43,20 +44,9 @@ struct File {
     cases: Vec<Case>,
 }
 
-fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .flat_map(|(r, s)| {
-            assert_eq!(r.len(), s.len());
-            r.iter().zip(s).map(|(x, y)| (x - y).abs())
-        })
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn golden_spsa_equals_pennylane_spsa_grad() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/data/golden/spsa.json");
+    let path = golden_dir().join("spsa.json");
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     let file: File = serde_json::from_str(&text).expect("spsa.json parses");
@@ -265,7 +255,7 @@ fn spsa_settings_are_checked_by_name() {
     cfg.spsa.h = f64::NAN;
     let err = VqcPolicy::new(cfg).unwrap_err().to_string();
     assert!(err.contains("spsa.h"), "{err}");
-    let room = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/room.toml");
+    let room = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/room.toml");
     let text = std::fs::read_to_string(room).unwrap();
     let good = format!("{text}\n[policy.spsa]\nh = 0.1\ndirections = 4\n");
     let e = Experiment::parse(&good, "room+spsa").unwrap();

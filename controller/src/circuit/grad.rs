@@ -370,16 +370,7 @@ impl Circuit {
                 }
             }),
         }
-        let mut d_params = vec![vec![0.0; self.n_params()]; m];
-        let mut d_x = vec![vec![0.0; self.n_inputs()]; m];
-        for ((ds, dp), dx) in d_slots.iter().zip(&mut d_params).zip(&mut d_x) {
-            self.gather(ds, dp, dx);
-        }
-        Ok(Jacobian {
-            expvals,
-            d_params,
-            d_x,
-        })
+        Ok(self.jacobian_from_slots(expvals, &d_slots))
     }
 
     /// The SPSA Jacobian with the perturbation directions given (one entry
@@ -430,16 +421,23 @@ impl Circuit {
             rng,
             &mut d_slots,
         );
+        Ok(self.jacobian_from_slots(expvals, &d_slots))
+    }
+
+    /// The Jacobian in the parameters and the inputs from per-readout rows
+    /// over the angle slots.
+    fn jacobian_from_slots(&self, expvals: Vec<f64>, d_slots: &[Vec<f64>]) -> Jacobian {
+        let m = d_slots.len();
         let mut d_params = vec![vec![0.0; self.n_params()]; m];
         let mut d_x = vec![vec![0.0; self.n_inputs()]; m];
         for ((ds, dp), dx) in d_slots.iter().zip(&mut d_params).zip(&mut d_x) {
             self.gather(ds, dp, dx);
         }
-        Ok(Jacobian {
+        Jacobian {
             expvals,
             d_params,
             d_x,
-        })
+        }
     }
 
     /// Per-readout SPSA rows d_slots[w][s], averaged over `reps` directions.

@@ -576,13 +576,7 @@ impl Circuit {
         for (m, b) in mats.iter_mut().zip(&self.blocks) {
             *m = block_matrix(b, angles);
         }
-        for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
-            let Op::Block(b) = *op else {
-                unreachable!("the first n ops are blocks")
-            };
-            *v = [mats[b][0][0], mats[b][1][0]];
-        }
-        kernels::product_state(psi, n, vecs, tmp);
+        self.first_blocks_state(psi, tmp, vecs, mats);
         let last = self.layers.len() - 1;
         for (l, (blocks, ent)) in self.layers.iter().enumerate() {
             if l > 0 {
@@ -600,6 +594,24 @@ impl Circuit {
         }
     }
 
+    /// The product state of the first layer's blocks (each qubit's block
+    /// applied to |0>) into `psi`, with the block matrices `mats`.
+    fn first_blocks_state(
+        &self,
+        psi: &mut [Complex64],
+        tmp: &mut [Complex64],
+        vecs: &mut [[Complex64; 2]],
+        mats: &[Mat2],
+    ) {
+        for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
+            let Op::Block(b) = *op else {
+                unreachable!("the first n ops are blocks")
+            };
+            *v = [mats[b][0][0], mats[b][1][0]];
+        }
+        kernels::product_state(psi, self.n_qubits(), vecs, tmp);
+    }
+
     /// Runs the circuit from the blocks of layer `from` with the block
     /// matrices in ws.mats, up to but excluding the last entangler: from
     /// the product state when `from == 0`, else from ws.entering[from - 1].
@@ -615,13 +627,7 @@ impl Circuit {
             ..
         } = ws;
         if from == 0 {
-            for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
-                let Op::Block(b) = *op else {
-                    unreachable!("the first n ops are blocks")
-                };
-                *v = [mats[b][0][0], mats[b][1][0]];
-            }
-            kernels::product_state(psi, n, vecs, tmp);
+            self.first_blocks_state(psi, tmp, vecs, mats);
         } else {
             psi.copy_from_slice(&entering[from - 1]);
         }
@@ -667,13 +673,7 @@ impl Circuit {
             layer_gates,
             ..
         } = ws;
-        for (v, op) in vecs.iter_mut().zip(&self.ops[..self.prefix]) {
-            let Op::Block(b) = *op else {
-                unreachable!("the first n ops are blocks")
-            };
-            *v = [mats[b][0][0], mats[b][1][0]];
-        }
-        kernels::product_state(psi, n, vecs, tmp);
+        self.first_blocks_state(psi, tmp, vecs, mats);
         for (l, (blocks, ent)) in self.layers.iter().enumerate().take(keep) {
             if l > 0 {
                 layer_gates.clear();

@@ -62,9 +62,9 @@ fn build_command(root: &Path) -> Command {
     cmd
 }
 
-/// Builds (showing progress), then runs the release `qimpc-cosim` with
-/// `args` from the workspace root.
-pub fn cosim(root: &Path, args: &[&str], extra: &[String]) -> anyhow::Result<()> {
+/// Builds the release `qimpc-cosim` (showing cargo's progress) and returns
+/// the binary's path (under `CARGO_TARGET_DIR` when set).
+pub fn build_cosim(root: &Path) -> anyhow::Result<PathBuf> {
     let status = build_command(root)
         .status()
         .context("could not start cargo build")?;
@@ -72,6 +72,16 @@ pub fn cosim(root: &Path, args: &[&str], extra: &[String]) -> anyhow::Result<()>
         status.success(),
         "building qimpc-cosim failed with {status}"
     );
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(|d| root.join(d))
+        .unwrap_or_else(|| root.join("target"));
+    Ok(target.join("release/qimpc-cosim"))
+}
+
+/// Builds (showing progress), then runs the release `qimpc-cosim` with
+/// `args` from the workspace root.
+pub fn cosim(root: &Path, args: &[&str], extra: &[String]) -> anyhow::Result<()> {
+    build_cosim(root)?;
     let status = Command::new(env!("CARGO"))
         .current_dir(root)
         .args([

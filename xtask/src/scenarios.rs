@@ -116,24 +116,7 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
         _ => bail!("scenarios takes only --seeds K (got {args:?})"),
     };
     demo::ensure_fmus(root)?;
-    let status = Command::new(env!("CARGO"))
-        .current_dir(root)
-        .args([
-            "build",
-            "--quiet",
-            "--release",
-            "-p",
-            "qimpc",
-            "--bin",
-            "qimpc-cosim",
-        ])
-        .status()
-        .context("could not start cargo build")?;
-    anyhow::ensure!(
-        status.success(),
-        "building qimpc-cosim failed with {status}"
-    );
-    let bin = root.join("target/release/qimpc-cosim");
+    let bin = demo::build_cosim(root)?;
     let out = root.join("results/scenarios");
     let mut table = String::from(
         "| plant | scenario | N | receding J_cl | classical J_cl | ratio | receding N=20 | classical N=20 | ratio N=20 | N=20 vs N |\n\

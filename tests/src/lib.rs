@@ -1,7 +1,8 @@
 //! Shared helpers for the integration tests in `tests/tests/`.
 //!
 //! - [`fmus`]: builds the five plant FMUs once per test binary (the same
-//!   code as `cargo xtask fmus`, in `target/fmus`) and returns their folder;
+//!   code as `cargo xtask fmus`, in `target/fmus`, linked for glibc 2.17 with
+//!   cargo-zigbuild from `.venv`) and returns their folder;
 //! - [`raw`]: calls a plant library through its C symbols, with a logger
 //!   that records what the FMU says;
 //! - [`check`]: plant checks generic over the plant type (tables against

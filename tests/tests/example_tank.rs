@@ -6,10 +6,14 @@
 
 mod e2e_support;
 
-// The build-and-package step of `cargo xtask example-fmu`, shared verbatim.
+// The build-and-package step of `cargo xtask example-fmu`, shared verbatim
+// (with `fmus.rs`, whose `portable` toolchain compiles the C).
 #[allow(dead_code)] // `task` serves only the xtask binary
 #[path = "../../xtask/src/example_fmu.rs"]
 mod example_fmu;
+#[allow(dead_code)]
+#[path = "../../xtask/src/fmus.rs"]
+mod fmus;
 
 use std::path::{Path, PathBuf};
 

@@ -29,10 +29,15 @@ fn newest(dir: &Path) -> Option<SystemTime> {
 
 /// Whether `models/<id>.fmu` must be (re)built.
 fn stale(root: &Path) -> bool {
-    let sources = [root.join("plants"), root.join("fmu").join("src")]
-        .iter()
-        .filter_map(|d| newest(d))
-        .max();
+    let sources = [
+        root.join("plants"),
+        root.join("fmu").join("src"),
+        // the build step itself (fmus.rs, portable.rs)
+        root.join("xtask").join("src"),
+    ]
+    .iter()
+    .filter_map(|d| newest(d))
+    .max();
     fmus::PLANTS.iter().any(|id| {
         let fmu: PathBuf = root.join("models").join(format!("{id}.fmu"));
         match std::fs::metadata(&fmu).and_then(|m| m.modified()) {
@@ -45,6 +50,7 @@ fn stale(root: &Path) -> bool {
 /// Packages `models/<id>.fmu` when any is missing or older than its sources.
 pub fn ensure_fmus(root: &Path) -> anyhow::Result<()> {
     if stale(root) {
+        crate::ensure_build_tools()?;
         eprintln!("packaging the plant FMUs into models/");
         for fmu in fmus::build(root, &root.join("models")).map_err(|e| anyhow::anyhow!(e))? {
             eprintln!("  {}", fmu.display());

@@ -1,13 +1,15 @@
 //! `cargo xtask example-fmu`: compiles the hand-written C FMU of
-//! `examples/tank/` with the system C compiler (`$CC`, else `cc`) and
-//! packages it with its `modelDescription.xml` as `models/tank.fmu`, a
-//! foreign FMU (not built by this project's export layer) to try
-//! `qimpc-cosim` on without a config.
+//! `examples/tank/` with `zig cc` for glibc 2.17, as the plant FMUs are
+//! linked ([`crate::fmus::portable`]), and packages it with its
+//! `modelDescription.xml` as `models/tank.fmu`, a foreign FMU (not built by
+//! this project's export layer) to try `qimpc-cosim` on without a config.
 //!
-//! `tests/tests/example_tank.rs` includes this file to build the same FMU.
+//! `tests/tests/example_tank.rs` includes this file (beside `fmus.rs`) to
+//! build the same FMU.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+use crate::fmus::portable::Toolchain;
 
 /// Any error of this task.
 pub type Error = Box<dyn std::error::Error + Send + Sync>;
@@ -17,8 +19,8 @@ pub fn source_dir(root: &Path) -> PathBuf {
     root.join("examples").join("tank")
 }
 
-/// Compiles `examples/tank/tank.c` into `build_dir/tank.so` and packages it
-/// as `out_dir/tank.fmu`; returns the archive's path.
+/// Compiles `examples/tank/tank.c` into `build_dir/tank.so` (for glibc
+/// 2.17) and packages it as `out_dir/tank.fmu`; returns the archive's path.
 pub fn build(root: &Path, build_dir: &Path, out_dir: &Path) -> Result<PathBuf, Error> {
     let src = source_dir(root);
     let c = src.join("tank.c");
@@ -28,20 +30,16 @@ pub fn build(root: &Path, build_dir: &Path, out_dir: &Path) -> Result<PathBuf, E
     std::fs::create_dir_all(build_dir)
         .map_err(|e| format!("cannot create {}: {e}", build_dir.display()))?;
     let library = build_dir.join("tank.so");
-    let cc = std::env::var_os("CC").unwrap_or_else(|| "cc".into());
-    let mut cmd = Command::new(&cc);
+    let mut cmd = Toolchain::find(root)?.cc();
     cmd.args(["-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror"])
         .arg("-fvisibility=hidden")
         .arg("-o")
         .arg(&library)
         .arg(&c)
         .arg("-lm");
-    let status = cmd.status().map_err(|e| {
-        format!(
-            "cannot run the C compiler {}: {e} (install one, or set CC)",
-            cc.to_string_lossy()
-        )
-    })?;
+    let status = cmd
+        .status()
+        .map_err(|e| format!("cannot run the C compiler {cmd:?}: {e}"))?;
     if !status.success() {
         return Err(format!("{cmd:?} failed with {status}").into());
     }

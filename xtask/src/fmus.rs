@@ -4,10 +4,14 @@
 //! The build uses its own target directory (`target/fmus`), so the
 //! integration tests can run this same code from inside `cargo test`
 //! without waiting on the workspace's build lock; `tests/src/lib.rs`
-//! includes this file.
+//! includes this file. The libraries are linked for glibc 2.17
+//! ([`portable`]): [`build_libraries`] is the one build step of every FMU
+//! library, for any cdylib package of the workspace.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+#[path = "portable.rs"]
+pub mod portable;
 
 /// The plant crates: package name = lib name = model identifier.
 pub const PLANTS: [&str; 5] = ["tracking", "room", "vehicle", "pendulum", "double_pendulum"];
@@ -20,34 +24,24 @@ pub fn target_dir(root: &Path) -> PathBuf {
     root.join("target").join("fmus")
 }
 
-/// The release shared library of plant `id`.
+/// The release shared library of the cdylib package `id` (a plant: package
+/// name = lib name = model identifier), as [`build_libraries`] builds it.
 pub fn library(root: &Path, id: &str) -> PathBuf {
-    target_dir(root).join("release").join(format!(
-        "{}{id}{}",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    ))
+    portable::cdylib(&target_dir(root), id)
+}
+
+/// Builds the cdylib `packages` of the workspace at `root` (release, for
+/// glibc 2.17, in `target/fmus`: the way every FMU library is built) and
+/// returns their shared libraries ([`library`]) in the order given; package
+/// each with `fmu::pack`.
+pub fn build_libraries(root: &Path, packages: &[&str]) -> Result<Vec<PathBuf>, Error> {
+    portable::build_cdylibs(root, &target_dir(root), packages)
 }
 
 /// Builds the plant libraries of the workspace at `root` in release mode
 /// and packages each as `out_dir/<id>.fmu`; returns the archives' paths.
 pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(root)
-        // Line tables would quadruple the libraries; panics never cross the
-        // C boundary, so there is no backtrace to symbolise.
-        .env("CARGO_PROFILE_RELEASE_STRIP", "debuginfo")
-        .args(["build", "--release", "--lib", "--target-dir"])
-        .arg(target_dir(root));
-    for id in PLANTS {
-        cmd.args(["--package", id]);
-    }
-    let status = cmd
-        .status()
-        .map_err(|e| format!("could not start {cmd:?}: {e}"))?;
-    if !status.success() {
-        return Err(format!("{cmd:?} failed with {status}").into());
-    }
+    build_libraries(root, &PLANTS)?;
     PLANTS
         .iter()
         .map(|id| Ok(fmu::pack::package(&library(root, id), out_dir)?))

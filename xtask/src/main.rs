@@ -26,7 +26,7 @@ Examples:
   cargo xtask fmus                  # models/<id>.fmu for the five plants
   cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
-  cargo xtask test                  # the whole test suite (makes .venv with fmpy)
+  cargo xtask test                  # the whole test suite (makes .venv with fmpy, zig)
   cargo xtask test -p qimpc         # part of it
   cargo xtask fuzz --minutes 10     # the fuzzing harness, longer than in the tests"
 )]
@@ -37,7 +37,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Task {
-    /// Build the plant libraries in release mode and write models/<id>.fmu.
+    /// Build the plant libraries in release mode for glibc 2.17 (cargo-zigbuild
+    /// and zig, installed into .venv if missing) and write models/<id>.fmu.
     Fmus,
     /// Package the FMUs if needed and run `qimpc-cosim --fmu models/room.fmu`.
     ///
@@ -68,8 +69,9 @@ enum Task {
         #[arg(long, value_name = "DIR")]
         root: Option<PathBuf>,
     },
-    /// Compile the hand-written C FMU of examples/tank/ with `cc` and
-    /// package it as models/tank.fmu (a foreign FMU to try qimpc-cosim on).
+    /// Compile the hand-written C FMU of examples/tank/ with `zig cc` for
+    /// glibc 2.17 and package it as models/tank.fmu (a foreign FMU to try
+    /// qimpc-cosim on).
     ExampleFmu,
     /// Receding vs classical on 15 untuned scenarios (3 per plant) at the
     /// TOML horizon and at N = 20; table in results/scenarios/README.md.
@@ -92,7 +94,8 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
-    /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
+    /// Set up the Python venv (.venv: fmpy, cargo-zigbuild, ziglang) if
+    /// missing, then run `cargo test --workspace`.
     Test {
         /// Extra arguments for cargo test.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -104,11 +107,14 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Test { args } => test(&args),
-        Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
+        Task::Fmus => {
+            ensure_build_tools().and_then(|()| fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)))
+        }
         Task::Demo { args } => demo::task(&root(), &args),
         Task::Report { args } => demo::report(&root(), &args),
         Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
-        Task::ExampleFmu => example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e)),
+        Task::ExampleFmu => ensure_build_tools()
+            .and_then(|()| example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e))),
         Task::Scenarios { args } => scenarios::task(&root(), &args),
         Task::Fuzz {
             minutes,
@@ -147,21 +153,20 @@ fn run(cmd: &mut Command) -> anyhow::Result<()> {
 /// The Python packages the tests need, pinned.
 const PY_REQUIREMENTS: &[&str] = &["fmpy==0.3.32"];
 
-/// Creates `.venv` with fmpy unless it already imports, and returns its python.
-fn ensure_venv() -> anyhow::Result<PathBuf> {
+/// Installs the FMU build tools (cargo-zigbuild, zig) into `.venv` if
+/// missing: the commands that build FMUs call it first.
+fn ensure_build_tools() -> anyhow::Result<()> {
+    ensure_venv(&fmus::portable::REQUIREMENTS).map(drop)
+}
+
+/// Creates `.venv` and installs into it those of `requirements`
+/// (`name==version`) it lacks at that version; returns its python.
+fn ensure_venv(requirements: &[&str]) -> anyhow::Result<PathBuf> {
     let venv = root().join(".venv");
     let python = venv.join("bin").join("python");
-    let ok = python.exists()
-        && Command::new(&python)
-            .args(["-c", "import fmpy"])
-            .status()
-            .is_ok_and(|s| s.success());
-    if !ok {
-        eprintln!(
-            "setting up {} with {}",
-            venv.display(),
-            PY_REQUIREMENTS.join(" ")
-        );
+    let missing = missing_requirements(&python, requirements);
+    if !missing.is_empty() {
+        eprintln!("setting up {} with {}", venv.display(), missing.join(" "));
         run(Command::new("python3").arg("-m").arg("venv").arg(&venv))?;
         run(Command::new(&python)
             .args([
@@ -171,13 +176,47 @@ fn ensure_venv() -> anyhow::Result<PathBuf> {
                 "--quiet",
                 "--disable-pip-version-check",
             ])
-            .args(PY_REQUIREMENTS))?;
+            .args(&missing))?;
     }
     Ok(python)
 }
 
+/// Those of `requirements` (`name==version`) that `python` does not have at
+/// that version (all of them when `python` does not run).
+fn missing_requirements<'a>(python: &Path, requirements: &[&'a str]) -> Vec<&'a str> {
+    const SCRIPT: &str = "import sys, importlib.metadata as m
+def has(r):
+    name, version = r.split('==')
+    try:
+        return m.version(name) == version
+    except m.PackageNotFoundError:
+        return False
+print('\\n'.join(r for r in sys.argv[1:] if not has(r)))";
+    match Command::new(python)
+        .arg("-c")
+        .arg(SCRIPT)
+        .args(requirements)
+        .output()
+    {
+        Ok(out) if out.status.success() => {
+            let text = String::from_utf8_lossy(&out.stdout);
+            requirements
+                .iter()
+                .copied()
+                .filter(|r| text.lines().any(|l| l == *r))
+                .collect()
+        }
+        _ => requirements.to_vec(),
+    }
+}
+
 fn test(args: &[String]) -> anyhow::Result<()> {
-    let python = ensure_venv()?;
+    let requirements: Vec<&str> = PY_REQUIREMENTS
+        .iter()
+        .chain(&fmus::portable::REQUIREMENTS)
+        .copied()
+        .collect();
+    let python = ensure_venv(&requirements)?;
     let mut child = Command::new(env!("CARGO"))
         .current_dir(root())
         .env("QIMPC_PYTHON", &python)
@@ -244,7 +283,22 @@ impl TestTotals {
 
 #[cfg(test)]
 mod tests {
-    use super::TestTotals;
+    use super::{PY_REQUIREMENTS, TestTotals, fmus, root};
+
+    #[test]
+    fn ci_installs_the_pinned_requirements() {
+        let ci = std::fs::read_to_string(root().join(".ci/run")).unwrap();
+        let pip = ci
+            .lines()
+            .find(|l| l.contains("pip install"))
+            .expect(".ci/run has a pip install line");
+        for r in PY_REQUIREMENTS.iter().chain(&fmus::portable::REQUIREMENTS) {
+            assert!(
+                pip.split_whitespace().any(|w| w == *r),
+                ".ci/run does not install {r}: {pip}"
+            );
+        }
+    }
 
     #[test]
     fn totals_add_up_cargo_result_lines() {

@@ -38,6 +38,18 @@ pub fn build_libraries(root: &Path, packages: &[&str]) -> Result<Vec<PathBuf>, E
     portable::build_cdylibs(root, &target_dir(root), packages)
 }
 
+/// Builds the cdylib `examples` of `package` (`[[example]]`s with
+/// `crate-type = ["cdylib"]`) like [`build_libraries`]; returns their shared
+/// libraries (`target/fmus/<target>/release/examples/lib<example>.so`).
+#[allow(dead_code)] // for the building<N> FMUs (examples of plants/building)
+pub fn build_examples(
+    root: &Path,
+    package: &str,
+    examples: &[&str],
+) -> Result<Vec<PathBuf>, Error> {
+    portable::build_cdylib_examples(root, &target_dir(root), package, examples)
+}
+
 /// Builds the plant libraries of the workspace at `root` in release mode
 /// and packages each as `out_dir/<id>.fmu`; returns the archives' paths.
 pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {

@@ -108,9 +108,10 @@ impl Toolchain {
         }
     }
 
-    /// `cargo zigbuild build --release --lib` of `packages` in the
+    /// `cargo zigbuild build --release` of the targets `select` (cargo's
+    /// flags: `--lib --package P`, `--package P --example E`) in the
     /// workspace at `root`, for glibc [`GLIBC`], into `target_dir`.
-    fn cargo_build(&self, root: &Path, target_dir: &Path, packages: &[&str]) -> Command {
+    fn cargo_build(&self, root: &Path, target_dir: &Path, select: &[&str]) -> Command {
         let mut cmd = Command::new(&self.cargo_zigbuild);
         cmd.current_dir(root)
             // cargo-zigbuild runs `$CARGO`, else `cargo` from PATH: the
@@ -119,15 +120,13 @@ impl Toolchain {
             // Line tables would quadruple the libraries; panics never cross
             // the C boundary, so there is no backtrace to symbolise.
             .env("CARGO_PROFILE_RELEASE_STRIP", "debuginfo")
-            .args(["build", "--release", "--lib", "--target"])
+            .args(["build", "--release", "--target"])
             .arg(format!("{RUST_TARGET}.{GLIBC}"))
             .arg("--target-dir")
-            .arg(target_dir);
+            .arg(target_dir)
+            .args(select);
         if let Some(python) = &self.python {
             cmd.env("CARGO_ZIGBUILD_PYTHON_PATH", python);
-        }
-        for p in packages {
-            cmd.args(["--package", p]);
         }
         cmd
     }
@@ -147,10 +146,20 @@ impl Toolchain {
 /// The shared library of the cdylib package `package` (lib name = package
 /// name with `-` as `_`) built by [`build_cdylibs`] into `target_dir`.
 pub fn cdylib(target_dir: &Path, package: &str) -> PathBuf {
-    target_dir
-        .join(RUST_TARGET)
-        .join("release")
-        .join(format!("lib{}.so", package.replace('-', "_")))
+    release_dir(target_dir).join(format!("lib{}.so", package.replace('-', "_")))
+}
+
+/// The shared library of the cdylib example `example` built by
+/// [`build_cdylib_examples`] into `target_dir`.
+pub fn cdylib_example(target_dir: &Path, example: &str) -> PathBuf {
+    release_dir(target_dir)
+        .join("examples")
+        .join(format!("lib{}.so", example.replace('-', "_")))
+}
+
+/// Where the release build for [`RUST_TARGET`] lands in `target_dir`.
+fn release_dir(target_dir: &Path) -> PathBuf {
+    target_dir.join(RUST_TARGET).join("release")
 }
 
 /// Builds the cdylib `packages` of the workspace at `root` in release mode
@@ -161,13 +170,43 @@ pub fn build_cdylibs(
     target_dir: &Path,
     packages: &[&str],
 ) -> Result<Vec<PathBuf>, Error> {
+    let mut select = vec!["--lib"];
+    for p in packages {
+        select.extend(["--package", p]);
+    }
+    run_build(root, target_dir, &select)?;
+    Ok(packages.iter().map(|p| cdylib(target_dir, p)).collect())
+}
+
+/// Builds the cdylib `examples` of `package` (each `[[example]]` with
+/// `crate-type = ["cdylib"]`) like [`build_cdylibs`]; returns their shared
+/// libraries ([`cdylib_example`]), in the order given.
+pub fn build_cdylib_examples(
+    root: &Path,
+    target_dir: &Path,
+    package: &str,
+    examples: &[&str],
+) -> Result<Vec<PathBuf>, Error> {
+    let mut select = vec!["--package", package];
+    for e in examples {
+        select.extend(["--example", e]);
+    }
+    run_build(root, target_dir, &select)?;
+    Ok(examples
+        .iter()
+        .map(|e| cdylib_example(target_dir, e))
+        .collect())
+}
+
+/// Runs the portable build of the targets `select`.
+fn run_build(root: &Path, target_dir: &Path, select: &[&str]) -> Result<(), Error> {
     let tools = Toolchain::find(root)?;
-    let mut cmd = tools.cargo_build(root, target_dir, packages);
+    let mut cmd = tools.cargo_build(root, target_dir, select);
     let status = cmd
         .status()
         .map_err(|e| format!("could not start {cmd:?}: {e} ({})", install_hint()))?;
     if !status.success() {
         return Err(format!("{cmd:?} failed with {status}").into());
     }
-    Ok(packages.iter().map(|p| cdylib(target_dir, p)).collect())
+    Ok(())
 }

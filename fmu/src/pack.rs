@@ -181,21 +181,43 @@ fn package_with_description(
             reason: format!("modelIdentifier `{id}` is not a plain file name"),
         });
     }
+    let out = out_dir.join(format!("{id}.fmu"));
+    std::fs::create_dir_all(out_dir).map_err(|source| PackError::Io {
+        path: out.clone(),
+        source,
+    })?;
+    write_archive(library, xml, &id, &[], &out)?;
+    Ok(out)
+}
+
+/// Writes the archive `out`: `xml`, the library as
+/// `binaries/linux64/<id>.so` and each `(name, bytes)` of `resources` as
+/// `resources/<name>`; through a temporary name, so a reader never sees
+/// half an archive.
+fn write_archive(
+    library: &Path,
+    xml: &str,
+    id: &str,
+    resources: &[(String, Vec<u8>)],
+    out: &Path,
+) -> Result<(), PackError> {
     let binary = std::fs::read(library).map_err(|source| PackError::Io {
         path: library.to_path_buf(),
         source,
     })?;
-    let out = out_dir.join(format!("{id}.fmu"));
     let io = |source| PackError::Io {
-        path: out.clone(),
+        path: out.to_path_buf(),
         source,
     };
-    std::fs::create_dir_all(out_dir).map_err(io)?;
-    // Write to a temporary name first so a reader never sees half an archive.
-    let tmp = out_dir.join(format!(".{id}.fmu.{}.tmp", std::process::id()));
+    let dir = out.parent().unwrap_or(Path::new("."));
+    let file_name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{file_name}.{}.tmp", std::process::id()));
     let file = File::create(&tmp).map_err(io)?;
     let zerr = |source| PackError::Zip {
-        path: out.clone(),
+        path: out.to_path_buf(),
         source,
     };
     let mut zip = zip::ZipWriter::new(file);
@@ -211,9 +233,114 @@ fn package_with_description(
     )
     .map_err(zerr)?;
     zip.write_all(&binary).map_err(io)?;
+    for (name, bytes) in resources {
+        zip.start_file(format!("resources/{name}"), opts)
+            .map_err(zerr)?;
+        zip.write_all(bytes).map_err(io)?;
+    }
     zip.finish().map_err(zerr)?;
-    std::fs::rename(&tmp, &out).map_err(io)?;
-    Ok(out)
+    std::fs::rename(&tmp, out).map_err(io)?;
+    Ok(())
+}
+
+/// The symbol of an [`export_slave!`](crate::export_slave) library that
+/// writes the description of the model in a resources folder.
+pub const SLAVE_DESCRIPTION_SYMBOL: &str = "qimpc_slave_description";
+
+/// Packages a run-time-sized model (a library built with
+/// [`export_slave!`](crate::export_slave)) with its `resources` (file name,
+/// bytes) as the archive `out`: the library writes the description of the
+/// model these resources hold, so description, GUID and resources agree.
+/// Returns the description.
+pub fn package_slave(
+    library: &Path,
+    resources: &[(String, Vec<u8>)],
+    out: &Path,
+) -> Result<String, PackError> {
+    check_entry_points(library)?;
+    let describe_err = |reason: String| PackError::Description {
+        path: library.to_path_buf(),
+        reason,
+    };
+    for (name, _) in resources {
+        if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+            return Err(describe_err(format!(
+                "resource name `{name}` is not a plain file name"
+            )));
+        }
+    }
+    let staging = std::env::temp_dir().join(format!(
+        "qimpc-pack-{}-{}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0)
+    ));
+    let io = |source| PackError::Io {
+        path: staging.clone(),
+        source,
+    };
+    std::fs::create_dir(&staging).map_err(io)?;
+    let described = (|| {
+        for (name, bytes) in resources {
+            std::fs::write(staging.join(name), bytes).map_err(io)?;
+        }
+        slave_description_of(library, &staging)
+    })();
+    let _ = std::fs::remove_dir_all(&staging);
+    let xml = described?;
+    let id = attribute(&xml, "CoSimulation", "modelIdentifier")
+        .ok_or_else(|| describe_err("no CoSimulation modelIdentifier".into()))?;
+    if id.is_empty() || id.contains(['/', '\\', '.']) {
+        return Err(describe_err(format!(
+            "modelIdentifier `{id}` is not a plain file name"
+        )));
+    }
+    write_archive(library, &xml, &id, resources, out)?;
+    Ok(xml)
+}
+
+/// The description a slave library writes for the resources in `dir`.
+fn slave_description_of(library: &Path, dir: &Path) -> Result<String, PackError> {
+    let lib = load(library)?;
+    type Describe = unsafe extern "C" fn(*const c_char) -> *mut c_char;
+    type Free = unsafe extern "C" fn(*mut c_char);
+    let missing = |symbol: &str| PackError::MissingSymbol {
+        path: library.to_path_buf(),
+        symbol: symbol.into(),
+    };
+    // SAFETY: the symbols, emitted by `export_slave!`, have exactly these types.
+    let describe = unsafe { lib.get::<Describe>(SLAVE_DESCRIPTION_SYMBOL.as_bytes()) }
+        .map_err(|_| missing(SLAVE_DESCRIPTION_SYMBOL))?;
+    // SAFETY: as above.
+    let free =
+        unsafe { lib.get::<Free>(b"qimpc_slave_free") }.map_err(|_| missing("qimpc_slave_free"))?;
+    let dir_c = std::ffi::CString::new(dir.as_os_str().as_encoded_bytes()).map_err(|_| {
+        PackError::Description {
+            path: library.to_path_buf(),
+            reason: "the staging folder's path contains NUL".into(),
+        }
+    })?;
+    // SAFETY: a NUL-terminated path; the result is freed with `free` below.
+    let p = unsafe { describe(dir_c.as_ptr()) };
+    if p.is_null() {
+        return Err(PackError::Description {
+            path: library.to_path_buf(),
+            reason: "the library returned no description".into(),
+        });
+    }
+    // SAFETY: non-null, NUL-terminated, owned by the library until freed.
+    let text = unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned();
+    // SAFETY: `p` came from `describe` and is freed once.
+    unsafe { free(p) };
+    match text.strip_prefix("error: ") {
+        Some(reason) => Err(PackError::Description {
+            path: library.to_path_buf(),
+            reason: reason.into(),
+        }),
+        None => Ok(text),
+    }
 }
 
 #[cfg(test)]

@@ -36,7 +36,7 @@ const MAX_LEN: usize = 1 << 24;
 ///
 /// # Safety
 /// `p` is null or valid for `n` reads.
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], String> {
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], String> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -54,7 +54,11 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Str
 ///
 /// # Safety
 /// `p` is null or valid for `n` writes.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], String> {
+pub(crate) unsafe fn slice_mut<'a, T>(
+    p: *mut T,
+    n: usize,
+    what: &str,
+) -> Result<&'a mut [T], String> {
     if n == 0 {
         return Ok(&mut []);
     }
@@ -68,7 +72,7 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
-fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+pub(crate) fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     payload
         .downcast_ref::<&str>()
         .map(|s| s.to_string())
@@ -116,7 +120,7 @@ unsafe fn with<P: Plant>(
 }
 
 /// Runs an entry point body, turning a panic into `fallback`.
-fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
+pub(crate) fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(fallback)
 }
 
@@ -140,7 +144,7 @@ pub fn fmi2_get_version() -> *const c_char {
 ///
 /// # Safety
 /// `s` is null or NUL-terminated.
-unsafe fn c_str<'a>(s: fmi2String) -> Option<&'a str> {
+pub(crate) unsafe fn c_str<'a>(s: fmi2String) -> Option<&'a str> {
     if s.is_null() {
         return None;
     }

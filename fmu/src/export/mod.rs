@@ -50,6 +50,7 @@
 mod ffi;
 mod instance;
 mod integrate;
+pub mod slave;
 mod table;
 mod xml;
 

@@ -6,6 +6,7 @@
 
 mod circuit;
 mod evaluate;
+mod export_controller;
 mod info;
 mod report;
 mod run;
@@ -36,6 +37,8 @@ enum Command {
     Circuit(circuit::Args),
     /// Run a saved policy (policy.json) frozen in closed loop with a plant FMU.
     Evaluate(evaluate::Args),
+    /// Export a saved policy as an FMI 2.0 Co-Simulation controller FMU.
+    ExportController(export_controller::Args),
     /// Print what an FMU declares: model, capabilities, experiment, variables.
     Info(info::Args),
     /// Simulate an FMU with an input table, like `fmpy simulate`.
@@ -52,6 +55,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Circuit(a)) => circuit::run(a),
         Some(Command::Evaluate(a)) => evaluate::run(a),
+        Some(Command::ExportController(a)) => export_controller::run(a),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Simulate(a)) => simulate::run(a),
         Some(Command::Report(a)) => report::run(a),

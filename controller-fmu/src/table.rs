@@ -1,0 +1,75 @@
+//! The controller's variable table, from its policy: inputs = the measured
+//! states (named as the plant's outputs), outputs = the controls (named as
+//! the plant's inputs, with their bounds), tunable parameters = theta.
+
+use fmu::export::slave::{SlaveTable, SlaveVariable};
+use fmu::vocab::Variability;
+use qimpc::policy_file::PolicyFile;
+
+use crate::spec::{ControllerSpec, Kind};
+
+/// The name of circuit parameter `j`.
+pub fn theta_name(j: usize) -> String {
+    format!("theta[{j}]")
+}
+
+/// The table of the controller `spec` running `policy`.
+pub fn table(spec: &ControllerSpec, policy: &PolicyFile) -> SlaveTable {
+    let mut variables = Vec::new();
+    for s in &policy.states {
+        variables.push(SlaveVariable::input(
+            s,
+            &format!("measured {s} (an output of {})", policy.plant.model_name),
+        ));
+    }
+    // The outputs depend on the states the circuit encodes (the receding
+    // kind's prediction starts from every state).
+    let deps: Vec<usize> = match spec.kind {
+        Kind::Policy => {
+            let mut d = policy.vqc.encoded_states.clone();
+            d.sort_unstable();
+            d.dedup();
+            d
+        }
+        Kind::Receding => (0..policy.states.len()).collect(),
+    };
+    for (c, name) in policy.controls.iter().enumerate() {
+        variables.push(SlaveVariable::output(
+            name,
+            policy.vqc.u_min.get(c).copied(),
+            policy.vqc.u_max.get(c).copied(),
+            deps.clone(),
+            &format!("control {name} (an input of {})", policy.plant.model_name),
+        ));
+    }
+    let what = match spec.kind {
+        Kind::Policy => "circuit parameter",
+        Kind::Receding => "initial circuit parameter (warm start of the first step)",
+    };
+    for (j, &v) in policy.parameters.iter().enumerate() {
+        variables.push(SlaveVariable::parameter(
+            &theta_name(j),
+            v,
+            Variability::Tunable,
+            &format!("{what} {j}"),
+        ));
+    }
+    let kind = match spec.kind {
+        Kind::Policy => "frozen QI-MPC policy u = pi(x; theta)",
+        Kind::Receding => "QI-MPC receding-horizon controller",
+    };
+    SlaveTable {
+        model_name: spec.model_name.clone(),
+        description: format!(
+            "{kind} for {} ({} qubits x {} layers, trained {} seed {})",
+            policy.plant.model_name,
+            policy.circuit.n_qubits,
+            policy.circuit.layers,
+            policy.trained.mode,
+            policy.trained.seed
+        ),
+        variables,
+        stop_time: spec.stop_time,
+        step_size: spec.step_size,
+    }
+}

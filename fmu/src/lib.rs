@@ -7,6 +7,8 @@
 //!   `fmi-schema` and a lenient fallback.
 //! - [`host`] (feature `host`): open a `.fmu`, load its library, drive
 //!   instances through a safe API.
+//! - [`ssp`] (feature `host`): SSP 1.0 systems of CS FMUs, written, read
+//!   and run by a fixed-step master.
 //! - [`limits`]: the size and depth caps on everything read from outside,
 //!   and a file read under a cap.
 //!
@@ -26,4 +28,6 @@ pub mod host;
 pub mod limits;
 #[cfg(feature = "pack")]
 pub mod pack;
+#[cfg(feature = "host")]
+pub mod ssp;
 pub mod vocab;

@@ -5,8 +5,10 @@
 //! `error: ...` chain, and sets the exit code.
 
 mod circuit;
+mod cosim;
 mod evaluate;
 mod export_controller;
+mod export_system;
 mod info;
 mod report;
 mod run;
@@ -39,6 +41,10 @@ enum Command {
     Evaluate(evaluate::Args),
     /// Export a saved policy as an FMI 2.0 Co-Simulation controller FMU.
     ExportController(export_controller::Args),
+    /// Write a plant and a controller FMU in closed loop as an SSP 1.0 archive.
+    ExportSystem(export_system::Args),
+    /// Run an SSP system of Co-Simulation FMUs with a fixed-step master.
+    Cosim(cosim::Args),
     /// Print what an FMU declares: model, capabilities, experiment, variables.
     Info(info::Args),
     /// Simulate an FMU with an input table, like `fmpy simulate`.
@@ -56,6 +62,8 @@ fn main() -> ExitCode {
         Some(Command::Circuit(a)) => circuit::run(a),
         Some(Command::Evaluate(a)) => evaluate::run(a),
         Some(Command::ExportController(a)) => export_controller::run(a),
+        Some(Command::ExportSystem(a)) => export_system::run(a),
+        Some(Command::Cosim(a)) => cosim::run(a),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Simulate(a)) => simulate::run(a),
         Some(Command::Report(a)) => report::run(a),

@@ -1,0 +1,156 @@
+//! The `.ssp` archive: `SystemStructure.ssd` and the components' FMUs
+//! under `resources/`.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::{SSD_FILE, SspError, SystemStructure, parse_ssd, write_ssd};
+use crate::host::Fmu;
+
+/// Writes the archive `out`: the SSD of `system` and each `(source, file)`
+/// of `fmus` (a component's `source` and the FMU to store there), through
+/// a temporary name.
+pub fn write_ssp(
+    out: &Path,
+    system: &SystemStructure,
+    fmus: &[(String, PathBuf)],
+) -> Result<(), SspError> {
+    let io = |path: &Path, source| SspError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let zerr = |e: zip::result::ZipError| SspError::Archive {
+        path: out.to_path_buf(),
+        message: e.to_string(),
+    };
+    for c in &system.components {
+        if !fmus.iter().any(|(s, _)| *s == c.source) {
+            return Err(SspError::System(format!(
+                "component `{}`: no FMU given for its source {}",
+                c.name, c.source
+            )));
+        }
+    }
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let file = File::create(&tmp).map_err(|e| io(&tmp, e))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .last_modified_time(zip::DateTime::default())
+        .unix_permissions(0o644);
+    zip.start_file(SSD_FILE, opts).map_err(zerr)?;
+    zip.write_all(write_ssd(system).as_bytes())
+        .map_err(|e| io(out, e))?;
+    // FMUs are zip archives already: stored, not compressed again.
+    let stored = opts.compression_method(zip::CompressionMethod::Stored);
+    for (source, path) in fmus {
+        check_source(source).map_err(SspError::System)?;
+        let bytes = std::fs::read(path).map_err(|e| io(path, e))?;
+        zip.start_file(source.as_str(), stored).map_err(zerr)?;
+        zip.write_all(&bytes).map_err(|e| io(out, e))?;
+    }
+    zip.finish().map_err(zerr)?;
+    std::fs::rename(&tmp, out).map_err(|e| io(out, e))?;
+    Ok(())
+}
+
+/// A component source this crate reads: `resources/<plain name>`.
+fn check_source(source: &str) -> Result<(), String> {
+    let name = source.strip_prefix("resources/").unwrap_or("");
+    if name.is_empty()
+        || name.contains(['/', '\\', '\0'])
+        || name.starts_with('.')
+        || name.chars().any(char::is_control)
+    {
+        return Err(format!(
+            "component source `{source}`: expected resources/<file name> inside the archive"
+        ));
+    }
+    Ok(())
+}
+
+/// An opened SSP archive: its system and one opened FMU per component.
+pub struct SspArchive {
+    /// The system.
+    pub system: SystemStructure,
+    /// The FMU of each component, in the order of `system.components`.
+    pub fmus: Vec<Arc<Fmu>>,
+    /// Where the components' archives were copied out.
+    _dir: tempfile::TempDir,
+}
+
+impl SspArchive {
+    /// Reads the SSD of the archive `path` and opens the FMU of every
+    /// component (each through [`Fmu::open`], with its checks).
+    pub fn open(path: &Path) -> Result<Self, SspError> {
+        let arch = |message: String| SspError::Archive {
+            path: path.to_path_buf(),
+            message,
+        };
+        let file = File::open(path).map_err(|source| SspError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut zip =
+            zip::ZipArchive::new(file).map_err(|e| arch(format!("not an SSP archive: {e}")))?;
+        let text = {
+            let entry = zip
+                .by_name(SSD_FILE)
+                .map_err(|_| arch(format!("no {SSD_FILE}")))?;
+            let bytes =
+                crate::limits::read_limited_from(entry, crate::limits::MAX_DESCRIPTION_SIZE)
+                    .map_err(|e| arch(format!("{SSD_FILE}: {e}")))?;
+            String::from_utf8(bytes).map_err(|_| arch(format!("{SSD_FILE} is not UTF-8")))?
+        };
+        let system = parse_ssd(&text, &format!("{}!{SSD_FILE}", path.display()))?;
+        let dir = tempfile::Builder::new()
+            .prefix("qimpc-ssp-")
+            .tempdir()
+            .map_err(|source| SspError::Io {
+                path: std::env::temp_dir(),
+                source,
+            })?;
+        let mut fmus = Vec::new();
+        for (i, c) in system.components.iter().enumerate() {
+            check_source(&c.source).map_err(&arch)?;
+            let mut entry = zip
+                .by_name(&c.source)
+                .map_err(|_| arch(format!("component `{}`: no entry {}", c.name, c.source)))?;
+            let target = dir.path().join(format!("{i}.fmu"));
+            let mut out = File::create(&target).map_err(|source| SspError::Io {
+                path: target.clone(),
+                source,
+            })?;
+            let limit = crate::limits::DEFAULT_MAX_UNPACKED_SIZE;
+            let n = std::io::copy(&mut (&mut entry).take(limit + 1), &mut out)
+                .map_err(|e| arch(format!("component `{}`: {}: {e}", c.name, c.source)))?;
+            if n > limit {
+                return Err(arch(format!(
+                    "component `{}`: {} is larger than {limit} bytes",
+                    c.name, c.source
+                )));
+            }
+            drop(out);
+            let fmu = Fmu::open(&target).map_err(|source| SspError::Fmu {
+                component: c.name.clone(),
+                source,
+            })?;
+            fmus.push(fmu);
+        }
+        Ok(Self {
+            system,
+            fmus,
+            _dir: dir,
+        })
+    }
+}

@@ -8,10 +8,11 @@
 //!   pure function (exact expectations, whatever shots the policy was
 //!   trained with), computed when read after an input or theta changed and
 //!   in every `fmi2DoStep`; direct feedthrough, declared in ModelStructure.
-//! - kind `receding`: see [`receding`].
+//! - kind `receding` (QI-MPC itself inside the FMU) is declared in the spec
+//!   format but not implemented: such resources are refused at
+//!   instantiation, saying so.
 #![deny(missing_docs)]
 
-pub mod receding;
 pub mod spec;
 pub mod table;
 
@@ -24,39 +25,36 @@ use qimpc::vqc::VqcPolicy;
 
 use spec::{ControllerSpec, Kind, POLICY_FILE};
 
-/// One controller instance's model.
+/// One controller instance's model: the table and the policy.
 pub struct Controller {
     table: SlaveTable,
     nx: usize,
     nu: usize,
-    engine: Engine,
-}
-
-#[allow(clippy::large_enum_variant)] // one per instance, never moved
-enum Engine {
-    Policy(VqcPolicy),
-    Receding(receding::Receding),
+    policy: VqcPolicy,
 }
 
 impl Controller {
     /// The controller in the resources folder `dir`.
     pub fn from_resources(dir: &Path) -> Result<Self, String> {
         let spec = ControllerSpec::load(dir)?;
+        if spec.kind != Kind::Policy {
+            return Err(format!(
+                "{}: the {:?} kind is not implemented by this controller library",
+                dir.join(spec::SPEC_FILE).display(),
+                spec.kind
+            ));
+        }
         let policy = PolicyFile::load(&dir.join(POLICY_FILE)).map_err(|e| e.to_string())?;
         let table = table::table(&spec, &policy);
-        let engine = match spec.kind {
-            Kind::Policy => {
-                let mut cfg = policy.vqc.clone();
-                cfg.shots = 0;
-                Engine::Policy(VqcPolicy::new(cfg).map_err(|e| format!("{POLICY_FILE}: {e}"))?)
-            }
-            Kind::Receding => Engine::Receding(receding::Receding::new(dir, &spec, &policy)?),
-        };
+        // Exact expectations: the output is a pure function of the inputs.
+        let mut cfg = policy.vqc.clone();
+        cfg.shots = 0;
+        let pi = VqcPolicy::new(cfg).map_err(|e| format!("{POLICY_FILE}: {e}"))?;
         Ok(Self {
             nx: policy.states.len(),
             nu: policy.controls.len(),
             table,
-            engine,
+            policy: pi,
         })
     }
 }
@@ -74,20 +72,15 @@ impl Slave for Controller {
 
     fn update_outputs(
         &mut self,
-        time: f64,
+        _time: f64,
         values: &mut [f64],
-        log: &SlaveLog,
+        _log: &SlaveLog,
     ) -> Result<fmi2Status, String> {
         let (x, rest) = values.split_at_mut(self.nx);
         let (u, theta) = rest.split_at_mut(self.nu);
-        match &mut self.engine {
-            Engine::Policy(pi) => {
-                let out = pi.try_act(x, theta).map_err(|e| e.to_string())?;
-                u.copy_from_slice(&out);
-                Ok(fmi2Status::fmi2OK)
-            }
-            Engine::Receding(r) => r.control(time, x, theta, u, log),
-        }
+        let out = self.policy.try_act(x, theta).map_err(|e| e.to_string())?;
+        u.copy_from_slice(&out);
+        Ok(fmi2Status::fmi2OK)
     }
 
     fn do_step(
@@ -97,37 +90,8 @@ impl Slave for Controller {
         _values: &mut [f64],
         _log: &SlaveLog,
     ) -> Result<fmi2Status, String> {
-        match &mut self.engine {
-            Engine::Policy(_) => Ok(fmi2Status::fmi2OK),
-            Engine::Receding(r) => {
-                r.commit();
-                Ok(fmi2Status::fmi2OK)
-            }
-        }
-    }
-
-    fn save_state(&self) -> Vec<f64> {
-        match &self.engine {
-            Engine::Policy(_) => Vec::new(),
-            Engine::Receding(r) => r.save_state(),
-        }
-    }
-
-    fn restore_state(&mut self, state: &[f64]) -> Result<(), String> {
-        match &mut self.engine {
-            Engine::Policy(_) if state.is_empty() => Ok(()),
-            Engine::Policy(_) => Err(format!(
-                "{} internal values, the policy controller keeps none",
-                state.len()
-            )),
-            Engine::Receding(r) => r.restore_state(state),
-        }
-    }
-
-    fn reset(&mut self) {
-        if let Engine::Receding(r) = &mut self.engine {
-            r.reset();
-        }
+        // Time-invariant: the layer recomputes the outputs after the step.
+        Ok(fmi2Status::fmi2OK)
     }
 }
 

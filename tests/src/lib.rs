@@ -4,6 +4,8 @@
 //!   code as `cargo xtask fmus`, in `target/fmus`) and returns their folder;
 //! - [`raw`]: calls a plant library through its C symbols, with a logger
 //!   that records what the FMU says;
+//! - [`hostile`]: hostile FMI calls shared by the plant and controller
+//!   library tests;
 //! - [`check`]: plant checks generic over the plant type (tables against
 //!   plants.md, fmpy against the Rust integration, convergence orders);
 //! - [`fmpy_python`] and [`python`]: run fmpy;
@@ -20,6 +22,7 @@ use std::sync::OnceLock;
 
 pub mod check;
 pub mod fuzz;
+pub mod hostile;
 pub mod raw;
 
 // The build-and-package step of `cargo xtask fmus`, shared verbatim.
@@ -61,6 +64,39 @@ pub fn fmu_file(id: &str) -> PathBuf {
 pub fn plant_library(id: &str) -> PathBuf {
     fmus();
     fmus_task::library(&workspace_root(), id)
+}
+
+/// Builds the controller FMU library (`controller-fmu/`, release, in
+/// `target/fmus` as the plant libraries) once per test binary and returns
+/// it. Panics with the build error.
+pub fn controller_library() -> PathBuf {
+    static LIB: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    LIB.get_or_init(|| {
+        let root = workspace_root();
+        let target = fmus_task::target_dir(&root);
+        let status = Command::new(env!("CARGO"))
+            .current_dir(&root)
+            .env("CARGO_PROFILE_RELEASE_STRIP", "debuginfo")
+            .args([
+                "build",
+                "--release",
+                "--lib",
+                "--package",
+                "qimpc_controller",
+                "--target-dir",
+            ])
+            .arg(&target)
+            .status()
+            .map_err(|e| format!("cannot run cargo: {e}"))?;
+        if !status.success() {
+            return Err(format!(
+                "cargo build -p qimpc_controller failed with {status}"
+            ));
+        }
+        Ok(fmus_task::library(&root, "qimpc_controller"))
+    })
+    .clone()
+    .unwrap_or_else(|e| panic!("building the controller library failed: {e}"))
 }
 
 /// Runs `script` with fmpy's python (`python -c script args...`) and

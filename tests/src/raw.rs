@@ -121,6 +121,8 @@ pub struct Fmi2 {
     pub guid: String,
     /// Value reference by variable name (read with fmi-schema).
     pub vrs: HashMap<String, u32>,
+    /// The fmuResourceLocation passed to `fmi2Instantiate`.
+    pub resources: CString,
     pub get_types_platform: fmi2GetTypesPlatformTYPE,
     pub get_version: fmi2GetVersionTYPE,
     pub set_debug_logging: fmi2SetDebugLoggingTYPE,
@@ -179,6 +181,35 @@ impl Fmi2 {
         // SAFETY: the plant libraries have no initialisers beyond Rust's.
         let lib = unsafe { libloading::Library::new(path) }
             .unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()));
+        type Describe = extern "C" fn() -> *const c_char;
+        // SAFETY: the symbol `export_fmu!` emits has this type.
+        let describe: Describe = *unsafe { lib.get(b"qimpc_model_description\0") }
+            .unwrap_or_else(|e| panic!("{} lacks qimpc_model_description: {e}", path.display()));
+        // SAFETY: a static NUL-terminated string of the loaded library.
+        let xml = unsafe { CStr::from_ptr(describe()) }
+            .to_str()
+            .expect("UTF-8 model description")
+            .to_string();
+        Self::with_library(path, lib, xml, "file:///nonexistent")
+    }
+
+    /// Loads the library of an unpacked FMU folder (`modelDescription.xml`,
+    /// `binaries/linux64/<id>.so`, `resources/`), whose instances get the
+    /// folder's `resources` as their fmuResourceLocation.
+    pub fn load_unpacked(dir: &Path) -> Self {
+        let xml = std::fs::read_to_string(dir.join("modelDescription.xml"))
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+        let id = fmu::pack::attribute(&xml, "CoSimulation", "modelIdentifier")
+            .expect("a modelIdentifier");
+        let path = dir.join(format!("binaries/linux64/{id}.so"));
+        // SAFETY: the workspace's FMU libraries have no initialisers beyond Rust's.
+        let lib = unsafe { libloading::Library::new(&path) }
+            .unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()));
+        let uri = format!("file://{}/resources", dir.display());
+        Self::with_library(&path, lib, xml, &uri)
+    }
+
+    fn with_library(path: &Path, lib: libloading::Library, xml: String, resources: &str) -> Self {
         macro_rules! sym {
             ($name:literal) => {
                 // SAFETY: the symbol has the FMI 2.0 signature of the field it
@@ -187,12 +218,6 @@ impl Fmi2 {
                     .unwrap_or_else(|e| panic!("{} lacks {}: {e}", path.display(), $name))
             };
         }
-        let describe: extern "C" fn() -> *const c_char = sym!("qimpc_model_description");
-        // SAFETY: a static NUL-terminated string of the loaded library.
-        let xml = unsafe { CStr::from_ptr(describe()) }
-            .to_str()
-            .expect("UTF-8 model description")
-            .to_string();
         let md: fmi_schema::fmi2::Fmi2ModelDescription = fmi_schema::deserialize(&xml)
             .unwrap_or_else(|e| panic!("fmi-schema cannot read the description: {e}"));
         let vrs = md
@@ -204,6 +229,7 @@ impl Fmi2 {
         Self {
             guid: md.guid.clone(),
             xml,
+            resources: CString::new(resources).expect("no NUL"),
             vrs,
             get_types_platform: sym!("fmi2GetTypesPlatform"),
             get_version: sym!("fmi2GetVersion"),
@@ -274,7 +300,7 @@ impl Fmi2 {
                 name.as_ptr(),
                 ty,
                 guid.as_ptr(),
-                c"file:///nonexistent".as_ptr(),
+                self.resources.as_ptr(),
                 &callbacks,
                 FMI2_FALSE,
                 FMI2_FALSE,

@@ -53,6 +53,9 @@ pub struct Args {
     /// Write the CSV here (atomically) instead of to standard output.
     #[arg(long, value_name = "CSV")]
     pub output_file: Option<PathBuf>,
+    /// Accepted for symmetry with the other commands (cosim prints only the CSV).
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// Runs `cosim`.

@@ -3,7 +3,7 @@
 //!
 //! The archive holds the one controller library of the workspace
 //! (`libqimpc_controller.so`, built by `cargo build --release -p
-//! controller-fmu`), the policy and `controller.json` under `resources/`;
+//! qimpc_controller`), the policy and `controller.json` under `resources/`;
 //! the library writes the description from them, so the FMU's inputs are
 //! the policy's states, its outputs the controls with their bounds, its
 //! tunable parameters theta[0..].
@@ -29,8 +29,7 @@ const LIBRARY: &str = "libqimpc_controller.so";
 pub enum KindArg {
     /// The frozen policy u = pi(x; theta), with direct feedthrough.
     Policy,
-    /// QI-MPC itself: the receding optimisation at every step, the plant
-    /// FMU (--plant) carried as the prediction model.
+    /// QI-MPC itself inside the FMU (not implemented yet: refused).
     Receding,
 }
 
@@ -42,7 +41,7 @@ Examples:
   qimpc-cosim export-controller --policy p.json --plant models/room.fmu -o room_qimpc.fmu
 
 The controller library is looked up beside qimpc-cosim (target/release or \
-target/debug); build it with `cargo build --release -p controller-fmu`, or \
+target/debug); build it with `cargo build --release -p qimpc_controller`, or \
 name it with --library. Exit status: 0 written, 2 bad input (the message \
 names the file and the field).")]
 pub struct Args {
@@ -62,6 +61,9 @@ pub struct Args {
     /// The controller library (default: libqimpc_controller.so beside qimpc-cosim).
     #[arg(long, value_name = "SO")]
     pub library: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// The default experiment when no plant is given.
@@ -83,13 +85,19 @@ fn library(arg: Option<&Path>) -> anyhow::Result<PathBuf> {
     }
     bail!(
         "the controller library {LIBRARY} is not beside {}: build it with \
-         `cargo build --release -p controller-fmu` or give --library",
+         `cargo build --release -p qimpc_controller` or give --library",
         exe.display()
     )
 }
 
 /// Runs `export-controller`.
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
+    if a.kind == KindArg::Receding {
+        bail!(
+            "--kind receding (QI-MPC itself inside the FMU) is not implemented yet; \
+             --kind policy exports the frozen policy"
+        );
+    }
     let policy = PolicyFile::load(&a.policy)?;
     let lib = library(a.library.as_deref())?;
     let model_name = a
@@ -164,6 +172,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         std::fs::create_dir_all(dir).with_context(|| format!("-o {}", a.output.display()))?;
     }
     fmu::pack::package_slave(&lib, &resources, &a.output)?;
-    println!("{}", a.output.display());
+    if !a.quiet {
+        println!("{}", a.output.display());
+    }
     Ok(ExitCode::SUCCESS)
 }

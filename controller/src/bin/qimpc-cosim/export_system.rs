@@ -35,6 +35,9 @@ pub struct Args {
     /// The SSP archive to write.
     #[arg(long, short = 'o', value_name = "SSP")]
     pub output: PathBuf,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 fn reals(fmu: &Fmu, c: Causality) -> Vec<String> {
@@ -143,6 +146,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             (format!("resources/{cf}"), a.controller.clone()),
         ],
     )?;
-    println!("{}", a.output.display());
+    if !a.quiet {
+        println!("{}", a.output.display());
+    }
     Ok(ExitCode::SUCCESS)
 }

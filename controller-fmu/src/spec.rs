@@ -1,6 +1,5 @@
 //! `resources/controller.json`: which controller an FMU holds, beside the
-//! policy (`resources/policy.json`) and, for the receding kind, the
-//! prediction model (`resources/model.fmu`).
+//! policy (`resources/policy.json`).
 
 use std::path::Path;
 
@@ -14,8 +13,6 @@ pub const VERSION: u64 = 1;
 pub const POLICY_FILE: &str = "policy.json";
 /// The spec's file name in `resources/`.
 pub const SPEC_FILE: &str = "controller.json";
-/// The prediction model's file name in `resources/` (receding kind).
-pub const MODEL_FILE: &str = "model.fmu";
 
 /// The two kinds of controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -23,7 +20,8 @@ pub const MODEL_FILE: &str = "model.fmu";
 pub enum Kind {
     /// The frozen policy u = pi(x; theta).
     Policy,
-    /// The receding-horizon optimisation of theta at every step.
+    /// The receding-horizon optimisation of theta at every step (not
+    /// implemented: refused by the library).
     Receding,
 }
 
@@ -43,10 +41,6 @@ pub struct ControllerSpec {
     pub stop_time: f64,
     /// `DefaultExperiment` step size (s): one control step.
     pub step_size: f64,
-    /// The receding kind's settings (the `[receding]` table of a run's
-    /// config, as JSON); absent for the policy kind.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub receding: Option<serde_json::Value>,
 }
 
 impl ControllerSpec {
@@ -59,7 +53,6 @@ impl ControllerSpec {
             model_name: model_name.into(),
             stop_time,
             step_size,
-            receding: None,
         }
     }
 

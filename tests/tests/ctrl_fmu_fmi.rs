@@ -272,3 +272,101 @@ fn outputs_are_the_policy_of_the_inputs_and_states_round_trip() {
     }
     f.free(c);
 }
+
+#[test]
+fn bad_input_to_the_export_and_cosim_commands_names_the_fault() {
+    let dir = tempdir();
+    let d = dir.path();
+    let (_, _) = exported(d);
+    let policy = d.join("train/policy.json");
+    let lib = controller_library();
+    let out = d.join("x.fmu");
+    let tracking = plant("tracking");
+    let err = run_code(
+        &[
+            "export-controller",
+            "--policy",
+            s(&policy),
+            "--plant",
+            s(&tracking),
+            "--library",
+            s(&lib),
+            "-o",
+            s(&out),
+        ],
+        2,
+    );
+    assert!(
+        err.contains("`states`: [T1, T2, T3] not among the outputs"),
+        "{err}"
+    );
+    let err = run_code(
+        &[
+            "export-controller",
+            "--policy",
+            s(&policy),
+            "--kind",
+            "receding",
+            "-o",
+            s(&out),
+        ],
+        2,
+    );
+    assert!(
+        err.contains("--kind receding") && err.contains("not implemented"),
+        "{err}"
+    );
+    let err = run_code(
+        &[
+            "export-controller",
+            "--policy",
+            s(&policy),
+            "--library",
+            "/nonexistent/lib.so",
+            "-o",
+            s(&out),
+        ],
+        2,
+    );
+    assert!(
+        err.contains("--library /nonexistent/lib.so: no such file"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // A room controller in a loop with the tracking plant.
+    let ctrl = d.join("room_qimpc.fmu");
+    let err = run_code(
+        &[
+            "export-system",
+            "--plant",
+            s(&tracking),
+            "--controller",
+            s(&ctrl),
+            "-o",
+            s(&d.join("bad.ssp")),
+        ],
+        2,
+    );
+    assert!(
+        err.contains("inputs [T1, T2, T3] are not among the plant's outputs"),
+        "{err}"
+    );
+    // Not an SSP archive; a bad step size.
+    let err = run_code(&["cosim", s(&ctrl)], 2);
+    assert!(err.contains("no SystemStructure.ssd"), "{err}");
+    let ssp = d.join("room_loop.ssp");
+    run_ok(&[
+        "export-system",
+        "--plant",
+        s(&plant("room")),
+        "--controller",
+        s(&ctrl),
+        "-o",
+        s(&ssp),
+    ]);
+    let err = run_code(&["cosim", s(&ssp), "--step-size", "-1"], 2);
+    assert!(
+        err.contains("the step size must be positive, not -1"),
+        "{err}"
+    );
+}

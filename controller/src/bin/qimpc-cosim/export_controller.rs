@@ -151,19 +151,8 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             stop = e.stop_time.unwrap_or(stop);
             step = e.step_size.unwrap_or(step);
         }
-        if a.kind == KindArg::Receding {
-            let bytes =
-                std::fs::read(plant).with_context(|| format!("--plant {}", plant.display()))?;
-            resources.push((spec::MODEL_FILE.to_string(), bytes));
-        }
-    } else if a.kind == KindArg::Receding {
-        bail!("--kind receding needs --plant FMU: the prediction model the controller carries");
     }
-    let kind = match a.kind {
-        KindArg::Policy => spec::Kind::Policy,
-        KindArg::Receding => spec::Kind::Receding,
-    };
-    let spec = spec::ControllerSpec::new(kind, &model_name, stop, step);
+    let spec = spec::ControllerSpec::new(spec::Kind::Policy, &model_name, stop, step);
     let policy_text =
         std::fs::read(&a.policy).with_context(|| format!("--policy {}", a.policy.display()))?;
     resources.push((spec::POLICY_FILE.to_string(), policy_text));

@@ -9,12 +9,15 @@
         --plant models/room.fmu -o /tmp/room_qimpc.fmu
     target/release/qimpc-cosim export-system --plant models/room.fmu \
         --controller /tmp/room_qimpc.fmu -o /tmp/room_loop.ssp
-    .venv/bin/python bench/cosim_vs_fmpy.py /tmp/room_loop.ssp [--steps N]
+    .venv/bin/python bench/cosim_vs_fmpy.py /tmp/room_loop.ssp [--steps N] [--ours-steps M]
 
-Both masters run the same scheme (fmpy's) on the same FMUs. Each is run
-for N and for 2N macro steps; the difference divided by N is the time per
-macro step, without the start-up (unpacking, loading, instantiation), which
-both pay once. Best of 3 for each (the machine is shared).
+Both masters run the same scheme (fmpy's) on the same FMUs, recording
+every connector at every step (ours writes its CSV to /dev/null). Each is
+run for N and for 2N macro steps (N = 2000 for fmpy, 100000 for
+qimpc-cosim, whose start-up would otherwise dominate); the difference
+divided by N is the time per macro step, without the start-up (unpacking,
+loading, instantiation), which both pay once. Best of 3 for each (the
+machine is shared).
 """
 import argparse
 import os
@@ -51,13 +54,15 @@ def per_step(run, steps):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("ssp")
-    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--steps", type=int, default=2000, help="fmpy's N")
+    parser.add_argument("--ours-steps", type=int, default=100000,
+                        help="qimpc-cosim's N (more: its start-up dominates short runs)")
     parser.add_argument("--step-size", type=float, default=0.1)
     parser.add_argument("--cosim", default=os.path.join(ROOT, "target", "release", "qimpc-cosim"))
     a = parser.parse_args()
     h = a.step_size
     theirs = per_step(lambda n: fmpy_seconds(a.ssp, n, h), a.steps)
-    ours = per_step(lambda n: ours_seconds(a.cosim, a.ssp, n, h), a.steps)
+    ours = per_step(lambda n: ours_seconds(a.cosim, a.ssp, n, h), a.ours_steps)
     print(f"fmpy simulate_ssp : {theirs * 1e6:9.2f} us per macro step")
     print(f"qimpc-cosim cosim : {ours * 1e6:9.2f} us per macro step")
     print(f"ratio             : {theirs / ours:9.1f}x")

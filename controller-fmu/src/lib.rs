@@ -6,8 +6,8 @@
 //!
 //! - kind `policy`: the outputs are u = pi(x; theta) of the inputs x, a
 //!   pure function (exact expectations, whatever shots the policy was
-//!   trained with), computed when read after an input or theta changed and
-//!   in every `fmi2DoStep`; direct feedthrough, declared in ModelStructure.
+//!   trained with), computed when read after an input or theta changed or
+//!   in `fmi2DoStep` if they changed since; direct feedthrough, declared in ModelStructure.
 //! - kind `receding` (QI-MPC itself inside the FMU) is declared in the spec
 //!   format but not implemented: such resources are refused at
 //!   instantiation, saying so.
@@ -90,8 +90,12 @@ impl Slave for Controller {
         _values: &mut [f64],
         _log: &SlaveLog,
     ) -> Result<fmi2Status, String> {
-        // Time-invariant: the layer recomputes the outputs after the step.
         Ok(fmi2Status::fmi2OK)
+    }
+
+    fn step_changes_outputs(&self) -> bool {
+        // u = pi(x; theta): time-invariant, no internal state.
+        false
     }
 }
 

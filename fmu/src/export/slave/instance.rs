@@ -199,6 +199,9 @@ impl<S: Slave> SlaveInstance<S> {
             }
         };
         self.time = t + h;
+        if !self.slave.step_changes_outputs() {
+            return Ok(worst(first, status));
+        }
         self.stale = true;
         let after = self.refresh()?;
         Ok(worst(worst(first, status), after))

@@ -11,7 +11,8 @@
 //! (direct feedthrough, declared per output in
 //! [`SlaveVariable::dependencies`]): they are recomputed by
 //! [`Slave::update_outputs`] when read after an input or a parameter
-//! changed, and after every `fmi2DoStep`.
+//! changed, at the start of every `fmi2DoStep` if stale, and after it
+//! unless [`Slave::step_changes_outputs`] says a step cannot change them.
 //!
 //! The GUID is a hash of the description, which the library writes from
 //! the resources (`qimpc_slave_description`, read by the packager), so an
@@ -60,6 +61,14 @@ pub trait Slave: Sized + 'static {
         values: &mut [f64],
         log: &SlaveLog,
     ) -> Result<fmi2Status, String>;
+
+    /// Can a step change the outputs when the inputs and parameters stay
+    /// the same (outputs that depend on time or on an internal state)? If
+    /// not, the outputs computed before the step are kept after it.
+    /// Default: true.
+    fn step_changes_outputs(&self) -> bool {
+        true
+    }
 
     /// The internal state an FMU state saves besides time and values
     /// (default: none).

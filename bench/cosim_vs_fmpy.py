@@ -16,11 +16,13 @@ every connector at every step (ours writes its CSV to /dev/null). Each is
 run for N and for 2N macro steps (N = 2000 for fmpy, 100000 for
 qimpc-cosim, whose start-up would otherwise dominate); the difference
 divided by N is the time per macro step, without the start-up (unpacking,
-loading, instantiation), which both pay once. Best of 3 for each (the
-machine is shared).
+loading, instantiation), which both pay once. CPU time (user + system, of
+the process and of the qimpc-cosim child), not wall time: on a loaded
+machine wall times swing by up to 10x. Best of 3 for each.
 """
 import argparse
 import os
+import resource
 import subprocess
 import time
 
@@ -30,19 +32,24 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def fmpy_seconds(ssp, steps, h):
-    start = time.perf_counter()
+    start = time.process_time()
     simulate_ssp(ssp, stop_time=steps * h, step_size=h)
-    return time.perf_counter() - start
+    return time.process_time() - start
+
+
+def children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def ours_seconds(cosim, ssp, steps, h):
-    start = time.perf_counter()
+    start = children_cpu()
     subprocess.run(
         [cosim, "cosim", ssp, "--scheme", "jacobi", "--stop-time", repr(steps * h),
          "--step-size", repr(h), "--output-file", os.devnull],
         check=True,
     )
-    return time.perf_counter() - start
+    return children_cpu() - start
 
 
 def per_step(run, steps):

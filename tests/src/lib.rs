@@ -67,34 +67,16 @@ pub fn plant_library(id: &str) -> PathBuf {
     fmus_task::library(&workspace_root(), id)
 }
 
-/// Builds the controller FMU library (`controller-fmu/`, release, in
-/// `target/fmus` as the plant libraries) once per test binary and returns
+/// Builds the controller FMU library (`controller-fmu/`, the same portable
+/// build as the plant libraries, in `target/fmus`) once per test binary and returns
 /// it. Panics with the build error.
 pub fn controller_library() -> PathBuf {
     static LIB: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     LIB.get_or_init(|| {
         let root = workspace_root();
-        let target = fmus_task::target_dir(&root);
-        let status = Command::new(env!("CARGO"))
-            .current_dir(&root)
-            .env("CARGO_PROFILE_RELEASE_STRIP", "debuginfo")
-            .args([
-                "build",
-                "--release",
-                "--lib",
-                "--package",
-                "qimpc_controller",
-                "--target-dir",
-            ])
-            .arg(&target)
-            .status()
-            .map_err(|e| format!("cannot run cargo: {e}"))?;
-        if !status.success() {
-            return Err(format!(
-                "cargo build -p qimpc_controller failed with {status}"
-            ));
-        }
-        Ok(fmus_task::library(&root, "qimpc_controller"))
+        let mut libs = fmus_task::build_libraries(&root, &["qimpc_controller"])
+            .map_err(|e| format!("building qimpc_controller: {e}"))?;
+        Ok(libs.remove(0))
     })
     .clone()
     .unwrap_or_else(|e| panic!("building the controller library failed: {e}"))

@@ -27,6 +27,11 @@ pub use crate::circuit::{Encoding, Entangler, GradientMethod, SpsaSettings};
 use crate::cost::QuadraticCost;
 use crate::mpc::{OnlineSettings, RecedingSettings};
 use crate::optim::OptimizerConfig;
+use crate::problem::config::is_default;
+pub use crate::problem::{
+    ConstraintSettings, DisturbanceSettings, EstimationSettings, Forecast, StateBound,
+    TableSettings,
+};
 use crate::run::limits::Limits;
 use crate::sensitivity::Differences;
 pub use crate::vqc::ActionMap;
@@ -338,6 +343,22 @@ pub struct Experiment {
     /// Size limits of a run (raise them for a larger run).
     #[serde(default)]
     pub limits: Limits,
+    /// Parameters set on the prediction model only, after `parameters`
+    /// (a plant/model mismatch): name = value.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub model_parameters: BTreeMap<String, ParamValue>,
+    /// A time-varying reference for some states (docs/algorithm.md §8).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub reference: TableSettings,
+    /// Measured disturbances applied to the plant, and their forecast.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub disturbance: DisturbanceSettings,
+    /// State constraints (soft, exact L1 penalty).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub constraints: ConstraintSettings,
+    /// Offset-free MPC: disturbance estimation.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub estimation: EstimationSettings,
 }
 
 fn one() -> usize {
@@ -498,7 +519,12 @@ impl Experiment {
     /// Reads and parses a TOML file (unknown keys are errors).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = Self::read(path)?;
-        Self::parse(&text, &path.display().to_string())
+        let mut e = Self::parse(&text, &path.display().to_string())?;
+        // Table files are named relative to the config's folder.
+        let dir = path.parent().unwrap_or(Path::new(""));
+        e.reference.anchor(dir);
+        e.disturbance.anchor(dir);
+        Ok(e)
     }
 
     /// The text of a config file, at most [`MAX_CONFIG_BYTES`].
@@ -707,7 +733,17 @@ impl Experiment {
         if !(self.sensitivity.rel_step > 0.0 && self.sensitivity.rel_step < 1.0) {
             return Err(invalid("sensitivity.rel_step", "must be in (0, 1)"));
         }
-        Ok(())
+        for (k, v) in &self.model_parameters {
+            if let ParamValue::Number(x) = v
+                && !x.is_finite()
+            {
+                return Err(invalid(
+                    format!("model_parameters.{k}"),
+                    format!("{x} is not a finite number"),
+                ));
+            }
+        }
+        crate::problem::validate(self)
     }
 
     /// Checks names against the plant's `states` and `controls` (with their
@@ -737,7 +773,8 @@ impl Experiment {
         let (n, m) = (states.len(), controls.len());
         let mut target = vec![0.0; n];
         let mut q = vec![0.0; n];
-        if self.cost.target.is_empty() && self.mode != Mode::Classical {
+        if self.cost.target.is_empty() && !self.reference.is_given() && self.mode != Mode::Classical
+        {
             return Err(invalid(
                 "cost.target",
                 format!(

@@ -65,6 +65,8 @@ pub struct FmuModel {
     state_bounds: Vec<(f64, f64)>,
     control_nominals: Vec<f64>,
     state_nominals: Vec<f64>,
+    /// The disturbances bound by [`Model::bind_disturbances`].
+    disturbances: Option<Refs<f64>>,
 }
 
 impl std::fmt::Debug for FmuModel {
@@ -178,6 +180,7 @@ impl FmuModel {
             state_bounds,
             control_nominals,
             state_nominals,
+            disturbances: None,
         };
         model.initialize(None)?;
         Ok(model)
@@ -351,5 +354,34 @@ impl Model for FmuModel {
 
     fn state_limits(&self) -> Vec<(f64, f64)> {
         self.state_bounds.clone()
+    }
+
+    /// Disturbances are Real inputs that are not controls, or tunable
+    /// parameters (FMI 2.0 sets no other variable while stepping).
+    fn bind_disturbances(&mut self, names: &[String]) -> Result<(), ModelError> {
+        let md = self.inst.fmu().description();
+        let controls = self.controls.names();
+        for n in names {
+            crate::problem::check_disturbance(md, controls, n).map_err(ModelError::Failed)?;
+        }
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let refs = self
+            .inst
+            .fmu()
+            .real_refs(&names)
+            .map_err(|e| ModelError::Failed(format!("{}: {e}", md.model_name)))?;
+        self.disturbances = Some(refs);
+        Ok(())
+    }
+
+    fn set_disturbances(&mut self, values: &[f64]) -> Result<(), ModelError> {
+        let t = self.time();
+        match &self.disturbances {
+            Some(refs) => self.inst.set_real(refs, values).map_err(|e| failed(t, e)),
+            None if values.is_empty() => Ok(()),
+            None => Err(ModelError::Failed(
+                "set_disturbances before bind_disturbances".into(),
+            )),
+        }
     }
 }

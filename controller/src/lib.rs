@@ -13,6 +13,8 @@
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
 //! - [`optim`]: SGD with momentum, Adam, RMSprop (as PennyLane), schedules, clipping.
 //! - [`mpc`]: the `online` and `receding` loops.
+//! - [`problem`]: references, disturbances, state constraints and
+//!   offset-free estimation (the problem beyond a constant target).
 //! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
 //! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
 //! - [`run`]: size limits and estimates of a run, stopping it on a signal.
@@ -33,6 +35,7 @@ pub mod mpc;
 pub mod optim;
 pub mod policy;
 pub mod policy_file;
+pub mod problem;
 pub mod report;
 pub mod run;
 pub mod sensitivity;

@@ -56,6 +56,78 @@ pub trait Model {
     fn state_limits(&self) -> Vec<(f64, f64)> {
         unbounded(self.state_names().len())
     }
+    /// Names the disturbances [`Model::set_disturbances`] sets, in order:
+    /// inputs that are not controls, or tunable parameters (default: none
+    /// accepted).
+    fn bind_disturbances(&mut self, names: &[String]) -> Result<(), ModelError> {
+        if names.is_empty() {
+            Ok(())
+        } else {
+            Err(ModelError::Unsupported(format!(
+                "this model takes no disturbances ({})",
+                names.join(", ")
+            )))
+        }
+    }
+    /// Sets the disturbances bound by [`Model::bind_disturbances`] for the
+    /// steps that follow.
+    fn set_disturbances(&mut self, values: &[f64]) -> Result<(), ModelError> {
+        if values.is_empty() {
+            Ok(())
+        } else {
+            Err(ModelError::Unsupported(
+                "this model takes no disturbances".into(),
+            ))
+        }
+    }
+    /// The loop is at control step `k` with the measured state `x`, `u_prev`
+    /// applied last: a model that forecasts or estimates
+    /// ([`crate::problem::ScenarioModel`]) updates itself (default: nothing).
+    fn begin_step(&mut self, _k: usize, _x: &[f64], _u_prev: &[f64]) -> Result<(), ModelError> {
+        Ok(())
+    }
+}
+
+/// A borrowed model is a model (a wrapper can hold `&mut M`).
+impl<M: Model + ?Sized> Model for &mut M {
+    type Snapshot = M::Snapshot;
+
+    fn state_names(&self) -> Vec<String> {
+        (**self).state_names()
+    }
+    fn control_names(&self) -> Vec<String> {
+        (**self).control_names()
+    }
+    fn state(&mut self) -> Result<Vec<f64>, ModelError> {
+        (**self).state()
+    }
+    fn set_state(&mut self, x: &[f64]) -> Result<(), ModelError> {
+        (**self).set_state(x)
+    }
+    fn step(&mut self, u: &[f64]) -> Result<Vec<f64>, ModelError> {
+        (**self).step(u)
+    }
+    fn save(&mut self) -> Result<Self::Snapshot, ModelError> {
+        (**self).save()
+    }
+    fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), ModelError> {
+        (**self).restore(snapshot)
+    }
+    fn control_limits(&self) -> Vec<(f64, f64)> {
+        (**self).control_limits()
+    }
+    fn state_limits(&self) -> Vec<(f64, f64)> {
+        (**self).state_limits()
+    }
+    fn bind_disturbances(&mut self, names: &[String]) -> Result<(), ModelError> {
+        (**self).bind_disturbances(names)
+    }
+    fn set_disturbances(&mut self, values: &[f64]) -> Result<(), ModelError> {
+        (**self).set_disturbances(values)
+    }
+    fn begin_step(&mut self, k: usize, x: &[f64], u_prev: &[f64]) -> Result<(), ModelError> {
+        (**self).begin_step(k, x, u_prev)
+    }
 }
 
 fn unbounded(n: usize) -> Vec<(f64, f64)> {

@@ -278,6 +278,7 @@ fn check_all<P: Model, M: Model, F: FnMut(&Plant, &[f64]) -> (P, M)>(make: &mut 
             t0: 0.0,
             lambda_theta: case["lambda_theta"].as_f64().unwrap(),
             fd: FdSettings::new(n, m),
+            scenario: Default::default(),
         };
         let theta0 = vec_of(&case["initial_params"]);
         assert_eq!(theta0.len(), policy.n_params(), "{id}");

@@ -139,6 +139,12 @@ pub(crate) fn drive<P: Model, M: Model>(
     let mut u_prev = u_start.to_vec();
     for k in 0..steps {
         let started = Instant::now();
+        model
+            .begin_step(k, &x, &u_prev)
+            .map_err(|source| Stop::Controller {
+                step: k,
+                error: ClassicalError::Model { step: k, source },
+            })?;
         let control = nmpc
             .control(model, &x, &u_prev)
             .map_err(|error| Stop::Controller { step: k, error })?;
@@ -147,7 +153,7 @@ pub(crate) fn drive<P: Model, M: Model>(
             .step(&control.u)
             .map_err(plant_stop(k, Some(solve_seconds)))?;
         let stage_cost = nmpc
-            .cost()
+            .cost_at(k + 1)
             .stage(&x_next, &control.u, &diff(&control.u, &u_prev));
         u_prev = control.u.clone();
         let next = x_next.clone();

@@ -1,13 +1,17 @@
 //! Gauss-Newton SQP in single shooting with condensing (see the module doc
 //! of [`crate::classical`]).
 
+use std::borrow::Cow;
+use std::sync::Arc;
+
 use nalgebra::{DMatrix, DVector};
 
 use super::ClassicalError;
-use super::qp::{Attempt, QpStatus, solve_box_qp};
+use super::qp::{Attempt, QpStatus, solve_box_qp, solve_qp};
 use crate::cost::QuadraticCost;
 use crate::model::{Model, ModelError};
 use crate::mpc::diff;
+use crate::problem::Scenario;
 use crate::sensitivity::{Differences, FdSettings, linearize};
 
 /// Levenberg-Marquardt tries per SQP iteration (QP failures and line
@@ -142,6 +146,16 @@ pub struct Nmpc {
     guess: Option<Vec<f64>>,
     /// Number of `control` calls so far.
     step: usize,
+    /// References and state constraints (default: none).
+    scenario: Arc<Scenario>,
+    /// The control step being solved.
+    k0: usize,
+}
+
+/// The soft state constraints of one QP: rows over (z, slacks).
+struct SoftRows {
+    rows: Vec<(Vec<f64>, f64)>,
+    slacks: usize,
 }
 
 /// The rollout of one control sequence: states x_1..x_N and the cost.
@@ -204,7 +218,38 @@ impl Nmpc {
             u_max: u_max.to_vec(),
             guess: None,
             step: 0,
+            scenario: Arc::default(),
+            k0: 0,
         })
+    }
+
+    /// The same controller with a scenario: its reference as the target of
+    /// each stage, its state constraints as soft QP constraints with an
+    /// exact L1 penalty (docs/algorithm.md §8).
+    pub fn with_scenario(mut self, scenario: Arc<Scenario>) -> Self {
+        self.scenario = scenario;
+        self
+    }
+
+    /// The stage cost of the step that ends at control step `k` (the
+    /// reference's target at t_k).
+    pub fn cost_at(&self, k: usize) -> Cow<'_, QuadraticCost> {
+        self.scenario.cost_at(&self.cost, k)
+    }
+
+    /// Stage `k` of the horizon being solved (its state x_{k+1}).
+    fn stage(&self, k: usize) -> Cow<'_, QuadraticCost> {
+        self.cost_at(self.k0 + k + 1)
+    }
+
+    /// The exact penalty of the constraints at a predicted state.
+    fn penalty(&self, x: &[f64]) -> f64 {
+        let c = &self.scenario.constraints;
+        if c.is_empty() {
+            0.0
+        } else {
+            c.exact_penalty(x)
+        }
     }
 
     /// The settings in force.
@@ -261,6 +306,7 @@ impl Nmpc {
             )));
         }
         let model_err = |source| ClassicalError::Model { step, source };
+        self.k0 = step;
         let snapshot = model.save().map_err(model_err)?;
         let result = self.solve(model, x, u_prev, step);
         model.restore(&snapshot).map_err(model_err)?;
@@ -307,17 +353,19 @@ impl Nmpc {
         let mut j = 0.0;
         let mut last = u_prev;
         let mut x = Vec::new();
-        for uk in u.chunks(m) {
+        for (k, uk) in u.chunks(m).enumerate() {
             x = match model.step(uk) {
                 Ok(x) => x,
                 Err(ModelError::NonFinite { .. }) => return Ok(f64::INFINITY),
                 Err(e) => return Err(e),
             };
             let du = diff(uk, last);
-            j += self.cost.stage(&x, uk, &du);
+            j += self.stage(k).stage(&x, uk, &du) + self.penalty(&x);
             last = uk;
         }
-        j += (self.settings.terminal_weight - 1.0) * self.cost.state_term(&x);
+        let n_stages = u.len() / m;
+        j += (self.settings.terminal_weight - 1.0)
+            * self.stage(n_stages.saturating_sub(1)).state_term(&x);
         Ok(if j.is_finite() { j } else { f64::INFINITY })
     }
 
@@ -339,17 +387,18 @@ impl Nmpc {
         let mut last = u_prev;
         let mut x = x0.to_vec();
         model.set_state(x0)?;
-        for uk in u.chunks(m) {
+        for (k, uk) in u.chunks(m).enumerate() {
             let lin = linearize(model, &x, uk, &fd)?;
             let du = diff(uk, last);
-            j += self.cost.stage(&lin.x_next, uk, &du);
+            j += self.stage(k).stage(&lin.x_next, uk, &du) + self.penalty(&lin.x_next);
             last = uk;
             x = lin.x_next;
             xs.push(x.clone());
             a.push(lin.a);
             b.push(lin.b);
         }
-        j += (self.settings.terminal_weight - 1.0) * self.cost.state_term(&x);
+        j += (self.settings.terminal_weight - 1.0)
+            * self.stage(n_stages.saturating_sub(1)).state_term(&x);
         Ok(Rollout {
             x: xs,
             a,
@@ -417,7 +466,8 @@ impl Nmpc {
             });
             // (Non-finite data go on to the QP, which names them.)
             let finite = hv.iter().chain(gv.iter()).all(|v| v.is_finite());
-            if finite && diag_step < s.tolerance {
+            let soft = !self.scenario.constraints.is_empty();
+            if finite && diag_step < s.tolerance && !soft {
                 status = SolveStatus::Converged;
                 break;
             }
@@ -426,9 +476,21 @@ impl Nmpc {
             let gz = DVector::from_fn(nv, |i, _| gv[i] / d[i]);
             let lbz: Vec<f64> = (0..nv).map(|i| lb[i] * d[i]).collect();
             let ubz: Vec<f64> = (0..nv).map(|i| ub[i] * d[i]).collect();
+            // Soft state constraints: their rows in z and the slacks'
+            // cost, and the violation now (the merit's penalty term).
+            let soft_rows = soft.then(|| self.soft_rows(&ro, &scale, &d, m));
+            let violation_now: f64 = if soft {
+                ro.x.iter().map(|x| self.penalty(x)).sum()
+            } else {
+                0.0
+            };
             let mut last_norm = f64::INFINITY;
             for _ in 0..LM_TRIES {
-                let dz = match self.qp(&hz, &gz, &lbz, &ubz, mu) {
+                let solved = match &soft_rows {
+                    None => self.qp(&hz, &gz, &lbz, &ubz, mu).map(|dz| (dz, 0.0)),
+                    Some(rows) => self.soft_qp(&hz, &gz, &lbz, &ubz, mu, rows),
+                };
+                let (dz, slack_cost) = match solved {
                     Ok(dz) => dz,
                     Err(QpStatus::Solver(e)) => {
                         // An ill-conditioned QP: more damping, then again.
@@ -459,7 +521,11 @@ impl Nmpc {
                 };
                 let dv: Vec<f64> = (0..nv).map(|i| dz[i] / d[i]).collect();
                 let norm = dv.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                let slope: f64 = dv.iter().zip(gv.iter()).map(|(d, g)| d * g).sum();
+                // The merit's directional derivative: the cost's, and the
+                // predicted change of the penalty (the QP's slack cost).
+                let slope: f64 = dv.iter().zip(gv.iter()).map(|(d, g)| d * g).sum::<f64>()
+                    + slack_cost
+                    - violation_now;
                 if norm < s.tolerance || slope >= 0.0 {
                     // Nothing left to gain along the step (to first order).
                     status = SolveStatus::Converged;
@@ -512,6 +578,83 @@ impl Nmpc {
             Err(QpStatus::Solver(_)) => solve_box_qp(&h, gz, lb, ub, Attempt::Relaxed),
             other => other,
         }
+    }
+
+    /// The rows of the soft state constraints in the Jacobi-scaled
+    /// increments z (d_i = z_i s_i / dd_i) with one slack per stage and
+    /// bound: x_{k+1,i} + G_k,i d - s <= max and -(x_{k+1,i} + G_k,i d) - s
+    /// <= -min, G = dX/dU the condensed sensitivity. Rows over (z, s).
+    fn soft_rows(&self, ro: &Rollout, scale: &[f64], dd: &[f64], m: usize) -> SoftRows {
+        let nh = ro.x.len();
+        let nv = nh * m;
+        let bounds = &self.scenario.constraints.bounds;
+        let ns = nh * bounds.len();
+        let mut rows = Vec::new();
+        // S_kj = d x_{k+1} / d u_j: B_j, then A_{k} S_{k-1,j}.
+        let mut s_blocks: Vec<Vec<DMatrix<f64>>> = Vec::with_capacity(nh);
+        for k in 0..nh {
+            let mut row = Vec::with_capacity(k + 1);
+            for j in 0..=k {
+                row.push(if j == k {
+                    ro.b[k].clone()
+                } else {
+                    &ro.a[k] * &s_blocks[k - 1][j]
+                });
+            }
+            s_blocks.push(row);
+        }
+        for k in 0..nh {
+            for (b, &(i, lo, hi)) in bounds.iter().enumerate() {
+                let mut a = vec![0.0; nv + ns];
+                for (j, sk) in s_blocks[k].iter().enumerate() {
+                    for c in 0..m {
+                        let col = j * m + c;
+                        a[col] = sk[(i, c)] * scale[col] / dd[col];
+                    }
+                }
+                let slack = nv + k * bounds.len() + b;
+                let x = ro.x[k][i];
+                if hi.is_finite() {
+                    let mut up = a.clone();
+                    up[slack] = -1.0;
+                    rows.push((up, hi - x));
+                }
+                if lo.is_finite() {
+                    let mut down: Vec<f64> = a.iter().map(|v| -v).collect();
+                    down[slack] = -1.0;
+                    rows.push((down, x - lo));
+                }
+            }
+        }
+        SoftRows { rows, slacks: ns }
+    }
+
+    /// The QP with the soft rows: (z, the slacks' cost rho sum s).
+    #[allow(clippy::too_many_arguments)]
+    fn soft_qp(
+        &self,
+        hz: &DMatrix<f64>,
+        gz: &DVector<f64>,
+        lb: &[f64],
+        ub: &[f64],
+        mu: f64,
+        soft: &SoftRows,
+    ) -> Result<(Vec<f64>, f64), QpStatus> {
+        let nv = gz.len();
+        let n = nv + soft.slacks;
+        let rho = self.scenario.constraints.weight;
+        let mut h = DMatrix::zeros(n, n);
+        h.view_mut((0, 0), (nv, nv)).copy_from(hz);
+        for i in 0..nv {
+            h[(i, i)] += mu;
+        }
+        let g = DVector::from_fn(n, |i, _| if i < nv { gz[i] } else { rho });
+        let x = match solve_qp(&h, &g, lb, ub, &soft.rows, Attempt::Fast) {
+            Err(QpStatus::Solver(_)) => solve_qp(&h, &g, lb, ub, &soft.rows, Attempt::Relaxed),
+            other => other,
+        }?;
+        let slack_cost = rho * x[nv..].iter().map(|s| s.max(0.0)).sum::<f64>();
+        Ok((x[..nv].to_vec(), slack_cost))
     }
 
     /// Backtracking (Armijo) on the true horizon cost along `dv` (scaled
@@ -571,7 +714,7 @@ impl Nmpc {
             let w = if k + 1 == nh { wf } else { 1.0 };
             let uk = &u[k * m..(k + 1) * m];
             let du = diff(uk, last);
-            let sg = self.cost.gradient(&ro.x[k], uk, &du);
+            let sg = self.stage(k).gradient(&ro.x[k], uk, &du);
             gx.push(DVector::from_iterator(n, sg.dx.iter().map(|v| w * v)));
             for j in 0..m {
                 g[k * m + j] += sg.du[j] + sg.ddu[j];

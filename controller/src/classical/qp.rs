@@ -60,12 +60,31 @@ pub(crate) fn solve_box_qp(
     ub: &[f64],
     attempt: Attempt,
 ) -> Result<Vec<f64>, QpStatus> {
+    solve_qp(h, g, lb, ub, &[], attempt)
+}
+
+/// [`solve_box_qp`] with more variables and rows: the first `lb.len()`
+/// variables are boxed, the rest (the slacks of soft constraints) are
+/// nonnegative, and every `(a, b)` of `rows` adds a . x <= b.
+pub(crate) fn solve_qp(
+    h: &DMatrix<f64>,
+    g: &DVector<f64>,
+    lb: &[f64],
+    ub: &[f64],
+    rows: &[(Vec<f64>, f64)],
+    attempt: Attempt,
+) -> Result<Vec<f64>, QpStatus> {
     let nv = g.len();
+    let nbox = lb.len();
     let finite = h
         .iter()
         .chain(g.iter())
         .chain(lb)
         .chain(ub)
+        .chain(
+            rows.iter()
+                .flat_map(|(a, b)| a.iter().chain(std::iter::once(b))),
+        )
         .all(|v| v.is_finite());
     if !finite {
         return Err(QpStatus::Setup("the QP data are not finite".into()));
@@ -90,16 +109,34 @@ pub(crate) fn solve_box_qp(
         colptr.push(rowval.len());
     }
     let p = CscMatrix::new(nv, nv, colptr, rowval, nzval);
-    // A = [I; -I].
-    let a = CscMatrix::new(
-        2 * nv,
-        nv,
-        (0..=nv).map(|j| 2 * j).collect(),
-        (0..nv).flat_map(|j| [j, nv + j]).collect(),
-        (0..nv).flat_map(|_| [1.0, -1.0]).collect(),
-    );
-    let b: Vec<f64> = ub.iter().copied().chain(lb.iter().map(|l| -l)).collect();
-    let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(2 * nv)];
+    // A = [I; -I] on the boxed variables, -I on the slacks, then the rows.
+    let n_rows = 2 * nbox + (nv - nbox) + rows.len();
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for j in 0..nv {
+        if j < nbox {
+            rowval.extend([j, nbox + j]);
+            nzval.extend([1.0, -1.0]);
+        } else {
+            rowval.push(nbox + j);
+            nzval.push(-1.0);
+        }
+        for (r, (a, _)) in rows.iter().enumerate() {
+            if a[j] != 0.0 {
+                rowval.push(2 * nbox + (nv - nbox) + r);
+                nzval.push(a[j]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(n_rows, nv, colptr, rowval, nzval);
+    let b: Vec<f64> = ub
+        .iter()
+        .copied()
+        .chain(lb.iter().map(|l| -l))
+        .chain(std::iter::repeat_n(0.0, nv - nbox))
+        .chain(rows.iter().map(|(_, b)| *b))
+        .collect();
+    let cones: [SupportedConeT<f64>; 1] = [NonnegativeConeT(n_rows)];
     let fast = DefaultSettings {
         verbose: false,
         max_iter: 100,
@@ -142,6 +179,20 @@ mod tests {
         let d = solve_box_qp(&h, &g, &[-1.0, -1.0], &[1.0, 1.0], Attempt::Fast).unwrap();
         assert!((d[0] - 1.0).abs() < 1e-7, "{d:?}");
         assert!((d[1] + 0.5).abs() < 1e-7, "{d:?}");
+    }
+
+    #[test]
+    fn a_soft_row_costs_its_slack() {
+        // min (d - 2)^2 + rho s with d - s <= 1, d in [-5, 5], s >= 0:
+        // rho = 1: d = 1.5 (the slope 2 (d - 2) meets -rho); rho = 10: d = 1.
+        for (rho, expect) in [(1.0, 1.5), (10.0, 1.0)] {
+            let h = DMatrix::from_row_slice(2, 2, &[2.0, 0.0, 0.0, 0.0]);
+            let g = DVector::from_vec(vec![-4.0, rho]);
+            let rows = [(vec![1.0, -1.0], 1.0)];
+            let x = solve_qp(&h, &g, &[-5.0], &[5.0], &rows, Attempt::Fast).unwrap();
+            assert!((x[0] - expect).abs() < 1e-6, "{rho}: {x:?}");
+            assert!((x[1] - (expect - 1.0)).abs() < 1e-6, "{rho}: {x:?}");
+        }
     }
 
     #[test]

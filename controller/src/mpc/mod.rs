@@ -16,10 +16,13 @@ pub mod runner;
 pub use online::{OnlineSettings, online};
 pub use receding::{RecedingSettings, receding};
 
+use std::borrow::Cow;
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::cost::QuadraticCost;
 use crate::model::{Model, ModelError};
+use crate::problem::Scenario;
 use crate::sensitivity::FdSettings;
 
 /// What every loop needs to know about the plant and its cost.
@@ -39,12 +42,20 @@ pub struct Problem {
     pub lambda_theta: f64,
     /// Finite-difference settings for the model's sensitivities.
     pub fd: FdSettings,
+    /// References, constraints, disturbances, estimation (default: none).
+    pub scenario: Arc<Scenario>,
 }
 
 impl Problem {
     /// The error ||x - x*|| over the states that carry a cost weight.
     pub fn error(&self, x: &[f64]) -> f64 {
         error(&self.cost, x)
+    }
+
+    /// The stage cost of the step that ends at control step `k` (its
+    /// target the reference at t_k).
+    pub fn cost_at(&self, k: usize) -> Cow<'_, QuadraticCost> {
+        self.scenario.cost_at(&self.cost, k)
     }
 }
 
@@ -337,6 +348,7 @@ pub(crate) mod testing {
             t0: 0.0,
             lambda_theta: 0.0,
             fd: FdSettings::new(3, 3),
+            scenario: Default::default(),
         }
     }
 

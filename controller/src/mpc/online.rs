@@ -76,8 +76,8 @@ pub fn online<P: Model, M: Model, Pi: Policy + ?Sized>(
         } else {
             None
         };
-        let cost = &problem.cost;
         let lambda = problem.lambda_theta;
+        let constraints = &problem.scenario.constraints;
         for episode in 0..settings.episodes.max(1) {
             if episode > 0 {
                 if let Some((p, m)) = &start {
@@ -95,10 +95,17 @@ pub fn online<P: Model, M: Model, Pi: Policy + ?Sized>(
                 let u = policy.act(&x, theta);
                 let x_next = plant.step(&u).map_err(plant_err(k))?;
                 let du = diff(&u, &u_prev);
+                // The reference now: the target of the step just taken.
+                let cost = problem.cost_at(k + 1);
                 let stage_cost = cost.stage(&x_next, &u, &du);
+                model.begin_step(k, &x, &u_prev).map_err(model_err(k))?;
                 sync(model, &x).map_err(model_err(k))?;
                 let (_, b) = linearize_inputs(model, &u, &problem.fd).map_err(model_err(k))?;
-                let g = cost.gradient(&x_next, &u, &du);
+                let mut g = cost.gradient(&x_next, &u, &du);
+                if !constraints.is_empty() {
+                    let (_, dp) = constraints.smooth_penalty(&x_next);
+                    g.dx.iter_mut().zip(&dp).for_each(|(g, d)| *g += d);
+                }
                 let w: Vec<f64> = (0..u.len())
                     .map(|j| {
                         (0..x.len()).map(|i| b[(i, j)] * g.dx[i]).sum::<f64>() + g.du[j] + g.ddu[j]
@@ -128,7 +135,8 @@ pub fn online<P: Model, M: Model, Pi: Policy + ?Sized>(
                     wall_seconds: super::seconds(t_start),
                 });
                 on_step(k);
-                let done = settings.tolerance > 0.0 && problem.error(&x_next) < settings.tolerance;
+                let done =
+                    settings.tolerance > 0.0 && super::error(&cost, &x_next) < settings.tolerance;
                 x = x_next;
                 u_prev = u;
                 if done {

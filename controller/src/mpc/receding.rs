@@ -116,21 +116,24 @@ impl Default for RecedingSettings {
     }
 }
 
-/// J(theta) over the horizon from `x0` (with u_{-1} = `u_prev`) and its
-/// gradient, by backpropagation through a rollout on `model`, which must be
-/// in state `x0` and is left in x_N. With [`RecedingSettings::parameter_sets`]
+/// J(theta) over the horizon from `x0` (with u_{-1} = `u_prev`) at control
+/// step `k0` and its gradient, by backpropagation through a rollout on
+/// `model`, which must be in state `x0` and is left in x_N. Stage k's cost
+/// takes the reference at t_{k0+k+1} and the smooth penalty of the state
+/// constraints (docs/algorithm.md §8). With [`RecedingSettings::parameter_sets`]
 /// = 2, `theta` is (theta, theta_tail) and so is the gradient; theta's part
 /// then treats x_{N_c} as given to the tail (see the module doc).
+#[allow(clippy::too_many_arguments)]
 pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     model: &mut M,
     policy: &mut Pi,
+    k0: usize,
     x0: &[f64],
     u_prev: &[f64],
     theta: &[f64],
     problem: &Problem,
     settings: &RecedingSettings,
 ) -> Result<(f64, Vec<f64>), ModelError> {
-    let cost = &problem.cost;
     let n_hor = settings.horizon;
     let n_control = settings.control_stages();
     let p = theta.len() / settings.parameter_sets();
@@ -155,15 +158,24 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
         }
     };
     let mut j = 0.0;
+    let constraints = &problem.scenario.constraints;
     let grads: Vec<_> = (0..n_hor)
         .map(|k| {
             let d = du(k);
+            let cost = problem.cost_at(k0 + k + 1);
             j += cost.stage(&xs[k + 1], &us[k], &d);
-            cost.gradient(&xs[k + 1], &us[k], &d)
+            let mut g = cost.gradient(&xs[k + 1], &us[k], &d);
+            if !constraints.is_empty() {
+                let (p, dp) = constraints.smooth_penalty(&xs[k + 1]);
+                j += p;
+                g.dx.iter_mut().zip(&dp).for_each(|(g, d)| *g += d);
+            }
+            g
         })
         .collect();
     let wf = settings.terminal_weight - 1.0;
-    j += wf * cost.state_term(&xs[n_hor]);
+    let last_cost = problem.cost_at(k0 + n_hor);
+    j += wf * last_cost.state_term(&xs[n_hor]);
     let norm2: f64 = theta.iter().map(|t| t * t).sum();
     j += problem.lambda_theta * norm2;
     let mut grad: Vec<f64> = theta
@@ -175,7 +187,7 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     }
     let n = x0.len();
     let m = u_prev.len();
-    let terminal = cost.state_gradient(&xs[n_hor]);
+    let terminal = last_cost.state_gradient(&xs[n_hor]);
     let mut lam: Vec<f64> = (0..n)
         .map(|i| grads[n_hor - 1].dx[i] + wf * terminal[i])
         .collect();
@@ -245,6 +257,7 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
             } else {
                 settings.iterations
             };
+            model.begin_step(k, &x, &u_prev).map_err(model_err(k))?;
             sync(model, &x).map_err(model_err(k))?;
             let snapshot = model.save().map_err(model_err(k))?;
             if iterations > 0 {
@@ -260,7 +273,7 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
                     }
                     model.restore(&snapshot).map_err(model_err(k))?;
                     let (j, mut g) =
-                        horizon_gradient(model, policy, &x, &u_prev, &params, problem, settings)
+                        horizon_gradient(model, policy, k, &x, &u_prev, &params, problem, settings)
                             .map_err(model_err(k))?;
                     check_finite(k, "gradient entry", &g)?;
                     let improved = best.as_ref().is_none_or(|(jb, _)| j < *jb);
@@ -286,7 +299,9 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
             // Keep the model in lockstep with the plant (then the next sync is free).
             model.restore(&snapshot).map_err(model_err(k))?;
             model.step(&u).map_err(model_err(k))?;
-            let stage_cost = problem.cost.stage(&x_next, &u, &diff(&u, &u_prev));
+            let stage_cost = problem
+                .cost_at(k + 1)
+                .stage(&x_next, &u, &diff(&u, &u_prev));
             out.records.push(StepRecord {
                 step: k,
                 time: problem.t0 + k as f64 * problem.dt,
@@ -354,6 +369,7 @@ mod tests {
         let (j, g) = horizon_gradient(
             &mut model,
             &mut policy,
+            0,
             &x0,
             &up,
             &theta,
@@ -418,6 +434,7 @@ mod tests {
         let (j, g) = horizon_gradient(
             &mut model,
             &mut policy,
+            0,
             &x0,
             &up,
             &params,
@@ -493,6 +510,7 @@ mod tests {
             let (j, g) = horizon_gradient(
                 &mut model,
                 &mut room_policy(),
+                0,
                 &x0,
                 &up,
                 &params,
@@ -536,6 +554,7 @@ mod tests {
             let (_, g) = horizon_gradient(
                 &mut room(),
                 &mut room_policy(),
+                0,
                 &x0,
                 &up,
                 &last,
@@ -572,6 +591,7 @@ mod tests {
             t0: 0.0,
             lambda_theta: 0.01,
             fd: FdSettings::new(4, 2),
+            scenario: Default::default(),
         };
         let settings = RecedingSettings {
             horizon: 6,
@@ -587,7 +607,7 @@ mod tests {
         let cost = |policy: &mut VqcPolicy, th: &[f64]| {
             let mut m = ex.model();
             m.set_state(&x0).unwrap();
-            horizon_gradient(&mut m, policy, &x0, &up, th, &problem, &settings).unwrap()
+            horizon_gradient(&mut m, policy, 0, &x0, &up, th, &problem, &settings).unwrap()
         };
         let (_, g) = cost(&mut policy, &theta);
         let mut checked = 0;

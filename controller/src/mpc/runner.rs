@@ -9,6 +9,7 @@
 //! gives the same run, bit for bit.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Arc;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
@@ -21,6 +22,7 @@ use crate::model::{Model, ModelError};
 use crate::optim::Optimizer;
 use crate::policy::Policy;
 use crate::policy_file::{PlantRef, PolicyFile, Trained};
+use crate::problem::{Scenario, ScenarioModel};
 use crate::report::{RunMeta, SeedRun};
 use crate::sensitivity::FdSettings;
 use crate::vqc::{VqcConfig, VqcPolicy};
@@ -115,6 +117,22 @@ impl Plan {
         };
         vqc.validate()
             .map_err(|e| invalid("policy", &e.to_string()))?;
+        let scenario = Scenario::resolve(
+            &experiment,
+            &info.states,
+            &info.controls,
+            info.start_time,
+            dt,
+        )?;
+        let mut resolved = resolved;
+        if let Some(r) = &scenario.reference {
+            // A state with a reference counts (weight 1 unless given).
+            for (&i, name) in r.states.iter().zip(&r.table.names) {
+                if !experiment.cost.state_weights.contains_key(name) {
+                    resolved.cost.q[i] = 1.0;
+                }
+            }
+        }
         let problem = Problem {
             cost: resolved.cost.clone(),
             u_start: if info.u_start.len() == m {
@@ -127,6 +145,7 @@ impl Plan {
             t0: info.start_time,
             lambda_theta: experiment.cost.lambda_theta,
             fd,
+            scenario: Arc::new(scenario),
         };
         Ok(Self {
             experiment,
@@ -195,6 +214,7 @@ impl Plan {
             cost: self.resolved.cost.clone(),
             comfort: self.resolved.comfort.clone(),
             dt: self.problem.dt,
+            scenario: self.problem.scenario.clone(),
         }
     }
 
@@ -281,7 +301,16 @@ pub fn run_seed<P: Model, M: Model>(
     let start = Instant::now();
     let mut executions = 0;
     let result = catch_unwind(AssertUnwindSafe(|| {
-        run_inner(plan, seed, plant, model, on_step, &mut executions)
+        let scenario = &plan.problem.scenario;
+        let mut plant = match ScenarioModel::plant(plant, scenario) {
+            Ok(p) => p,
+            Err(source) => return Outcome::failed(plant_err(0)(source)),
+        };
+        let mut model = match ScenarioModel::prediction(model, scenario) {
+            Ok(m) => m,
+            Err(source) => return Outcome::failed(super::model_err(0)(source)),
+        };
+        run_inner(plan, seed, &mut plant, &mut model, on_step, &mut executions)
     }));
     let outcome = match result {
         Ok(o) => o,
@@ -396,7 +425,7 @@ fn classical<P: Model, M: Model>(
         &plan.resolved.u_min,
         &plan.resolved.u_max,
     ) {
-        Ok(n) => n,
+        Ok(n) => n.with_scenario(pr.scenario.clone()),
         Err(e) => return Outcome::failed(failed(0, "classical controller", e.to_string())),
     };
     let mut out = Outcome::capture(Vec::new(), |out| {

@@ -29,9 +29,12 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
 
+use std::sync::Arc;
+
 use crate::cost::QuadraticCost;
 use crate::experiment::Band;
 use crate::mpc::Outcome;
+use crate::problem::Scenario;
 
 /// What the reports need to know about the plant and the run.
 #[derive(Debug, Clone)]
@@ -54,6 +57,30 @@ pub struct RunMeta {
     pub comfort: Vec<(usize, Band)>,
     /// Communication step (s).
     pub dt: f64,
+    /// References and state constraints (errors are taken against the
+    /// reference, violations counted per state).
+    pub scenario: Arc<Scenario>,
+}
+
+impl RunMeta {
+    /// The target at control step k (the reference at t_k).
+    pub fn target_at(&self, k: usize) -> Vec<f64> {
+        self.scenario.target_at(&self.cost.target, k).into_owned()
+    }
+
+    /// ||x_k - r_k|| over the weighted states.
+    pub fn error_at(&self, k: usize, x: &[f64]) -> f64 {
+        crate::mpc::error(&self.scenario.cost_at(&self.cost, k), x)
+    }
+
+    /// The states with a reference, by index.
+    pub fn referenced(&self) -> Vec<usize> {
+        self.scenario
+            .reference
+            .as_ref()
+            .map(|r| r.states.clone())
+            .unwrap_or_default()
+    }
 }
 
 /// One seed's run.
@@ -115,7 +142,18 @@ pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
     header.extend(meta.states.iter().cloned());
     header.extend(meta.controls.iter().cloned());
     header.extend(["stage_cost".to_string(), "training_loss".into()]);
+    // With a reference: its value at t_k, one `<state>_ref` column per state.
+    let referenced = meta.referenced();
+    header.extend(
+        referenced
+            .iter()
+            .map(|&i| format!("{}_ref", meta.states[i])),
+    );
     push_row(&mut out, &header);
+    let refs = |k: usize| -> Vec<String> {
+        let t = meta.target_at(k);
+        referenced.iter().map(|&i| num(t[i])).collect()
+    };
     for run in runs {
         let o = &run.outcome;
         for r in &o.records {
@@ -123,6 +161,7 @@ pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
             row.extend(r.x.iter().copied().map(num));
             row.extend(r.u.iter().copied().map(num));
             row.extend([num(r.stage_cost), num(r.training_loss)]);
+            row.extend(refs(r.step));
             push_row(&mut out, &row);
         }
         let (k, t) = o
@@ -132,6 +171,7 @@ pub fn trajectory_csv(meta: &RunMeta, runs: &[SeedRun]) -> String {
         let mut row = vec![run.seed.to_string(), k.to_string(), time(t)];
         row.extend(o.final_state().iter().copied().map(num));
         row.extend(std::iter::repeat_n(String::new(), meta.controls.len() + 2));
+        row.extend(refs(k));
         push_row(&mut out, &row);
     }
     out
@@ -363,6 +403,23 @@ pub fn table(s: &Summary) -> String {
             c.mean, c.std
         );
     }
+    if let Some(p) = s
+        .per_seed
+        .iter()
+        .find(|p| !p.constraint_violations.is_empty())
+    {
+        let list: Vec<String> = p
+            .constraint_violations
+            .iter()
+            .map(|(name, v)| format!("{name} {} steps (max {:.3})", v.steps, v.max))
+            .collect();
+        let _ = writeln!(
+            t,
+            "constraint violations, seed {}: {}",
+            p.seed,
+            list.join(", ")
+        );
+    }
     t
 }
 
@@ -394,6 +451,7 @@ mod tests {
                 },
             )],
             dt: 0.5,
+            scenario: Default::default(),
         }
     }
 

@@ -5,7 +5,6 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::{RunMeta, SeedRun};
-use crate::mpc::error;
 
 /// Mean and (population) standard deviation over seeds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -31,6 +30,21 @@ impl Stat {
     }
 }
 
+/// How often and how far a state left its constraint.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Violation {
+    /// Steps k (of x_1 .. x_T) with the state outside its bounds by more
+    /// than 1e-6 (state units).
+    pub steps: usize,
+    /// The largest violation (state units).
+    pub max: f64,
+    /// The sum of the violations over the steps (state units).
+    pub total: f64,
+}
+
+/// Violations below this (state units) are rounding, not violations.
+pub const VIOLATION_TOLERANCE: f64 = 1e-6;
+
 /// One seed's figures.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeedSummary {
@@ -55,6 +69,10 @@ pub struct SeedSummary {
     /// Time (s) with any state outside its comfort band (x_1 .. x_T), when
     /// the plant has one.
     pub time_outside_comfort: Option<f64>,
+    /// Violations of the state constraints over x_1 .. x_T, per state
+    /// (only states with a constraint).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub constraint_violations: BTreeMap<String, Violation>,
     /// Mean wall time per control step (s).
     pub wall_seconds_per_step: f64,
     /// Wall time of the whole run (s).
@@ -107,13 +125,31 @@ pub struct Summary {
 
 fn seed_summary(meta: &RunMeta, run: &SeedRun) -> SeedSummary {
     let o = &run.outcome;
-    let e0 = error(&meta.cost, &o.x0);
+    let e0 = meta.error_at(0, &o.x0);
     let mut first = (e0 == 0.0).then_some(0);
     let mut violations = 0;
     let mut outside = 0usize;
+    let constraints = &meta.scenario.constraints;
+    let mut per_state: BTreeMap<String, Violation> = constraints
+        .bounds
+        .iter()
+        .map(|(i, _, _)| (meta.states[*i].clone(), Violation::default()))
+        .collect();
     for r in &o.records {
-        if first.is_none() && error(&meta.cost, &r.x_next) <= 0.05 * e0 {
+        if first.is_none() && meta.error_at(r.step + 1, &r.x_next) <= 0.05 * e0 {
             first = Some(r.step + 1);
+        }
+        for ((i, _, _), v) in constraints
+            .bounds
+            .iter()
+            .zip(constraints.violations(&r.x_next))
+        {
+            if v > VIOLATION_TOLERANCE {
+                let e = per_state.get_mut(&meta.states[*i]).expect("listed above");
+                e.steps += 1;
+                e.max = e.max.max(v);
+                e.total += v;
+            }
         }
         violations +=
             r.u.iter()
@@ -136,10 +172,11 @@ fn seed_summary(meta: &RunMeta, run: &SeedRun) -> SeedSummary {
         steps_completed: n,
         j_cl: o.closed_loop_cost(),
         initial_error: e0,
-        final_error: error(&meta.cost, o.final_state()),
+        final_error: meta.error_at(o.records.len(), o.final_state()),
         first_within_5pct: first,
         bound_violations: violations,
         time_outside_comfort: (!meta.comfort.is_empty()).then_some(outside as f64 * meta.dt),
+        constraint_violations: per_state,
         wall_seconds_per_step: if n == 0 {
             0.0
         } else {
@@ -196,6 +233,20 @@ pub fn summarize(meta: &RunMeta, runs: &[SeedRun]) -> Summary {
             .filter_map(|p| p.time_outside_comfort)
             .collect(),
     );
+    if !meta.scenario.constraints.is_empty() {
+        add(
+            "constraint_violation_steps",
+            per_seed
+                .iter()
+                .map(|p| {
+                    p.constraint_violations
+                        .values()
+                        .map(|v| v.steps as f64)
+                        .sum()
+                })
+                .collect(),
+        );
+    }
     add(
         "wall_seconds_per_step",
         per_seed.iter().map(|p| p.wall_seconds_per_step).collect(),

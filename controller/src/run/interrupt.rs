@@ -58,6 +58,12 @@ impl<M: Model> Model for Interruptible<M> {
     fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), ModelError> {
         self.inner.restore(snapshot)
     }
+    fn bind_disturbances(&mut self, names: &[String]) -> Result<(), ModelError> {
+        self.inner.bind_disturbances(names)
+    }
+    fn set_disturbances(&mut self, values: &[f64]) -> Result<(), ModelError> {
+        self.inner.set_disturbances(values)
+    }
 }
 
 #[cfg(test)]

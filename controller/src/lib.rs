@@ -15,7 +15,9 @@
 //! - [`mpc`]: the `online` and `receding` loops.
 //! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
 //! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
-//! - [`run`]: size limits and estimates of a run, stopping it on a signal.
+//! - [`run`]: the main job as one API (settings resolved over the config,
+//!   prepare, execute) that the CLI and the Python package call; size
+//!   limits, stopping a run on a signal.
 //! - [`sim`]: the state-vector simulator (2^n amplitudes, qubit 0 = most
 //!   significant bit) and its gate kernels.
 //! - [`circuit`]: the variational circuit, its gradients and its drawing.

@@ -1,17 +1,19 @@
-//! The flags of the main job ([`Args`]) and how they become an
+//! The settings of the main job, one per flag ([`Settings`]) and how they become an
 //! [`Experiment`]: the config (`<fmu stem>.toml` beside the FMU, or
 //! `--config`) loaded, every flag applied on top of it and checked, each
 //! key remembered as set by a flag or by the file (and its line), so that
-//! an error names the one the user wrote ([`experiment`], [`Loaded`]).
+//! an error names the one the user wrote ([`resolve`], [`Loaded`]). The CLI
+//! fills [`Settings`] from its flags, the Python package from keywords.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
 use fmu::desc::{Causality, ModelDescription};
-use qimpc::experiment::{ActionMap, Band, ConfigError, Experiment, GradientMethod, Mode};
-use qimpc::mpc::runner::{PlantInfo, mode_name};
-use qimpc::optim::Rule;
-use qimpc::run::plant::{self, PlantError};
+
+use super::error::{Context, RunError, bail};
+use crate::experiment::{ActionMap, Band, ConfigError, Experiment, GradientMethod, Mode};
+use crate::mpc::runner::{PlantInfo, mode_name};
+use crate::optim::Rule;
+use crate::run::plant::{self, PlantError};
 
 /// The action map, as a flag value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -49,7 +51,7 @@ online.policy.* / online.optimizer.* when the config has them. Results go to \
 results/<id>/<mode>/ (or --out), replaced as a whole when the run ends. \
 Exit status: 0 done, 1 the run failed (partial results are written), 2 bad \
 input, 130 interrupted by Ctrl-C (143 by SIGTERM; partial results written).")]
-pub struct Args {
+pub struct Settings {
     /// The plant: an FMI 2.0 Co-Simulation FMU (.fmu or extracted folder).
     #[arg(long, value_name = "FMU")]
     pub fmu: Option<PathBuf>,
@@ -164,7 +166,7 @@ pub struct Args {
 }
 
 /// Parses `name=value`.
-fn name_value(s: &str, flag: &str) -> anyhow::Result<(String, String)> {
+fn name_value(s: &str, flag: &str) -> Result<(String, String), RunError> {
     let (k, v) = s
         .split_once('=')
         .with_context(|| format!("{flag}: `{s}` is not name=value"))?;
@@ -172,7 +174,7 @@ fn name_value(s: &str, flag: &str) -> anyhow::Result<(String, String)> {
 }
 
 /// Parses a finite number given to `flag` for `name`.
-fn finite(v: &str, flag: &str, name: &str) -> anyhow::Result<f64> {
+fn finite(v: &str, flag: &str, name: &str) -> Result<f64, RunError> {
     let x: f64 = v
         .parse()
         .with_context(|| format!("{flag}: `{v}` (for {name}) is not a number"))?;
@@ -183,7 +185,7 @@ fn finite(v: &str, flag: &str, name: &str) -> anyhow::Result<f64> {
 }
 
 /// Parses `name=min:max` into a band.
-fn name_band(s: &str, flag: &str) -> anyhow::Result<(String, Band)> {
+fn name_band(s: &str, flag: &str) -> Result<(String, Band), RunError> {
     let (k, v) = name_value(s, flag)?;
     let (lo, hi) = v
         .split_once(':')
@@ -221,7 +223,7 @@ impl Loaded {
     pub fn place(&self, path: &[&str]) -> Option<String> {
         let file = self.config.as_ref()?.display().to_string();
         let text = self.text.as_deref()?;
-        Some(match qimpc::experiment::key_line(text, path) {
+        Some(match crate::experiment::key_line(text, path) {
             Some(line) => format!("{file}:{line}"),
             None => file,
         })
@@ -229,7 +231,7 @@ impl Loaded {
 }
 
 /// The flag that sets the TOML key `key` (in the selected mode), if given.
-pub(super) fn flag_of(args: &Args, key: &str) -> Option<&'static str> {
+pub fn flag_of(args: &Settings, key: &str) -> Option<&'static str> {
     let key = key
         .strip_prefix("online.")
         .filter(|k| k.starts_with("policy."))
@@ -251,7 +253,7 @@ pub(super) fn flag_of(args: &Args, key: &str) -> Option<&'static str> {
 }
 
 /// Refuses the flags that the selected mode does not use.
-fn check_mode_flags(args: &Args, mode: Mode) -> anyhow::Result<()> {
+fn check_mode_flags(args: &Settings, mode: Mode) -> Result<(), RunError> {
     use Mode::{Classical, Online, Receding};
     let circuit: &[Mode] = &[Online, Receding];
     let flags: [(bool, &str, &[Mode]); 12] = [
@@ -283,7 +285,7 @@ fn check_mode_flags(args: &Args, mode: Mode) -> anyhow::Result<()> {
 }
 
 /// Loads the experiment for `fmu` and applies the flags.
-pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
+pub fn resolve(args: &Settings, fmu: &Path) -> Result<Loaded, RunError> {
     let config = match &args.config {
         Some(c) => Some(c.clone()),
         None => {
@@ -352,7 +354,7 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
     let shots = match (args.shots, args.epsilon, args.delta) {
         (Some(s), _, _) => Some(s),
         (None, Some(eps), Some(delta)) => {
-            Some(qimpc::shots::hoeffding_shots(eps, delta).context("--epsilon/--delta")?)
+            Some(crate::shots::hoeffding_shots(eps, delta).context("--epsilon/--delta")?)
         }
         _ => None,
     };
@@ -390,10 +392,10 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
         };
     }
     if let Some(lr) = args.lr {
-        if !(lr > 0.0 && lr <= qimpc::experiment::MAX_LR) {
+        if !(lr > 0.0 && lr <= crate::experiment::MAX_LR) {
             bail!(
                 "--lr: {lr} is not a learning rate (a number in (0, {}])",
-                qimpc::experiment::MAX_LR
+                crate::experiment::MAX_LR
             );
         }
         opt.set_lr(lr);
@@ -425,14 +427,14 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
     for p in &args.param {
         let (k, v) = name_value(p, "--param")?;
         let value = match v.as_str() {
-            "true" => qimpc::experiment::ParamValue::Bool(true),
-            "false" => qimpc::experiment::ParamValue::Bool(false),
+            "true" => crate::experiment::ParamValue::Bool(true),
+            "false" => crate::experiment::ParamValue::Bool(false),
             _ => match v.parse::<f64>() {
                 Ok(x) if !x.is_finite() => {
                     bail!("--param: `{v}` (for {k}) is not a finite number")
                 }
-                Ok(x) => qimpc::experiment::ParamValue::Number(x),
-                Err(_) => qimpc::experiment::ParamValue::Text(v),
+                Ok(x) => crate::experiment::ParamValue::Number(x),
+                Err(_) => crate::experiment::ParamValue::Text(v),
             },
         };
         e.parameters.insert(k, value);
@@ -448,7 +450,7 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
         if let ConfigError::Invalid { field, .. } = &err {
             let path: Vec<&str> = field.split('.').collect();
             if let Some(place) = loaded.place(&path).filter(|_| loaded.set_in_config(&path)) {
-                return Err(anyhow::anyhow!("{place}: {err}"));
+                return Err(RunError::Input(format!("{place}: {err}")));
             }
         }
         return Err(err.into());
@@ -458,7 +460,7 @@ pub fn experiment(args: &Args, fmu: &Path) -> anyhow::Result<Loaded> {
 
 impl Loaded {
     /// Whether the key `path` has its value from the config (no flag set it).
-    pub(super) fn set_in_config(&self, path: &[&str]) -> bool {
+    pub fn set_in_config(&self, path: &[&str]) -> bool {
         let key = path.join(".");
         let flagged = self
             .flagged
@@ -468,12 +470,12 @@ impl Loaded {
             && self
                 .text
                 .as_deref()
-                .is_some_and(|t| qimpc::experiment::key_line(t, path).is_some())
+                .is_some_and(|t| crate::experiment::key_line(t, path).is_some())
     }
 }
 
 /// The TOML keys the flags in `args` set, in mode `e.mode`.
-fn flagged_keys(args: &Args, e: &Experiment) -> Vec<String> {
+fn flagged_keys(args: &Settings, e: &Experiment) -> Vec<String> {
     let policy = if e.mode == Mode::Online && e.online.policy.is_some() {
         "online.policy"
     } else {
@@ -527,11 +529,11 @@ fn flagged_keys(args: &Args, e: &Experiment) -> Vec<String> {
 }
 
 /// Applies `--weights` (q of a state, r of a control: by the FMU's names).
-pub(super) fn apply_weights(
-    args: &Args,
+pub fn apply_weights(
+    args: &Settings,
     e: &mut Experiment,
     md: &ModelDescription,
-) -> anyhow::Result<()> {
+) -> Result<(), RunError> {
     for w in &args.weights {
         let (k, v) = name_value(w, "--weights")?;
         let v = finite(&v, "--weights", &k)?;
@@ -551,7 +553,7 @@ pub(super) fn apply_weights(
 
 /// Describes the plant FMU for the experiment; a target that is not a
 /// state is blamed on `--target` or on its file and line.
-pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> anyhow::Result<PlantInfo> {
+pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> Result<PlantInfo, RunError> {
     plant::plant_info(md, &loaded.experiment).map_err(|err| match &err {
         PlantError::UnknownTarget { name, .. } => {
             let path = ["cost", "target", name.as_str()];
@@ -562,7 +564,7 @@ pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> anyhow::Result<Plan
             } else {
                 "--target".to_string()
             };
-            anyhow::anyhow!("{at}: {err}")
+            RunError::Input(format!("{at}: {err}"))
         }
         PlantError::Unfit(_) => err.into(),
     })
@@ -579,7 +581,7 @@ mod tests {
 
     #[test]
     fn flags_override_the_config_of_the_selected_mode() {
-        let args = Args {
+        let args = Settings {
             mode: Some(Mode::Online),
             lr: Some(0.2),
             layers: Some(3),
@@ -589,9 +591,9 @@ mod tests {
             target: vec!["T1=21".into(), "T2 = 23.5".into()],
             param: vec!["R=0.6".into(), "method=1".into()],
             bounds: vec!["P1=0:5".into()],
-            ..Args::default()
+            ..Settings::default()
         };
-        let loaded = experiment(&args, &room()).unwrap();
+        let loaded = resolve(&args, &room()).unwrap();
         let e = &loaded.experiment;
         assert!(loaded.config.unwrap().ends_with("room.toml"));
         assert_eq!(e.id, "room");
@@ -600,7 +602,7 @@ mod tests {
         assert_eq!(e.policy.layers, 4, "the receding policy is untouched");
         assert_eq!(
             online.shots,
-            qimpc::shots::hoeffding_shots(0.1, 0.05).unwrap()
+            crate::shots::hoeffding_shots(0.1, 0.05).unwrap()
         );
         assert_eq!(online.gradient, GradientMethod::ParameterShift);
         assert_eq!(e.online.optimizer.as_ref().unwrap().lr(), 0.2);
@@ -621,74 +623,74 @@ mod tests {
 
     #[test]
     fn malformed_flags_name_themselves() {
-        let bad = |args: Args| experiment(&args, &room()).unwrap_err().to_string();
-        let e = bad(Args {
+        let bad = |args: Settings| resolve(&args, &room()).unwrap_err().to_string();
+        let e = bad(Settings {
             target: vec!["T1".into()],
-            ..Args::default()
+            ..Settings::default()
         });
         assert_eq!(e, "--target: `T1` is not name=value");
-        let e = bad(Args {
+        let e = bad(Settings {
             target: vec!["T1=warm".into()],
-            ..Args::default()
+            ..Settings::default()
         });
         assert_eq!(e, "--target: `warm` (for T1) is not a number");
         for v in ["NaN", "inf", "1e309"] {
-            let e = bad(Args {
+            let e = bad(Settings {
                 target: vec![format!("T1={v}")],
-                ..Args::default()
+                ..Settings::default()
             });
             assert_eq!(
                 e,
                 format!("--target: `{v}` (for T1) is not a finite number")
             );
         }
-        let e = bad(Args {
+        let e = bad(Settings {
             bounds: vec!["P1=0:inf".into()],
-            ..Args::default()
+            ..Settings::default()
         });
         assert_eq!(e, "--bounds: `inf` (for P1) is not a finite number");
-        let e = bad(Args {
+        let e = bad(Settings {
             lr: Some(-1.0),
-            ..Args::default()
+            ..Settings::default()
         });
         assert!(e.starts_with("--lr: -1 is not a learning rate"), "{e}");
-        let e = bad(Args {
+        let e = bad(Settings {
             seeds: Some(0),
-            ..Args::default()
+            ..Settings::default()
         });
         assert_eq!(e, "seeds: must be at least 1");
-        let e = bad(Args {
+        let e = bad(Settings {
             epsilon: Some(0.0),
             delta: Some(0.1),
-            ..Args::default()
+            ..Settings::default()
         });
         assert!(e.starts_with("--epsilon/--delta"), "{e}");
     }
 
     #[test]
     fn flags_of_another_mode_are_refused_naming_the_mode() {
-        let bad = |args: Args| experiment(&args, &room()).unwrap_err().to_string();
-        let e = bad(Args {
+        let bad = |args: Settings| resolve(&args, &room()).unwrap_err().to_string();
+        let e = bad(Settings {
             mode: Some(Mode::Online),
             horizon: Some(5),
-            ..Args::default()
+            ..Settings::default()
         });
         assert!(
             e.starts_with("--horizon does nothing in online mode"),
             "{e}"
         );
-        let e = bad(Args {
+        let e = bad(Settings {
             episodes: Some(2),
-            ..Args::default()
+            ..Settings::default()
         });
         assert!(
             e.starts_with("--episodes does nothing in receding mode"),
             "{e}"
         );
-        let e = bad(Args {
+        let e = bad(Settings {
             mode: Some(Mode::Classical),
             layers: Some(2),
-            ..Args::default()
+            ..Settings::default()
         });
         assert!(
             e.starts_with("--layers does nothing in classical mode"),
@@ -699,12 +701,12 @@ mod tests {
     #[test]
     fn classical_runs_one_seed_unless_asked() {
         let seeds = |seeds| {
-            let args = Args {
+            let args = Settings {
                 mode: Some(Mode::Classical),
                 seeds,
-                ..Args::default()
+                ..Settings::default()
             };
-            experiment(&args, &room()).unwrap().experiment.seeds
+            resolve(&args, &room()).unwrap().experiment.seeds
         };
         assert_eq!(seeds(None), 1);
         assert_eq!(seeds(Some(3)), 3);
@@ -716,7 +718,7 @@ mod tests {
         #[derive(Debug, clap::Parser)]
         struct Cli {
             #[command(flatten)]
-            run: Args,
+            run: Settings,
         }
         let cli = Cli::try_parse_from(["x", "--lr", "-1", "--step-size", "-0.5"]).unwrap();
         assert_eq!((cli.run.lr, cli.run.step_size), (Some(-1.0), Some(-0.5)));
@@ -732,11 +734,11 @@ mod tests {
             "id = \"x\"\n\n[cost]\ntarget = { T1 = 1.0 }\nstate_weights = { T1 = -1.0 }\n",
         )
         .unwrap();
-        let args = Args {
+        let args = Settings {
             config: Some(cfg.clone()),
-            ..Args::default()
+            ..Settings::default()
         };
-        let e = experiment(&args, &room()).unwrap_err().to_string();
+        let e = resolve(&args, &room()).unwrap_err().to_string();
         assert_eq!(
             e,
             format!(
@@ -744,16 +746,16 @@ mod tests {
                 cfg.display()
             )
         );
-        let loaded = experiment(
-            &Args {
+        let loaded = resolve(
+            &Settings {
                 config: Some(cfg.clone()),
-                ..Args::default()
+                ..Settings::default()
             },
             &room(),
         );
         assert!(loaded.is_err());
         std::fs::write(&cfg, "[cost]\ntarget = { T1 = 1.0, T9 = 2.0 }\n").unwrap();
-        let loaded = experiment(&args, &room()).unwrap();
+        let loaded = resolve(&args, &room()).unwrap();
         assert_eq!(
             loaded.place(&["cost", "target", "T9"]),
             Some(format!("{}:2", cfg.display()))

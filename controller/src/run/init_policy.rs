@@ -3,11 +3,12 @@
 
 use std::path::Path;
 
-use anyhow::bail;
 use fmu::desc::{Causality, ModelDescription};
-use qimpc::experiment::{Band, Experiment};
-use qimpc::policy_file::{PlantRef, PolicyFile, PolicyFileError};
-use qimpc::run::plant;
+
+use super::error::{RunError, bail};
+use crate::experiment::{Band, Experiment};
+use crate::policy_file::{PlantRef, PolicyFile, PolicyFileError};
+use crate::run::plant;
 
 /// The plant an FMU describes.
 pub fn plant_ref(md: &ModelDescription) -> PlantRef {
@@ -27,7 +28,7 @@ pub fn apply(
     e: &mut Experiment,
     md: &ModelDescription,
     fmu: &Path,
-) -> anyhow::Result<()> {
+) -> Result<(), RunError> {
     let origin = path.display().to_string();
     for (field, names, causality, what) in [
         ("states", &file.states, Causality::Output, "Real output"),
@@ -78,7 +79,7 @@ pub fn apply(
 }
 
 /// Refuses the flags that would change the saved circuit.
-pub fn check_flags(args: &super::Args, flag: &str) -> anyhow::Result<()> {
+pub fn check_flags(args: &super::Settings, flag: &str) -> Result<(), RunError> {
     for (given, name) in [
         (args.layers.is_some(), "--layers"),
         (args.qubits.is_some(), "--qubits"),

@@ -1,0 +1,307 @@
+//! [`prepare`]: everything a run needs loaded and checked before anything
+//! is written: the config and settings ([`super::settings::resolve`]), the
+//! FMUs, the parameters (by instantiating the plant once), the sizes, the
+//! output folder.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use fmu::desc::Value;
+use fmu::host::Fmu;
+
+use super::error::{Context, RunError, bail};
+use super::init_policy;
+use super::limits::{self, Limits};
+use super::plant;
+use super::settings::{Loaded, Settings, apply_weights, flag_of, plant_info, resolve};
+use crate::experiment::{Band, ConfigError, Experiment};
+use crate::fmu_model::{FmuModel, FmuModelOptions};
+use crate::model::Model;
+use crate::mpc::runner::Plan;
+use crate::policy_file::PolicyFile;
+use crate::report::{self, folder};
+
+/// Opens an FMU, naming it on failure.
+pub fn open(path: &Path) -> Result<Arc<Fmu>, RunError> {
+    Fmu::open(path).with_context(|| format!("cannot open {}", path.display()))
+}
+
+/// The identity of an FMU for the provenance.
+fn identity(path: &Path, fmu: &Fmu) -> Result<report::FmuIdentity, RunError> {
+    let md = fmu.description();
+    Ok(report::FmuIdentity {
+        path: path.display().to_string(),
+        model_name: md.model_name.clone(),
+        guid: md.guid.clone(),
+        sha256: report::sha256(path).with_context(|| format!("cannot read {}", path.display()))?,
+    })
+}
+
+/// Everything checked and opened, ready to run ([`super::execute`]).
+pub struct Prepared {
+    pub(super) plan: Plan,
+    pub(super) loaded: Loaded,
+    pub(super) plant_fmu: Arc<Fmu>,
+    pub(super) model_fmu: Arc<Fmu>,
+    pub(super) params: Vec<(String, Value)>,
+    pub(super) model_params: Vec<(String, Value)>,
+    pub(super) provenance: report::Provenance,
+    pub(super) out_dir: PathBuf,
+}
+
+impl Prepared {
+    /// The plan: the experiment, the plant's description, the problem.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+    /// The config file read, if any.
+    pub fn config_file(&self) -> Option<&Path> {
+        self.loaded.config.as_deref()
+    }
+    /// Where the results go.
+    pub fn out_dir(&self) -> &Path {
+        &self.out_dir
+    }
+}
+
+/// The settings resolved over the config and the plant, before the output
+/// folder and the plant's own checks.
+struct Planned {
+    plan: Plan,
+    loaded: Loaded,
+    plant_fmu: Arc<Fmu>,
+    model_fmu: Arc<Fmu>,
+    params: Vec<(String, Value)>,
+    model_params: Vec<(String, Value)>,
+    estimate: limits::Estimate,
+    resolved: Experiment,
+}
+
+fn plan(args: &Settings) -> Result<Planned, RunError> {
+    let Some(fmu_path) = args.fmu.clone() else {
+        bail!("no plant: give --fmu plant.fmu (or a subcommand; see --help)");
+    };
+    let mut loaded = resolve(args, &fmu_path)?;
+    let plant_fmu = open(&fmu_path)?;
+    let md = plant_fmu.description();
+    let policy_flag = if args.evaluate {
+        "--policy"
+    } else {
+        "--init-policy"
+    };
+    let init = match &args.init_policy {
+        Some(path) => {
+            init_policy::check_flags(args, policy_flag)?;
+            let file = PolicyFile::load(path)?;
+            init_policy::apply(path, &file, &mut loaded.experiment, md, &fmu_path)?;
+            Some((path.clone(), file))
+        }
+        None => None,
+    };
+    if args.evaluate {
+        // One pass over the run, every step.
+        loaded.experiment.online.episodes = 1;
+        loaded.experiment.online.tolerance = 0.0;
+    }
+    apply_weights(args, &mut loaded.experiment, md)?;
+    let info = plant_info(md, &loaded)?;
+    let params = plant::parameters(md, &loaded.experiment)?;
+    let model_fmu = match &args.model {
+        Some(p) => open(p)?,
+        None => plant_fmu.clone(),
+    };
+    let experiment = &loaded.experiment;
+    plant::check_model(
+        md,
+        model_fmu.description(),
+        &info,
+        experiment,
+        args.model.is_some(),
+    )?;
+    let model_params = if args.model.is_some() {
+        Vec::new()
+    } else {
+        params.clone()
+    };
+    let limits = if args.allow_large {
+        Limits::lifted()
+    } else {
+        experiment.limits.clone()
+    };
+    let threads = rayon::current_num_threads();
+    let name = |key: &str| -> String {
+        if let Some(flag) = flag_of(args, key) {
+            return flag.to_string();
+        }
+        let path: Vec<&str> = key.split('.').collect();
+        match loaded.place(&path).filter(|_| loaded.set_in_config(&path)) {
+            Some(place) => format!("{key} ({place})"),
+            None if key == "steps" && experiment.steps.is_none() => {
+                "steps (the FMU's stopTime / stepSize)".to_string()
+            }
+            None => key.to_string(),
+        }
+    };
+    let estimate = limits::check(
+        experiment,
+        limits::Sizes {
+            // Unknown steps are refused by the plan, naming `steps`.
+            steps: experiment.steps.or(info.steps).unwrap_or(1),
+            states: info.states.len(),
+            controls: info.controls.len(),
+            threads,
+        },
+        &limits,
+        &name,
+    )?;
+    let mut plan = Plan::new(experiment.clone(), info).map_err(|err| {
+        if let ConfigError::UnknownName { field, name, .. } = &err {
+            let mut path: Vec<&str> = field.split('.').collect();
+            path.push(name);
+            if let Some(place) = loaded.place(&path).filter(|_| loaded.set_in_config(&path)) {
+                return RunError::Input(format!("{place}: {err}"));
+            }
+        }
+        RunError::from(err)
+    })?;
+    if let Some((path, file)) = init {
+        let origin = path.display().to_string();
+        let plant = init_policy::plant_ref(md);
+        if let Some(w) =
+            file.check_plant(&origin, &plant, &plan.info.states, &plan.info.controls)?
+        {
+            log::warn!("{w}");
+        }
+        plan.start_from(file);
+    }
+    plan.frozen = args.evaluate;
+    // The fully resolved configuration: what the FMU gave filled in.
+    let mut resolved = plan.experiment.clone();
+    resolved.steps = Some(plan.problem.steps);
+    resolved.step_size = Some(plan.problem.dt);
+    resolved.states = plan.info.states.clone();
+    resolved.controls = plan.info.controls.clone();
+    for (j, c) in plan.info.controls.iter().enumerate() {
+        resolved.bounds.insert(
+            c.clone(),
+            Band {
+                min: plan.resolved.u_min[j],
+                max: plan.resolved.u_max[j],
+            },
+        );
+    }
+    Ok(Planned {
+        plan,
+        loaded,
+        plant_fmu,
+        model_fmu,
+        params,
+        model_params,
+        estimate,
+        resolved,
+    })
+}
+
+/// The fully resolved configuration as TOML (the config, the settings and
+/// what the FMU gives: `--print-config`), without checking the output
+/// folder or instantiating the plant.
+pub fn resolved_config(args: &Settings) -> Result<String, RunError> {
+    let planned = plan(args)?;
+    toml::to_string_pretty(&planned.resolved).context("cannot print the configuration")
+}
+
+/// Loads and checks everything a run needs, without writing anything:
+/// the config and settings, the FMUs, the parameters (by instantiating the
+/// plant once), the sizes, the output folder.
+pub fn prepare(args: &Settings) -> Result<Prepared, RunError> {
+    let started = report::now();
+    let Planned {
+        plan,
+        loaded,
+        plant_fmu,
+        model_fmu,
+        params,
+        model_params,
+        estimate,
+        resolved,
+    } = plan(args)?;
+    let out_dir = match &args.out {
+        Some(o) => o.clone(),
+        None => PathBuf::from("results")
+            .join(&plan.experiment.id)
+            .join(plan.run_name()),
+    };
+    let out_dir = folder::check_target(&out_dir).map_err(|e| match e {
+        folder::FolderError::IsAFile(p) => RunError::Input(format!(
+            "--out: {} is a file, not a folder: give a folder (it is created if missing)",
+            p.display()
+        )),
+        e => RunError::from(e),
+    })?;
+    // Instantiate once: the FMU's own checks of the parameters (and its
+    // start values) before anything is written.
+    {
+        let s: Vec<&str> = plan.info.states.iter().map(String::as_str).collect();
+        let c: Vec<&str> = plan.info.controls.iter().map(String::as_str).collect();
+        let options = FmuModelOptions {
+            step_size: Some(plan.problem.dt),
+            start_time: Some(plan.info.start_time),
+            parameters: params.clone(),
+            instance_name: Some("check".into()),
+        };
+        let mut probe = FmuModel::new(&plant_fmu, &s, &c, options).map_err(|e| {
+            let given: Vec<String> = params.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            RunError::Input(format!(
+                "the plant FMU refused to instantiate{}: {e}",
+                if given.is_empty() {
+                    String::new()
+                } else {
+                    format!(" with the parameters {}", given.join(", "))
+                }
+            ))
+        })?;
+        let x = probe
+            .state()
+            .map_err(|e| RunError::Input(format!("cannot read the plant's state: {e}")))?;
+        if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            bail!(
+                "the plant's initial state `{}` is not finite ({v})",
+                plan.info.states[i]
+            );
+        }
+    }
+    let fmu_path = args.fmu.as_deref().unwrap_or(Path::new(""));
+    let provenance = report::Provenance {
+        started,
+        command_line: std::env::args_os()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect(),
+        qimpc_version: report::VERSION.into(),
+        git_hash: report::GIT_HASH.into(),
+        config_file: loaded.config.as_ref().map(|c| c.display().to_string()),
+        plant: identity(fmu_path, &plant_fmu)?,
+        model: match &args.model {
+            Some(p) => Some(identity(p, &model_fmu)?),
+            None => None,
+        },
+        shots: plan.vqc.shots,
+        shots_from: match (args.shots, args.epsilon, args.delta) {
+            (None, Some(epsilon), Some(delta)) => Some(report::HoeffdingShots { epsilon, delta }),
+            _ => None,
+        },
+        init_policy: args.init_policy.as_ref().map(|p| p.display().to_string()),
+        allow_large: args.allow_large,
+        estimate,
+        config: resolved,
+    };
+    Ok(Prepared {
+        plan,
+        loaded,
+        plant_fmu,
+        model_fmu,
+        params,
+        model_params,
+        provenance,
+        out_dir,
+    })
+}

@@ -359,6 +359,22 @@ pub struct Experiment {
     /// Offset-free MPC: disturbance estimation.
     #[serde(default, skip_serializing_if = "is_default")]
     pub estimation: EstimationSettings,
+    /// What a scenario file (`models/scenarios/`) says about itself.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub scenario: ScenarioInfo,
+}
+
+/// `[scenario]`: a config as a scenario of `qimpc-cosim report --scenarios`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioInfo {
+    /// The plant FMU (relative to the config's folder). Default:
+    /// `<id>.fmu` in the folder above the scenario's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu: Option<std::path::PathBuf>,
+    /// One line on what the scenario shows.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
 }
 
 fn one() -> usize {
@@ -520,11 +536,21 @@ impl Experiment {
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = Self::read(path)?;
         let mut e = Self::parse(&text, &path.display().to_string())?;
-        // Table files are named relative to the config's folder.
-        let dir = path.parent().unwrap_or(Path::new(""));
-        e.reference.anchor(dir);
-        e.disturbance.anchor(dir);
+        e.anchor_files(path);
         Ok(e)
+    }
+
+    /// Makes the relative file names of the config `path` (reference,
+    /// disturbance, scenario FMU) relative to its folder.
+    pub fn anchor_files(&mut self, path: &Path) {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        self.reference.anchor(dir);
+        self.disturbance.anchor(dir);
+        if let Some(f) = &self.scenario.fmu
+            && f.is_relative()
+        {
+            self.scenario.fmu = Some(dir.join(f));
+        }
     }
 
     /// The text of a config file, at most [`MAX_CONFIG_BYTES`].

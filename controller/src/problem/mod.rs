@@ -189,9 +189,12 @@ impl Scenario {
         dt: f64,
     ) -> Result<Scenario, ConfigError> {
         let invalid = |field: String, reason: String| ConfigError::Invalid { field, reason };
-        let table_err = |e: ProblemError| ConfigError::Invalid {
-            field: String::new(),
-            reason: e.to_string(),
+        let table_err = |field: &str| {
+            let field = field.to_string();
+            move |e: ProblemError| ConfigError::Invalid {
+                field: field.clone(),
+                reason: e.to_string(),
+            }
         };
         let state = |field: &str, name: &str| {
             states
@@ -204,45 +207,47 @@ impl Scenario {
                     available: states.join(", "),
                 })
         };
-        let reference = match read_table(&e.reference, "reference").map_err(table_err)? {
-            None => None,
-            Some(table) => {
-                let states = table
-                    .names
-                    .iter()
-                    .map(|n| state("reference", n))
-                    .collect::<Result<_, _>>()?;
-                Some(Reference { table, states })
-            }
-        };
-        let disturbances =
-            match read_table(&e.disturbance.table(), "disturbance").map_err(table_err)? {
+        let reference =
+            match read_table(&e.reference, "reference").map_err(table_err("reference"))? {
                 None => None,
                 Some(table) => {
-                    if let Some(n) = table
+                    let states = table
                         .names
                         .iter()
-                        .find(|n| controls.contains(n) || states.contains(n))
-                    {
-                        return Err(invalid(
-                            "disturbance".into(),
-                            format!(
-                                "{}: column \"{n}\" is a {} of the run, not a disturbance",
-                                table.origin,
-                                if controls.contains(n) {
-                                    "control"
-                                } else {
-                                    "state"
-                                }
-                            ),
-                        ));
-                    }
-                    Some(Disturbances {
-                        table: Arc::new(table),
-                        forecast: e.disturbance.forecast,
-                    })
+                        .map(|n| state("reference", n))
+                        .collect::<Result<_, _>>()?;
+                    Some(Reference { table, states })
                 }
             };
+        let disturbances = match read_table(&e.disturbance.table(), "disturbance")
+            .map_err(table_err("disturbance"))?
+        {
+            None => None,
+            Some(table) => {
+                if let Some(n) = table
+                    .names
+                    .iter()
+                    .find(|n| controls.contains(n) || states.contains(n))
+                {
+                    return Err(invalid(
+                        "disturbance".into(),
+                        format!(
+                            "{}: column \"{n}\" is a {} of the run, not a disturbance",
+                            table.origin,
+                            if controls.contains(n) {
+                                "control"
+                            } else {
+                                "state"
+                            }
+                        ),
+                    ));
+                }
+                Some(Disturbances {
+                    table: Arc::new(table),
+                    forecast: e.disturbance.forecast,
+                })
+            }
+        };
         let c = &e.constraints;
         let mut bounds = Vec::new();
         for (name, b) in &c.bounds {

@@ -411,13 +411,18 @@ pub fn table(s: &Summary) -> String {
         let list: Vec<String> = p
             .constraint_violations
             .iter()
+            .filter(|(_, v)| v.steps > 0)
             .map(|(name, v)| format!("{name} {} steps (max {:.3})", v.steps, v.max))
             .collect();
         let _ = writeln!(
             t,
             "constraint violations, seed {}: {}",
             p.seed,
-            list.join(", ")
+            if list.is_empty() {
+                "none".to_string()
+            } else {
+                list.join(", ")
+            }
         );
     }
     t

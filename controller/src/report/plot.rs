@@ -253,7 +253,7 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
         .into_iter()
         .chain(unit_groups(&units.states, &free))
         .map(|(unit, idx)| {
-            let curves = idx
+            let mut curves: Vec<Curve> = idx
                 .iter()
                 .map(|&i| Curve {
                     label: meta.states[i].clone(),
@@ -268,9 +268,24 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
                         .collect(),
                 })
                 .collect();
+            // A time-varying reference is a curve of its own (no dashed target).
+            let referenced = meta.referenced();
+            let steps = runs
+                .iter()
+                .map(|r| r.outcome.records.len())
+                .max()
+                .unwrap_or(0);
+            for &i in idx.iter().filter(|i| referenced.contains(i)) {
+                curves.push(Curve {
+                    label: format!("{} reference", meta.states[i]),
+                    series: vec![(0..=steps).map(|k| meta.target_at(k)[i]).collect()],
+                });
+            }
             let targets: Vec<Option<f64>> = idx
                 .iter()
-                .map(|&i| (meta.cost.q[i] != 0.0).then(|| meta.cost.target[i]))
+                .map(|&i| {
+                    (meta.cost.q[i] != 0.0 && !referenced.contains(&i)).then(|| meta.cost.target[i])
+                })
                 .collect();
             let bands: Vec<(f64, f64)> = meta
                 .comfort

@@ -118,11 +118,20 @@ fn plan(args: &Settings) -> Result<Planned, RunError> {
         experiment,
         args.model.is_some(),
     )?;
-    let model_params = if args.model.is_some() {
+    let mut model_params = if args.model.is_some() {
         Vec::new()
     } else {
         params.clone()
     };
+    // model_parameters: on the prediction model only, after the others.
+    let only_model = Experiment {
+        parameters: experiment.model_parameters.clone(),
+        ..Experiment::default()
+    };
+    for (name, value) in plant::parameters(model_fmu.description(), &only_model)? {
+        model_params.retain(|(n, _)| *n != name);
+        model_params.push((name, value));
+    }
     let limits = if args.allow_large {
         Limits::lifted()
     } else {
@@ -164,6 +173,21 @@ fn plan(args: &Settings) -> Result<Planned, RunError> {
         }
         RunError::from(err)
     })?;
+    // Disturbances must be settable while stepping, on the plant and (when
+    // it is told a forecast) on the prediction model.
+    let scenario = plan.problem.scenario.clone();
+    if let Some(d) = &scenario.disturbances {
+        let mut fmus = vec![md];
+        if d.forecast != crate::problem::Forecast::None {
+            fmus.push(model_fmu.description());
+        }
+        for fmu_md in fmus {
+            for name in &d.table.names {
+                crate::problem::check_disturbance(fmu_md, &plan.info.controls, name)
+                    .map_err(|e| RunError::Input(format!("{}: {e}", d.table.origin)))?;
+            }
+        }
+    }
     if let Some((path, file)) = init {
         let origin = path.display().to_string();
         let plant = init_policy::plant_ref(md);

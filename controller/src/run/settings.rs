@@ -35,6 +35,15 @@ pub enum OptimizerArg {
     Rmsprop,
 }
 
+/// A switch given as `on` or `off`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Switch {
+    /// On.
+    On,
+    /// Off.
+    Off,
+}
+
 /// Flags of the main job (no subcommand).
 #[derive(Debug, Default, clap::Args)]
 #[command(after_help = "\
@@ -152,6 +161,34 @@ pub struct Settings {
     /// FMU parameters as name=value,... set before initialization [config: parameters].
     #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
     pub param: Vec<String>,
+    /// Parameters of the prediction model only, as name=value,... (a
+    /// plant/model mismatch) [config: model_parameters].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
+    pub model_param: Vec<String>,
+    /// A time-varying reference: an FMI cross-check CSV, `time` first, then
+    /// columns named after states (linear, held after the last row)
+    /// [config: reference.file].
+    #[arg(long, value_name = "FILE")]
+    pub reference: Option<PathBuf>,
+    /// Measured disturbances: a CSV whose columns name FMU inputs that are
+    /// not controls, or tunable parameters, set on the plant before every
+    /// step [config: disturbance.file].
+    #[arg(long, value_name = "FILE")]
+    pub disturbance: Option<PathBuf>,
+    /// What the prediction model is told of the disturbances: the table
+    /// (exact), the current value held (persistence), or nothing (none)
+    /// [config: disturbance.forecast].
+    #[arg(long, value_enum, value_name = "FORECAST")]
+    pub forecast: Option<crate::problem::Forecast>,
+    /// State constraints as name=min:max,... (either end may be empty:
+    /// T1=20:) [config: constraints.bounds].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=MIN:MAX")]
+    pub constraint: Vec<String>,
+    /// Offset-free MPC (on): estimate a constant state disturbance from
+    /// the one-step prediction error and predict with it; off: predict with
+    /// the model alone [config: estimation.enabled].
+    #[arg(long, value_enum, value_name = "on|off")]
+    pub estimation: Option<Switch>,
     /// Lift the size limits (`[limits]` in the config; docs/configuration.md)
     /// up to 30 qubits and the machine's physical memory.
     #[arg(long)]
@@ -295,7 +332,11 @@ pub fn resolve(args: &Settings, fmu: &Path) -> Result<Loaded, RunError> {
     };
     let text = config.as_deref().map(Experiment::read).transpose()?;
     let mut e = match (&config, &text) {
-        (Some(path), Some(text)) => Experiment::parse(text, &path.display().to_string())?,
+        (Some(path), Some(text)) => {
+            let mut e = Experiment::parse(text, &path.display().to_string())?;
+            e.anchor_files(path);
+            e
+        }
         _ => Experiment::default(),
     };
     if e.id.is_empty() {
@@ -439,6 +480,53 @@ pub fn resolve(args: &Settings, fmu: &Path) -> Result<Loaded, RunError> {
         };
         e.parameters.insert(k, value);
     }
+    for p in &args.model_param {
+        let (k, v) = name_value(p, "--model-param")?;
+        let value = match v.parse::<f64>() {
+            Ok(x) if !x.is_finite() => {
+                bail!("--model-param: `{v}` (for {k}) is not a finite number")
+            }
+            Ok(x) => crate::experiment::ParamValue::Number(x),
+            Err(_) => crate::experiment::ParamValue::Text(v),
+        };
+        e.model_parameters.insert(k, value);
+    }
+    if let Some(f) = &args.reference {
+        e.reference = crate::problem::TableSettings {
+            file: Some(f.clone()),
+            ..Default::default()
+        };
+    }
+    if let Some(f) = &args.disturbance {
+        e.disturbance.file = Some(f.clone());
+        e.disturbance.time.clear();
+        e.disturbance.values.clear();
+    }
+    if let Some(f) = args.forecast {
+        e.disturbance.forecast = f;
+    }
+    for c in &args.constraint {
+        let (k, v) = name_value(c, "--constraint")?;
+        let (lo, hi) = v
+            .split_once(':')
+            .with_context(|| format!("--constraint: `{c}` is not name=min:max"))?;
+        let end = |x: &str| -> Result<Option<f64>, RunError> {
+            let x = x.trim();
+            if x.is_empty() {
+                Ok(None)
+            } else {
+                finite(x, "--constraint", &k).map(Some)
+            }
+        };
+        let bound = crate::problem::StateBound {
+            min: end(lo)?,
+            max: end(hi)?,
+        };
+        e.constraints.bounds.insert(k, bound);
+    }
+    if let Some(s) = args.estimation {
+        e.estimation.enabled = s == Switch::On;
+    }
     let loaded = Loaded {
         flagged: flagged_keys(args, &e),
         experiment: e,
@@ -506,6 +594,10 @@ fn flagged_keys(args: &Settings, e: &Experiment) -> Vec<String> {
         (args.lr.is_some(), format!("{optimizer}.schedule")),
         (!args.states.is_empty(), "states".into()),
         (!args.controls.is_empty(), "controls".into()),
+        (args.reference.is_some(), "reference.file".into()),
+        (args.disturbance.is_some(), "disturbance.file".into()),
+        (args.forecast.is_some(), "disturbance.forecast".into()),
+        (args.estimation.is_some(), "estimation.enabled".into()),
     ]
     .into_iter()
     .filter_map(|(given, key)| given.then_some(key))
@@ -518,6 +610,8 @@ fn flagged_keys(args: &Settings, e: &Experiment) -> Vec<String> {
         (&args.weights, "cost.state_weights"),
         (&args.weights, "cost.control_weights"),
         (&args.param, "parameters"),
+        (&args.model_param, "model_parameters"),
+        (&args.constraint, "constraints.bounds"),
     ] {
         for item in list {
             if let Some((k, _)) = item.split_once('=') {

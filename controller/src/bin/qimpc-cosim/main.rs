@@ -9,6 +9,7 @@ mod evaluate;
 mod info;
 mod report;
 mod run;
+mod scenarios;
 mod simulate;
 
 use std::process::ExitCode;

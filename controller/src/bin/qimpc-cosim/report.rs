@@ -90,6 +90,12 @@ pub struct Args {
     /// SPSA step h (rad) in the shots table.
     #[arg(long, value_name = "H", default_value_t = 0.15)]
     pub spsa_h: f64,
+    /// Run the scenarios of DIR instead (every `*.toml`, e.g.
+    /// `models/scenarios/`): each in online, receding and classical (or
+    /// `--modes online,receding,classical`), with its own seeds unless
+    /// `--seeds` is given, and with estimation off and on when it enables it.
+    #[arg(long, value_name = "DIR")]
+    pub scenarios: Option<PathBuf>,
 }
 
 /// Where the plants come from.
@@ -642,6 +648,23 @@ struct ReportJson<'a> {
 
 /// Runs `report`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if let Some(dir) = &args.scenarios {
+        // The scenarios keep their own seeds unless --seeds is given.
+        let seeds_given = std::env::args().any(|a| a == "--seeds" || a.starts_with("--seeds="));
+        let mut modes = Vec::new();
+        for m in &args.modes {
+            let m = match m {
+                Mode::OnlineClip | Mode::OnlineScale => LoopMode::Online,
+                Mode::Receding => LoopMode::Receding,
+                Mode::Classical => LoopMode::Classical,
+            };
+            if !modes.contains(&m) {
+                modes.push(m);
+            }
+        }
+        let seeds = seeds_given.then_some(args.seeds as usize);
+        return crate::scenarios::run(dir, &modes, seeds, &args.out);
+    }
     let start = Instant::now();
     if !(args.within > 0.0 && args.within < 1.0) {
         anyhow::bail!("--within must lie in (0, 1), got {}", args.within);

@@ -345,9 +345,9 @@ pub struct Experiment {
     pub limits: Limits,
     /// Parameters set on the prediction model only, after `parameters`
     /// (a plant/model mismatch): name = value.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    #[serde(default)]
     pub model_parameters: BTreeMap<String, ParamValue>,
-    /// A time-varying reference for some states (docs/algorithm.md §8).
+    /// A time-varying reference for some states (docs/algorithm.md §7).
     #[serde(default, skip_serializing_if = "is_default")]
     pub reference: TableSettings,
     /// Measured disturbances applied to the plant, and their forecast.
@@ -373,7 +373,7 @@ pub struct ScenarioInfo {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fmu: Option<std::path::PathBuf>,
     /// One line on what the scenario shows.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
+    #[serde(default)]
     pub description: String,
 }
 
@@ -1136,6 +1136,12 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
         };
         e.online.policy = Some(PolicySettings::default());
         e.online.optimizer = Some(OptimizerConfig::default());
+        // The problem sections, present (they are left out at their defaults).
+        e.reference.file = Some("ref.csv".into());
+        e.disturbance.file = Some("dist.csv".into());
+        e.constraints.weight = 1.0;
+        e.estimation.enabled = true;
+        e.scenario.fmu = Some("plant.fmu".into());
         samples.push(e.clone());
         let rules = [
             Rule::Sgd { momentum: 0.9 },

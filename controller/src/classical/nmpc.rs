@@ -225,7 +225,7 @@ impl Nmpc {
 
     /// The same controller with a scenario: its reference as the target of
     /// each stage, its state constraints as soft QP constraints with an
-    /// exact L1 penalty (docs/algorithm.md §8).
+    /// exact L1 penalty (docs/algorithm.md §7).
     pub fn with_scenario(mut self, scenario: Arc<Scenario>) -> Self {
         self.scenario = scenario;
         self

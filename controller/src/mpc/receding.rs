@@ -120,7 +120,7 @@ impl Default for RecedingSettings {
 /// step `k0` and its gradient, by backpropagation through a rollout on
 /// `model`, which must be in state `x0` and is left in x_N. Stage k's cost
 /// takes the reference at t_{k0+k+1} and the smooth penalty of the state
-/// constraints (docs/algorithm.md §8). With [`RecedingSettings::parameter_sets`]
+/// constraints (docs/algorithm.md §7). With [`RecedingSettings::parameter_sets`]
 /// = 2, `theta` is (theta, theta_tail) and so is the gradient; theta's part
 /// then treats x_{N_c} as given to the tail (see the module doc).
 #[allow(clippy::too_many_arguments)]

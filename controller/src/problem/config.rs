@@ -1,6 +1,6 @@
 //! The TOML sections of a control problem: `[reference]`, `[disturbance]`,
 //! `[constraints]` and `[estimation]` (docs/configuration.md lists their
-//! keys; docs/algorithm.md §8 how the loops use them).
+//! keys; docs/algorithm.md §7 how the loops use them).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -21,10 +21,10 @@ pub struct TableSettings {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub file: Option<PathBuf>,
     /// Inline time stamps (s), when no file is given.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[serde(default)]
     pub time: Vec<f64>,
     /// Inline columns: name = one value per time stamp.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    #[serde(default)]
     pub values: BTreeMap<String, Vec<f64>>,
 }
 
@@ -66,13 +66,13 @@ pub struct DisturbanceSettings {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub file: Option<PathBuf>,
     /// Inline time stamps (s).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[serde(default)]
     pub time: Vec<f64>,
     /// Inline columns: name = one value per time stamp.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    #[serde(default)]
     pub values: BTreeMap<String, Vec<f64>>,
     /// The prediction model's forecast. Default `exact`.
-    #[serde(default, skip_serializing_if = "is_default")]
+    #[serde(default)]
     pub forecast: Forecast,
 }
 
@@ -113,7 +113,7 @@ pub struct StateBound {
 #[serde(deny_unknown_fields)]
 pub struct ConstraintSettings {
     /// state = `{ min, max }`.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    #[serde(default)]
     pub bounds: BTreeMap<String, StateBound>,
     /// rho: the penalty per unit of violation (slack) per stage. Default 100.
     #[serde(default = "hundred")]

@@ -1,4 +1,4 @@
-//! The control problem beyond a constant target (docs/algorithm.md §8):
+//! The control problem beyond a constant target (docs/algorithm.md §7):
 //! time-varying references, measured disturbances with their forecast,
 //! state constraints and offset-free estimation, for every loop.
 //!

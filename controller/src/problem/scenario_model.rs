@@ -14,7 +14,7 @@ use crate::model::{Model, ModelError};
 /// nothing). With estimation on, the estimated constant disturbance d is
 /// added to every step's result: x_{j+1} = f(x_j, u_j) + d (the inner model
 /// is put in that state). [`Model::begin_step`] sets k and updates d from
-/// the one-step prediction error (docs/algorithm.md §8).
+/// the one-step prediction error (docs/algorithm.md §7).
 #[derive(Debug)]
 pub struct ScenarioModel<M> {
     inner: M,

@@ -88,9 +88,9 @@ pub fn plant_info(md: &ModelDescription, e: &Experiment) -> Result<PlantInfo, Pl
     };
     let states = pick(&e.states, Causality::Output, "output", "--states")?;
     let controls = pick(&e.controls, Causality::Input, "input", "--controls")?;
-    if e.cost.target.is_empty() && e.mode != Mode::Classical {
+    if e.cost.target.is_empty() && !e.reference.is_given() && e.mode != Mode::Classical {
         return Err(unfit(format!(
-            "no target: give --target name=value,... for some of the states ({}); {}",
+            "no target: give --target name=value,... (or --reference) for some of the states ({}); {}",
             states.join(", "),
             interface(md)
         )));

@@ -183,7 +183,10 @@ fn a_state_constraint_holds_where_feasible_and_is_counted_where_not() {
     let t = Trajectory::read(&out);
     let (t1, t3) = (t.values("T1"), t.values("T3"));
     assert!(t1.iter().flatten().all(|v| *v <= 23.0 + 1e-3), "{t1:?}");
-    assert!((last(&t1) - 23.0).abs() < 0.05, "T1 held at its bound: {t1:?}");
+    assert!(
+        (last(&t1) - 23.0).abs() < 0.05,
+        "T1 held at its bound: {t1:?}"
+    );
     assert!(last(&t3) > 23.8, "T3 is free to go on: {t3:?}");
     let sum = read_summary(&out);
     let v = &sum["per_seed"][0]["constraint_violations"];
@@ -218,7 +221,10 @@ fn receding_keeps_a_feasible_constraint_with_its_smooth_penalty() {
     let t3: Vec<f64> = t.values("T3").into_iter().flatten().collect();
     let over = t1.iter().fold(0.0f64, |a, v| a.max(v - 23.0));
     assert!(over < 0.1, "T1 above 23 by {over}: {t1:?}");
-    assert!(t3[t3.len() - 1] > t1[t1.len() - 1] + 0.3, "{t3:?} vs {t1:?}");
+    assert!(
+        t3[t3.len() - 1] > t1[t1.len() - 1] + 0.3,
+        "{t3:?} vs {t1:?}"
+    );
 }
 
 fn offset(extra: &[&str]) -> f64 {
@@ -251,7 +257,10 @@ fn offset(extra: &[&str]) -> f64 {
 #[test]
 fn the_mismatch_offset_goes_below_0_01_with_estimation_on() {
     let off = offset(&[]);
-    assert!(off > 0.2, "the mismatch leaves an offset without estimation: {off}");
+    assert!(
+        off > 0.2,
+        "the mismatch leaves an offset without estimation: {off}"
+    );
     let on = offset(&["--estimation", "on"]);
     assert!(on < 0.01, "offset with estimation: {on}");
 }
@@ -268,7 +277,11 @@ fn every_shipped_scenario_resolves() {
         let e = qimpc::experiment::Experiment::load(&path).unwrap();
         let fmu = plant(&e.id);
         let printed = run_ok(&["--fmu", s(&fmu), "--config", s(&path), "--print-config"]);
-        assert!(printed.contains("[scenario]"), "{}: {printed}", path.display());
+        assert!(
+            printed.contains("[scenario]"),
+            "{}: {printed}",
+            path.display()
+        );
         n += 1;
     }
     assert!(n >= 4, "{n} scenarios");
@@ -279,20 +292,31 @@ fn bad_problem_input_is_refused_naming_it() {
     let dir = tempdir();
     let fixed = write(dir.path(), "r.csv", "\"time\",\"R\"\n0,0.6\n");
     let err = run_code(
-        &["--fmu", s(&plant("room")), "--disturbance", &fixed, "--steps", "2"],
+        &[
+            "--fmu",
+            s(&plant("room")),
+            "--disturbance",
+            &fixed,
+            "--steps",
+            "2",
+        ],
         2,
     );
     assert!(err.contains("\"R\"") && err.contains("fixed"), "{err}");
     let unknown = write(dir.path(), "ref.csv", "\"time\",\"T9\"\n0,1\n");
     let err = run_code(
-        &["--fmu", s(&plant("room")), "--reference", &unknown, "--steps", "2"],
+        &[
+            "--fmu",
+            s(&plant("room")),
+            "--reference",
+            &unknown,
+            "--steps",
+            "2",
+        ],
         2,
     );
     assert!(err.contains("T9") && err.contains("reference"), "{err}");
-    let err = run_code(
-        &["--fmu", s(&plant("room")), "--constraint", "T1=24:20"],
-        2,
-    );
+    let err = run_code(&["--fmu", s(&plant("room")), "--constraint", "T1=24:20"], 2);
     assert!(err.contains("constraints.bounds.T1"), "{err}");
 }
 
@@ -334,7 +358,10 @@ fn report_runs_a_scenario_folder_in_every_mode() {
         }
         assert!(out.join("step").join(mode).join("trajectory.csv").is_file());
     }
-    assert!(out.join("step/receding-estimation-off/states.svg").is_file());
+    assert!(
+        out.join("step/receding-estimation-off/states.svg")
+            .is_file()
+    );
     let states = std::fs::read_to_string(out.join("step/classical/states.svg")).unwrap();
     assert!(states.contains("x1 reference"), "the reference is drawn");
 }

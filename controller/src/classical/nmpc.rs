@@ -308,7 +308,7 @@ impl Nmpc {
         let model_err = |source| ClassicalError::Model { step, source };
         self.k0 = step;
         let snapshot = model.save().map_err(model_err)?;
-        let result = self.solve(model, x, u_prev, step);
+        let result = self.solve(model, &snapshot, x, u_prev, step);
         model.restore(&snapshot).map_err(model_err)?;
         let (u_all, iterations, cost, status) = result?;
         // Warm start of the next step: drop u_0, repeat u_{N-1}.
@@ -344,11 +344,15 @@ impl Nmpc {
     fn rollout_cost<M: Model>(
         &self,
         model: &mut M,
+        start: &M::Snapshot,
         x0: &[f64],
         u: &[f64],
         u_prev: &[f64],
     ) -> Result<f64, ModelError> {
         let m = u_prev.len();
+        // From the control step's saved state: its time too (a model with a
+        // disturbance forecast steps its clock from there).
+        model.restore(start)?;
         model.set_state(x0)?;
         let mut j = 0.0;
         let mut last = u_prev;
@@ -374,6 +378,7 @@ impl Nmpc {
     fn linearized_rollout<M: Model>(
         &self,
         model: &mut M,
+        start: &M::Snapshot,
         x0: &[f64],
         u: &[f64],
         u_prev: &[f64],
@@ -386,6 +391,9 @@ impl Nmpc {
         let mut j = 0.0;
         let mut last = u_prev;
         let mut x = x0.to_vec();
+        // From the control step's saved state: its time too (a model with a
+        // disturbance forecast steps its clock from there).
+        model.restore(start)?;
         model.set_state(x0)?;
         for (k, uk) in u.chunks(m).enumerate() {
             let lin = linearize(model, &x, uk, &fd)?;
@@ -420,6 +428,7 @@ impl Nmpc {
     fn solve<M: Model>(
         &self,
         model: &mut M,
+        start: &M::Snapshot,
         x0: &[f64],
         u_prev: &[f64],
         step: usize,
@@ -440,7 +449,7 @@ impl Nmpc {
         let mut mu = s.regularization;
         'sqp: while iterations < s.max_iterations {
             let ro = self
-                .linearized_rollout(model, x0, &u, u_prev)
+                .linearized_rollout(model, start, x0, &u, u_prev)
                 .map_err(model_err)?;
             cost = ro.cost;
             let (h, g) = self.condense(&ro, &u, u_prev, n, m);
@@ -533,7 +542,7 @@ impl Nmpc {
                 }
                 last_norm = norm;
                 if let Some((trial, jt, alpha)) = self
-                    .line_search(model, x0, &u, u_prev, &dv, &scale, cost, slope)
+                    .line_search(model, start, x0, &u, u_prev, &dv, &scale, cost, slope)
                     .map_err(model_err)?
                 {
                     u = trial;
@@ -593,20 +602,17 @@ impl Nmpc {
         // S_kj = d x_{k+1} / d u_j: B_j, then A_{k} S_{k-1,j}.
         let mut s_blocks: Vec<Vec<DMatrix<f64>>> = Vec::with_capacity(nh);
         for k in 0..nh {
-            let mut row = Vec::with_capacity(k + 1);
-            for j in 0..=k {
-                row.push(if j == k {
-                    ro.b[k].clone()
-                } else {
-                    &ro.a[k] * &s_blocks[k - 1][j]
-                });
-            }
+            let mut row: Vec<DMatrix<f64>> = match s_blocks.last() {
+                Some(prev) => prev.iter().map(|s| &ro.a[k] * s).collect(),
+                None => Vec::new(),
+            };
+            row.push(ro.b[k].clone());
             s_blocks.push(row);
         }
-        for k in 0..nh {
+        for (k, blocks) in s_blocks.iter().enumerate() {
             for (b, &(i, lo, hi)) in bounds.iter().enumerate() {
                 let mut a = vec![0.0; nv + ns];
-                for (j, sk) in s_blocks[k].iter().enumerate() {
+                for (j, sk) in blocks.iter().enumerate() {
                     for c in 0..m {
                         let col = j * m + c;
                         a[col] = sk[(i, c)] * scale[col] / dd[col];
@@ -663,6 +669,7 @@ impl Nmpc {
     fn line_search<M: Model>(
         &self,
         model: &mut M,
+        start: &M::Snapshot,
         x0: &[f64],
         u: &[f64],
         u_prev: &[f64],
@@ -678,7 +685,7 @@ impl Nmpc {
                 .map(|i| u[i] + alpha * dv[i] * scale[i])
                 .collect();
             self.clip(&mut trial);
-            let jt = self.rollout_cost(model, x0, &trial, u_prev)?;
+            let jt = self.rollout_cost(model, start, x0, &trial, u_prev)?;
             if jt <= cost + s.armijo * alpha * slope {
                 return Ok(Some((trial, jt, alpha)));
             }
@@ -823,6 +830,68 @@ mod tests {
             vec![0.0],
             "the model is left as found"
         );
+    }
+
+    /// x+ = 0.5 x + u with u in [-1, 1], one stage, cost (x+ - r)^2 + 0.1 u^2.
+    fn one_step(scenario: Scenario) -> f64 {
+        let settings = NmpcSettings {
+            horizon: 1,
+            ..NmpcSettings::default()
+        };
+        let mut nmpc = Nmpc::new(settings, cost(0.0), &[-1.0], &[1.0])
+            .unwrap()
+            .with_scenario(Arc::new(scenario));
+        let mut model = FnModel::new(
+            |x: &[f64], u: &[f64]| vec![0.5 * x[0] + u[0]],
+            vec![0.2],
+            &["x"],
+            &["u"],
+        );
+        let step = nmpc.control(&mut model, &[0.2], &[0.0]).unwrap();
+        assert!(
+            matches!(step.status, SolveStatus::Converged),
+            "{:?}",
+            step.status
+        );
+        step.u[0]
+    }
+
+    #[test]
+    fn one_step_with_a_reference_and_a_constraint_matches_the_closed_form() {
+        use crate::problem::{Constraints, Reference, TimeTable};
+        let reference = |r: f64| Reference {
+            table: TimeTable::new("r".into(), vec!["x".into()], vec![0.0], vec![vec![r]]).unwrap(),
+            states: vec![0],
+        };
+        // Unconstrained LQ optimum of one step: d/du [(0.1 + u - r)^2 + 0.1 u^2] = 0.
+        let u = one_step(Scenario {
+            dt: 1.0,
+            reference: Some(reference(0.6)),
+            ..Scenario::default()
+        });
+        let lq = (0.6 - 0.1) / 1.1;
+        assert!((u - lq).abs() < 1e-6, "{u} vs {lq}");
+        // x+ <= 0.3 binds (the LQ optimum gives 0.555): u = 0.3 - 0.1, the
+        // QP's solution with the constraint hard (rho above its multiplier).
+        let bounded = Scenario {
+            dt: 1.0,
+            reference: Some(reference(0.6)),
+            constraints: Constraints {
+                bounds: vec![(0, f64::NEG_INFINITY, 0.3)],
+                weight: 100.0,
+                smoothing: 0.01,
+            },
+            ..Scenario::default()
+        };
+        let u = one_step(bounded.clone());
+        assert!((u - 0.2).abs() < 1e-6, "{u}");
+        // With rho below the bound's multiplier (0.56, minus the cost's slope
+        // at u = 0.2) the exact penalty lets the state through: the slack is
+        // cheaper than the cost it saves.
+        let mut weak = bounded;
+        weak.constraints.weight = 0.1;
+        let u = one_step(weak);
+        assert!(u > 0.2 + 1e-3 && u < lq, "{u}");
     }
 
     #[test]

@@ -938,6 +938,7 @@ mod tests {
             shots: 1000,
             spsa_directions: 10,
             spsa_h: 0.15,
+            scenarios: None,
         };
         let map = |mode| plan_with(&setup, mode, &args, None).unwrap().vqc.action_map;
         // the shots table sets shots and gradient on the online policy

@@ -1,0 +1,109 @@
+"""Type stubs of the Rust extension qimpc._qimpc."""
+
+import os
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_Vector = Union[npt.ArrayLike, Sequence[float]]
+_Path = Union[str, "os.PathLike[str]"]
+
+class Circuit:
+    """A variational circuit: `qubits` qubits, `layers` layers of RX RY RZ
+    rotations, the input encoding and the entangler, read out as <Z_w> on
+    the `readout` qubits. `shots=0` gives exact expectation values; with
+    shots the readouts (and parameter-shift gradients) are sampled from a
+    generator seeded by `seed`."""
+
+    def __init__(
+        self,
+        qubits: int,
+        layers: int = 2,
+        *,
+        encoding: str = "rxyz",
+        entangler: str = "ring",
+        reupload: bool = False,
+        readout: Optional[Sequence[int]] = None,
+        gradient: Optional[str] = None,
+        shots: int = 0,
+        seed: int = 0,
+    ) -> None: ...
+    @property
+    def qubits(self) -> int: ...
+    @property
+    def layers(self) -> int: ...
+    @property
+    def n_params(self) -> int: ...
+    @property
+    def readout(self) -> List[int]: ...
+    @property
+    def shots(self) -> int: ...
+    @property
+    def gradient(self) -> str: ...
+    def expval(self, x: _Vector, params: _Vector) -> npt.NDArray[np.float64]:
+        """The readouts <Z_w> at the normalised input `x` and `params`."""
+    def jacobian(
+        self, x: _Vector, params: _Vector
+    ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(expvals (m,), d_params (m, 3nL), d_x (m, len(x)))."""
+    def vjp(
+        self, x: _Vector, params: _Vector, cotangent: _Vector
+    ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(expvals, gradient in params (3nL,), gradient in x (len(x),)) of
+        sum_w cotangent_w <Z_w>."""
+    def draw(
+        self,
+        x: Optional[_Vector] = None,
+        params: Optional[_Vector] = None,
+        decimals: Optional[int] = 2,
+    ) -> str:
+        """The circuit as text, laid out as PennyLane's qml.draw."""
+
+class Policy:
+    """A trained VQC policy (policy.json)."""
+
+    @staticmethod
+    def load(path: _Path) -> "Policy":
+        """Reads a policy.json."""
+    @staticmethod
+    def from_json(text: str) -> "Policy":
+        """Parses the JSON text of a policy.json."""
+    def save(self, path: _Path) -> None:
+        """Writes it to `path` (atomically)."""
+    def to_json(self) -> str:
+        """The JSON text of the policy file."""
+    def act(self, x: _Vector) -> npt.NDArray[np.float64]:
+        """The controls for the plant state `x` (one value per state)."""
+    def draw(self, x: _Vector, decimals: Optional[int] = 2) -> str:
+        """The circuit drawn at plant state `x` with the trained parameters."""
+    def evaluate(self, fmu: _Path, **kwargs: Any) -> Any:
+        """Runs the policy frozen in closed loop with `fmu` (a qimpc.Run)."""
+    @property
+    def states(self) -> List[str]: ...
+    @property
+    def controls(self) -> List[str]: ...
+    @property
+    def parameters(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def plant(self) -> Tuple[str, str]: ...
+    @property
+    def trained(self) -> Tuple[str, int]: ...
+    @property
+    def path(self) -> Optional[str]: ...
+
+class SettingsBox:
+    """The resolved settings of one run (opaque)."""
+
+def settings(fmu: _Path, **keywords: Any) -> SettingsBox:
+    """The settings of a run from the CLI's flags as keywords."""
+
+def run_settings(
+    settings: SettingsBox, progress: Optional[Callable[[int, int], None]] = None
+) -> Dict[str, Any]:
+    """Runs the job; the raw results (qimpc.Run shapes them)."""
+
+def resolved_config(settings: SettingsBox) -> str:
+    """The fully resolved configuration as TOML."""

@@ -1,4 +1,4 @@
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 import os
 
 import numpy as np
@@ -14,7 +14,7 @@ def run(
     seeds: Optional[int] = None,
     config: Optional[_Path] = None,
     *,
-    progress: bool = False,
+    progress: Union[bool, Callable[[int, int], None]] = False,
     model: Optional[_Path] = None,
     horizon: Optional[int] = None,
     iterations: Optional[int] = None,

@@ -6,7 +6,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Union
+from typing import Any, Callable, Dict, List, Optional, Union
 
 import numpy as np
 
@@ -124,8 +124,11 @@ class Run:
         )
 
 
-def _progress_bar(enabled: bool):
-    """A callback drawing the steps done on stderr, or None."""
+def _progress_bar(enabled):
+    """A callback drawing the steps done on stderr, or None; a callable is
+    used as it is."""
+    if callable(enabled):
+        return enabled
     if not enabled:
         return None
     try:
@@ -160,7 +163,7 @@ def run(
     seeds: Optional[int] = None,
     config: Optional[PathLike] = None,
     *,
-    progress: bool = False,
+    progress: Union[bool, Callable[[int, int], None]] = False,
     **overrides: Any,
 ) -> Run:
     """Runs the main job, as ``qimpc-cosim --fmu FMU``: trains a VQC policy
@@ -174,7 +177,8 @@ def run(
     name=value flags take dicts (``target={"T1": 21.0}``,
     ``bounds={"P1": (0, 5)}``, ``param={"R": 0.6}``); None leaves the
     config's value. ``progress=True`` draws a progress bar (tqdm when
-    installed). Ctrl-C stops every seed after its current step, writes the
+    installed); a callable is called as ``progress(done, total)`` (control
+    steps over all seeds) from the calling thread while the run goes on. Ctrl-C stops every seed after its current step, writes the
     results so far and raises KeyboardInterrupt.
 
     Raises ValueError (bad settings, with the CLI's message) before

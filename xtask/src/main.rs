@@ -26,7 +26,7 @@ Examples:
   cargo xtask fmus                  # models/<id>.fmu for the five plants
   cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
-  cargo xtask test                  # the whole test suite (makes .venv with fmpy)
+  cargo xtask test                  # the whole test suite (makes .venv; cargo test, then pytest)
   cargo xtask test -p qimpc         # part of it
   cargo xtask fuzz --minutes 10     # the fuzzing harness, longer than in the tests"
 )]
@@ -92,7 +92,9 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
-    /// Set up the Python venv with fmpy (.venv) if missing, then run `cargo test --workspace`.
+    /// Set up the Python venv (.venv: fmpy, maturin, numpy, pytest, ray) if
+    /// missing, run `cargo test --workspace`, then build the Python package
+    /// and run pytest on python/tests (whole suite only).
     Test {
         /// Extra arguments for cargo test.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -144,16 +146,26 @@ fn run(cmd: &mut Command) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The Python packages the tests need, pinned.
-const PY_REQUIREMENTS: &[&str] = &["fmpy==0.3.32"];
+/// The Python packages the tests need, pinned: fmpy (the host tests), and
+/// for the Python package's tests (python/tests) maturin to build it,
+/// numpy, pytest and ray (the Ray sweep).
+const PY_REQUIREMENTS: &[&str] = &[
+    "fmpy==0.3.32",
+    "maturin==1.16.0",
+    "numpy==2.4.6",
+    "pytest==9.2.0",
+    "ray==2.61.0",
+];
 
-/// Creates `.venv` with fmpy unless it already imports, and returns its python.
+/// Creates `.venv` with [`PY_REQUIREMENTS`] unless they already import, and
+/// returns its python.
 fn ensure_venv() -> anyhow::Result<PathBuf> {
     let venv = root().join(".venv");
     let python = venv.join("bin").join("python");
     let ok = python.exists()
         && Command::new(&python)
-            .args(["-c", "import fmpy"])
+            .args(["-c", "import fmpy, maturin, numpy, pytest, ray"])
+            .stderr(Stdio::null())
             .status()
             .is_ok_and(|s| s.success());
     if !ok {
@@ -196,9 +208,69 @@ fn test(args: &[String]) -> anyhow::Result<()> {
         totals.add(&line);
     }
     let status = child.wait().context("waiting for cargo test")?;
+    // The Python package's tests, for the whole suite only (they need the
+    // FMUs and the qimpc-cosim binary that cargo test just built).
+    let pytest = if args.is_empty() {
+        Some(pytest(&python, &mut totals))
+    } else {
+        println!("\npytest python/tests: not run (a part of the suite was selected)");
+        None
+    };
     println!("\nsummary: {}", totals.line());
     if !status.success() {
         bail!("cargo test --workspace failed with {status}");
+    }
+    if let Some(result) = pytest {
+        result?;
+    }
+    Ok(())
+}
+
+/// Builds the Python package into the venv (`maturin develop`, one debug
+/// build) and runs pytest on python/tests, adding its counts to `totals`.
+fn pytest(python: &Path, totals: &mut TestTotals) -> anyhow::Result<()> {
+    let root = root();
+    let venv = python
+        .parent()
+        .and_then(Path::parent)
+        .context("venv of python")?;
+    let bin = venv.join("bin");
+    let path = std::env::join_paths(std::iter::once(bin.clone()).chain(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    )))?;
+    println!("\nbuilding the Python package (maturin develop)");
+    run(Command::new(bin.join("maturin"))
+        .current_dir(root.join("python"))
+        .env("VIRTUAL_ENV", venv)
+        .env("PATH", &path)
+        .args(["develop", "--quiet"]))?;
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    let mut child = Command::new(python)
+        .current_dir(&root)
+        .env("PATH", &path)
+        .env("QIMPC_COSIM", target.join("debug").join("qimpc-cosim"))
+        .args([
+            "-m",
+            "pytest",
+            "python/tests",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .context("could not start pytest")?;
+    let stdout = child.stdout.take().context("pytest has no stdout")?;
+    for line in BufReader::new(stdout).lines() {
+        let line = line.context("reading pytest's output")?;
+        println!("{line}");
+        totals.add_pytest(&line);
+    }
+    let status = child.wait().context("waiting for pytest")?;
+    if !status.success() {
+        bail!("pytest python/tests failed with {status}");
     }
     Ok(())
 }
@@ -232,6 +304,31 @@ impl TestTotals {
         }
     }
 
+    /// Adds pytest's closing line, like `3 passed, 1 skipped in 2.10s` or
+    /// `==== 1 failed, 2 passed in 0.5s ====`.
+    fn add_pytest(&mut self, line: &str) {
+        let line = line.trim().trim_matches('=').trim();
+        let Some((counts, time)) = line.rsplit_once(" in ") else {
+            return;
+        };
+        if !time.ends_with('s') {
+            return;
+        }
+        for part in counts.split(',') {
+            let mut words = part.split_whitespace();
+            let (Some(n), Some(kind), None) = (words.next(), words.next(), words.next()) else {
+                return;
+            };
+            let Ok(n) = n.parse::<u64>() else { return };
+            match kind {
+                "passed" => self.passed += n,
+                "failed" | "error" | "errors" => self.failed += n,
+                "skipped" => self.ignored += n,
+                _ => {}
+            }
+        }
+    }
+
     /// `N passed, N failed` (`, N skipped` when some were ignored).
     fn line(&self) -> String {
         let mut s = format!("{} passed, {} failed", self.passed, self.failed);
@@ -245,6 +342,23 @@ impl TestTotals {
 #[cfg(test)]
 mod tests {
     use super::TestTotals;
+
+    #[test]
+    fn totals_add_pytest_closing_lines() {
+        let mut t = TestTotals::default();
+        t.add_pytest("17 passed, 1 skipped in 40.12s");
+        t.add_pytest("========= 1 failed, 2 passed, 1 error in 3.00s =========");
+        t.add_pytest("tests/test_run.py ....  in the end");
+        t.add_pytest("2 passed in the log");
+        assert_eq!(
+            t,
+            TestTotals {
+                passed: 19,
+                failed: 2,
+                ignored: 1
+            }
+        );
+    }
 
     #[test]
     fn totals_add_up_cargo_result_lines() {

@@ -259,7 +259,7 @@ fn run_settings<'py>(
             }
             if let Some(cb) = &progress {
                 let d = counter.done.load(Ordering::Relaxed);
-                if d != last || finished {
+                if d != last || (finished && last == u64::MAX) {
                     last = d;
                     if let Err(e) = cb.call1((d, counter.total.load(Ordering::Relaxed))) {
                         stop.store(true, Ordering::SeqCst);

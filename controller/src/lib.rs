@@ -13,9 +13,13 @@
 //! - [`sensitivity`]: df/dx and df/du of a model step by finite differences.
 //! - [`optim`]: SGD with momentum, Adam, RMSprop (as PennyLane), schedules, clipping.
 //! - [`mpc`]: the `online` and `receding` loops.
+//! - [`problem`]: references, disturbances, state constraints and
+//!   offset-free estimation (the problem beyond a constant target).
 //! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
 //! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
-//! - [`run`]: size limits and estimates of a run, stopping it on a signal.
+//! - [`run`]: the main job as one API (settings resolved over the config,
+//!   prepare, execute) that the CLI and the Python package call; size
+//!   limits, stopping a run on a signal.
 //! - [`sim`]: the state-vector simulator (2^n amplitudes, qubit 0 = most
 //!   significant bit) and its gate kernels.
 //! - [`circuit`]: the variational circuit, its gradients and its drawing.
@@ -33,6 +37,7 @@ pub mod mpc;
 pub mod optim;
 pub mod policy;
 pub mod policy_file;
+pub mod problem;
 pub mod report;
 pub mod run;
 pub mod sensitivity;

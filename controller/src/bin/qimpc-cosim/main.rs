@@ -12,6 +12,7 @@ mod export_system;
 mod info;
 mod report;
 mod run;
+mod scenarios;
 mod simulate;
 
 use std::process::ExitCode;

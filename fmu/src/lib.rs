@@ -11,6 +11,7 @@
 //!   and run by a fixed-step master.
 //! - [`limits`]: the size and depth caps on everything read from outside,
 //!   and a file read under a cap.
+//! - [`output`]: output files put in place whole (temporary file, rename).
 //!
 //! The export layer (feature `export`) turns a Rust plant into the 34
 //! `fmi2*` entry points of a Co-Simulation FMU plus its
@@ -26,6 +27,7 @@ pub mod export;
 #[cfg(feature = "host")]
 pub mod host;
 pub mod limits;
+pub mod output;
 #[cfg(feature = "pack")]
 pub mod pack;
 #[cfg(feature = "host")]

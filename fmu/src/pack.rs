@@ -239,7 +239,7 @@ fn write_archive(
         zip.write_all(bytes).map_err(io)?;
     }
     zip.finish().map_err(zerr)?;
-    std::fs::rename(&tmp, out).map_err(io)?;
+    crate::output::replace(&tmp, out).map_err(io)?;
     Ok(())
 }
 

@@ -97,7 +97,9 @@ pub struct SeedRun {
 }
 
 /// Writes `bytes` to `path` atomically (temporary file beside it, then
-/// rename), creating the folder if needed.
+/// rename), creating the folder if needed. A `path` that exists and is not a
+/// regular file (`/dev/null`, a pipe) is written into
+/// ([`fmu::output::replace`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let dir = path
         .parent()
@@ -113,7 +115,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        fmu::output::replace(&tmp, path)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -556,6 +558,14 @@ mod tests {
         assert_eq!(mean.split_whitespace().count(), 12, "every column: {mean}");
         assert!(mean.ends_with("2 of 3 ok"), "{mean}");
         assert!(t.lines().any(|l| l.trim_start().starts_with("std")), "{t}");
+    }
+
+    #[test]
+    fn atomic_write_leaves_a_device_a_device() {
+        use std::os::unix::fs::FileTypeExt;
+        write_atomic(Path::new("/dev/null"), b"gone").unwrap();
+        let kind = std::fs::metadata("/dev/null").unwrap().file_type();
+        assert!(kind.is_char_device(), "/dev/null was replaced: {kind:?}");
     }
 
     #[test]

@@ -60,7 +60,7 @@ pub fn write_ssp(
         zip.write_all(&bytes).map_err(|e| io(out, e))?;
     }
     zip.finish().map_err(zerr)?;
-    std::fs::rename(&tmp, out).map_err(|e| io(out, e))?;
+    crate::output::replace(&tmp, out).map_err(|e| io(out, e))?;
     Ok(())
 }
 

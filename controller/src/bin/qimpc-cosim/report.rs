@@ -628,11 +628,10 @@ fn shots_table(rows: &[ShotsRow], seeds: u64) -> String {
     t
 }
 
-/// Writes `text` to `path` through a temporary file and a rename.
+/// Writes `text` to `path` with [`qimpc::report::write_atomic`].
 fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+    qimpc::report::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 #[derive(Serialize)]

@@ -30,6 +30,9 @@ mod fmus_task;
 /// The five plant identifiers (package name = lib name = model identifier).
 pub const PLANTS: [&str; 5] = fmus_task::PLANTS;
 
+/// The four `building<N>` FMUs (example targets of the `building` crate).
+pub const BUILDINGS: [&str; 4] = fmus_task::BUILDINGS;
+
 /// Builds the plant libraries (release, `target/fmus`) and packages them,
 /// once per test binary, with the experiment TOMLs of `models/` copied
 /// beside them (as `models/` holds them after `cargo xtask fmus`); returns
@@ -40,7 +43,7 @@ pub fn fmus() -> &'static Path {
         let root = workspace_root();
         let out = fmus_task::target_dir(&root).join("models");
         fmus_task::build(&root, &out).map_err(|e| e.to_string())?;
-        for id in PLANTS {
+        for id in PLANTS.iter().chain(&BUILDINGS) {
             let toml = root.join("models").join(format!("{id}.toml"));
             std::fs::copy(&toml, out.join(format!("{id}.toml")))
                 .map_err(|e| format!("copying {}: {e}", toml.display()))?;
@@ -60,6 +63,9 @@ pub fn fmu_file(id: &str) -> PathBuf {
 /// on first use).
 pub fn plant_library(id: &str) -> PathBuf {
     fmus();
+    if BUILDINGS.contains(&id) {
+        return fmus_task::building_library(&workspace_root(), id);
+    }
     fmus_task::library(&workspace_root(), id)
 }
 

@@ -12,6 +12,10 @@ use std::process::Command;
 /// The plant crates: package name = lib name = model identifier.
 pub const PLANTS: [&str; 5] = ["tracking", "room", "vehicle", "pendulum", "double_pendulum"];
 
+/// The `building<N>` FMUs: cdylib example targets of the one `building`
+/// crate (example name = model identifier), built by `--examples`.
+pub const BUILDINGS: [&str; 4] = ["building3", "building8", "building16", "building24"];
+
 /// Any error of this task.
 pub type Error = Box<dyn std::error::Error + Send + Sync>;
 
@@ -29,6 +33,13 @@ pub fn library(root: &Path, id: &str) -> PathBuf {
     ))
 }
 
+/// The release shared library of building FMU `id` (an example target).
+pub fn building_library(root: &Path, id: &str) -> PathBuf {
+    let lib = library(root, id);
+    lib.with_file_name("examples")
+        .join(lib.file_name().expect("a file name"))
+}
+
 /// Builds the plant libraries of the workspace at `root` in release mode
 /// and packages each as `out_dir/<id>.fmu`; returns the archives' paths.
 pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
@@ -42,15 +53,18 @@ pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
     for id in PLANTS {
         cmd.args(["--package", id]);
     }
+    cmd.args(["--package", "building", "--examples"]);
     let status = cmd
         .status()
         .map_err(|e| format!("could not start {cmd:?}: {e}"))?;
     if !status.success() {
         return Err(format!("{cmd:?} failed with {status}").into());
     }
-    PLANTS
-        .iter()
-        .map(|id| Ok(fmu::pack::package(&library(root, id), out_dir)?))
+    let plants = PLANTS.iter().map(|id| library(root, id));
+    let buildings = BUILDINGS.iter().map(|id| building_library(root, id));
+    plants
+        .chain(buildings)
+        .map(|lib| Ok(fmu::pack::package(&lib, out_dir)?))
         .collect()
 }
 

@@ -29,7 +29,7 @@ use crate::mpc::{OnlineSettings, RecedingSettings};
 use crate::optim::OptimizerConfig;
 use crate::run::limits::Limits;
 use crate::sensitivity::Differences;
-pub use crate::vqc::ActionMap;
+pub use crate::vqc::{ActionMap, Design};
 
 /// What can be wrong with an experiment.
 #[derive(Debug, thiserror::Error)]
@@ -170,6 +170,19 @@ pub struct PolicySettings {
     /// Initial parameters. Default uniform in [-0.1, 0.1).
     #[serde(default)]
     pub init: Init,
+    /// The circuit design: `qubit-per-state` (the default), `amplitude`
+    /// or `blocks` (README, Scale).
+    #[serde(default)]
+    pub design: Design,
+    /// `blocks`: zones per block k. Default 4.
+    #[serde(default = "four")]
+    pub block: usize,
+    /// `blocks`: neighbour zones encoded on either side h. Default 1.
+    #[serde(default = "one")]
+    pub halo: usize,
+    /// `blocks`: one parameter set for every block. Default false.
+    #[serde(default)]
+    pub shared: bool,
 }
 
 fn four() -> usize {
@@ -195,6 +208,10 @@ impl Default for PolicySettings {
             gradient: GradientMethod::default(),
             spsa: SpsaSettings::default(),
             init: Init::default(),
+            design: Design::default(),
+            block: 4,
+            halo: 1,
+            shared: false,
         }
     }
 }
@@ -359,7 +376,10 @@ fn validate_policy(p: &PolicySettings, prefix: &str) -> Result<(), ConfigError> 
     if p.layers == 0 {
         return Err(invalid(format!("{prefix}.layers"), "must be at least 1"));
     }
-    if !p.encoded.is_empty() && p.encoded.len() > p.qubits {
+    if p.design == Design::Blocks && p.block == 0 {
+        return Err(invalid(format!("{prefix}.block"), "must be at least 1"));
+    }
+    if p.design == Design::QubitPerState && !p.encoded.is_empty() && p.encoded.len() > p.qubits {
         return Err(invalid(
             format!("{prefix}.encoded"),
             format!(
@@ -803,13 +823,13 @@ impl Experiment {
                 .map(|s| state("policy.encoded", s))
                 .collect::<Result<_, _>>()?
         };
-        if encoded.len() > p.qubits {
+        if p.design == Design::QubitPerState && encoded.len() > p.qubits {
             return Err(invalid(
                 "policy.qubits",
                 format!("{} qubits cannot encode {} states", p.qubits, encoded.len()),
             ));
         }
-        if m > p.qubits {
+        if p.design == Design::QubitPerState && m > p.qubits {
             return Err(invalid(
                 "policy.qubits",
                 format!("{} qubits cannot read out {} controls", p.qubits, m),

@@ -229,7 +229,7 @@ impl PolicyFile {
                 "does not describe the circuit of `vqc` (edited by hand?)".into(),
             );
         }
-        let n = self.circuit.n_params();
+        let n = self.vqc.n_params();
         if self.parameters.len() != n {
             return bad(
                 "parameters",

@@ -18,6 +18,8 @@
 //! | `gradient` | `adjoint`, `parameter-shift`, `spsa`, `finite-difference`; absent = adjoint when exact, parameter-shift with shots | absent |
 //! | `seed` | seed of the ChaCha generator of the shots and of the SPSA directions | 0 |
 //! | `spsa` | `{ h, directions, gamma }` of the `spsa` gradient (see [`SpsaSettings`]) | `{ h = 0.2, directions = 1, gamma = 0 }` |
+//! | `design` | `qubit-per-state`, `amplitude`, `blocks` (see [`Design`]) | `qubit-per-state` |
+//! | `block`, `halo`, `shared` | `blocks`: zones per block k, neighbours encoded per side h, one parameter set for all blocks | 4, 1, false |
 //!
 //! Parameters theta are flattened j = 3 (l n + q) + k (k: phi, theta, omega
 //! of Rot), `3 n L` in all. The VJP returns w^T du/dtheta and w^T du/dx with
@@ -39,6 +41,8 @@
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
+use crate::circuit::amplitude::{self, AmplitudeCircuit};
+use crate::circuit::blocks::{BlockCircuit, BlockSpec};
 use crate::circuit::{
     Circuit, CircuitError, CircuitSpec, Encoding, Entangler, GradientMethod, SpsaSettings,
     Workspace,
@@ -59,6 +63,46 @@ pub enum ActionMap {
 
 fn default_layers() -> usize {
     2
+}
+
+/// How the encoded states meet the qubits: the scalable designs of the
+/// building family (README, Scale) beside the paper's circuit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Design {
+    /// One qubit per encoded state (the section 1 circuit on `n_qubits`).
+    #[default]
+    QubitPerState,
+    /// K states as amplitudes on ceil(log2 K) + 1 qubits, projector
+    /// readouts as sums of Pauli Z words ([`crate::circuit::amplitude`]);
+    /// `n_qubits` is not used. Exact adjoint gradients only.
+    Amplitude,
+    /// Zones in blocks of `block`, one circuit of `block + 2 halo` qubits
+    /// per block ([`crate::circuit::blocks`]); `n_qubits` is not used. State
+    /// i of `encoded_states` is control i's zone.
+    Blocks,
+}
+
+impl Design {
+    fn is_default(&self) -> bool {
+        *self == Design::QubitPerState
+    }
+}
+
+fn default_block() -> usize {
+    4
+}
+fn default_halo() -> usize {
+    1
+}
+fn is_default_block(b: &usize) -> bool {
+    *b == default_block()
+}
+fn is_default_halo(h: &usize) -> bool {
+    *h == default_halo()
+}
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 /// Configuration of a [`VqcPolicy`] (see the module docs for every field).
@@ -107,6 +151,18 @@ pub struct VqcConfig {
     /// fixed step).
     #[serde(default)]
     pub spsa: SpsaSettings,
+    /// The circuit design (default `qubit-per-state`).
+    #[serde(default, skip_serializing_if = "Design::is_default")]
+    pub design: Design,
+    /// `blocks`: zones per block (default 4).
+    #[serde(default = "default_block", skip_serializing_if = "is_default_block")]
+    pub block: usize,
+    /// `blocks`: neighbour zones encoded on either side (default 1).
+    #[serde(default = "default_halo", skip_serializing_if = "is_default_halo")]
+    pub halo: usize,
+    /// `blocks`: one parameter set for every block (default false).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub shared: bool,
 }
 
 impl VqcConfig {
@@ -134,6 +190,36 @@ impl VqcConfig {
             gradient: None,
             seed: 0,
             spsa: SpsaSettings::default(),
+            design: Design::QubitPerState,
+            block: default_block(),
+            halo: default_halo(),
+            shared: false,
+        }
+    }
+
+    /// The block-local ansatz this config describes (design `blocks`).
+    pub fn block_spec(&self) -> BlockSpec {
+        BlockSpec {
+            zones: self.encoded_states.len(),
+            block: self.block,
+            halo: self.halo,
+            shared: self.shared,
+            layers: self.layers,
+            encoding: self.encoding,
+            entangler: self.entangler,
+            reupload: self.reupload,
+        }
+    }
+
+    /// Number of trainable parameters.
+    pub fn n_params(&self) -> usize {
+        match self.design {
+            Design::QubitPerState => self.circuit_spec().n_params(),
+            Design::Amplitude => {
+                let n = amplitude::qubits_for(self.encoded_states.len(), self.n_controls());
+                3 * n * self.layers
+            }
+            Design::Blocks => self.block_spec().n_params(),
         }
     }
 
@@ -142,8 +228,29 @@ impl VqcConfig {
         self.u_min.len()
     }
 
-    /// The circuit this config describes (readouts 0..m-1).
+    /// The circuit this config describes: readouts 0..m-1 on `n_qubits`;
+    /// for `blocks` a full block's circuit, for `amplitude` the ansatz
+    /// after the state preparation.
     pub fn circuit_spec(&self) -> CircuitSpec {
+        match self.design {
+            Design::QubitPerState => {}
+            Design::Blocks => {
+                let s = self.block_spec();
+                return s.block_spec(s.block.min(s.zones));
+            }
+            Design::Amplitude => {
+                let n = amplitude::qubits_for(self.encoded_states.len(), self.n_controls());
+                return CircuitSpec {
+                    n_qubits: n,
+                    layers: self.layers,
+                    encoding: Encoding::Ry,
+                    entangler: self.entangler,
+                    reupload: false,
+                    n_inputs: 0,
+                    readout_qubits: vec![n - 1],
+                };
+            }
+        }
         CircuitSpec {
             n_qubits: self.n_qubits,
             layers: self.layers,
@@ -167,14 +274,45 @@ impl VqcConfig {
     /// Checks the config, naming the field at fault.
     pub fn validate(&self) -> Result<(), VqcError> {
         let bad = |field: &'static str, reason: String| Err(VqcError::Config { field, reason });
-        if self.n_qubits == 0 || self.n_qubits > crate::sim::MAX_QUBITS {
+        let k = self.encoded_states.len();
+        let m = self.u_min.len();
+        match self.design {
+            Design::QubitPerState => {}
+            Design::Amplitude => {
+                if k == 0 {
+                    return bad(
+                        "encoded_states",
+                        "amplitude encoding needs at least one state".into(),
+                    );
+                }
+                if self.shots > 0 || self.gradient.is_some_and(|g| g != GradientMethod::Adjoint) {
+                    return bad(
+                        "gradient",
+                        "the amplitude design has exact adjoint gradients only (shots = 0)".into(),
+                    );
+                }
+            }
+            Design::Blocks => {
+                if k != m {
+                    return bad(
+                        "encoded_states",
+                        format!(
+                            "the blocks design pairs zone i with control i: {k} encoded states, {m} controls"
+                        ),
+                    );
+                }
+                self.block_spec().validate().map_err(map_circuit_field)?;
+            }
+        }
+        if self.design == Design::QubitPerState
+            && (self.n_qubits == 0 || self.n_qubits > crate::sim::MAX_QUBITS)
+        {
             return bad(
                 "n_qubits",
                 format!("{} is not in 1..={}", self.n_qubits, crate::sim::MAX_QUBITS),
             );
         }
-        let k = self.encoded_states.len();
-        if k > self.n_qubits {
+        if self.design == Design::QubitPerState && k > self.n_qubits {
             return bad(
                 "encoded_states",
                 format!("{k} encoded states do not fit on {} qubits", self.n_qubits),
@@ -203,11 +341,10 @@ impl VqcConfig {
         if let Some(s) = self.scale.iter().find(|s| !s.is_finite() || **s == 0.0) {
             return bad("scale", format!("{s} is not a finite non-zero number"));
         }
-        let m = self.u_min.len();
         if m == 0 {
             return bad("u_min", "at least one control is needed".into());
         }
-        if m > self.n_qubits {
+        if self.design == Design::QubitPerState && m > self.n_qubits {
             return bad(
                 "u_min",
                 format!(
@@ -306,10 +443,19 @@ pub struct PolicyJacobian {
     pub du_dx: Vec<Vec<f64>>,
 }
 
+/// The circuits of the scalable designs (the `qubit-per-state` circuit is
+/// [`VqcPolicy::circuit`] itself).
+#[derive(Debug, Clone)]
+enum Scalable {
+    Amplitude(AmplitudeCircuit),
+    Blocks(BlockCircuit),
+}
+
 /// The variational-circuit policy (see the module docs).
 #[derive(Debug, Clone)]
 pub struct VqcPolicy {
     cfg: VqcConfig,
+    scalable: Option<Scalable>,
     circuit: Circuit,
     ws: Workspace,
     rng: ShotRng,
@@ -334,6 +480,18 @@ impl VqcPolicy {
         ws.set_spsa(cfg.spsa.clone()).map_err(map_circuit_field)?;
         let k = cfg.encoded_states.len();
         let m = cfg.n_controls();
+        let scalable = match cfg.design {
+            Design::QubitPerState => None,
+            Design::Amplitude => Some(Scalable::Amplitude(
+                AmplitudeCircuit::new(k, m, cfg.layers, cfg.entangler)
+                    .map_err(map_circuit_field)?,
+            )),
+            Design::Blocks => {
+                let mut b = BlockCircuit::new(&cfg.block_spec()).map_err(map_circuit_field)?;
+                b.set_spsa(&cfg.spsa).map_err(map_circuit_field)?;
+                Some(Scalable::Blocks(b))
+            }
+        };
         let offset = if cfg.offset.is_empty() {
             vec![0.0; k]
         } else {
@@ -346,6 +504,7 @@ impl VqcPolicy {
         };
         Ok(VqcPolicy {
             rng: ShotRng::seed_from_u64(cfg.seed),
+            scalable,
             circuit,
             ws,
             executions: 0,
@@ -365,9 +524,36 @@ impl VqcPolicy {
         &self.cfg
     }
 
-    /// The compiled circuit.
+    /// The compiled circuit (`blocks`: the first block's; `amplitude`: the
+    /// ansatz after the state preparation).
     pub fn circuit(&self) -> &Circuit {
         &self.circuit
+    }
+
+    /// The lines above a saved drawing (`circuit.txt`): what it shows.
+    pub fn caption(&self, seed: u64, trained: bool) -> String {
+        match &self.scalable {
+            None => self.circuit.caption(seed, trained),
+            Some(Scalable::Amplitude(a)) => a.caption(seed, trained),
+            Some(Scalable::Blocks(b)) => b.caption(seed, trained),
+        }
+    }
+
+    /// Circuit executions of one gradient.
+    fn gradient_executions(&self, method: GradientMethod) -> u64 {
+        match &self.scalable {
+            None => method.executions_with(&self.circuit, &self.cfg.spsa),
+            Some(Scalable::Amplitude(_)) => 1,
+            Some(Scalable::Blocks(b)) => b.executions(method, &self.cfg.spsa),
+        }
+    }
+
+    /// Circuit executions of one forward pass.
+    fn forward_executions(&self) -> u64 {
+        match &self.scalable {
+            Some(Scalable::Blocks(b)) => b.n_blocks() as u64,
+            _ => 1,
+        }
     }
 
     /// Restarts the shot generator from `seed`.
@@ -409,6 +595,9 @@ impl VqcPolicy {
             self.last_theta.clear();
             self.last_theta.extend_from_slice(theta);
             self.ws.set_spsa_step(self.gradient_steps);
+            if let Some(Scalable::Blocks(b)) = &mut self.scalable {
+                b.set_spsa_step(self.gradient_steps);
+            }
         }
     }
 
@@ -432,15 +621,21 @@ impl VqcPolicy {
     pub fn readouts(&mut self, x: &[f64], theta: &[f64]) -> Result<Vec<f64>, VqcError> {
         self.load_xh(x)?;
         let mut z = vec![0.0; self.z.len()];
-        self.circuit.expvals_sampled(
-            &mut self.ws,
-            &self.xh,
-            theta,
-            self.cfg.shots,
-            &mut self.rng,
-            &mut z,
-        )?;
-        self.executions += 1;
+        match &mut self.scalable {
+            None => self.circuit.expvals_sampled(
+                &mut self.ws,
+                &self.xh,
+                theta,
+                self.cfg.shots,
+                &mut self.rng,
+                &mut z,
+            )?,
+            Some(Scalable::Amplitude(a)) => a.expvals(&self.xh, theta, &mut z)?,
+            Some(Scalable::Blocks(b)) => {
+                b.expvals(&self.xh, theta, self.cfg.shots, &mut self.rng, &mut z)?
+            }
+        }
+        self.executions += self.forward_executions();
         Ok(z)
     }
 
@@ -459,29 +654,53 @@ impl VqcPolicy {
         crate::circuit::check_len("w", self.z.len(), w.len())?;
         self.load_xh(x)?;
         let mut u = vec![0.0; w.len()];
-        let mut dtheta = vec![0.0; self.circuit.n_params()];
+        let mut dtheta = vec![0.0; self.cfg.n_params()];
         let method = self.cfg.gradient_method();
         self.note_theta(theta);
         let (cfg, circuit, ws, rng) = (&self.cfg, &self.circuit, &mut self.ws, &mut self.rng);
-        circuit.vjp_from_readouts(
-            ws,
-            method,
-            &self.xh,
-            theta,
-            cfg.shots,
-            rng,
-            &mut self.z,
-            |z, cot| {
-                for c in 0..z.len() {
-                    let (uc, du) = map_one(cfg, c, z[c]);
-                    u[c] = uc;
-                    cot[c] = w[c] * du;
-                }
-            },
-            &mut dtheta,
-            &mut self.dxh,
-        )?;
-        self.executions += method.executions_with(&self.circuit, &self.cfg.spsa);
+        let mut cot_of = |c: usize, zc: f64| {
+            let (uc, du) = map_one(cfg, c, zc);
+            u[c] = uc;
+            w[c] * du
+        };
+        match &mut self.scalable {
+            Some(Scalable::Amplitude(a)) => a.vjp(
+                &self.xh,
+                theta,
+                &mut self.z,
+                cot_of,
+                &mut dtheta,
+                &mut self.dxh,
+            )?,
+            Some(Scalable::Blocks(b)) => b.vjp(
+                method,
+                &self.xh,
+                theta,
+                cfg.shots,
+                rng,
+                &mut self.z,
+                cot_of,
+                &mut dtheta,
+                &mut self.dxh,
+            )?,
+            None => circuit.vjp_from_readouts(
+                ws,
+                method,
+                &self.xh,
+                theta,
+                cfg.shots,
+                rng,
+                &mut self.z,
+                |z, cot| {
+                    for c in 0..z.len() {
+                        cot[c] = cot_of(c, z[c]);
+                    }
+                },
+                &mut dtheta,
+                &mut self.dxh,
+            )?,
+        }
+        self.executions += self.gradient_executions(method);
         let mut dx = vec![0.0; x.len()];
         for (i, &s) in self.cfg.encoded_states.iter().enumerate() {
             dx[s] = self.dxh[i] / self.scale[i];
@@ -492,6 +711,9 @@ impl VqcPolicy {
     /// u with the full Jacobians du/dtheta and du/dx (one backward sweep per
     /// control with adjoint).
     pub fn try_jacobian(&mut self, x: &[f64], theta: &[f64]) -> Result<PolicyJacobian, VqcError> {
+        if self.scalable.is_some() {
+            return self.jacobian_by_rows(x, theta);
+        }
         self.load_xh(x)?;
         let method = self.cfg.gradient_method();
         self.note_theta(theta);
@@ -530,6 +752,25 @@ impl VqcPolicy {
         })
     }
 
+    /// The Jacobians of a scalable design, one VJP per control.
+    fn jacobian_by_rows(&mut self, x: &[f64], theta: &[f64]) -> Result<PolicyJacobian, VqcError> {
+        let m = self.cfg.n_controls();
+        let (mut du_dtheta, mut du_dx) = (Vec::with_capacity(m), Vec::with_capacity(m));
+        let mut u = Vec::new();
+        for c in 0..m {
+            let w: Vec<f64> = (0..m).map(|i| f64::from(i == c)).collect();
+            let g = self.try_vjp(x, theta, &w)?;
+            du_dtheta.push(g.dtheta);
+            du_dx.push(g.dx);
+            u = g.u;
+        }
+        Ok(PolicyJacobian {
+            u,
+            du_dtheta,
+            du_dx,
+        })
+    }
+
     /// The circuit drawn for state x and parameters theta (`qml.draw` style).
     pub fn draw(
         &self,
@@ -539,7 +780,11 @@ impl VqcPolicy {
     ) -> Result<String, VqcError> {
         let mut xh = vec![0.0; self.xh.len()];
         self.normalise(x, &mut xh)?;
-        Ok(self.circuit.draw(&xh, theta, decimals)?)
+        Ok(match &self.scalable {
+            None => self.circuit.draw(&xh, theta, decimals)?,
+            Some(Scalable::Amplitude(a)) => a.draw(&xh, theta, decimals)?,
+            Some(Scalable::Blocks(b)) => b.draw(&xh, theta, decimals)?,
+        })
     }
 }
 
@@ -548,7 +793,7 @@ impl VqcPolicy {
 /// use [`VqcPolicy::try_act`] and [`VqcPolicy::try_vjp`] to get the error.
 impl Policy for VqcPolicy {
     fn n_params(&self) -> usize {
-        self.circuit.n_params()
+        self.cfg.n_params()
     }
 
     fn n_controls(&self) -> usize {

@@ -31,6 +31,8 @@
 //! circuit.vjp(&mut ws, &[0.1, 0.2], &[0.3; 6], &[1.0], &mut z, &mut dp, &mut dx).unwrap();
 //! ```
 
+pub mod amplitude;
+pub mod blocks;
 mod draw;
 mod grad;
 

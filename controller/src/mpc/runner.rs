@@ -112,6 +112,10 @@ impl Plan {
             gradient: Some(p.gradient),
             seed: 0,
             spsa: p.spsa.clone(),
+            design: p.design,
+            block: p.block,
+            halo: p.halo,
+            shared: p.shared,
         };
         vqc.validate()
             .map_err(|e| invalid("policy", &e.to_string()))?;
@@ -203,7 +207,7 @@ impl Plan {
         if let Some(p) = &self.init_policy {
             return p.parameters.clone();
         }
-        let n = 3 * self.vqc.n_qubits * self.vqc.layers;
+        let n = self.vqc.n_params();
         match self.experiment.mode_policy().init {
             Init::Ramp { step } => (0..n).map(|j| step * (j + 1) as f64).collect(),
             Init::Uniform { low, high } => {

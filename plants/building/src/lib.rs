@@ -1,9 +1,13 @@
 //! `building<N>`: N thermal zones in a row, coupled through walls, with
 //! facades that differ (plants.md §6, the scale family beyond the paper).
 //!
-//! `C dT_i/dt = (T_out - T_i)/R + (T_{i-1} - T_i)/R_c + (T_{i+1} - T_i)/R_c
-//! + P_i + Q_solar,i + Q_occ`, with `Q_solar,i = Q_solar (1 + 0.5 sin(2 pi
-//! (i - 1)/N))` and no wall term past either end.
+//! ```text
+//! C dT_i/dt = (T_out - T_i)/R + (T_{i-1} - T_i)/R_c + (T_{i+1} - T_i)/R_c
+//!             + P_i + Q_solar,i + Q_occ
+//! Q_solar,i = Q_solar (1 + 0.5 sin(2 pi (i - 1)/N))
+//! ```
+//!
+//! with no wall term past either end.
 //!
 //! One const-generic [`Plant`], `Building<N>`; the FMUs `building3`,
 //! `building8`, `building16` and `building24` are the four one-line example

@@ -511,7 +511,7 @@ pub fn execute(args: &Args, prepared: Prepared) -> anyhow::Result<Executed> {
         };
         let policy = plan.policy(r.seed).ok()?;
         let trained = !r.outcome.theta.is_empty();
-        let caption = policy.circuit().caption(r.seed, trained);
+        let caption = policy.caption(r.seed, trained);
         Some(caption + &policy.draw(x, &theta, Some(2)).ok()?)
     });
     let circuit = if plan.experiment.mode == Mode::Classical {

@@ -12,6 +12,7 @@ mod example_fmu;
 mod fmus;
 mod fuzz;
 mod install;
+mod scale;
 mod scenarios;
 
 /// Project tasks for qimpc.
@@ -78,6 +79,14 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// The building<N> family (N = 3, 8, 16, 24): receding with each policy
+    /// design, online and classical against N; results/scale/ (README.md,
+    /// scale.json, scale.svg).
+    Scale {
+        /// `--seeds K` (default 5), `--zones 3,8,...` (default all four).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Run the fuzzing harness for a while (release build, huge sizes too);
     /// bad cases are kept under target/fuzz-failures/.
     Fuzz {
@@ -110,6 +119,7 @@ fn main() -> ExitCode {
         Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
         Task::ExampleFmu => example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e)),
         Task::Scenarios { args } => scenarios::task(&root(), &args),
+        Task::Scale { args } => scale::task(&root(), &args),
         Task::Fuzz {
             minutes,
             seed,

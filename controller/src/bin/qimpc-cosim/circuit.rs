@@ -21,7 +21,12 @@ Examples:
   qimpc-cosim circuit --qubits 2 --encoding hadamard-ry --x 1,0 --readout 0 --draw
   qimpc-cosim circuit --qubits 10 --x 0.3,-0.2,0.7 --readout 0,1,2
   qimpc-cosim circuit --case tests/data/golden/circuits.json --id n4_L2_rxyz_ring
-  qimpc-cosim circuit --qubits 4 --x 0.1 --gradient parameter-shift --epsilon 0.05 --delta 0.05";
+  qimpc-cosim circuit --qubits 4 --x 0.1 --gradient parameter-shift --epsilon 0.05 --delta 0.05
+  qimpc-cosim circuit --design amplitude --x 0.1,-0.2,0.3,0.4,-0.5,0.6,0.7,-0.8 --draw
+  qimpc-cosim circuit --design blocks --block 4 --halo 1 --x 0.1,-0.2,0.3,0.4,-0.5,0.6,0.7,-0.8 --draw
+
+With --design amplitude or blocks, x holds one value per zone, every zone is
+read out, and the JSON gives the readouts and their adjoint Jacobians.";
 
 /// Flags of `circuit`.
 ///
@@ -109,6 +114,20 @@ struct Flags {
     /// Decimals of the angles in the drawing.
     #[arg(long, default_value_t = 2)]
     decimals: usize,
+    /// The policy design: `amplitude` (the zones of --x as amplitudes on
+    /// ceil(log2 N) + 1 qubits) or `blocks` (blocks of --block zones with
+    /// --halo neighbours per side); --qubits and --readout are then not used.
+    #[arg(long, value_enum, default_value = "qubit-per-state")]
+    design: DesignArg,
+    /// `--design blocks`: zones per block.
+    #[arg(long, default_value_t = 4)]
+    block: usize,
+    /// `--design blocks`: neighbour zones encoded on either side.
+    #[arg(long, default_value_t = 1)]
+    halo: usize,
+    /// `--design blocks`: one parameter set for every block.
+    #[arg(long)]
+    shared: bool,
     /// Skip the Jacobians (readouts only).
     #[arg(long)]
     no_jacobian: bool,
@@ -131,6 +150,13 @@ enum EntanglerArg {
     Ring,
     Chain,
     None,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, clap::ValueEnum)]
+enum DesignArg {
+    QubitPerState,
+    Amplitude,
+    Blocks,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -219,9 +245,62 @@ fn time_batches(
     Ok((times[0], times[times.len() / 2]))
 }
 
+/// A scalable design (`--design amplitude|blocks`) through the VQC policy:
+/// the scale map onto [-1, 1] makes the controls the readouts themselves.
+fn run_design(args: &Flags) -> anyhow::Result<ExitCode> {
+    use qimpc::policy::Policy;
+    use qimpc::vqc::{Design, VqcConfig, VqcPolicy};
+    if args.case.is_some() {
+        bail!("--case describes a qubit-per-state circuit: leave out --design");
+    }
+    let Some(x) = args.x.clone().filter(|x| !x.is_empty()) else {
+        bail!("--design needs --x with one normalised value per zone");
+    };
+    let k = x.len();
+    let mut cfg = VqcConfig::new(1, (0..k).collect(), vec![-1.0; k], vec![1.0; k]);
+    cfg.design = match args.design {
+        DesignArg::Amplitude => Design::Amplitude,
+        _ => Design::Blocks,
+    };
+    cfg.layers = args.layers;
+    cfg.encoding = match args.encoding {
+        EncodingArg::Rxyz => Encoding::Rxyz,
+        EncodingArg::HadamardRy => Encoding::HadamardRy,
+        EncodingArg::Ry => Encoding::Ry,
+    };
+    cfg.entangler = match args.entangler {
+        EntanglerArg::Ring => Entangler::Ring,
+        EntanglerArg::Chain => Entangler::Chain,
+        EntanglerArg::None => Entangler::None,
+    };
+    (cfg.block, cfg.halo, cfg.shared) = (args.block, args.halo, args.shared);
+    let mut policy = VqcPolicy::new(cfg.clone())?;
+    let params = match args.params.clone() {
+        Some(p) => p,
+        None => (0..policy.n_params())
+            .map(|j| 0.1 * (j + 1) as f64)
+            .collect(),
+    };
+    if args.draw {
+        print!("{}", policy.draw(&x, &params, Some(args.decimals))?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let jac = policy.try_jacobian(&x, &params)?;
+    let out = json!({
+        "design": cfg.design, "block": cfg.block, "halo": cfg.halo, "shared": cfg.shared,
+        "layers": cfg.layers, "x": x, "params": params, "gradient": "adjoint",
+        "expvals": jac.u, "jacobian_params": jac.du_dtheta, "jacobian_x": jac.du_dx,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Runs `circuit`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let args = *args.flags;
+    if args.design != DesignArg::QubitPerState {
+        return run_design(&args);
+    }
     let case = match &args.case {
         Some(p) => Some(load_case(p, args.id.as_deref())?),
         None => None,

@@ -1,0 +1,481 @@
+//! `cargo xtask scale`: the paper's Proposition 2 on the `building<N>`
+//! family (N = 3, 8, 16, 24 zones): receding QI-MPC with each policy design,
+//! online (Algorithm 1) and the classical NMPC, against N.
+//!
+//! Every run is one release `qimpc-cosim` process on `models/building<N>.fmu`
+//! with a config written from `models/building<N>.toml` whose `[policy]`
+//! names the design; the peak RSS of each process comes from `wait4`. Seeds
+//! run one after another inside a process (`RAYON_NUM_THREADS=1`), so the
+//! time per control step is one core's. One qubit per zone runs up to
+//! [`MAX_QUBIT_PER_STATE`] zones only: at N = 24 a receding step is a
+//! hundred 24-qubit forward-and-VJP passes (256 MiB states, about a second
+//! each on this machine), minutes per control step.
+//!
+//! Writes `results/scale/README.md` (the table), `results/scale/scale.json`
+//! (every number) and `results/scale/scale.svg` (J_cl / classical, time per
+//! control step, circuit executions per control step and peak RSS against
+//! N); the runs stay in `results/scale/runs/`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use plotters::prelude::*;
+use serde_json::json;
+
+use crate::{demo, fmus};
+
+/// The zone counts of the family.
+const ZONES: [usize; 4] = [3, 8, 16, 24];
+
+/// The most zones the one-qubit-per-zone circuit is run with.
+pub const MAX_QUBIT_PER_STATE: usize = 16;
+
+/// A policy design: its name and the `[policy]` lines that select it.
+struct Design {
+    name: &'static str,
+    lines: fn(usize) -> String,
+}
+
+const DESIGNS: [Design; 3] = [
+    Design {
+        name: "qubit-per-zone",
+        lines: |n| {
+            format!(
+                "design = \"qubit-per-state\"\nqubits = {n}\nlayers = 4\nentangler = \"chain\"\n"
+            )
+        },
+    },
+    Design {
+        name: "amplitude",
+        lines: |_| "design = \"amplitude\"\nlayers = 6\nentangler = \"ring\"\n".into(),
+    },
+    Design {
+        name: "blocks",
+        lines: |_| {
+            "design = \"blocks\"\nblock = 4\nhalo = 1\nlayers = 4\nentangler = \"ring\"\n".into()
+        },
+    },
+];
+
+/// What one run measured.
+#[derive(Debug, Clone)]
+struct Row {
+    zones: usize,
+    run: String,
+    qubits: String,
+    params: usize,
+    j_mean: f64,
+    j_std: f64,
+    seeds: usize,
+    failed: usize,
+    step_ms: f64,
+    executions_per_step: f64,
+    peak_mib: f64,
+    wall_s: f64,
+}
+
+/// The task: `--seeds K` (default 5), `--zones 3,8,...` (default all four).
+pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
+    let (mut seeds, mut zones) = (5usize, ZONES.to_vec());
+    let mut it = args.iter();
+    while let Some(flag) = it.next() {
+        let value = it.next().with_context(|| format!("{flag} needs a value"))?;
+        match flag.as_str() {
+            "--seeds" => {
+                seeds = value
+                    .parse()
+                    .ok()
+                    .filter(|&s| s >= 1)
+                    .with_context(|| format!("--seeds: `{value}` is not a count >= 1"))?
+            }
+            "--zones" => {
+                zones = value
+                    .split(',')
+                    .map(|v| {
+                        v.parse()
+                            .ok()
+                            .filter(|n| ZONES.contains(n))
+                            .with_context(|| format!("--zones: `{v}` is not one of 3, 8, 16, 24"))
+                    })
+                    .collect::<anyhow::Result<_>>()?
+            }
+            _ => bail!("scale takes --seeds K and --zones N,... (got `{flag}`)"),
+        }
+    }
+    ensure_building_fmus(root)?;
+    let bin = demo::build_cosim(root)?;
+    let out = root.join("results/scale");
+    let runs = out.join("runs");
+    std::fs::create_dir_all(&runs)?;
+    let mut rows = Vec::new();
+    for &n in &zones {
+        let base = root.join("models").join(format!("building{n}.toml"));
+        let text = std::fs::read_to_string(&base)
+            .with_context(|| format!("cannot read {}", base.display()))?;
+        let mut plan: Vec<(String, String, String, usize)> = vec![
+            ("classical".into(), "classical".into(), text.clone(), 1),
+            ("online".into(), "online".into(), text.clone(), seeds),
+        ];
+        for d in &DESIGNS {
+            if d.name == "qubit-per-zone" && n > MAX_QUBIT_PER_STATE {
+                continue;
+            }
+            let config = with_policy(&text, &(d.lines)(n))?;
+            plan.push((
+                format!("receding {}", d.name),
+                "receding".into(),
+                config,
+                seeds,
+            ));
+        }
+        for (name, mode, config, k) in plan {
+            let dir = runs.join(format!("N{n}-{}", name.replace(' ', "-")));
+            let cfg = runs.join(format!("N{n}-{}.toml", name.replace(' ', "-")));
+            std::fs::write(&cfg, config)?;
+            eprintln!("building{n}: {name}, {k} seed(s)");
+            let row = run(root, &bin, n, &name, &mode, &cfg, &dir, k)?;
+            eprintln!(
+                "  J_cl {:.3} +- {:.3}, {:.2} ms per step, {:.0} executions per step, {:.1} MiB",
+                row.j_mean, row.j_std, row.step_ms, row.executions_per_step, row.peak_mib
+            );
+            rows.push(row);
+        }
+    }
+    write_results(&out, &rows, seeds)
+}
+
+/// Packages the four building FMUs into `models/` when any is missing.
+fn ensure_building_fmus(root: &Path) -> anyhow::Result<()> {
+    let missing = fmus::BUILDINGS
+        .iter()
+        .any(|id| !root.join("models").join(format!("{id}.fmu")).exists());
+    if missing {
+        eprintln!("packaging the plant FMUs into models/");
+        fmus::build(root, &root.join("models")).map_err(|e| anyhow::anyhow!(e))?;
+    }
+    demo::ensure_fmus(root)
+}
+
+/// `text` with the design keys of its `[policy]` table replaced by `lines`.
+fn with_policy(text: &str, lines: &str) -> anyhow::Result<String> {
+    let mut out = String::new();
+    let mut in_policy = false;
+    let mut found = false;
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with('[') {
+            in_policy = trimmed.starts_with("[policy]");
+            out.push_str(line);
+            out.push('\n');
+            if in_policy {
+                found = true;
+                out.push_str(lines);
+            }
+            continue;
+        }
+        let key = trimmed.split('=').next().unwrap_or("").trim();
+        if in_policy
+            && [
+                "design",
+                "qubits",
+                "layers",
+                "entangler",
+                "block",
+                "halo",
+                "shared",
+            ]
+            .contains(&key)
+        {
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    anyhow::ensure!(found, "the config has no [policy] table");
+    Ok(out)
+}
+
+/// Runs one `qimpc-cosim` process and reads its summary.
+#[allow(clippy::too_many_arguments)]
+fn run(
+    root: &Path,
+    bin: &Path,
+    n: usize,
+    name: &str,
+    mode: &str,
+    config: &Path,
+    dir: &Path,
+    seeds: usize,
+) -> anyhow::Result<Row> {
+    let fmu = root.join("models").join(format!("building{n}.fmu"));
+    let start = Instant::now();
+    let child = Command::new(bin)
+        .current_dir(root)
+        .env("RAYON_NUM_THREADS", "1")
+        .arg("--fmu")
+        .arg(&fmu)
+        .arg("--config")
+        .arg(config)
+        .args(["--mode", mode, "--quiet", "--seeds", &seeds.to_string()])
+        .arg("--out")
+        .arg(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .context("could not start qimpc-cosim")?;
+    let (status, peak_kib, stderr) = wait_with_peak(child)?;
+    let wall_s = start.elapsed().as_secs_f64();
+    if status != 0 {
+        bail!("building{n} / {name}: qimpc-cosim exited with {status}:\n{stderr}");
+    }
+    let path: PathBuf = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let s: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let per_seed = s["per_seed"]
+        .as_array()
+        .with_context(|| format!("{}: no per_seed", path.display()))?;
+    let steps = s["steps"].as_f64().unwrap_or(1.0).max(1.0);
+    let mean = |key: &str| {
+        per_seed.iter().filter_map(|r| r[key].as_f64()).sum::<f64>() / per_seed.len().max(1) as f64
+    };
+    let pol = &s["provenance"]["config"]["policy"];
+    let qubits = match (mode, pol["design"].as_str().unwrap_or("qubit-per-state")) {
+        ("classical", _) => "-".to_string(),
+        (_, "amplitude") => format!("{}", (usize::BITS - (n - 1).leading_zeros()) + 1),
+        (_, "blocks") => {
+            let q = pol["block"].as_u64().unwrap_or(4) + 2 * pol["halo"].as_u64().unwrap_or(1);
+            format!(
+                "{} x {q}",
+                n.div_ceil(pol["block"].as_u64().unwrap_or(4) as usize)
+            )
+        }
+        _ => pol["qubits"].as_u64().unwrap_or(0).to_string(),
+    };
+    let params = per_seed
+        .first()
+        .and_then(|r| r["final_params"].as_array())
+        .map_or(0, Vec::len);
+    Ok(Row {
+        zones: n,
+        run: name.into(),
+        qubits,
+        params,
+        j_mean: s["stats"]["j_cl"]["mean"].as_f64().unwrap_or(f64::NAN),
+        j_std: s["stats"]["j_cl"]["std"].as_f64().unwrap_or(0.0),
+        seeds: per_seed.len(),
+        failed: per_seed
+            .iter()
+            .filter(|r| r["failed"].as_bool() == Some(true))
+            .count(),
+        step_ms: 1e3 * mean("wall_seconds_per_step"),
+        executions_per_step: mean("circuit_executions") / steps,
+        peak_mib: peak_kib as f64 / 1024.0,
+        wall_s,
+    })
+}
+
+/// Waits for `child` with `wait4`: exit status, peak RSS (KiB), stderr.
+fn wait_with_peak(mut child: std::process::Child) -> anyhow::Result<(i32, i64, String)> {
+    let mut err = child.stderr.take().context("no stderr pipe")?;
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut err, &mut s);
+        s
+    });
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: rusage is plain data, zero-initialised; wait4 fills it.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: pid is our own child, not yet waited for; both pointers are valid.
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    anyhow::ensure!(
+        r == pid,
+        "wait4 failed: {}",
+        std::io::Error::last_os_error()
+    );
+    let stderr = reader.join().unwrap_or_default();
+    let code = if libc::WIFEXITED(status) {
+        libc::WEXITSTATUS(status)
+    } else {
+        128 + libc::WTERMSIG(status)
+    };
+    Ok((code, usage.ru_maxrss, stderr))
+}
+
+fn classical_of(rows: &[Row], n: usize) -> f64 {
+    rows.iter()
+        .find(|r| r.zones == n && r.run == "classical")
+        .map_or(f64::NAN, |r| r.j_mean)
+}
+
+fn write_results(out: &Path, rows: &[Row], seeds: usize) -> anyhow::Result<()> {
+    let mut table = String::from(
+        "| N | run | qubits | params | J_cl (mean ± std) | / classical | ms per control step | circuit executions per step | peak RSS MiB | seeds (failed) |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let c = classical_of(rows, r.zones);
+        let std = if r.seeds > 1 {
+            format!(" ± {:.2}", r.j_std)
+        } else {
+            String::new()
+        };
+        writeln!(
+            table,
+            "| {} | {} | {} | {} | {:.2}{std} | {:.3} | {:.2} | {:.0} | {:.1} | {} ({}) |",
+            r.zones,
+            r.run,
+            r.qubits,
+            if r.run == "classical" {
+                "-".into()
+            } else {
+                r.params.to_string()
+            },
+            r.j_mean,
+            r.j_mean / c,
+            r.step_ms,
+            r.executions_per_step,
+            r.peak_mib,
+            r.seeds,
+            r.failed
+        )?;
+    }
+    let settings = format!(
+        "\nSettings: models/building<N>.toml (horizon 10, 10 Adam steps per control step after 300 at the \
+         first, 200 control steps); receding and online {seeds} seeds, classical 1 (deterministic); \
+         seeds one after another on one thread (RAYON_NUM_THREADS=1) on a shared 2-core machine. \
+         Designs: qubit-per-zone N qubits, L = 4, chain entangler (N <= {MAX_QUBIT_PER_STATE} only); \
+         amplitude ceil(log2 N) + 1 qubits, L = 6, ring; blocks of 4 zones with a halo of 1 (6-qubit \
+         circuits), L = 4, ring, per-block parameters. Online uses each TOML's [policy]. Executions count every block circuit \
+         and every forward pass.\n"
+    );
+    print!("{table}{settings}");
+    std::fs::write(
+        out.join("README.md"),
+        format!(
+            "# Scale: the building<N> family (`cargo xtask scale`)\n\n{table}{settings}\n![scale](scale.svg)\n"
+        ),
+    )?;
+    let data: Vec<_> = rows
+        .iter()
+        .map(|r| {
+            json!({
+                "zones": r.zones, "run": r.run, "qubits": r.qubits, "params": r.params,
+                "j_cl_mean": r.j_mean, "j_cl_std": r.j_std, "ratio_to_classical": r.j_mean / classical_of(rows, r.zones),
+                "seeds": r.seeds, "failed": r.failed, "ms_per_step": r.step_ms,
+                "executions_per_step": r.executions_per_step, "peak_rss_mib": r.peak_mib, "wall_seconds": r.wall_s,
+            })
+        })
+        .collect();
+    std::fs::write(
+        out.join("scale.json"),
+        serde_json::to_string_pretty(&json!({ "rows": data }))? + "\n",
+    )?;
+    figure(&out.join("scale.svg"), rows).map_err(|e| anyhow::anyhow!("scale.svg: {e}"))?;
+    println!("table in {}", out.join("README.md").display());
+    Ok(())
+}
+
+type Panel<'a> = (&'a str, bool, fn(&Row, f64) -> f64);
+
+fn figure(path: &Path, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
+    let root = SVGBackend::new(path, (1200, 800)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels: [Panel; 4] = [
+        ("J_cl / classical", false, |r, c| r.j_mean / c),
+        ("ms per control step (log)", true, |r, _| {
+            r.step_ms.max(1e-3)
+        }),
+        ("circuit executions per step (log)", true, |r, _| {
+            r.executions_per_step.max(1.0)
+        }),
+        ("peak RSS, MiB", false, |r, _| r.peak_mib),
+    ];
+    let mut names: Vec<&str> = Vec::new();
+    for r in rows {
+        if !names.contains(&r.run.as_str()) {
+            names.push(&r.run);
+        }
+    }
+    let colours = [BLACK, RED, BLUE, GREEN, MAGENTA, CYAN];
+    for (area, (title, log, f)) in root.split_evenly((2, 2)).iter().zip(panels) {
+        let pts = |name: &str| -> Vec<(f64, f64)> {
+            rows.iter()
+                .filter(|r| r.run == name)
+                .map(|r| (r.zones as f64, f(r, classical_of(rows, r.zones))))
+                .filter(|p| p.1.is_finite())
+                .collect()
+        };
+        let skip = |name: &str| {
+            name == "classical" && title != "peak RSS, MiB" && !title.starts_with("ms")
+        };
+        let all: Vec<f64> = names
+            .iter()
+            .filter(|n| !skip(n))
+            .flat_map(|n| pts(n))
+            .map(|p| p.1)
+            .collect();
+        let (lo, hi) = all
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
+        let mut builder = ChartBuilder::on(area);
+        let chart = builder
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(60);
+        let x = 0.0..26.0;
+        if log {
+            let mut c = chart.build_cartesian_2d(x, (lo * 0.8..hi * 1.25).log_scale())?;
+            c.configure_mesh().x_desc("zones N").draw()?;
+            for (i, name) in names.iter().enumerate().filter(|(_, n)| !skip(n)) {
+                let col = colours[i % colours.len()];
+                c.draw_series(LineSeries::new(pts(name), col.stroke_width(2)))?
+                    .label(*name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col));
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        } else {
+            let pad = 0.05 * (hi - lo).max(1e-3);
+            let mut c = chart.build_cartesian_2d(x, lo - pad..hi + pad)?;
+            c.configure_mesh().x_desc("zones N").draw()?;
+            for (i, name) in names.iter().enumerate().filter(|(_, n)| !skip(n)) {
+                let col = colours[i % colours.len()];
+                c.draw_series(LineSeries::new(pts(name), col.stroke_width(2)))?
+                    .label(*name)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col));
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_policy_table_gets_the_design_keys_and_keeps_the_rest() {
+        let text = "id = \"b\"\n[policy]\ndesign = \"qubit-per-state\"\nqubits = 3\nlayers = 4\nentangler = \"ring\"\nmap = \"scale\"\n[cost]\nlayers = 9\n";
+        let got = with_policy(text, "design = \"amplitude\"\nlayers = 6\n").unwrap();
+        assert_eq!(
+            got,
+            "id = \"b\"\n[policy]\ndesign = \"amplitude\"\nlayers = 6\nmap = \"scale\"\n[cost]\nlayers = 9\n"
+        );
+        assert!(with_policy("id = 1\n", "x").is_err());
+    }
+}

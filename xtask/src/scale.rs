@@ -6,10 +6,13 @@
 //! with a config written from `models/building<N>.toml` whose `[policy]`
 //! names the design; the peak RSS of each process comes from `wait4`. Seeds
 //! run one after another inside a process (`RAYON_NUM_THREADS=1`), so the
-//! time per control step is one core's. One qubit per zone runs up to
-//! [`MAX_QUBIT_PER_STATE`] zones only: at N = 24 a receding step is a
-//! hundred 24-qubit forward-and-VJP passes (256 MiB states, about a second
-//! each on this machine), minutes per control step.
+//! time per control step is one core's. One qubit per zone runs in closed
+//! loop up to [`MAX_QUBIT_PER_STATE`] zones only: a receding control step is
+//! about 230 circuit executions, which at 16 qubits (L = 4) took 35-140 ms
+//! each on this shared machine, 8-30 s per control step, hours for 5 seeds
+//! of 200 steps. Its circuit alone (forward + VJP, peak RSS) is measured at
+//! every N, 24 qubits included, so the table shows what the closed loop
+//! would cost.
 //!
 //! Writes `results/scale/README.md` (the table), `results/scale/scale.json`
 //! (every number) and `results/scale/scale.svg` (J_cl / classical, time per
@@ -31,7 +34,7 @@ use crate::{demo, fmus};
 const ZONES: [usize; 4] = [3, 8, 16, 24];
 
 /// The most zones the one-qubit-per-zone circuit is run with.
-pub const MAX_QUBIT_PER_STATE: usize = 16;
+pub const MAX_QUBIT_PER_STATE: usize = 8;
 
 /// A policy design: its name and the `[policy]` lines that select it.
 struct Design {
@@ -75,6 +78,10 @@ struct Row {
     executions_per_step: f64,
     peak_mib: f64,
     wall_s: f64,
+    /// the policy circuit alone (`qimpc-cosim circuit --bench`): seconds of
+    /// one forward + VJP, and the peak RSS of that process (MiB)
+    vjp_s: Option<f64>,
+    circuit_mib: Option<f64>,
 }
 
 /// The task: `--seeds K` (default 5), `--zones 3,8,...` (default all four).
@@ -142,6 +149,33 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
                 row.j_mean, row.j_std, row.step_ms, row.executions_per_step, row.peak_mib
             );
             rows.push(row);
+        }
+        for design in DESIGNS.iter().map(|d| d.name) {
+            let (vjp, mib) = bench(root, &bin, n, design)?;
+            eprintln!(
+                "  {design}: forward + VJP {:.3} ms, {mib:.1} MiB",
+                1e3 * vjp
+            );
+            let name = format!("receding {design}");
+            match rows.iter_mut().find(|r| r.zones == n && r.run == name) {
+                Some(r) => (r.vjp_s, r.circuit_mib) = (Some(vjp), Some(mib)),
+                None => rows.push(Row {
+                    zones: n,
+                    run: format!("{name} (not run)"),
+                    qubits: n.to_string(),
+                    params: 3 * n * 4,
+                    j_mean: f64::NAN,
+                    j_std: f64::NAN,
+                    seeds: 0,
+                    failed: 0,
+                    step_ms: f64::NAN,
+                    executions_per_step: f64::NAN,
+                    peak_mib: f64::NAN,
+                    wall_s: 0.0,
+                    vjp_s: Some(vjp),
+                    circuit_mib: Some(mib),
+                }),
+            }
         }
     }
     write_results(&out, &rows, seeds)
@@ -276,7 +310,82 @@ fn run(
         executions_per_step: mean("circuit_executions") / steps,
         peak_mib: peak_kib as f64 / 1024.0,
         wall_s,
+        vjp_s: None,
+        circuit_mib: None,
     })
+}
+
+/// One forward + VJP of `design`'s circuit at building`n`'s start state
+/// (`qimpc-cosim circuit --bench`, the fastest batch): seconds, and the
+/// peak RSS of the process in MiB.
+fn bench(root: &Path, bin: &Path, n: usize, design: &str) -> anyhow::Result<(f64, f64)> {
+    let x: Vec<String> = (0..n)
+        .map(|i| format!("{}", (17.0 + 2.0 * (i % 4) as f64 - 22.0) / 5.0))
+        .collect();
+    let mut cmd = Command::new(bin);
+    cmd.current_dir(root).env("RAYON_NUM_THREADS", "1").args([
+        "circuit",
+        "--no-jacobian",
+        "--x",
+        &x.join(","),
+    ]);
+    let repeats = match (design, n) {
+        ("qubit-per-zone", 24) => 2,
+        ("qubit-per-zone", 16) => 20,
+        _ => 200,
+    };
+    cmd.args(["--bench", &repeats.to_string()]);
+    match design {
+        "qubit-per-zone" => {
+            let readout: Vec<String> = (0..n).map(|w| w.to_string()).collect();
+            cmd.args([
+                "--qubits",
+                &n.to_string(),
+                "--layers",
+                "4",
+                "--entangler",
+                "chain",
+            ])
+            .args(["--readout", &readout.join(",")]);
+        }
+        "amplitude" => {
+            cmd.args([
+                "--design",
+                "amplitude",
+                "--layers",
+                "6",
+                "--entangler",
+                "ring",
+            ]);
+        }
+        _ => {
+            cmd.args([
+                "--design", "blocks", "--block", "4", "--halo", "1", "--layers", "4",
+            ]);
+        }
+    }
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .context("could not start qimpc-cosim circuit")?;
+    let mut stdout = child.stdout.take().context("no stdout pipe")?;
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut stdout, &mut s);
+        s
+    });
+    let (status, peak_kib, stderr) = wait_with_peak(child)?;
+    let text = reader.join().unwrap_or_default();
+    if status != 0 {
+        bail!("building{n} / {design}: qimpc-cosim circuit exited with {status}:\n{stderr}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&text).context("qimpc-cosim circuit printed no JSON")?;
+    let t = &json["timing"];
+    let total =
+        t["forward_s"].as_f64().unwrap_or(f64::NAN) + t["vjp_s"].as_f64().unwrap_or(f64::NAN);
+    Ok((total, peak_kib as f64 / 1024.0))
 }
 
 /// Waits for `child` with `wait4`: exit status, peak RSS (KiB), stderr.
@@ -307,6 +416,15 @@ fn wait_with_peak(mut child: std::process::Child) -> anyhow::Result<(i32, i64, S
     Ok((code, usage.ru_maxrss, stderr))
 }
 
+/// `v` with `d` decimals, "-" when not measured.
+fn num(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "-".into()
+    }
+}
+
 fn classical_of(rows: &[Row], n: usize) -> f64 {
     rows.iter()
         .find(|r| r.zones == n && r.run == "classical")
@@ -315,19 +433,19 @@ fn classical_of(rows: &[Row], n: usize) -> f64 {
 
 fn write_results(out: &Path, rows: &[Row], seeds: usize) -> anyhow::Result<()> {
     let mut table = String::from(
-        "| N | run | qubits | params | J_cl (mean ± std) | / classical | ms per control step | circuit executions per step | peak RSS MiB | seeds (failed) |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+        "| N | run | qubits | params | J_cl (mean ± std) | / classical | ms per control step | circuit executions per step | peak RSS MiB | circuit forward + VJP ms | circuit peak RSS MiB | seeds (failed) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let c = classical_of(rows, r.zones);
-        let std = if r.seeds > 1 {
+        let std = if r.seeds > 1 && r.j_std.is_finite() {
             format!(" ± {:.2}", r.j_std)
         } else {
             String::new()
         };
         writeln!(
             table,
-            "| {} | {} | {} | {} | {:.2}{std} | {:.3} | {:.2} | {:.0} | {:.1} | {} ({}) |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} ({}) |",
             r.zones,
             r.run,
             r.qubits,
@@ -336,11 +454,13 @@ fn write_results(out: &Path, rows: &[Row], seeds: usize) -> anyhow::Result<()> {
             } else {
                 r.params.to_string()
             },
-            r.j_mean,
-            r.j_mean / c,
-            r.step_ms,
-            r.executions_per_step,
-            r.peak_mib,
+            num(r.j_mean, 2) + &std,
+            num(r.j_mean / c, 3),
+            num(r.step_ms, 2),
+            num(r.executions_per_step, 0),
+            num(r.peak_mib, 1),
+            r.vjp_s.map_or("-".into(), |v| num(1e3 * v, 3)),
+            r.circuit_mib.map_or("-".into(), |v| num(v, 1)),
             r.seeds,
             r.failed
         )?;
@@ -351,7 +471,9 @@ fn write_results(out: &Path, rows: &[Row], seeds: usize) -> anyhow::Result<()> {
          seeds one after another on one thread (RAYON_NUM_THREADS=1) on a shared 2-core machine. \
          Designs: qubit-per-zone N qubits, L = 4, chain entangler (N <= {MAX_QUBIT_PER_STATE} only); \
          amplitude ceil(log2 N) + 1 qubits, L = 6, ring; blocks of 4 zones with a halo of 1 (6-qubit \
-         circuits), L = 4, ring, per-block parameters. Online uses each TOML's [policy]. Executions count every block circuit \
+         circuits), L = 4, ring, per-block parameters. Online uses each TOML's [policy] (qubit-per-zone at N <= 8, blocks at 16 and 24). \
+         Rows marked (not run): the closed loop was not run, the circuit alone was (forward + VJP, fastest \
+         of its batches, and the peak RSS of that process). Executions count every block circuit \
          and every forward pass.\n"
     );
     print!("{table}{settings}");
@@ -369,6 +491,7 @@ fn write_results(out: &Path, rows: &[Row], seeds: usize) -> anyhow::Result<()> {
                 "j_cl_mean": r.j_mean, "j_cl_std": r.j_std, "ratio_to_classical": r.j_mean / classical_of(rows, r.zones),
                 "seeds": r.seeds, "failed": r.failed, "ms_per_step": r.step_ms,
                 "executions_per_step": r.executions_per_step, "peak_rss_mib": r.peak_mib, "wall_seconds": r.wall_s,
+                "circuit_forward_vjp_seconds": r.vjp_s, "circuit_peak_rss_mib": r.circuit_mib,
             })
         })
         .collect();
@@ -384,35 +507,42 @@ fn write_results(out: &Path, rows: &[Row], seeds: usize) -> anyhow::Result<()> {
 type Panel<'a> = (&'a str, bool, fn(&Row, f64) -> f64);
 
 fn figure(path: &Path, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
-    let root = SVGBackend::new(path, (1200, 800)).into_drawing_area();
+    let root = SVGBackend::new(path, (1500, 900)).into_drawing_area();
     root.fill(&WHITE)?;
-    let panels: [Panel; 4] = [
+    let panels: [Panel; 6] = [
         ("J_cl / classical", false, |r, c| r.j_mean / c),
-        ("ms per control step (log)", true, |r, _| {
-            r.step_ms.max(1e-3)
+        ("ms per control step (log)", true, |r, _| r.step_ms),
+        ("circuit executions per control step (log)", true, |r, _| {
+            r.executions_per_step
         }),
-        ("circuit executions per step (log)", true, |r, _| {
-            r.executions_per_step.max(1.0)
+        ("peak RSS of the run, MiB", false, |r, _| r.peak_mib),
+        ("policy circuit forward + VJP, ms (log)", true, |r, _| {
+            r.vjp_s.map_or(f64::NAN, |v| 1e3 * v)
         }),
-        ("peak RSS, MiB", false, |r, _| r.peak_mib),
+        ("peak RSS of the circuit alone, MiB (log)", true, |r, _| {
+            r.circuit_mib.unwrap_or(f64::NAN)
+        }),
     ];
-    let mut names: Vec<&str> = Vec::new();
+    let series = |r: &Row| r.run.trim_end_matches(" (not run)").to_string();
+    let mut names: Vec<String> = Vec::new();
     for r in rows {
-        if !names.contains(&r.run.as_str()) {
-            names.push(&r.run);
+        if !names.contains(&series(r)) {
+            names.push(series(r));
         }
     }
     let colours = [BLACK, RED, BLUE, GREEN, MAGENTA, CYAN];
-    for (area, (title, log, f)) in root.split_evenly((2, 2)).iter().zip(panels) {
+    for (area, (title, log, f)) in root.split_evenly((2, 3)).iter().zip(panels) {
         let pts = |name: &str| -> Vec<(f64, f64)> {
             rows.iter()
-                .filter(|r| r.run == name)
+                .filter(|r| series(r) == name)
                 .map(|r| (r.zones as f64, f(r, classical_of(rows, r.zones))))
                 .filter(|p| p.1.is_finite())
                 .collect()
         };
         let skip = |name: &str| {
-            name == "classical" && title != "peak RSS, MiB" && !title.starts_with("ms")
+            name == "classical"
+                && !title.starts_with("peak RSS of the run")
+                && !title.starts_with("ms")
         };
         let all: Vec<f64> = names
             .iter()
@@ -437,8 +567,13 @@ fn figure(path: &Path, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
             for (i, name) in names.iter().enumerate().filter(|(_, n)| !skip(n)) {
                 let col = colours[i % colours.len()];
                 c.draw_series(LineSeries::new(pts(name), col.stroke_width(2)))?
-                    .label(*name)
+                    .label(name.as_str())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col));
+                c.draw_series(
+                    pts(name)
+                        .into_iter()
+                        .map(|p| Circle::new(p, 3, col.filled())),
+                )?;
             }
             c.configure_series_labels()
                 .background_style(WHITE.mix(0.8))
@@ -451,8 +586,13 @@ fn figure(path: &Path, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
             for (i, name) in names.iter().enumerate().filter(|(_, n)| !skip(n)) {
                 let col = colours[i % colours.len()];
                 c.draw_series(LineSeries::new(pts(name), col.stroke_width(2)))?
-                    .label(*name)
+                    .label(name.as_str())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col));
+                c.draw_series(
+                    pts(name)
+                        .into_iter()
+                        .map(|p| Circle::new(p, 3, col.filled())),
+                )?;
             }
             c.configure_series_labels()
                 .background_style(WHITE.mix(0.8))

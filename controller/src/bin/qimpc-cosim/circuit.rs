@@ -285,14 +285,49 @@ fn run_design(args: &Flags) -> anyhow::Result<ExitCode> {
         print!("{}", policy.draw(&x, &params, Some(args.decimals))?);
         return Ok(ExitCode::SUCCESS);
     }
-    let jac = policy.try_jacobian(&x, &params)?;
-    let out = json!({
+    let mut out = json!({
         "design": cfg.design, "block": cfg.block, "halo": cfg.halo, "shared": cfg.shared,
         "layers": cfg.layers, "x": x, "params": params, "gradient": "adjoint",
-        "expvals": jac.u, "jacobian_params": jac.du_dtheta, "jacobian_x": jac.du_dx,
     });
+    if args.no_jacobian {
+        out["expvals"] = json!(policy.try_act(&x, &params)?);
+    } else {
+        let jac = policy.try_jacobian(&x, &params)?;
+        out["expvals"] = json!(jac.u);
+        out["jacobian_params"] = json!(jac.du_dtheta);
+        out["jacobian_x"] = json!(jac.du_dx);
+    }
+    if let Some(k) = args.bench {
+        let k = k.max(1);
+        let w = vec![1.0; x.len()];
+        let mut forward = || policy.try_act(&x, &params).map(|_| ()).map_err(to_circuit);
+        let (fwd_min, fwd_med) = time_batches(k, &mut forward)?;
+        let mut vjp = || {
+            policy
+                .try_vjp(&x, &params, &w)
+                .map(|_| ())
+                .map_err(to_circuit)
+        };
+        let (vjp_min, vjp_med) = time_batches(k, &mut vjp)?;
+        out["timing"] = json!({
+            "repeats": k,
+            "forward_s": fwd_min, "forward_median_s": fwd_med,
+            "vjp_s": vjp_min, "vjp_median_s": vjp_med,
+        });
+    }
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(ExitCode::SUCCESS)
+}
+
+/// A policy error as the circuit error [`time_batches`] passes on.
+fn to_circuit(e: qimpc::vqc::VqcError) -> qimpc::circuit::CircuitError {
+    match e {
+        qimpc::vqc::VqcError::Circuit(c) => c,
+        e => qimpc::circuit::CircuitError::Invalid {
+            field: "policy",
+            reason: e.to_string(),
+        },
+    }
 }
 
 /// Runs `circuit`.

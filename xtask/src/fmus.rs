@@ -4,10 +4,14 @@
 //! The build uses its own target directory (`target/fmus`), so the
 //! integration tests can run this same code from inside `cargo test`
 //! without waiting on the workspace's build lock; `tests/src/lib.rs`
-//! includes this file.
+//! includes this file. The libraries are linked for glibc 2.17
+//! ([`portable`]): [`build_libraries`] is the one build step of every FMU
+//! library, for any cdylib package of the workspace.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+#[path = "portable.rs"]
+pub mod portable;
 
 /// The plant crates: package name = lib name = model identifier.
 pub const PLANTS: [&str; 5] = ["tracking", "room", "vehicle", "pendulum", "double_pendulum"];
@@ -24,45 +28,45 @@ pub fn target_dir(root: &Path) -> PathBuf {
     root.join("target").join("fmus")
 }
 
-/// The release shared library of plant `id`.
+/// The release shared library of the cdylib package `id` (a plant: package
+/// name = lib name = model identifier), as [`build_libraries`] builds it.
 pub fn library(root: &Path, id: &str) -> PathBuf {
-    target_dir(root).join("release").join(format!(
-        "{}{id}{}",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    ))
+    portable::cdylib(&target_dir(root), id)
 }
 
-/// The release shared library of building FMU `id` (an example target).
+/// Builds the cdylib `packages` of the workspace at `root` (release, for
+/// glibc 2.17, in `target/fmus`: the way every FMU library is built) and
+/// returns their shared libraries ([`library`]) in the order given; package
+/// each with `fmu::pack`.
+pub fn build_libraries(root: &Path, packages: &[&str]) -> Result<Vec<PathBuf>, Error> {
+    portable::build_cdylibs(root, &target_dir(root), packages)
+}
+
+/// Builds the cdylib `examples` of `package` (`[[example]]`s with
+/// `crate-type = ["cdylib"]`) like [`build_libraries`]; returns their shared
+/// libraries (`target/fmus/<target>/release/examples/lib<example>.so`).
+pub fn build_examples(
+    root: &Path,
+    package: &str,
+    examples: &[&str],
+) -> Result<Vec<PathBuf>, Error> {
+    portable::build_cdylib_examples(root, &target_dir(root), package, examples)
+}
+
+/// The release shared library of building FMU `id` (an example target of
+/// `plants/building`), as [`build_examples`] builds it.
 pub fn building_library(root: &Path, id: &str) -> PathBuf {
-    let lib = library(root, id);
-    lib.with_file_name("examples")
-        .join(lib.file_name().expect("a file name"))
+    portable::cdylib_example(&target_dir(root), id)
 }
 
 /// Builds the plant libraries of the workspace at `root` in release mode
 /// and packages each as `out_dir/<id>.fmu`; returns the archives' paths.
 pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
-    let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(root)
-        // Line tables would quadruple the libraries; panics never cross the
-        // C boundary, so there is no backtrace to symbolise.
-        .env("CARGO_PROFILE_RELEASE_STRIP", "debuginfo")
-        .args(["build", "--release", "--lib", "--target-dir"])
-        .arg(target_dir(root));
-    for id in PLANTS {
-        cmd.args(["--package", id]);
-    }
-    cmd.args(["--package", "building", "--examples"]);
-    let status = cmd
-        .status()
-        .map_err(|e| format!("could not start {cmd:?}: {e}"))?;
-    if !status.success() {
-        return Err(format!("{cmd:?} failed with {status}").into());
-    }
-    let plants = PLANTS.iter().map(|id| library(root, id));
-    let buildings = BUILDINGS.iter().map(|id| building_library(root, id));
-    plants
+    build_libraries(root, &PLANTS)?;
+    let buildings = build_examples(root, "building", &BUILDINGS)?;
+    PLANTS
+        .iter()
+        .map(|id| library(root, id))
         .chain(buildings)
         .map(|lib| Ok(fmu::pack::package(&lib, out_dir)?))
         .collect()

@@ -55,6 +55,7 @@ pub fn build_examples(
 
 /// The release shared library of building FMU `id` (an example target of
 /// `plants/building`), as [`build_examples`] builds it.
+#[allow(dead_code)] // for tests/src/lib.rs, which includes this file
 pub fn building_library(root: &Path, id: &str) -> PathBuf {
     portable::cdylib_example(&target_dir(root), id)
 }

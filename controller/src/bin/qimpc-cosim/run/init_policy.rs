@@ -65,6 +65,7 @@ pub fn apply(
     p.offset = v.offset.clone();
     p.scale = v.scale.clone();
     p.map = v.action_map;
+    (p.design, p.block, p.halo, p.shared) = (v.design, v.block, v.halo, v.shared);
     for (j, c) in file.controls.iter().enumerate() {
         e.bounds.insert(
             c.clone(),

@@ -510,7 +510,7 @@ fn figure(path: &Path, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
     let root = SVGBackend::new(path, (1500, 900)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels: [Panel; 6] = [
-        ("J_cl / classical", false, |r, c| r.j_mean / c),
+        ("J_cl / classical (receding)", false, |r, c| r.j_mean / c),
         ("ms per control step (log)", true, |r, _| r.step_ms),
         ("circuit executions per control step (log)", true, |r, _| {
             r.executions_per_step
@@ -539,10 +539,13 @@ fn figure(path: &Path, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
                 .filter(|p| p.1.is_finite())
                 .collect()
         };
+        // classical has no circuit; online (2.5-4.5x) would flatten the
+        // ratio panel, the table has its ratios
         let skip = |name: &str| {
-            name == "classical"
+            (name == "classical"
                 && !title.starts_with("peak RSS of the run")
-                && !title.starts_with("ms")
+                && !title.starts_with("ms"))
+                || (name == "online" && title.starts_with("J_cl"))
         };
         let all: Vec<f64> = names
             .iter()

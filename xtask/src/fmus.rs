@@ -16,6 +16,10 @@ pub mod portable;
 /// The plant crates: package name = lib name = model identifier.
 pub const PLANTS: [&str; 5] = ["tracking", "room", "vehicle", "pendulum", "double_pendulum"];
 
+/// The `building<N>` FMUs: cdylib example targets of the one `building`
+/// crate (example name = model identifier), built by `--examples`.
+pub const BUILDINGS: [&str; 4] = ["building3", "building8", "building16", "building24"];
+
 /// Any error of this task.
 pub type Error = Box<dyn std::error::Error + Send + Sync>;
 
@@ -41,7 +45,6 @@ pub fn build_libraries(root: &Path, packages: &[&str]) -> Result<Vec<PathBuf>, E
 /// Builds the cdylib `examples` of `package` (`[[example]]`s with
 /// `crate-type = ["cdylib"]`) like [`build_libraries`]; returns their shared
 /// libraries (`target/fmus/<target>/release/examples/lib<example>.so`).
-#[allow(dead_code)] // for the building<N> FMUs (examples of plants/building)
 pub fn build_examples(
     root: &Path,
     package: &str,
@@ -50,13 +53,23 @@ pub fn build_examples(
     portable::build_cdylib_examples(root, &target_dir(root), package, examples)
 }
 
+/// The release shared library of building FMU `id` (an example target of
+/// `plants/building`), as [`build_examples`] builds it.
+#[allow(dead_code)] // for tests/src/lib.rs, which includes this file
+pub fn building_library(root: &Path, id: &str) -> PathBuf {
+    portable::cdylib_example(&target_dir(root), id)
+}
+
 /// Builds the plant libraries of the workspace at `root` in release mode
 /// and packages each as `out_dir/<id>.fmu`; returns the archives' paths.
 pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
     build_libraries(root, &PLANTS)?;
+    let buildings = build_examples(root, "building", &BUILDINGS)?;
     PLANTS
         .iter()
-        .map(|id| Ok(fmu::pack::package(&library(root, id), out_dir)?))
+        .map(|id| library(root, id))
+        .chain(buildings)
+        .map(|lib| Ok(fmu::pack::package(&lib, out_dir)?))
         .collect()
 }
 

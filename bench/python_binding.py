@@ -127,8 +127,8 @@ def sweep_part(models, jobs, steps):
     layers = [2, 3, 4, 5]
     lrs = [0.02, 0.05, 0.1, 0.15, 0.2]
     grid = qimpc.grid(layers=layers, lr=lrs)[:jobs]
-    common = dict(fmu=str(models / "tracking.fmu"), seeds=1, steps=steps, horizon=5,
-                  iterations=5, warmup=20)
+    common = dict(fmu=str(models / "tracking.fmu"), seeds=1, steps=steps, horizon=10,
+                  iterations=20, warmup=100)
     times, tables = {}, {}
     for cpus in (1, 2):
         ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
@@ -159,7 +159,7 @@ def main():
     ap.add_argument("--binary", default=str(ROOT / "target/release/qimpc-cosim"))
     ap.add_argument("--models", default=str(ROOT / "models"), help="folder with tracking.fmu")
     ap.add_argument("--jobs", type=int, default=20)
-    ap.add_argument("--steps", type=int, default=15)
+    ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--json", help="also write the results to this file")
     args = ap.parse_args()
     out = {}

@@ -5,6 +5,8 @@
 //!   cargo-zigbuild from `.venv`) and returns their folder;
 //! - [`raw`]: calls a plant library through its C symbols, with a logger
 //!   that records what the FMU says;
+//! - [`hostile`]: hostile FMI calls shared by the plant and controller
+//!   library tests;
 //! - [`check`]: plant checks generic over the plant type (tables against
 //!   plants.md, fmpy against the Rust integration, convergence orders);
 //! - [`fmpy_python`] and [`python`]: run fmpy;
@@ -21,6 +23,7 @@ use std::sync::OnceLock;
 
 pub mod check;
 pub mod fuzz;
+pub mod hostile;
 pub mod raw;
 
 // The build-and-package step of `cargo xtask fmus`, shared verbatim.
@@ -62,6 +65,21 @@ pub fn fmu_file(id: &str) -> PathBuf {
 pub fn plant_library(id: &str) -> PathBuf {
     fmus();
     fmus_task::library(&workspace_root(), id)
+}
+
+/// Builds the controller FMU library (`controller-fmu/`, the same portable
+/// build as the plant libraries, in `target/fmus`) once per test binary and returns
+/// it. Panics with the build error.
+pub fn controller_library() -> PathBuf {
+    static LIB: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    LIB.get_or_init(|| {
+        let root = workspace_root();
+        let mut libs = fmus_task::build_libraries(&root, &["qimpc_controller"])
+            .map_err(|e| format!("building qimpc_controller: {e}"))?;
+        Ok(libs.remove(0))
+    })
+    .clone()
+    .unwrap_or_else(|e| panic!("building the controller library failed: {e}"))
 }
 
 /// Runs `script` with fmpy's python (`python -c script args...`) and

@@ -1,4 +1,4 @@
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 import os
 
 import numpy as np
@@ -41,6 +41,12 @@ def run(
     rate_weights: Optional[Mapping[str, float]] = None,
     comfort: Optional[Mapping[str, Sequence[float]]] = None,
     param: Optional[Mapping[str, Union[float, bool, str]]] = None,
+    model_param: Optional[Mapping[str, Union[float, bool, str]]] = None,
+    reference: Optional[_Path] = None,
+    disturbance: Optional[_Path] = None,
+    forecast: Optional[str] = None,
+    constraint: Optional[Mapping[str, Tuple[Optional[float], Optional[float]]]] = None,
+    estimation: Optional[bool] = None,
     allow_large: bool = False,
     quiet: bool = False,
 ) -> Run: ...

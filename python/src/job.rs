@@ -13,6 +13,8 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use qimpc::experiment::Mode;
+use qimpc::problem::Forecast;
+use qimpc::run::settings::Switch;
 use qimpc::run::{self, Executed, MapArg, Observer, OptimizerArg, Settings, Started};
 
 use crate::policy::Policy;
@@ -82,6 +84,24 @@ fn bands(what: &str, d: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
     Ok(out)
 }
 
+/// `{name: (min, max)}` with either end None as `name=min:max` items
+/// (`T1=20:`).
+fn half_bands(what: &str, d: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
+    let Some(d) = d else { return Ok(Vec::new()) };
+    let mut out = Vec::new();
+    for (k, v) in d.iter() {
+        let k: String = k.extract()?;
+        let (lo, hi): (Option<f64>, Option<f64>) = v.extract().map_err(|_| {
+            pyo3::exceptions::PyTypeError::new_err(format!(
+                "{what}[{k:?}]: expected (min, max), either of them None"
+            ))
+        })?;
+        let end = |x: Option<f64>| x.map(|x| format!("{x:?}")).unwrap_or_default();
+        out.push(format!("{k}={}:{}", end(lo), end(hi)));
+    }
+    Ok(out)
+}
+
 /// Counts the steps for the progress callback.
 struct Counter {
     done: AtomicU64,
@@ -107,8 +127,9 @@ impl Observer for Counter {
     warmup=None, layers=None, qubits=None, map=None, shots=None, epsilon=None, delta=None,
     seeds=None, optimizer=None, lr=None, steps=None, step_size=None, episodes=None,
     init_policy=None, evaluate=false, out=None, controls=None, states=None, target=None,
-    bounds=None, weights=None, rate_weights=None, comfort=None, param=None, allow_large=false,
-    quiet=false))]
+    bounds=None, weights=None, rate_weights=None, comfort=None, param=None, model_param=None,
+    reference=None, disturbance=None, forecast=None, constraint=None, estimation=None,
+    allow_large=false, quiet=false))]
 fn settings(
     fmu: PathBuf,
     config: Option<PathBuf>,
@@ -140,6 +161,12 @@ fn settings(
     rate_weights: Option<&Bound<'_, PyDict>>,
     comfort: Option<&Bound<'_, PyDict>>,
     param: Option<&Bound<'_, PyDict>>,
+    model_param: Option<&Bound<'_, PyDict>>,
+    reference: Option<PathBuf>,
+    disturbance: Option<PathBuf>,
+    forecast: Option<&str>,
+    constraint: Option<&Bound<'_, PyDict>>,
+    estimation: Option<bool>,
     allow_large: bool,
     quiet: bool,
 ) -> PyResult<SettingsBox> {
@@ -189,6 +216,12 @@ fn settings(
         rate_weights: pairs("rate_weights", rate_weights)?,
         comfort: bands("comfort", comfort)?,
         param: pairs("param", param)?,
+        model_param: pairs("model_param", model_param)?,
+        reference,
+        disturbance,
+        forecast: choice::<Forecast>("forecast", forecast)?,
+        constraint: half_bands("constraint", constraint)?,
+        estimation: estimation.map(|on| if on { Switch::On } else { Switch::Off }),
         allow_large,
         quiet,
         ..Settings::default()

@@ -44,6 +44,13 @@ def cli_and_python(cosim, fmu, tmp_path, flags, keywords):
             dict(mode="online", seeds=2, steps=8, lr=0.05, target={"x1": 0.5}),
         ),
         ("tracking", ["--mode", "classical", "--steps", "8"], dict(mode="classical", steps=8)),
+        (
+            "room",
+            ["--seeds", "1", "--steps", "5", "--warmup", "3", "--iterations", "2",
+             "--constraint", "T1=19:", "--estimation", "on"],
+            dict(seeds=1, steps=5, warmup=3, iterations=2, constraint={"T1": (19.0, None)},
+                 estimation=True),
+        ),
     ],
 )
 def test_run_equals_the_cli(cosim, fmus, tmp_path, plant, flags, keywords):

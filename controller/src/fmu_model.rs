@@ -1,8 +1,11 @@
-//! [`FmuModel`]: the prediction [`Model`] of an FMI 2.0 Co-Simulation FMU.
+//! [`FmuModel`]: the prediction [`Model`] of an FMU, through the host's
+//! co-simulation view ([`CoSimulation`]): an FMI 2.0 Co-Simulation
+//! instance, or a Model Exchange instance under the host's integrator
+//! ([`fmu::host::MeDriver`]), or any other implementation.
 //!
 //! States are named Real outputs, controls named Real inputs, both resolved
-//! once. One [`Model::step`] is: set the inputs, `fmi2DoStep(t, h)`, read
-//! the outputs. [`Model::save`]/[`Model::restore`] use
+//! once. One [`Model::step`] is: set the inputs, `fmi2DoStep(t, h)` (for
+//! Model Exchange: integrate to t + h, events included), read the outputs. [`Model::save`]/[`Model::restore`] use
 //! `fmi2GetFMUstate`/`fmi2SetFMUstate`. [`Model::set_state`] follows the
 //! convention of `docs/plants.md`: `fmi2Reset`, `fmi2SetupExperiment` at the
 //! current time, the user's parameters again, the `<state>_start`
@@ -23,7 +26,9 @@
 use std::sync::Arc;
 
 use fmu::desc::Value;
-use fmu::host::{Fmu, FmuState, Instance, Refs, StepOutcome};
+use fmu::host::{
+    CoSimulation, Fmu, InstanceOptions, Interface, Refs, SavedState, SolverOptions, StepOutcome,
+};
 
 use crate::model::{Model, ModelError};
 
@@ -39,18 +44,22 @@ pub struct FmuModelOptions {
     pub parameters: Vec<(String, Value)>,
     /// The instance name (default: the model identifier).
     pub instance_name: Option<String>,
+    /// Co-Simulation or Model Exchange (default: CS where the FMU offers it).
+    pub interface: Option<Interface>,
+    /// The integrator for Model Exchange.
+    pub solver: SolverOptions,
 }
 
 /// A saved [`FmuModel`]: the FMU state and the step count.
 #[derive(Debug)]
 pub struct FmuSnapshot {
-    state: FmuState,
+    state: SavedState,
     steps: u64,
 }
 
 /// A [`Model`] driving one FMU instance.
 pub struct FmuModel {
-    inst: Instance,
+    inst: Box<dyn CoSimulation>,
     states: Refs<f64>,
     controls: Refs<f64>,
     /// The `<state>_start` parameter names, if the FMU has all of them.
@@ -84,7 +93,7 @@ fn failed(t: f64, e: fmu::host::Error) -> ModelError {
 
 impl FmuModel {
     /// Instantiates and initializes `fmu` with `states` (Real outputs) and
-    /// `controls` (Real inputs).
+    /// `controls` (Real inputs), through [`FmuModelOptions::interface`].
     pub fn new(
         fmu: &Arc<Fmu>,
         states: &[&str],
@@ -92,6 +101,36 @@ impl FmuModel {
         options: FmuModelOptions,
     ) -> Result<Self, ModelError> {
         let md = fmu.description();
+        let interface = Interface::choose(md, options.interface)
+            .map_err(|e| ModelError::Failed(format!("{}: {e}", md.model_name)))?;
+        let name = options
+            .instance_name
+            .clone()
+            .unwrap_or_else(|| md.co_simulation.model_identifier.clone());
+        let start_time = options
+            .start_time
+            .or(md.default_experiment.as_ref().and_then(|d| d.start_time))
+            .unwrap_or(0.0);
+        let inst = fmu::host::instantiate(
+            fmu,
+            &name,
+            &InstanceOptions::default(),
+            interface,
+            &options.solver,
+        )
+        .map_err(|e| failed(start_time, e))?;
+        Self::with_instance(inst, states, controls, options)
+    }
+
+    /// As [`FmuModel::new`] on an instantiated (not initialized) instance of
+    /// any kind; `options.instance_name`, `interface` and `solver` are not used.
+    pub fn with_instance(
+        inst: Box<dyn CoSimulation>,
+        states: &[&str],
+        controls: &[&str],
+        options: FmuModelOptions,
+    ) -> Result<Self, ModelError> {
+        let md = inst.description();
         let de = md.default_experiment.clone().unwrap_or_default();
         let start_time = options.start_time.or(de.start_time).unwrap_or(0.0);
         let h = options.step_size.or(de.step_size).ok_or_else(|| {
@@ -108,8 +147,8 @@ impl FmuModel {
         }
         let resolve_err =
             |e: fmu::host::Error| ModelError::Failed(format!("{}: {e}", md.model_name));
-        let states_refs = fmu.real_refs(states).map_err(resolve_err)?;
-        let controls_refs = fmu.real_refs(controls).map_err(resolve_err)?;
+        let states_refs = inst.real_refs(states).map_err(resolve_err)?;
+        let controls_refs = inst.real_refs(controls).map_err(resolve_err)?;
         for (names, causality) in [
             (states, fmu::desc::Causality::Output),
             (controls, fmu::desc::Causality::Input),
@@ -159,11 +198,6 @@ impl FmuModel {
         let nominal = |n: &&str| md.variable(n).and_then(|v| v.nominal).unwrap_or(1.0);
         let control_nominals = controls.iter().map(nominal).collect();
         let state_nominals = states.iter().map(nominal).collect();
-        let name = options
-            .instance_name
-            .clone()
-            .unwrap_or_else(|| md.co_simulation.model_identifier.clone());
-        let inst = fmu.instantiate(&name).map_err(|e| failed(start_time, e))?;
         let mut model = Self {
             inst,
             x: vec![0.0; states.len()],
@@ -240,9 +274,9 @@ impl FmuModel {
         self.state_starts.is_some()
     }
 
-    /// The FMU instance, for anything else.
-    pub fn instance_mut(&mut self) -> &mut Instance {
-        &mut self.inst
+    /// The instance, for anything else.
+    pub fn instance_mut(&mut self) -> &mut dyn CoSimulation {
+        self.inst.as_mut()
     }
 
     fn read_state(&mut self) -> Result<Vec<f64>, ModelError> {
@@ -289,11 +323,11 @@ impl Model for FmuModel {
                 .names()
                 .iter()
                 .map(|s| format!("{s}_start"))
-                .filter(|n| self.inst.fmu().description().variable(n).is_none())
+                .filter(|n| self.inst.description().variable(n).is_none())
                 .collect();
             return Err(ModelError::Unsupported(format!(
                 "set_state on {}: the FMU has no Real parameter {}",
-                self.inst.fmu().description().model_name,
+                self.inst.description().model_name,
                 missing.join(", ")
             )));
         }
@@ -329,7 +363,7 @@ impl Model for FmuModel {
 
     fn save(&mut self) -> Result<FmuSnapshot, ModelError> {
         let t = self.time();
-        let state = self.inst.get_fmu_state().map_err(|e| failed(t, e))?;
+        let state = self.inst.get_state().map_err(|e| failed(t, e))?;
         Ok(FmuSnapshot {
             state,
             steps: self.steps,
@@ -339,7 +373,7 @@ impl Model for FmuModel {
     fn restore(&mut self, snapshot: &FmuSnapshot) -> Result<(), ModelError> {
         let t = self.time();
         self.inst
-            .set_fmu_state(&snapshot.state)
+            .set_state(&snapshot.state)
             .map_err(|e| failed(t, e))?;
         self.steps = snapshot.steps;
         Ok(())

@@ -319,6 +319,61 @@ pub type fmi2GetBooleanStatusTYPE = unsafe extern "C" fn(
 pub type fmi2GetStringStatusTYPE =
     unsafe extern "C" fn(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status;
 
+// ---- Model Exchange (fmi2FunctionTypes.h) ----
+
+/// `fmi2EventInfo`: what `fmi2NewDiscreteStates` reports.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default)]
+pub struct fmi2EventInfo {
+    /// Another event iteration is needed.
+    pub new_discrete_states_needed: fmi2Boolean,
+    /// The FMU asks to end the simulation.
+    pub terminate_simulation: fmi2Boolean,
+    /// The nominals of the continuous states changed.
+    pub nominals_of_continuous_states_changed: fmi2Boolean,
+    /// The continuous states were re-initialized.
+    pub values_of_continuous_states_changed: fmi2Boolean,
+    /// Whether `next_event_time` holds a time event.
+    pub next_event_time_defined: fmi2Boolean,
+    /// The next time event.
+    pub next_event_time: fmi2Real,
+}
+
+/// `fmi2NewDiscreteStates`.
+pub type fmi2NewDiscreteStatesTYPE =
+    unsafe extern "C" fn(c: fmi2Component, info: *mut fmi2EventInfo) -> fmi2Status;
+/// `fmi2CompletedIntegratorStep`.
+pub type fmi2CompletedIntegratorStepTYPE = unsafe extern "C" fn(
+    c: fmi2Component,
+    no_set_fmu_state_prior_to_current_point: fmi2Boolean,
+    enter_event_mode: *mut fmi2Boolean,
+    terminate_simulation: *mut fmi2Boolean,
+) -> fmi2Status;
+/// `fmi2SetTime`.
+pub type fmi2SetTimeTYPE = unsafe extern "C" fn(c: fmi2Component, time: fmi2Real) -> fmi2Status;
+/// `fmi2SetContinuousStates`.
+pub type fmi2SetContinuousStatesTYPE =
+    unsafe extern "C" fn(c: fmi2Component, x: *const fmi2Real, nx: usize) -> fmi2Status;
+/// `fmi2GetDerivatives`, `fmi2GetEventIndicators`, `fmi2GetContinuousStates`,
+/// `fmi2GetNominalsOfContinuousStates`: fill an array of `n` Reals.
+pub type fmi2GetRealArrayTYPE =
+    unsafe extern "C" fn(c: fmi2Component, values: *mut fmi2Real, n: usize) -> fmi2Status;
+
+/// The 10 entry points an FMI 2.0 Model Exchange FMU adds to the 25 common
+/// ones (the first 25 of [`CS_FUNCTION_NAMES`]).
+pub const ME_FUNCTION_NAMES: [&str; 10] = [
+    "fmi2EnterEventMode",
+    "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep",
+    "fmi2SetTime",
+    "fmi2SetContinuousStates",
+    "fmi2GetDerivatives",
+    "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates",
+    "fmi2GetNominalsOfContinuousStates",
+];
+
 /// The 34 entry points of an FMI 2.0 Co-Simulation FMU: the 25 common
 /// functions followed by the 9 co-simulation ones, as the standard lists them.
 pub const CS_FUNCTION_NAMES: [&str; 34] = [

@@ -60,7 +60,9 @@ pub enum DescError {
     #[error("modelDescription.xml: <fmiModelDescription> has no guid attribute")]
     MissingGuid,
     /// There is no `<CoSimulation>` element.
-    #[error("not a Co-Simulation FMU: modelDescription.xml has no <CoSimulation> element")]
+    #[error(
+        "not a Co-Simulation or Model Exchange FMU: modelDescription.xml has neither a <CoSimulation> nor a <ModelExchange> element"
+    )]
     NoCoSimulation,
     /// The description does not match the FMI 2.0 schema.
     #[error("modelDescription.xml does not match the FMI 2.0 schema: {0}")]
@@ -199,6 +201,27 @@ pub struct Variable {
     pub derivative: Option<u32>,
 }
 
+/// The `<ModelExchange>` element: the model identifier and the capability flags.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ModelExchange {
+    /// The name of the shared library (without extension).
+    pub model_identifier: String,
+    /// `needsExecutionTool`.
+    pub needs_execution_tool: bool,
+    /// Not `completedIntegratorStepNotNeeded`.
+    pub needs_completed_integrator_step: bool,
+    /// `canBeInstantiatedOnlyOncePerProcess`.
+    pub can_be_instantiated_only_once_per_process: bool,
+    /// `canNotUseMemoryManagementFunctions`.
+    pub can_not_use_memory_management_functions: bool,
+    /// `canGetAndSetFMUstate`.
+    pub can_get_and_set_fmu_state: bool,
+    /// `canSerializeFMUstate`.
+    pub can_serialize_fmu_state: bool,
+    /// `providesDirectionalDerivative`.
+    pub provides_directional_derivative: bool,
+}
+
 /// The `<CoSimulation>` element: the model identifier and the capability flags.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct CoSimulation {
@@ -260,9 +283,15 @@ pub struct ModelDescription {
     pub generation_date_and_time: Option<String>,
     /// `numberOfEventIndicators`.
     pub number_of_event_indicators: Option<u32>,
-    /// Whether a `<ModelExchange>` element is present too.
+    /// Whether a `<ModelExchange>` element is present.
     pub has_model_exchange: bool,
-    /// The `<CoSimulation>` element.
+    /// Whether a `<CoSimulation>` element is present.
+    pub has_co_simulation: bool,
+    /// The `<ModelExchange>` element, if present.
+    pub model_exchange: Option<ModelExchange>,
+    /// The `<CoSimulation>` element. For a Model-Exchange-only FMU
+    /// (`has_co_simulation` false) it holds the attributes both elements
+    /// share (model identifier, FMU-state flags) and no CS capability.
     pub co_simulation: CoSimulation,
     /// `<DefaultExperiment>`, if present.
     pub default_experiment: Option<DefaultExperiment>,
@@ -302,10 +331,9 @@ impl ModelDescription {
         if root.attribute("guid").is_none() {
             return Err(DescError::MissingGuid);
         }
-        if !root
-            .children()
-            .any(|c| c.is_element() && c.tag_name().name() == "CoSimulation")
-        {
+        if !root.children().any(|c| {
+            c.is_element() && matches!(c.tag_name().name(), "CoSimulation" | "ModelExchange")
+        }) {
             return Err(DescError::NoCoSimulation);
         }
 
@@ -377,8 +405,73 @@ impl ModelDescription {
         doc: &roxmltree::Document<'_>,
         schema_fallback: Option<String>,
     ) -> Result<Self, DescError> {
-        let cs = md.co_simulation.as_ref().ok_or(DescError::NoCoSimulation)?;
-        let co_simulation = CoSimulation {
+        let model_exchange = md.model_exchange.as_ref().map(|me| ModelExchange {
+            model_identifier: me.model_identifier.clone(),
+            needs_execution_tool: me.needs_execution_tool.unwrap_or(false),
+            needs_completed_integrator_step: !me
+                .completed_integrator_step_not_needed
+                .unwrap_or(false),
+            can_be_instantiated_only_once_per_process: me
+                .can_be_instantiated_only_once_per_process
+                .unwrap_or(false),
+            can_not_use_memory_management_functions: me
+                .can_not_use_memory_management_functions
+                .unwrap_or(false),
+            can_get_and_set_fmu_state: me.can_get_and_set_fmu_state.unwrap_or(false),
+            can_serialize_fmu_state: me.can_serialize_fmu_state.unwrap_or(false),
+            provides_directional_derivative: me.provides_directional_derivative.unwrap_or(false),
+        });
+        if let Some(me) = &model_exchange {
+            if me.model_identifier.is_empty() {
+                return Err(DescError::Schema(
+                    "<ModelExchange> has an empty modelIdentifier".into(),
+                ));
+            }
+            check_model_identifier(&me.model_identifier)?;
+            if let Some(cs) = &md.co_simulation
+                && cs.model_identifier != me.model_identifier
+            {
+                return Err(DescError::Schema(format!(
+                    "<ModelExchange> modelIdentifier \"{}\" differs from <CoSimulation> \"{}\": one library for both interfaces is supported",
+                    me.model_identifier, cs.model_identifier
+                )));
+            }
+        }
+        let has_co_simulation = md.co_simulation.is_some();
+        let co_simulation = match (&md.co_simulation, &model_exchange) {
+            (Some(cs), _) => Self::co_simulation_of(cs),
+            // A Model-Exchange-only FMU: the common attributes, no CS flag.
+            (None, Some(me)) => CoSimulation {
+                model_identifier: me.model_identifier.clone(),
+                needs_execution_tool: me.needs_execution_tool,
+                can_be_instantiated_only_once_per_process: me
+                    .can_be_instantiated_only_once_per_process,
+                can_not_use_memory_management_functions: me.can_not_use_memory_management_functions,
+                can_get_and_set_fmu_state: me.can_get_and_set_fmu_state,
+                can_serialize_fmu_state: me.can_serialize_fmu_state,
+                provides_directional_derivative: me.provides_directional_derivative,
+                ..CoSimulation::default()
+            },
+            (None, None) => return Err(DescError::NoCoSimulation),
+        };
+        if co_simulation.model_identifier.is_empty() {
+            return Err(DescError::Schema(
+                "<CoSimulation> has an empty modelIdentifier".into(),
+            ));
+        }
+        check_model_identifier(&co_simulation.model_identifier)?;
+        Self::build_rest(
+            md,
+            doc,
+            schema_fallback,
+            co_simulation,
+            has_co_simulation,
+            model_exchange,
+        )
+    }
+
+    fn co_simulation_of(cs: &schema::CoSimulation) -> CoSimulation {
+        CoSimulation {
             model_identifier: cs.model_identifier.clone(),
             needs_execution_tool: cs.needs_execution_tool.unwrap_or(false),
             can_handle_variable_communication_step_size: cs
@@ -396,14 +489,17 @@ impl ModelDescription {
             can_get_and_set_fmu_state: cs.can_get_and_set_fmu_state.unwrap_or(false),
             can_serialize_fmu_state: cs.can_serialize_fmu_state.unwrap_or(false),
             provides_directional_derivative: cs.provides_directional_derivative.unwrap_or(false),
-        };
-        if co_simulation.model_identifier.is_empty() {
-            return Err(DescError::Schema(
-                "<CoSimulation> has an empty modelIdentifier".into(),
-            ));
         }
-        check_model_identifier(&co_simulation.model_identifier)?;
+    }
 
+    fn build_rest(
+        md: schema::Fmi2ModelDescription,
+        doc: &roxmltree::Document<'_>,
+        schema_fallback: Option<String>,
+        co_simulation: CoSimulation,
+        has_co_simulation: bool,
+        model_exchange: Option<ModelExchange>,
+    ) -> Result<Self, DescError> {
         // Type defaults from <TypeDefinitions>.
         let mut types: HashMap<&str, &schema::SimpleType> = HashMap::new();
         if let Some(td) = &md.type_definitions {
@@ -535,7 +631,9 @@ impl ModelDescription {
             generation_tool: md.generation_tool.clone(),
             generation_date_and_time: md.generation_date_and_time.clone(),
             number_of_event_indicators: md.number_of_event_indicators,
-            has_model_exchange: md.model_exchange.is_some(),
+            has_model_exchange: model_exchange.is_some(),
+            has_co_simulation,
+            model_exchange,
             co_simulation,
             default_experiment: de,
             log_categories: md
@@ -922,7 +1020,26 @@ mod tests {
                 "<CoSimulation modelIdentifier=\"m\" canGetAndSetFMUstate=\"true\"/>",
                 ""
             ))
-            .contains("no <CoSimulation>")
+            .contains("neither a <CoSimulation> nor a <ModelExchange>")
+        );
+        // Model Exchange only: accepted, with the ME flags.
+        let me = ModelDescription::parse(&PLAIN.replace(
+            "<CoSimulation modelIdentifier=\"m\" canGetAndSetFMUstate=\"true\"/>",
+            "<ModelExchange modelIdentifier=\"m\" canGetAndSetFMUstate=\"true\" completedIntegratorStepNotNeeded=\"true\"/>",
+        ))
+        .unwrap();
+        assert!(!me.has_co_simulation && me.has_model_exchange);
+        let mex = me.model_exchange.as_ref().unwrap();
+        assert!(mex.can_get_and_set_fmu_state && !mex.needs_completed_integrator_step);
+        assert_eq!(me.co_simulation.model_identifier, "m");
+        assert!(!me.co_simulation.can_handle_variable_communication_step_size);
+        // Both interfaces with two libraries: refused, naming both.
+        assert!(
+            err(&PLAIN.replace(
+                "<CoSimulation modelIdentifier=\"m\" canGetAndSetFMUstate=\"true\"/>",
+                "<CoSimulation modelIdentifier=\"m\"/><ModelExchange modelIdentifier=\"n\"/>",
+            ))
+            .contains("\"n\" differs from <CoSimulation> \"m\"")
         );
         assert!(
             err(&PLAIN.replace("<Real start=\"0\"", "<Real start=\"zero\""))

@@ -40,6 +40,18 @@ pub const MAX_TABLE_LINE: u64 = 1 << 20;
 /// 32 bytes per value, so 10 columns take some 300 MiB).
 pub const DEFAULT_MAX_ROWS: u64 = 1_000_000;
 
+/// The most continuous states or event indicators a Model Exchange FMU may
+/// declare (the host allocates arrays of these lengths).
+pub const MAX_ME_ARRAY_LEN: usize = 1 << 20;
+
+/// The most event-update iterations (`fmi2NewDiscreteStates` asking for
+/// another) at one time instant before the host gives up.
+pub const MAX_EVENT_ITERATIONS: u32 = 1000;
+
+/// The most events within one communication step before the host gives up
+/// (an FMU whose events never settle, or chatter without end).
+pub const MAX_EVENTS_PER_STEP: u32 = 100_000;
+
 /// `n` bytes for a message: "64 MiB", "1 GiB", "4096 bytes".
 pub fn bytes_text(n: u64) -> String {
     if n >= 1 << 30 && n % (1 << 30) == 0 {

@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use crate::desc::{DescError, ModelDescription, VarType};
 
 use super::instance::{Instance, InstanceOptions, Refs};
-use super::library::Library;
+use super::library::{Interfaces, Library};
 use super::{DEFAULT_MAX_UNPACKED_SIZE, Error};
 
 /// How to open an FMU.
@@ -128,7 +128,13 @@ impl Fmu {
                 },
             });
         }
-        let library = Library::load(&binary)?;
+        let library = Library::load(
+            &binary,
+            Interfaces {
+                co_simulation: description.has_co_simulation,
+                model_exchange: description.has_model_exchange,
+            },
+        )?;
         let resource_uri = CString::new(file_uri(&dir.path().join("resources")))
             .map_err(|_| io_err(dir.path(), io::Error::other("path contains NUL")))?;
         Ok(Arc::new(Self {
@@ -176,7 +182,27 @@ impl Fmu {
 
     /// Creates a Co-Simulation instance with default options.
     pub fn instantiate(self: &Arc<Self>, name: &str) -> Result<Instance, Error> {
-        Instance::new(self.clone(), name, &InstanceOptions::default())
+        self.instantiate_with(name, &InstanceOptions::default())
+    }
+
+    /// Creates a Model Exchange instance (the FMU must declare
+    /// `<ModelExchange>`).
+    pub fn instantiate_me(
+        self: &Arc<Self>,
+        name: &str,
+        options: &InstanceOptions,
+    ) -> Result<super::MeInstance, Error> {
+        if !self.description.has_model_exchange {
+            return Err(Error::Unsupported(
+                "Model Exchange (the FMU has no <ModelExchange> element)",
+            ));
+        }
+        super::MeInstance::new(Instance::new(
+            self.clone(),
+            name,
+            options,
+            crate::abi::fmi2Type::fmi2ModelExchange,
+        )?)
     }
 
     /// Creates a Co-Simulation instance.
@@ -185,7 +211,17 @@ impl Fmu {
         name: &str,
         options: &InstanceOptions,
     ) -> Result<Instance, Error> {
-        Instance::new(self.clone(), name, options)
+        if !self.description.has_co_simulation {
+            return Err(Error::Unsupported(
+                "Co-Simulation (the FMU has no <CoSimulation> element; use Model Exchange)",
+            ));
+        }
+        Instance::new(
+            self.clone(),
+            name,
+            options,
+            crate::abi::fmi2Type::fmi2CoSimulation,
+        )
     }
 
     /// Resolves Real variables by name once, for the step loop.

@@ -16,7 +16,7 @@ use super::logger::{LogEnv, qimpc_fmu_logger};
 /// status is, so that an out-of-range value from a broken FMU is read as a
 /// number (an error) rather than as an invalid Rust enum. The parameter
 /// types are the declared ones: nothing is inferred from the arguments.
-trait StatusFn: Copy {
+pub(crate) trait StatusFn: Copy {
     type Raw: Copy;
     fn raw(self) -> Self::Raw;
 }
@@ -113,7 +113,7 @@ pub enum StepOutcome {
 
 /// Where the instance is in the FMI 2.0 state machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
+pub(crate) enum Phase {
     Instantiated,
     Initializing,
     Stepping,
@@ -138,6 +138,8 @@ struct Inner {
     _callbacks: Box<fmi2CallbackFunctions>,
     log: Box<LogEnv>,
     fmu: Arc<Fmu>,
+    /// Co-Simulation or Model Exchange.
+    kind: fmi2Type,
 }
 
 // SAFETY: the component pointer is only used under the `raw` mutex, so one
@@ -222,7 +224,12 @@ impl Drop for FmuState {
 }
 
 impl Instance {
-    pub(crate) fn new(fmu: Arc<Fmu>, name: &str, options: &InstanceOptions) -> Result<Self, Error> {
+    pub(crate) fn new(
+        fmu: Arc<Fmu>,
+        name: &str,
+        options: &InstanceOptions,
+        kind: fmi2Type,
+    ) -> Result<Self, Error> {
         let c_name = CString::new(name).map_err(|_| Error::BadValue {
             name: "instance name".into(),
             message: "contains NUL".into(),
@@ -246,7 +253,7 @@ impl Instance {
         let comp = unsafe {
             (fns.instantiate)(
                 c_name.as_ptr(),
-                fmi2Type::fmi2CoSimulation,
+                kind,
                 guid.as_ptr(),
                 fmu.resource_uri().as_ptr(),
                 &*callbacks,
@@ -278,8 +285,56 @@ impl Instance {
                 _callbacks: callbacks,
                 log,
                 fmu,
+                kind,
             }),
         })
+    }
+
+    /// `(canGetAndSetFMUstate, canSerializeFMUstate)` of the interface this
+    /// instance was made for.
+    fn state_caps(&self) -> (bool, bool) {
+        let md = self.inner.fmu.description();
+        match (&md.model_exchange, self.inner.kind) {
+            (Some(me), fmi2Type::fmi2ModelExchange) => {
+                (me.can_get_and_set_fmu_state, me.can_serialize_fmu_state)
+            }
+            _ => (
+                md.co_simulation.can_get_and_set_fmu_state,
+                md.co_simulation.can_serialize_fmu_state,
+            ),
+        }
+    }
+
+    /// Calls one FMI function on the live component under the lock and
+    /// checks its status; `next` is the phase after success (for the Model
+    /// Exchange calls in [`super::me_instance`]).
+    pub(crate) fn call_raw(
+        &mut self,
+        function: &'static str,
+        allowed_after_error: bool,
+        next: Option<Phase>,
+        f: impl FnOnce(fmi2Component) -> c_int,
+    ) -> Result<(), Error> {
+        let mut raw = self.inner.lock();
+        self.usable(&raw, function, allowed_after_error)?;
+        let s = f(raw.comp);
+        self.check(&mut raw, function, s)?;
+        if let Some(p) = next {
+            raw.phase = p;
+        }
+        Ok(())
+    }
+
+    /// The FMU's Model Exchange entry points.
+    pub(crate) fn me_fns(&self) -> Result<&super::library::MeFunctions, Error> {
+        self.inner
+            .fmu
+            .library()
+            .me
+            .as_ref()
+            .ok_or(Error::Unsupported(
+                "Model Exchange (no <ModelExchange> element)",
+            ))
     }
 
     /// The instance name.
@@ -808,9 +863,8 @@ impl Instance {
 
     /// `fmi2GetFMUstate` (needs `canGetAndSetFMUstate`).
     pub fn get_fmu_state(&mut self) -> Result<FmuState, Error> {
-        let cs = &self.inner.fmu.description().co_simulation;
         self.need(
-            cs.can_get_and_set_fmu_state,
+            self.state_caps().0,
             "fmi2GetFMUstate (canGetAndSetFMUstate is false)",
         )?;
         let f = self.fns().get_fmu_state;
@@ -863,9 +917,8 @@ impl Instance {
     /// `fmi2SerializedFMUstateSize` + `fmi2SerializeFMUstate` (needs
     /// `canSerializeFMUstate`).
     pub fn serialize_fmu_state(&mut self, state: &FmuState) -> Result<Vec<u8>, Error> {
-        let cs = &self.inner.fmu.description().co_simulation;
         self.need(
-            cs.can_serialize_fmu_state,
+            self.state_caps().1,
             "fmi2SerializeFMUstate (canSerializeFMUstate is false)",
         )?;
         if !Arc::ptr_eq(&state.inner, &self.inner) {
@@ -891,9 +944,8 @@ impl Instance {
 
     /// `fmi2DeSerializeFMUstate` (needs `canSerializeFMUstate`).
     pub fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> Result<FmuState, Error> {
-        let cs = &self.inner.fmu.description().co_simulation;
         self.need(
-            cs.can_serialize_fmu_state,
+            self.state_caps().1,
             "fmi2DeSerializeFMUstate (canSerializeFMUstate is false)",
         )?;
         let f = self.fns().de_serialize_fmu_state;

@@ -48,10 +48,38 @@ pub(crate) struct Functions {
     pub get_string_status: fmi2GetStringStatusTYPE,
 }
 
+/// The Model Exchange entry points ([`ME_FUNCTION_NAMES`]).
+pub(crate) struct MeFunctions {
+    pub enter_event_mode: fmi2ComponentTYPE,
+    pub new_discrete_states: fmi2NewDiscreteStatesTYPE,
+    pub enter_continuous_time_mode: fmi2ComponentTYPE,
+    pub completed_integrator_step: fmi2CompletedIntegratorStepTYPE,
+    pub set_time: fmi2SetTimeTYPE,
+    pub set_continuous_states: fmi2SetContinuousStatesTYPE,
+    pub get_derivatives: fmi2GetRealArrayTYPE,
+    pub get_event_indicators: fmi2GetRealArrayTYPE,
+    pub get_continuous_states: fmi2GetRealArrayTYPE,
+    pub get_nominals_of_continuous_states: fmi2GetRealArrayTYPE,
+}
+
+/// Which interfaces' entry points a library must export.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Interfaces {
+    /// The 9 co-simulation functions.
+    pub co_simulation: bool,
+    /// The 10 model-exchange functions.
+    pub model_exchange: bool,
+}
+
 /// A loaded FMU library. The function pointers stay valid as long as the
 /// library is loaded, that is as long as this value lives.
 pub(crate) struct Library {
+    /// The common functions and, for a Co-Simulation FMU, the CS ones. For
+    /// a Model-Exchange-only FMU the CS pointers are never called: they are
+    /// set to a stub that returns `fmi2Error` (see [`Library::load`]).
     pub fns: Functions,
+    /// The Model Exchange functions, if the FMU declares Model Exchange.
+    pub me: Option<MeFunctions>,
     pub path: PathBuf,
     _lib: libloading::Library,
 }
@@ -59,7 +87,7 @@ pub(crate) struct Library {
 impl Library {
     /// Loads the library (`RTLD_NOW | RTLD_LOCAL`), resolves the 34 entry
     /// points and checks the version and types platform.
-    pub fn load(path: &Path) -> Result<Self, Error> {
+    pub fn load(path: &Path, interfaces: Interfaces) -> Result<Self, Error> {
         use libloading::os::unix::{Library as UnixLibrary, RTLD_LOCAL, RTLD_NOW};
         // SAFETY: loading runs the library's initialisers; an FMU is trusted
         // code to the same degree as any plug-in the user asks us to run.
@@ -71,8 +99,19 @@ impl Library {
                 })?
                 .into();
 
-        let missing: Vec<&'static str> = CS_FUNCTION_NAMES
+        let required = CS_FUNCTION_NAMES[..25]
             .iter()
+            .chain(if interfaces.co_simulation {
+                &CS_FUNCTION_NAMES[25..]
+            } else {
+                &[][..]
+            })
+            .chain(if interfaces.model_exchange {
+                &ME_FUNCTION_NAMES[..]
+            } else {
+                &[][..]
+            });
+        let missing: Vec<&'static str> = required
             .copied()
             // SAFETY: only the address is looked up; it is not called.
             .filter(|name| unsafe { lib.get::<*const c_void>(name.as_bytes()) }.is_err())
@@ -94,6 +133,17 @@ impl Library {
                     missing: vec![$name],
                 })?
             }};
+        }
+        // A CS function of a Model-Exchange-only FMU: never called (the host
+        // makes no CS instance of it), a stub returning fmi2Error if it were.
+        macro_rules! cs {
+            ($name:literal, $stub:expr) => {
+                if interfaces.co_simulation {
+                    resolve!($name)
+                } else {
+                    $stub
+                }
+            };
         }
         let fns = Functions {
             get_types_platform: resolve!("fmi2GetTypesPlatform"),
@@ -121,18 +171,41 @@ impl Library {
             serialize_fmu_state: resolve!("fmi2SerializeFMUstate"),
             de_serialize_fmu_state: resolve!("fmi2DeSerializeFMUstate"),
             get_directional_derivative: resolve!("fmi2GetDirectionalDerivative"),
-            set_real_input_derivatives: resolve!("fmi2SetRealInputDerivatives"),
-            get_real_output_derivatives: resolve!("fmi2GetRealOutputDerivatives"),
-            do_step: resolve!("fmi2DoStep"),
-            cancel_step: resolve!("fmi2CancelStep"),
-            get_status: resolve!("fmi2GetStatus"),
-            get_real_status: resolve!("fmi2GetRealStatus"),
-            get_integer_status: resolve!("fmi2GetIntegerStatus"),
-            get_boolean_status: resolve!("fmi2GetBooleanStatus"),
-            get_string_status: resolve!("fmi2GetStringStatus"),
+            set_real_input_derivatives: cs!(
+                "fmi2SetRealInputDerivatives",
+                stub::set_real_input_derivatives
+            ),
+            get_real_output_derivatives: cs!(
+                "fmi2GetRealOutputDerivatives",
+                stub::get_real_output_derivatives
+            ),
+            do_step: cs!("fmi2DoStep", stub::do_step),
+            cancel_step: cs!("fmi2CancelStep", stub::component),
+            get_status: cs!("fmi2GetStatus", stub::get_status),
+            get_real_status: cs!("fmi2GetRealStatus", stub::get_real_status),
+            get_integer_status: cs!("fmi2GetIntegerStatus", stub::get_integer_status),
+            get_boolean_status: cs!("fmi2GetBooleanStatus", stub::get_boolean_status),
+            get_string_status: cs!("fmi2GetStringStatus", stub::get_string_status),
+        };
+        let me = if interfaces.model_exchange {
+            Some(MeFunctions {
+                enter_event_mode: resolve!("fmi2EnterEventMode"),
+                new_discrete_states: resolve!("fmi2NewDiscreteStates"),
+                enter_continuous_time_mode: resolve!("fmi2EnterContinuousTimeMode"),
+                completed_integrator_step: resolve!("fmi2CompletedIntegratorStep"),
+                set_time: resolve!("fmi2SetTime"),
+                set_continuous_states: resolve!("fmi2SetContinuousStates"),
+                get_derivatives: resolve!("fmi2GetDerivatives"),
+                get_event_indicators: resolve!("fmi2GetEventIndicators"),
+                get_continuous_states: resolve!("fmi2GetContinuousStates"),
+                get_nominals_of_continuous_states: resolve!("fmi2GetNominalsOfContinuousStates"),
+            })
+        } else {
+            None
         };
         let this = Self {
             fns,
+            me,
             path: path.to_path_buf(),
             _lib: lib,
         };
@@ -168,5 +241,76 @@ impl Library {
             });
         }
         Ok(())
+    }
+}
+
+/// Stand-ins for the co-simulation entry points of a Model-Exchange-only
+/// FMU: each returns `fmi2Error` without touching its arguments.
+mod stub {
+    use crate::abi::*;
+
+    pub unsafe extern "C" fn component(_: fmi2Component) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn set_real_input_derivatives(
+        _: fmi2Component,
+        _: *const fmi2ValueReference,
+        _: usize,
+        _: *const fmi2Integer,
+        _: *const fmi2Real,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn get_real_output_derivatives(
+        _: fmi2Component,
+        _: *const fmi2ValueReference,
+        _: usize,
+        _: *const fmi2Integer,
+        _: *mut fmi2Real,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn do_step(
+        _: fmi2Component,
+        _: fmi2Real,
+        _: fmi2Real,
+        _: fmi2Boolean,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn get_status(
+        _: fmi2Component,
+        _: fmi2StatusKind,
+        _: *mut fmi2Status,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn get_real_status(
+        _: fmi2Component,
+        _: fmi2StatusKind,
+        _: *mut fmi2Real,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn get_integer_status(
+        _: fmi2Component,
+        _: fmi2StatusKind,
+        _: *mut fmi2Integer,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn get_boolean_status(
+        _: fmi2Component,
+        _: fmi2StatusKind,
+        _: *mut fmi2Boolean,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
+    }
+    pub unsafe extern "C" fn get_string_status(
+        _: fmi2Component,
+        _: fmi2StatusKind,
+        _: *mut fmi2String,
+    ) -> fmi2Status {
+        fmi2Status::fmi2Error
     }
 }

@@ -28,17 +28,27 @@
 //! log lines.
 
 mod archive;
+mod cosim;
 mod instance;
 mod library;
 mod logger;
+mod me_api;
+mod me_driver;
+mod me_instance;
 mod simulate;
+mod simulate_me;
 mod table;
 
 use std::path::PathBuf;
 
 pub use archive::{Fmu, OpenOptions, platforms};
+pub use cosim::{CoSimulation, Interface, SavedState, instantiate};
 pub use instance::{FmuState, Instance, InstanceOptions, Refs, StepOutcome};
-pub use simulate::{InputTable, SimulateOptions, SimulationResult, simulate};
+pub use me_api::{EventInfo, ModelExchange};
+pub use me_driver::{Advance, MeDriver, Solver, SolverOptions};
+pub use me_instance::MeInstance;
+pub use simulate::{InputTable, SimulateOptions, SimulationResult, simulate, simulate_cs};
+pub use simulate_me::simulate_me;
 pub use table::{read_csv, write_csv};
 
 use crate::abi::fmi2Status;
@@ -254,6 +264,25 @@ pub enum Error {
     /// The FMU does not declare the capability.
     #[error("the FMU does not support {0}")]
     Unsupported(&'static str),
+    /// A Model Exchange event loop did not settle (or the FMU asked to
+    /// terminate where it cannot).
+    #[error("at t = {time}: {message}{}", fmt_log(log))]
+    Events {
+        /// The simulation time.
+        time: f64,
+        /// What happened.
+        message: String,
+        /// The FMU's last log lines.
+        log: Vec<String>,
+    },
+    /// The integrator of a Model Exchange FMU failed.
+    #[error("the integrator failed in the step from t = {time}: {message}")]
+    Solver {
+        /// The start of the failed integration.
+        time: f64,
+        /// What the solver said.
+        message: String,
+    },
 }
 
 fn fmt_log(log: &[String]) -> String {

@@ -18,9 +18,12 @@
 
 use std::sync::Arc;
 
-use crate::desc::{Causality, Value, VarType, Variability};
+use crate::desc::{Causality, ModelDescription, Value, VarType, Variability};
 
-use super::{Error, Fmu, InstanceOptions, StepOutcome};
+use super::{
+    CoSimulation, Error, Fmu, InstanceOptions, Interface, MeDriver, Refs, Solver, SolverOptions,
+    StepOutcome,
+};
 
 /// A table of input signals: `time` and one column per variable.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -59,6 +62,11 @@ pub struct SimulateOptions {
     /// before it starts ([`Error::TooManyRows`]). Default:
     /// [`crate::limits::DEFAULT_MAX_ROWS`].
     pub max_rows: Option<u64>,
+    /// Co-Simulation or Model Exchange (default: CS where the FMU offers it).
+    pub interface: Option<Interface>,
+    /// The integrator for Model Exchange (its tolerance is
+    /// `relative_tolerance`, default 1e-5 as fmpy's).
+    pub solver: Solver,
 }
 
 /// The recorded trajectories.
@@ -72,10 +80,7 @@ pub struct SimulationResult {
     pub warnings: Vec<String>,
 }
 
-/// `math.isclose` with its defaults (relative 1e-9, absolute 0).
-fn isclose(a: f64, b: f64) -> bool {
-    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
-}
+use super::me_driver::isclose;
 
 /// fmpy's `auto_interval`: a round interval dividing t into 500..1000 steps.
 fn auto_interval(t: f64) -> f64 {
@@ -105,7 +110,7 @@ struct InputGroup {
     cols: Vec<usize>,
 }
 
-struct Inputs {
+pub(super) struct Inputs {
     table: InputTable,
     events: Vec<f64>,
     continuous: Option<InputGroup>,
@@ -113,8 +118,11 @@ struct Inputs {
 }
 
 impl Inputs {
-    fn new(table: InputTable, fmu: &Fmu, warnings: &mut Vec<String>) -> Result<Self, Error> {
-        let md = fmu.description();
+    fn new(
+        table: InputTable,
+        md: &ModelDescription,
+        warnings: &mut Vec<String>,
+    ) -> Result<Self, Error> {
         let bad = |m: String| Error::BadValue {
             name: "input table".into(),
             message: m,
@@ -233,7 +241,7 @@ impl Inputs {
         })
     }
 
-    fn next_event(&self, time: f64) -> f64 {
+    pub(super) fn next_event(&self, time: f64) -> f64 {
         self.events
             .iter()
             .copied()
@@ -279,7 +287,32 @@ impl Inputs {
         w0 * y[i0] + w1 * y[i1]
     }
 
-    fn apply(&self, inst: &mut super::Instance, time: f64, after_event: bool) -> Result<(), Error> {
+    /// Sets the continuous inputs only (fmpy's `apply(discrete=False)`).
+    pub(super) fn apply_continuous(
+        &self,
+        inst: &mut dyn CoSimulation,
+        time: f64,
+    ) -> Result<(), Error> {
+        if self.table.time.is_empty() {
+            return Ok(());
+        }
+        if let Some(g) = &self.continuous {
+            let values: Vec<f64> = g
+                .cols
+                .iter()
+                .map(|&c| self.value(c, time, false, false))
+                .collect();
+            inst.set_real_vrs(&g.vrs, &values)?;
+        }
+        Ok(())
+    }
+
+    pub(super) fn apply(
+        &self,
+        inst: &mut dyn CoSimulation,
+        time: f64,
+        after_event: bool,
+    ) -> Result<(), Error> {
         if self.table.time.is_empty() {
             return Ok(());
         }
@@ -313,133 +346,279 @@ impl Inputs {
     }
 }
 
-/// Simulates `fmu` as `fmpy.simulate_fmu` does for Co-Simulation.
+/// Simulates `fmu` as `fmpy.simulate_fmu` does: Co-Simulation where the
+/// FMU offers it (or [`SimulateOptions::interface`] asks), else Model
+/// Exchange with [`SimulateOptions::solver`].
 pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationResult, Error> {
     let md = fmu.description();
-    let de = md.default_experiment.clone().unwrap_or_default();
-    let bad = |name: &str, message: String| Error::BadValue {
-        name: name.into(),
-        message,
+    let inst_options = InstanceOptions {
+        logging_on: options.logging_on,
+        visible: false,
     };
-    let start = options.start_time.or(de.start_time).unwrap_or(0.0);
-    if !start.is_finite() {
-        return Err(bad("start time", format!("{start} is not a finite time")));
+    match Interface::choose(md, options.interface)? {
+        Interface::CoSimulation => {
+            let mut inst =
+                fmu.instantiate_with(&md.co_simulation.model_identifier, &inst_options)?;
+            simulate_cs(&mut inst, options)
+        }
+        Interface::ModelExchange => {
+            let me = fmu.instantiate_me(&md.co_simulation.model_identifier, &inst_options)?;
+            let tolerance = options
+                .relative_tolerance
+                .or(md.default_experiment.as_ref().and_then(|d| d.tolerance));
+            let mut driver = MeDriver::new(
+                me,
+                SolverOptions {
+                    solver: options.solver,
+                    relative_tolerance: tolerance,
+                    fixed_step: None,
+                },
+            )?;
+            super::simulate_me::simulate_me(&mut driver, options)
+        }
     }
-    let stop = options.stop_time.or(de.stop_time).unwrap_or(start + 1.0);
-    if !stop.is_finite() {
-        return Err(bad("stop time", format!("{stop} is not a finite time")));
+}
+
+/// The run's times, inputs and recorded variables, from the options and the
+/// description.
+pub(super) struct Plan {
+    pub start: f64,
+    pub stop: f64,
+    pub interval: f64,
+    pub tolerance: Option<f64>,
+    pub inputs: Option<Inputs>,
+    pub warnings: Vec<String>,
+    pub recorder: Recorder,
+}
+
+/// The recorded columns and rows.
+pub(super) struct Recorder {
+    reals: Refs<f64>,
+    ints: Refs<i32>,
+    bools: Refs<bool>,
+    names: Vec<String>,
+    rows: Vec<(f64, Vec<Value>)>,
+    limit: u64,
+    interval: f64,
+    start: f64,
+    stop: f64,
+}
+
+impl Recorder {
+    /// Records one row at `time`.
+    pub fn sample(&mut self, inst: &mut dyn CoSimulation, time: f64) -> Result<(), Error> {
+        let mut rbuf = vec![0.0; self.reals.len()];
+        let mut ibuf = vec![0; self.ints.len()];
+        let mut bbuf = vec![false; self.bools.len()];
+        inst.get_real(&self.reals, &mut rbuf)?;
+        inst.get_integer(&self.ints, &mut ibuf)?;
+        inst.get_boolean(&self.bools, &mut bbuf)?;
+        let mut row = Vec::with_capacity(rbuf.len() + ibuf.len() + bbuf.len());
+        row.extend(rbuf.iter().map(|&x| Value::Real(x)));
+        row.extend(ibuf.iter().map(|&x| Value::Integer(x)));
+        row.extend(bbuf.iter().map(|&x| Value::Boolean(x)));
+        if self.rows.len() as u64 >= self.limit {
+            // Input events, repeated steps and events can add rows beyond
+            // the estimate.
+            return Err(Error::TooManyRows {
+                interval: self.interval,
+                start: self.start,
+                stop: self.stop,
+                estimate: self.rows.len() as f64 + 1.0,
+                limit: self.limit,
+            });
+        }
+        self.rows.push((time, row));
+        Ok(())
     }
-    if stop < start {
-        return Err(bad(
-            "stop time",
-            format!("{stop} is before the start time {start}"),
-        ));
+
+    /// The result with these rows.
+    pub fn finish(self, warnings: Vec<String>) -> SimulationResult {
+        SimulationResult {
+            names: self.names,
+            rows: self.rows,
+            warnings,
+        }
     }
-    if !(stop - start).is_finite() {
-        return Err(bad(
-            "stop time",
-            format!("the span from {start:?} to {stop:?} is too large"),
-        ));
-    }
-    let tolerance = options.relative_tolerance.or(de.tolerance);
-    let positive = |h: f64| h > 0.0 && h.is_finite();
-    let interval = match options.output_interval {
-        Some(h) if !positive(h) => {
+}
+
+impl Plan {
+    /// Checks the options; `me` selects fmpy's Model Exchange default
+    /// output interval (from the step size 10^(round(log10(span)) - 3), not
+    /// the `DefaultExperiment` stepSize).
+    pub fn new(
+        inst: &dyn CoSimulation,
+        options: &SimulateOptions,
+        me: bool,
+    ) -> Result<Self, Error> {
+        let md = inst.description();
+        let de = md.default_experiment.clone().unwrap_or_default();
+        let bad = |name: &str, message: String| Error::BadValue {
+            name: name.into(),
+            message,
+        };
+        let start = options.start_time.or(de.start_time).unwrap_or(0.0);
+        if !start.is_finite() {
+            return Err(bad("start time", format!("{start} is not a finite time")));
+        }
+        let stop = options.stop_time.or(de.stop_time).unwrap_or(start + 1.0);
+        if !stop.is_finite() {
+            return Err(bad("stop time", format!("{stop} is not a finite time")));
+        }
+        if stop < start {
             return Err(bad(
-                "step",
-                format!("the output interval {h} is not a positive number"),
+                "stop time",
+                format!("{stop} is before the start time {start}"),
             ));
         }
-        Some(h) => h,
-        // Checked before the doubling loop, which would never end at 0.
-        None => match de.step_size {
+        if !(stop - start).is_finite() {
+            return Err(bad(
+                "stop time",
+                format!("the span from {start:?} to {stop:?} is too large"),
+            ));
+        }
+        let tolerance = options.relative_tolerance.or(de.tolerance);
+        let positive = |h: f64| h > 0.0 && h.is_finite();
+        let interval = match options.output_interval {
             Some(h) if !positive(h) => {
                 return Err(bad(
-                    "DefaultExperiment stepSize",
-                    format!("{h} is not a positive number (give a step)"),
+                    "step",
+                    format!("the output interval {h} is not a positive number"),
                 ));
             }
-            Some(mut h) => {
+            Some(h) => h,
+            None if me && stop > start => {
+                let mut h = 10f64.powf((stop - start).log10().round_ties_even() - 3.0);
                 while (stop - start) / h > 1000.0 {
                     h *= 2.0;
                 }
                 h
             }
-            None if stop > start => auto_interval(stop - start),
-            None => 1.0,
-        },
-    };
-    if !positive(interval) {
-        return Err(bad(
-            "step",
-            format!(
-                "the output interval {interval} derived from {start}..{stop} is not a positive number"
-            ),
-        ));
-    }
-    let limit = options.max_rows.unwrap_or(crate::limits::DEFAULT_MAX_ROWS);
-    let estimate = (stop - start) / interval + 1.0;
-    if estimate.is_nan() || estimate > limit as f64 {
-        return Err(Error::TooManyRows {
-            interval,
+            // Checked before the doubling loop, which would never end at 0.
+            None => match de.step_size {
+                Some(h) if !positive(h) => {
+                    return Err(bad(
+                        "DefaultExperiment stepSize",
+                        format!("{h} is not a positive number (give a step)"),
+                    ));
+                }
+                Some(mut h) => {
+                    while (stop - start) / h > 1000.0 {
+                        h *= 2.0;
+                    }
+                    h
+                }
+                None if stop > start => auto_interval(stop - start),
+                None => 1.0,
+            },
+        };
+        if !positive(interval) {
+            return Err(bad(
+                "step",
+                format!(
+                    "the output interval {interval} derived from {start}..{stop} is not a positive number"
+                ),
+            ));
+        }
+        let limit = options.max_rows.unwrap_or(crate::limits::DEFAULT_MAX_ROWS);
+        let estimate = (stop - start) / interval + 1.0;
+        if estimate.is_nan() || estimate > limit as f64 {
+            return Err(Error::TooManyRows {
+                interval,
+                start,
+                stop,
+                estimate,
+                limit,
+            });
+        }
+
+        // What to record: Real, Integer/Enumeration, Boolean, in model order.
+        let wanted: Vec<String> = match &options.output_variables {
+            Some(names) => {
+                for n in names {
+                    let v = md
+                        .variable(n)
+                        .ok_or_else(|| Error::UnknownVariable(n.clone()))?;
+                    if v.ty == VarType::String {
+                        return Err(Error::TypeMismatch {
+                            name: n.clone(),
+                            actual: "String",
+                            requested: "a Real, Integer or Boolean to record",
+                        });
+                    }
+                }
+                names.clone()
+            }
+            None => md
+                .variables_with(Causality::Output)
+                .filter(|v| v.ty != VarType::String)
+                .map(|v| v.name.clone())
+                .collect(),
+        };
+        let pick = |types: &[VarType]| -> Vec<String> {
+            md.variables
+                .iter()
+                .filter(|v| v.name != "time" && types.contains(&v.ty) && wanted.contains(&v.name))
+                .map(|v| v.name.clone())
+                .collect()
+        };
+        let real_names = pick(&[VarType::Real]);
+        let int_names = pick(&[VarType::Integer, VarType::Enumeration]);
+        let bool_names = pick(&[VarType::Boolean]);
+        fn as_str(v: &[String]) -> Vec<&str> {
+            v.iter().map(String::as_str).collect()
+        }
+        let reals = inst.real_refs(&as_str(&real_names))?;
+        let ints = inst.integer_refs(&as_str(&int_names))?;
+        let bools = inst.boolean_refs(&as_str(&bool_names))?;
+
+        let mut warnings = vec![];
+        let inputs = options
+            .input
+            .clone()
+            .map(|t| Inputs::new(t, md, &mut warnings))
+            .transpose()?;
+        let mut names = real_names;
+        names.extend(int_names);
+        names.extend(bool_names);
+        Ok(Self {
             start,
             stop,
-            estimate,
-            limit,
-        });
+            interval,
+            tolerance,
+            inputs,
+            warnings,
+            recorder: Recorder {
+                reals,
+                ints,
+                bools,
+                names,
+                rows: vec![],
+                limit,
+                interval,
+                start,
+                stop,
+            },
+        })
     }
+}
 
-    // What to record: Real, Integer/Enumeration, Boolean, in model order.
-    let wanted: Vec<String> = match &options.output_variables {
-        Some(names) => {
-            for n in names {
-                let v = md
-                    .variable(n)
-                    .ok_or_else(|| Error::UnknownVariable(n.clone()))?;
-                if v.ty == VarType::String {
-                    return Err(Error::TypeMismatch {
-                        name: n.clone(),
-                        actual: "String",
-                        requested: "a Real, Integer or Boolean to record",
-                    });
-                }
-            }
-            names.clone()
-        }
-        None => md
-            .variables_with(Causality::Output)
-            .filter(|v| v.ty != VarType::String)
-            .map(|v| v.name.clone())
-            .collect(),
-    };
-    let pick = |types: &[VarType]| -> Vec<String> {
-        md.variables
-            .iter()
-            .filter(|v| v.name != "time" && types.contains(&v.ty) && wanted.contains(&v.name))
-            .map(|v| v.name.clone())
-            .collect()
-    };
-    let real_names = pick(&[VarType::Real]);
-    let int_names = pick(&[VarType::Integer, VarType::Enumeration]);
-    let bool_names = pick(&[VarType::Boolean]);
-    let reals = fmu.real_refs(&real_names)?;
-    let ints = fmu.integer_refs(&int_names)?;
-    let bools = fmu.boolean_refs(&bool_names)?;
-
-    let mut warnings = vec![];
-    let inputs = options
-        .input
-        .clone()
-        .map(|t| Inputs::new(t, fmu, &mut warnings))
-        .transpose()?;
-
-    let mut inst = fmu.instantiate_with(
-        &md.co_simulation.model_identifier,
-        &InstanceOptions {
-            logging_on: options.logging_on,
-            visible: false,
-        },
-    )?;
+/// Simulates a Co-Simulation instance (any [`CoSimulation`]: FMI 2.0 CS,
+/// FMI 3.0 CS) as `fmpy.simulate_fmu` does for Co-Simulation. The instance
+/// is freshly instantiated; it is initialized here and terminated at the end.
+pub fn simulate_cs(
+    inst: &mut dyn CoSimulation,
+    options: &SimulateOptions,
+) -> Result<SimulationResult, Error> {
+    let Plan {
+        start,
+        stop,
+        interval,
+        tolerance,
+        inputs,
+        mut warnings,
+        mut recorder,
+    } = Plan::new(inst, options, false)?;
     let mut time = start;
     inst.setup_experiment(tolerance, time, Some(stop))?;
     for (name, text) in &options.start_values {
@@ -447,40 +626,12 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
     }
     inst.enter_initialization_mode()?;
     if let Some(inp) = &inputs {
-        inp.apply(&mut inst, time, false)?;
+        inp.apply(inst, time, false)?;
     }
     inst.exit_initialization_mode()?;
+    recorder.sample(inst, time)?;
 
-    let mut rows = vec![];
-    let (mut rbuf, mut ibuf, mut bbuf) = (
-        vec![0.0; reals.len()],
-        vec![0; ints.len()],
-        vec![false; bools.len()],
-    );
-    let mut sample = |inst: &mut super::Instance, time: f64| -> Result<(), Error> {
-        inst.get_real(&reals, &mut rbuf)?;
-        inst.get_integer(&ints, &mut ibuf)?;
-        inst.get_boolean(&bools, &mut bbuf)?;
-        let mut row = Vec::with_capacity(rbuf.len() + ibuf.len() + bbuf.len());
-        row.extend(rbuf.iter().map(|&x| Value::Real(x)));
-        row.extend(ibuf.iter().map(|&x| Value::Integer(x)));
-        row.extend(bbuf.iter().map(|&x| Value::Boolean(x)));
-        if rows.len() as u64 >= limit {
-            // Input events and repeated steps can add rows beyond the estimate.
-            return Err(Error::TooManyRows {
-                interval,
-                start,
-                stop,
-                estimate: rows.len() as f64 + 1.0,
-                limit,
-            });
-        }
-        rows.push((time, row));
-        Ok(())
-    };
-    sample(&mut inst, time)?;
-
-    let variable_step = md.co_simulation.can_handle_variable_communication_step_size;
+    let variable_step = inst.can_handle_variable_step();
     let mut n_steps: u64 = 0;
     let mut discards = 0u32;
     loop {
@@ -504,7 +655,7 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
         }
         let h = next - time;
         if let Some(inp) = &inputs {
-            inp.apply(&mut inst, time, true)?;
+            inp.apply(inst, time, true)?;
         }
         match inst.do_step(time, h)? {
             StepOutcome::Done => {
@@ -525,26 +676,18 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
                 last_successful_time,
             } => {
                 time = last_successful_time;
-                sample(&mut inst, time)?;
+                recorder.sample(inst, time)?;
                 warnings.push(format!("the FMU terminated the simulation at t = {time}"));
                 break;
             }
         }
-        sample(&mut inst, time)?;
+        recorder.sample(inst, time)?;
         if isclose(time, next_regular) {
             n_steps += 1;
         }
     }
     inst.terminate()?;
-
-    let mut names = real_names;
-    names.extend(int_names);
-    names.extend(bool_names);
-    Ok(SimulationResult {
-        names,
-        rows,
-        warnings,
-    })
+    Ok(recorder.finish(warnings))
 }
 
 #[cfg(test)]

@@ -340,6 +340,7 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
             start_time: Some(plan.info.start_time),
             parameters: params.clone(),
             instance_name: Some("check".into()),
+            ..FmuModelOptions::default()
         };
         let mut probe = FmuModel::new(&plant_fmu, &s, &c, options).map_err(|e| {
             let given: Vec<String> = params.iter().map(|(k, v)| format!("{k} = {v}")).collect();
@@ -475,6 +476,7 @@ pub fn execute(args: &Args, prepared: Prepared) -> anyhow::Result<Executed> {
             start_time: Some(start),
             parameters,
             instance_name: Some(name),
+            ..FmuModelOptions::default()
         };
         let plant = FmuModel::new(
             &plant_fmu,

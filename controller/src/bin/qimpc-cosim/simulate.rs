@@ -56,6 +56,16 @@ pub struct Args {
     /// Ask the FMU for debug logging and print its messages.
     #[arg(long)]
     pub debug_logging: bool,
+    /// The FMI interface: cs (Co-Simulation) or me (Model Exchange, integrated
+    /// by the host) [default: cs where the FMU offers it, else me].
+    #[arg(long, value_name = "cs|me", value_parser = ["cs", "me"])]
+    pub interface: Option<String>,
+    /// The integrator for Model Exchange: euler (fixed step = the output
+    /// interval, as fmpy's Euler), tsit45 (explicit 5(4), non-stiff), bdf
+    /// (stiff, as fmpy's CVode) or esdirk34 (stiff); the error-controlled
+    /// ones use --relative-tolerance [default 1e-5].
+    #[arg(long, value_name = "NAME", default_value = "bdf", value_parser = fmu::host::Solver::NAMES)]
+    pub solver: String,
 }
 
 fn parse_start_value(s: &str) -> Result<(String, String), String> {
@@ -180,11 +190,21 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
         output_variables: args.output_variables,
         logging_on: args.debug_logging,
         max_rows: Some(args.max_rows),
+        interface: args
+            .interface
+            .as_deref()
+            .and_then(fmu::host::Interface::parse),
+        solver: fmu::host::Solver::parse(&args.solver).unwrap_or_default(),
     };
     let result = match fmu::host::simulate(&fmu, &options) {
         Ok(r) => r,
         // A failing FMU is a failed run (1), not bad input (2).
-        Err(e @ (Error::Call { .. } | Error::Instantiate { .. })) => {
+        Err(
+            e @ (Error::Call { .. }
+            | Error::Instantiate { .. }
+            | Error::Events { .. }
+            | Error::Solver { .. }),
+        ) => {
             eprintln!("error: simulating {}: {e}", fmu_path.display());
             return Ok(ExitCode::from(1));
         }
@@ -207,6 +227,15 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
             anyhow::bail!(
                 "--step: {e} (set by --step, --start-time, --stop-time or the FMU's \
                  DefaultExperiment); raise the limit with --max-rows N"
+            )
+        }
+        Err(Error::BadValue { name, message }) if name == "relative tolerance" => {
+            anyhow::bail!("--relative-tolerance: {message}")
+        }
+        Err(Error::Unsupported(what)) => {
+            anyhow::bail!(
+                "--interface: {} does not support {what}",
+                fmu_path.display()
             )
         }
         Err(Error::BadValue { name, message }) if name == "step" => {

@@ -4,7 +4,10 @@
 //!   OUT_DIR, for the host tests:
 //!   - `FOREIGN_TANK_SO`: the complete FMU,
 //!   - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`,
-//!   - `FOREIGN_TANK_BAD_PLATFORM_SO`: one whose `fmi2GetTypesPlatform` is wrong.
+//!   - `FOREIGN_TANK_BAD_PLATFORM_SO`: one whose `fmi2GetTypesPlatform` is wrong;
+//! - the Model Exchange bouncing ball of `fixtures/me_fmu/`:
+//!   - `BOUNCING_BALL_SO`: the FMU,
+//!   - `BOUNCING_BALL_FOREVER_SO`: one whose event iteration never settles.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -44,6 +47,30 @@ fn main() {
             .arg("-lm")
             .status()
             .expect("a C compiler (cc) is needed to build the foreign FMU fixture");
+        assert!(status.success(), "compiling {src} failed");
+        println!("cargo::rustc-env={env}={}", lib.display());
+    }
+
+    let src = "fixtures/me_fmu/bouncing_ball.c";
+    println!("cargo::rerun-if-changed={src}");
+    for (env, file, defines) in [
+        ("BOUNCING_BALL_SO", "bouncing_ball.so", &[][..]),
+        (
+            "BOUNCING_BALL_FOREVER_SO",
+            "bouncing_ball_forever.so",
+            &["-DEVENTS_FOREVER"][..],
+        ),
+    ] {
+        let lib = out.join(file);
+        let status = Command::new(compiler.path())
+            .args(["-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden"])
+            .args(defines)
+            .arg("-o")
+            .arg(&lib)
+            .arg(src)
+            .arg("-lm")
+            .status()
+            .expect("a C compiler (cc) is needed to build the Model Exchange fixture");
         assert!(status.success(), "compiling {src} failed");
         println!("cargo::rustc-env={env}={}", lib.display());
     }

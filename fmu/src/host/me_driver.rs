@@ -102,9 +102,10 @@ pub struct Advance {
     pub state_event: bool,
 }
 
-/// `math.isclose` with its defaults (relative 1e-9), as fmpy compares times.
+/// `math.isclose` with its defaults (relative 1e-9, absolute 0), as fmpy
+/// compares times; an infinity is close only to itself.
 pub(crate) fn isclose(a: f64, b: f64) -> bool {
-    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+    a == b || (a.is_finite() && b.is_finite() && (a - b).abs() <= 1e-9 * a.abs().max(b.abs()))
 }
 
 /// A Model Exchange instance `M` driven as a co-simulation.

@@ -707,5 +707,6 @@ mod tests {
         assert!(isclose(1.0, 1.0 + 1e-12));
         assert!(!isclose(1.0, 1.0 + 1e-6));
         assert!(!isclose(0.0, 1e-300));
+        assert!(!isclose(0.01, f64::INFINITY) && isclose(f64::INFINITY, f64::INFINITY));
     }
 }

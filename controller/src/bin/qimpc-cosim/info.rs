@@ -35,7 +35,9 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
     if md.has_model_exchange {
         types.push("Model Exchange");
     }
-    types.push("Co-Simulation");
+    if md.has_co_simulation {
+        types.push("Co-Simulation");
+    }
     let _ = writeln!(s, "\nModel Info\n");
     let rows: [(&str, String); 10] = [
         ("FMI Version", md.fmi_version.clone()),
@@ -56,8 +58,28 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
         let _ = writeln!(s, "  {k:<18} {v}");
     }
 
+    if let Some(me) = &md.model_exchange {
+        let _ = writeln!(s, "\nModel Exchange\n");
+        for (k, v) in [
+            ("Model Identifier", me.model_identifier.clone()),
+            ("GUID", md.guid.clone()),
+            (
+                "Completed Step",
+                me.needs_completed_integrator_step.to_string(),
+            ),
+            (
+                "Get/Set FMU State",
+                me.can_get_and_set_fmu_state.to_string(),
+            ),
+            ("Serialize State", me.can_serialize_fmu_state.to_string()),
+        ] {
+            let _ = writeln!(s, "  {k:<18} {v}");
+        }
+    }
     let cs = &md.co_simulation;
-    let _ = writeln!(s, "\nCo-Simulation\n");
+    if md.has_co_simulation {
+        let _ = writeln!(s, "\nCo-Simulation\n");
+    }
     let caps: [(&str, String); 11] = [
         ("Model Identifier", cs.model_identifier.clone()),
         ("GUID", md.guid.clone()),
@@ -86,8 +108,10 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
         ),
         ("Execution Tool", cs.needs_execution_tool.to_string()),
     ];
-    for (k, v) in caps {
-        let _ = writeln!(s, "  {k:<18} {v}");
+    if md.has_co_simulation {
+        for (k, v) in caps {
+            let _ = writeln!(s, "  {k:<18} {v}");
+        }
     }
     if let Some(reason) = &md.schema_fallback {
         let _ = writeln!(

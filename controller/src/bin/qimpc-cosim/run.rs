@@ -340,6 +340,8 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
             start_time: Some(plan.info.start_time),
             parameters: params.clone(),
             instance_name: Some("check".into()),
+            interface: args.interface_and_solver().0,
+            solver: args.interface_and_solver().1,
             ..FmuModelOptions::default()
         };
         let mut probe = FmuModel::new(&plant_fmu, &s, &c, options).map_err(|e| {
@@ -476,6 +478,8 @@ pub fn execute(args: &Args, prepared: Prepared) -> anyhow::Result<Executed> {
             start_time: Some(start),
             parameters,
             instance_name: Some(name),
+            interface: args.interface_and_solver().0,
+            solver: args.interface_and_solver().1,
             ..FmuModelOptions::default()
         };
         let plant = FmuModel::new(

@@ -50,9 +50,26 @@ results/<id>/<mode>/ (or --out), replaced as a whole when the run ends. \
 Exit status: 0 done, 1 the run failed (partial results are written), 2 bad \
 input, 130 interrupted by Ctrl-C (143 by SIGTERM; partial results written).")]
 pub struct Args {
-    /// The plant: an FMI 2.0 Co-Simulation FMU (.fmu or extracted folder).
+    /// The plant: an FMI 2.0 Co-Simulation or Model Exchange FMU (.fmu or
+    /// extracted folder).
     #[arg(long, value_name = "FMU")]
     pub fmu: Option<PathBuf>,
+    /// The FMI interface of the plant and model FMUs: cs (Co-Simulation) or
+    /// me (Model Exchange, integrated by the host) [default: cs where the FMU
+    /// offers it, else me].
+    #[arg(long, value_name = "cs|me", value_parser = ["cs", "me"])]
+    pub interface: Option<String>,
+    /// The integrator for Model Exchange: euler (fixed step = --solver-step),
+    /// tsit45 (explicit 5(4)), bdf or esdirk34 (stiff) [default: bdf].
+    #[arg(long, value_name = "NAME", default_value = "bdf", value_parser = fmu::host::Solver::NAMES)]
+    pub solver: String,
+    /// Relative tolerance of the Model Exchange integrators [default 1e-5].
+    #[arg(long, value_name = "TOL")]
+    pub relative_tolerance: Option<f64>,
+    /// The fixed step of --solver euler in s [default: one step per
+    /// communication step].
+    #[arg(long, value_name = "H")]
+    pub solver_step: Option<f64>,
     /// The experiment TOML (default: the .toml of the same name beside the FMU, if any).
     #[arg(long, value_name = "TOML")]
     pub config: Option<PathBuf>,
@@ -760,5 +777,22 @@ mod tests {
         );
         assert!(loaded.set_in_config(&["cost", "target", "T9"]));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+impl Args {
+    /// The plant's interface and integrator from `--interface`, `--solver`,
+    /// `--relative-tolerance` and `--solver-step`.
+    pub fn interface_and_solver(&self) -> (Option<fmu::host::Interface>, fmu::host::SolverOptions) {
+        (
+            self.interface
+                .as_deref()
+                .and_then(fmu::host::Interface::parse),
+            fmu::host::SolverOptions {
+                solver: fmu::host::Solver::parse(&self.solver).unwrap_or_default(),
+                relative_tolerance: self.relative_tolerance,
+                fixed_step: self.solver_step,
+            },
+        )
     }
 }

@@ -36,7 +36,7 @@ const MAX_LEN: usize = 1 << 24;
 ///
 /// # Safety
 /// `p` is null or valid for `n` reads.
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], String> {
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], String> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -54,7 +54,11 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Str
 ///
 /// # Safety
 /// `p` is null or valid for `n` writes.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], String> {
+pub(crate) unsafe fn slice_mut<'a, T>(
+    p: *mut T,
+    n: usize,
+    what: &str,
+) -> Result<&'a mut [T], String> {
     if n == 0 {
         return Ok(&mut []);
     }
@@ -81,7 +85,7 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 ///
 /// # Safety
 /// `c` is any pointer; it is dereferenced only if registered.
-unsafe fn with<P: Plant>(
+pub(crate) unsafe fn with<P: Plant>(
     c: fmi2Component,
     function: &str,
     allowed: &[Mode],
@@ -184,15 +188,24 @@ pub unsafe fn fmi2_instantiate<P: Plant>(
         if name.is_none() {
             return fail("instanceName is null or not UTF-8".into());
         }
-        if fmu_type != fmi2Type::fmi2CoSimulation as c_int {
+        let model_exchange = fmu_type == fmi2Type::fmi2ModelExchange as c_int;
+        if fmu_type != fmi2Type::fmi2CoSimulation as c_int && !model_exchange {
             return fail(format!(
-                "{} is a Co-Simulation FMU only (fmuType = {fmu_type})",
-                desc.id
+                "fmuType = {fmu_type} is neither Model Exchange (0) nor Co-Simulation (1)"
             ));
         }
         // SAFETY: null or NUL-terminated.
         match unsafe { c_str(guid) } {
-            Some(g) if g == desc.guid => {}
+            // Model Exchange: the GUID of a description that declares it.
+            Some(g) if model_exchange && super::me::is_me_guid::<P>(g) => {}
+            Some(g) if model_exchange && g == desc.guid => {
+                return fail(format!(
+                    "{} was instantiated for Model Exchange with the GUID of its Co-Simulation-only description",
+                    desc.id
+                ));
+            }
+            Some(g) if !model_exchange && super::me::is_both_guid::<P>(g) => {}
+            Some(g) if g == desc.guid && !model_exchange => {}
             Some(g) => {
                 return fail(format!(
                     "GUID {g} does not match {} {} (a stale modelDescription.xml?)",

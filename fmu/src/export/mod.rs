@@ -50,12 +50,14 @@
 mod ffi;
 mod instance;
 mod integrate;
+mod me;
 mod table;
 mod xml;
 
 pub use ffi::*;
 pub use instance::Mode;
 pub use integrate::{MAX_SUBSTEPS, Method, integrate, substeps};
+pub use me::*;
 pub use table::{Causality, Description, ModelVariable, Role, Variability, Variable, description};
 pub use xml::{guid_of, model_description};
 
@@ -405,6 +407,88 @@ macro_rules! export_fmu {
             ) -> fmi2Status {
                 // SAFETY: forwarded unchanged; the callee validates every pointer.
                 unsafe { e::fmi2_get_string_status::<P>(c, kind, v) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates the pointer.
+                unsafe { e::fmi2_enter_event_mode::<P>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2NewDiscreteStates(
+                c: fmi2Component,
+                info: *mut fmi2EventInfo,
+            ) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi2_new_discrete_states::<P>(c, info) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates the pointer.
+                unsafe { e::fmi2_enter_continuous_time_mode::<P>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+                c: fmi2Component,
+                no_set: fmi2Boolean,
+                enter: *mut fmi2Boolean,
+                terminate: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi2_completed_integrator_step::<P>(c, no_set, enter, terminate) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, t: fmi2Real) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates the pointer.
+                unsafe { e::fmi2_set_time::<P>(c, t) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetContinuousStates(
+                c: fmi2Component,
+                x: *const fmi2Real,
+                n: usize,
+            ) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi2_set_continuous_states::<P>(c, x, n) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetDerivatives(
+                c: fmi2Component,
+                dx: *mut fmi2Real,
+                n: usize,
+            ) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi2_get_derivatives::<P>(c, dx, n) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetEventIndicators(
+                c: fmi2Component,
+                z: *mut fmi2Real,
+                n: usize,
+            ) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi2_get_event_indicators::<P>(c, z, n) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetContinuousStates(
+                c: fmi2Component,
+                x: *mut fmi2Real,
+                n: usize,
+            ) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi2_get_continuous_states::<P>(c, x, n) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+                c: fmi2Component,
+                x: *mut fmi2Real,
+                n: usize,
+            ) -> fmi2Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi2_get_nominals_of_continuous_states::<P>(c, x, n) }
+            }
+            #[unsafe(no_mangle)]
+            pub extern "C" fn qimpc_model_description_me() -> *const c_char {
+                e::model_description_me_ptr::<P>()
             }
         };
     };

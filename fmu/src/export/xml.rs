@@ -45,7 +45,7 @@ const UNITS: &[UnitDef] = &[
 ];
 
 /// Escapes text for an XML attribute.
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for ch in s.chars() {
         match ch {

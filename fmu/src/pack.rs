@@ -66,6 +66,10 @@ pub enum PackError {
 /// The symbol that returns the description (not an FMI function).
 pub const DESCRIPTION_SYMBOL: &str = "qimpc_model_description";
 
+/// The symbol that returns the Model Exchange description
+/// ([`crate::export::model_description_me`]).
+pub const ME_DESCRIPTION_SYMBOL: &str = "qimpc_model_description_me";
+
 /// The platform folder of the binary inside the archive.
 pub const PLATFORM: &str = "linux64";
 
@@ -94,13 +98,31 @@ pub fn missing_entry_points(library: &Path) -> Result<Vec<&'static str>, PackErr
 
 /// Reads `modelDescription.xml` out of a plant library.
 pub fn model_description_of(library: &Path) -> Result<String, PackError> {
+    description_from(library, DESCRIPTION_SYMBOL)
+}
+
+/// Reads the Model Exchange `modelDescription.xml` out of a plant library.
+pub fn model_description_me_of(library: &Path) -> Result<String, PackError> {
+    description_from(library, ME_DESCRIPTION_SYMBOL)
+}
+
+/// Packages `library` as a Model Exchange FMU with its ME description, as
+/// `out_dir/<modelIdentifier>.fmu`.
+pub fn package_me(library: &Path, out_dir: &Path) -> Result<PathBuf, PackError> {
+    check_entry_points(library)?;
+    let xml = model_description_me_of(library)?;
+    package_with_description(library, &xml, out_dir)
+}
+
+fn description_from(library: &Path, symbol: &str) -> Result<String, PackError> {
     let lib = load(library)?;
     // SAFETY: the symbol, emitted by `export_fmu!`, has exactly this type.
-    let f = unsafe { lib.get::<extern "C" fn() -> *const c_char>(DESCRIPTION_SYMBOL.as_bytes()) }
-        .map_err(|_| PackError::MissingSymbol {
-        path: library.to_path_buf(),
-        symbol: DESCRIPTION_SYMBOL.into(),
-    })?;
+    let f = unsafe { lib.get::<extern "C" fn() -> *const c_char>(symbol.as_bytes()) }.map_err(
+        |_| PackError::MissingSymbol {
+            path: library.to_path_buf(),
+            symbol: symbol.into(),
+        },
+    )?;
     let p = f();
     if p.is_null() {
         return Err(PackError::Description {
@@ -169,12 +191,12 @@ fn package_with_description(
     xml: &str,
     out_dir: &Path,
 ) -> Result<PathBuf, PackError> {
-    let id = attribute(xml, "CoSimulation", "modelIdentifier").ok_or_else(|| {
-        PackError::Description {
+    let id = attribute(xml, "CoSimulation", "modelIdentifier")
+        .or_else(|| attribute(xml, "ModelExchange", "modelIdentifier"))
+        .ok_or_else(|| PackError::Description {
             path: library.to_path_buf(),
             reason: "no CoSimulation modelIdentifier".into(),
-        }
-    })?;
+        })?;
     if id.is_empty() || id.contains(['/', '\\', '.']) {
         return Err(PackError::Description {
             path: library.to_path_buf(),

@@ -239,3 +239,58 @@ fn the_controller_scores_on_the_me_plant_as_on_cs() {
         );
     }
 }
+
+/// `cargo xtask fmus --interface me`'s packaging: all five plants as Model
+/// Exchange FMUs, each validated by fmpy and simulated with fmpy's Euler and
+/// ours to 1e-12.
+#[test]
+fn every_plant_exports_model_exchange_that_fmpy_validates_and_simulates() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = r#"
+import sys, fmpy
+from fmpy.validation import validate_fmu
+path, h, stop = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+problems = validate_fmu(path)
+print(len(problems))
+for p in problems: print('#', p)
+r = fmpy.simulate_fmu(path, solver='Euler', output_interval=h, step_size=h, stop_time=stop)
+for row in r:
+    print(' '.join(repr(float(v)) for v in row))
+"#;
+    for id in qimpc_integration::PLANTS {
+        let path =
+            fmu::pack::package_me(&qimpc_integration::plant_library(id), dir.path()).unwrap();
+        let fmu = Fmu::open(&path).unwrap();
+        let md = fmu.description();
+        assert!(md.has_model_exchange && !md.has_co_simulation, "{id}");
+        let h = md.default_experiment.as_ref().unwrap().step_size.unwrap();
+        let stop = 20.0 * h;
+        let out = qimpc_integration::python(
+            script,
+            &[path.to_str().unwrap(), &h.to_string(), &stop.to_string()],
+        );
+        let mut lines = out.lines();
+        assert_eq!(lines.next(), Some("0"), "{id}: fmpy validation: {out}");
+        let theirs: Vec<Vec<f64>> = lines
+            .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+            .collect();
+        let ours = values(
+            &fmu::host::simulate(
+                &fmu,
+                &SimulateOptions {
+                    stop_time: Some(stop),
+                    output_interval: Some(h),
+                    solver: Solver::Euler,
+                    ..Default::default()
+                },
+            )
+            .unwrap(),
+        );
+        let w = worst_relative(&ours, &theirs);
+        eprintln!(
+            "{id} ME: euler vs fmpy Euler over {} rows: {w:.3e}",
+            ours.len()
+        );
+        assert!(w <= 1e-12, "{id}: {w}");
+    }
+}

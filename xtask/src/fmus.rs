@@ -54,6 +54,25 @@ pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
         .collect()
 }
 
+/// Packages the built plant libraries as Model Exchange FMUs
+/// (`out_dir/<id>.fmu`, the ME description of the same tables).
+pub fn package_me(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    std::fs::create_dir_all(out_dir)?;
+    PLANTS
+        .iter()
+        .map(|id| Ok(fmu::pack::package_me(&library(root, id), out_dir)?))
+        .collect()
+}
+
+/// `--interface me`: builds, then writes `models/me/<id>.fmu` and lists them.
+pub fn task_me(root: &Path) -> Result<(), Error> {
+    build(root, &target_dir(root).join("models"))?;
+    for fmu in package_me(root, &root.join("models").join("me"))? {
+        println!("{}", fmu.display());
+    }
+    Ok(())
+}
+
 /// The task: writes `models/<id>.fmu` and lists them.
 pub fn task(root: &Path) -> Result<(), Error> {
     for fmu in build(root, &root.join("models"))? {

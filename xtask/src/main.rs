@@ -24,6 +24,7 @@ Examples:
   cargo xtask demo                  # FMUs if needed, then the room experiment
   cargo xtask demo --seeds 2 --mode online
   cargo xtask fmus                  # models/<id>.fmu for the five plants
+  cargo xtask fmus --interface me   # models/me/<id>.fmu, their Model Exchange variants
   cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv with fmpy)
@@ -38,7 +39,11 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Task {
     /// Build the plant libraries in release mode and write models/<id>.fmu.
-    Fmus,
+    Fmus {
+        /// me: write the Model Exchange variants, models/me/<id>.fmu, instead.
+        #[arg(long, value_name = "cs|me", value_parser = ["cs", "me"], default_value = "cs")]
+        interface: String,
+    },
     /// Package the FMUs if needed and run `qimpc-cosim --fmu models/room.fmu`.
     ///
     /// Rebuilds models/*.fmu when missing or older than their sources, then
@@ -104,7 +109,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Test { args } => test(&args),
-        Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
+        Task::Fmus { interface } if interface == "me" => {
+            fmus::task_me(&root()).map_err(|e| anyhow::anyhow!(e))
+        }
+        Task::Fmus { .. } => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
         Task::Demo { args } => demo::task(&root(), &args),
         Task::Report { args } => demo::report(&root(), &args),
         Task::Install { root: dir } => install::task(&root(), dir.as_deref()),

@@ -495,4 +495,6 @@ macro_rules! export_fmu {
 }
 
 #[cfg(test)]
+mod me_tests;
+#[cfg(test)]
 mod tests;

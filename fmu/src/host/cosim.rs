@@ -84,6 +84,8 @@ pub trait CoSimulation: Send {
     fn terminate(&mut self) -> Result<(), Error>;
     /// `Reset`: back to the instantiated state.
     fn reset(&mut self) -> Result<(), Error>;
+    /// Whether initialization is done (and no reset or terminate since).
+    fn is_stepping(&self) -> bool;
 
     /// Sets a start value, parameter or input by name, checking type and phase.
     fn set_value(&mut self, name: &str, value: &Value) -> Result<(), Error>;
@@ -161,6 +163,9 @@ impl CoSimulation for Instance {
     }
     fn reset(&mut self) -> Result<(), Error> {
         Instance::reset(self)
+    }
+    fn is_stepping(&self) -> bool {
+        Instance::is_stepping(self)
     }
     fn set_value(&mut self, name: &str, value: &Value) -> Result<(), Error> {
         Instance::set_value(self, name, value)

@@ -70,7 +70,7 @@ impl Solver {
 }
 
 /// How a [`MeDriver`] integrates.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct SolverOptions {
     /// The method.
     pub solver: Solver,
@@ -81,16 +81,6 @@ pub struct SolverOptions {
     /// The fixed step of [`Solver::Euler`] (default: one step per
     /// communication interval, as fmpy).
     pub fixed_step: Option<f64>,
-}
-
-impl Default for SolverOptions {
-    fn default() -> Self {
-        Self {
-            solver: Solver::default(),
-            relative_tolerance: None,
-            fixed_step: None,
-        }
-    }
 }
 
 /// What one [`MeDriver::advance`] did.
@@ -544,6 +534,9 @@ impl<M: ModelExchange> CoSimulation for MeDriver<M> {
         self.next_event_time = None;
         self.time = self.start_time;
         self.me.reset()
+    }
+    fn is_stepping(&self) -> bool {
+        self.running
     }
     fn set_value(&mut self, name: &str, value: &Value) -> Result<(), Error> {
         self.me.set_value(name, value)

@@ -342,7 +342,6 @@ pub fn prepare(args: &Args) -> anyhow::Result<Option<Prepared>> {
             instance_name: Some("check".into()),
             interface: args.interface_and_solver().0,
             solver: args.interface_and_solver().1,
-            ..FmuModelOptions::default()
         };
         let mut probe = FmuModel::new(&plant_fmu, &s, &c, options).map_err(|e| {
             let given: Vec<String> = params.iter().map(|(k, v)| format!("{k} = {v}")).collect();
@@ -480,7 +479,6 @@ pub fn execute(args: &Args, prepared: Prepared) -> anyhow::Result<Executed> {
             instance_name: Some(name),
             interface: args.interface_and_solver().0,
             solver: args.interface_and_solver().1,
-            ..FmuModelOptions::default()
         };
         let plant = FmuModel::new(
             &plant_fmu,

@@ -585,6 +585,23 @@ pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> anyhow::Result<Plan
     })
 }
 
+impl Args {
+    /// The plant's interface and integrator from `--interface`, `--solver`,
+    /// `--relative-tolerance` and `--solver-step`.
+    pub fn interface_and_solver(&self) -> (Option<fmu::host::Interface>, fmu::host::SolverOptions) {
+        (
+            self.interface
+                .as_deref()
+                .and_then(fmu::host::Interface::parse),
+            fmu::host::SolverOptions {
+                solver: fmu::host::Solver::parse(&self.solver).unwrap_or_default(),
+                relative_tolerance: self.relative_tolerance,
+                fixed_step: self.solver_step,
+            },
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -777,22 +794,5 @@ mod tests {
         );
         assert!(loaded.set_in_config(&["cost", "target", "T9"]));
         std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
-impl Args {
-    /// The plant's interface and integrator from `--interface`, `--solver`,
-    /// `--relative-tolerance` and `--solver-step`.
-    pub fn interface_and_solver(&self) -> (Option<fmu::host::Interface>, fmu::host::SolverOptions) {
-        (
-            self.interface
-                .as_deref()
-                .and_then(fmu::host::Interface::parse),
-            fmu::host::SolverOptions {
-                solver: fmu::host::Solver::parse(&self.solver).unwrap_or_default(),
-                relative_tolerance: self.relative_tolerance,
-                fixed_step: self.solver_step,
-            },
-        )
     }
 }

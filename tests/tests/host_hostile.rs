@@ -160,8 +160,19 @@ fn bad_descriptions_are_refused_clearly() {
     let me = FOREIGN_XML
         .replace("<CoSimulation", "<ModelExchange")
         .replace("canHandleVariableCommunicationStepSize=\"true\"", "");
+    // A Model Exchange description over a CS-only library: the ME entry
+    // points it lacks are named.
     let e = with_xml(d, "me", &me);
-    assert!(e.contains("no <CoSimulation> element"), "{e}");
+    assert!(
+        e.contains("does not export fmi2EnterEventMode") && e.contains("fmi2GetDerivatives"),
+        "{e}"
+    );
+    // Neither interface.
+    let e = with_xml(d, "none", &FOREIGN_XML.replace("<CoSimulation", "<Other"));
+    assert!(
+        e.contains("neither a <CoSimulation> nor a <ModelExchange> element"),
+        "{e}"
+    );
     let e = with_xml(
         d,
         "otherid",

@@ -294,3 +294,38 @@ for row in r:
         assert!(w <= 1e-12, "{id}: {w}");
     }
 }
+
+/// `qimpc-cosim simulate` on an FMU declaring both interfaces: CS unless
+/// `--interface me`.
+#[test]
+fn simulate_picks_me_on_an_fmu_with_both_only_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = tracking_me(dir.path(), true);
+    let run = |extra: &[&str]| -> String {
+        let csv = dir.path().join("out.csv");
+        let mut args = vec![
+            "simulate",
+            fmu.to_str().unwrap(),
+            "--stop-time",
+            "1",
+            "--step",
+            "0.1",
+            "--start-values",
+            "u1=0.5",
+            "--output-file",
+            csv.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let out = std::process::Command::new(e2e_support::cosim())
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{extra:?}: {out:?}");
+        std::fs::read_to_string(&csv).unwrap()
+    };
+    let default = run(&[]);
+    assert_eq!(default, run(&["--interface", "cs"]));
+    let me = run(&["--interface", "me", "--solver", "bdf"]);
+    assert_ne!(default, me);
+    assert_eq!(default.lines().count(), me.lines().count());
+}

@@ -85,8 +85,13 @@ fn instantiate_checks_type_guid_and_pointers() {
             .message
             .contains("GUID {wrong} does not match room")
     );
+    // Model Exchange needs the GUID of a description that declares it.
     assert!(f.try_instantiate("a", 0, &f.guid, &log).is_null());
-    assert!(log.last().message.contains("Co-Simulation FMU only"));
+    assert!(
+        log.last()
+            .message
+            .contains("for Model Exchange with the GUID of its Co-Simulation-only description")
+    );
     assert!(f.try_instantiate("a", 7, &f.guid, &log).is_null());
     assert!(log.last().message.contains("fmuType = 7"));
     let callbacks = log.callbacks();

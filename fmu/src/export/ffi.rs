@@ -217,7 +217,9 @@ pub unsafe fn fmi2_instantiate<P: Plant>(
         if !desc.problems.is_empty() {
             return fail(desc.problems.join("; "));
         }
-        let inst = Box::into_raw(Box::new(Instance::new(desc, cname, callbacks)));
+        let mut inst = Instance::new(desc, cname, callbacks);
+        inst.model_exchange = model_exchange;
+        let inst = Box::into_raw(Box::new(inst));
         registry().insert(inst as usize, TypeId::of::<P>());
         inst.cast()
     })
@@ -375,7 +377,8 @@ pub unsafe fn fmi2_get_real<P: Plant>(
         with::<P>(c, "fmi2GetReal", READABLE, |inst| {
             let vrs = slice(vr, n, "vr")?;
             let out = slice_mut(value, n, "value")?;
-            inst.get_real(vrs, out)?;
+            // Also the der(<state>) variables of the ME description.
+            super::me::get_real::<P>(inst, vrs, out)?;
             Ok(OK)
         })
     }

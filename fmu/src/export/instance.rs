@@ -141,6 +141,9 @@ pub(crate) struct Instance {
     /// FMU states handed out by `fmi2GetFMUstate`/`fmi2DeSerializeFMUstate`
     /// and not yet freed; owned by this instance.
     pub saved: Vec<*mut Snapshot>,
+    /// Instantiated as `fmi2ModelExchange` (its `der(<state>)` variables
+    /// can be read).
+    pub model_exchange: bool,
     /// Per input: its saturation warning was given. Kept per instance for
     /// its whole life, outside the saved state: neither `fmi2SetFMUstate`
     /// nor `fmi2Reset` re-arms it.
@@ -192,6 +195,7 @@ impl Instance {
             mode: Mode::Instantiated,
             data: Data::initial(desc),
             saved: Vec::new(),
+            model_exchange: false,
             warned: vec![false; desc.nu],
             work: vec![0.0; desc.nu + 6 * desc.nx],
         }

@@ -140,6 +140,62 @@ fn build<P: Plant>(co_simulation_too: bool) -> (String, String) {
 
 const RUNNING: &[Mode] = &[Mode::StepComplete];
 
+/// `fmi2GetReal`; on a Model Exchange instance also the `der(<state>)`
+/// variables of the ME description (value references `nvars..nvars + nx`),
+/// read as the current derivatives.
+pub(crate) fn get_real<P: Plant>(
+    inst: &super::instance::Instance,
+    vrs: &[u32],
+    out: &mut [f64],
+) -> Result<(), String> {
+    let d = inst.desc;
+    let nvars = d.variables.len();
+    let is_der = |vr: u32| (nvars..nvars + d.nx).contains(&(vr as usize));
+    if !inst.model_exchange || !vrs.iter().any(|&vr| is_der(vr)) {
+        return inst.get_real(vrs, out);
+    }
+    let mut dx = vec![0.0; d.nx];
+    derivatives_of::<P>(inst, &mut dx)?;
+    for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+        if is_der(vr) {
+            *o = dx[vr as usize - nvars];
+        } else {
+            inst.get_real(&[vr], std::slice::from_mut(o))?;
+        }
+    }
+    Ok(())
+}
+
+/// [`Plant::derivatives`] at the instance's states, saturated inputs and
+/// parameters.
+fn derivatives_of<P: Plant>(
+    inst: &super::instance::Instance,
+    out: &mut [f64],
+) -> Result<(), String> {
+    let d = inst.desc;
+    let r = &inst.data.reals;
+    let u: Vec<f64> = (0..d.nu)
+        .map(|i| {
+            let v = &d.variables[d.vr_inputs() + i];
+            r[d.vr_inputs() + i].clamp(
+                v.min.unwrap_or(f64::NEG_INFINITY),
+                v.max.unwrap_or(f64::INFINITY),
+            )
+        })
+        .collect();
+    let x = &r[d.vr_states()..d.vr_states() + d.nx];
+    let p = &r[d.vr_params()..d.vr_params() + d.np];
+    P::derivatives(x, &u, p, out);
+    if let Some(i) = out.iter().position(|v| !v.is_finite()) {
+        return Err(format!(
+            "der({}) = {} is not finite",
+            d.variables[d.vr_states() + i].name,
+            out[i]
+        ));
+    }
+    Ok(())
+}
+
 /// Checks an array length against the number of states.
 fn states_len(n: usize, nx: usize, what: &str) -> Result<(), String> {
     if n != nx {
@@ -280,26 +336,7 @@ pub unsafe fn fmi2_get_derivatives<P: Plant>(
             let d = inst.desc;
             states_len(nx, d.nx, "fmi2GetDerivatives")?;
             let out = slice_mut(dx, nx, "derivatives")?;
-            let r = &inst.data.reals;
-            let u: Vec<f64> = (0..d.nu)
-                .map(|i| {
-                    let v = &d.variables[d.vr_inputs() + i];
-                    r[d.vr_inputs() + i].clamp(
-                        v.min.unwrap_or(f64::NEG_INFINITY),
-                        v.max.unwrap_or(f64::INFINITY),
-                    )
-                })
-                .collect();
-            let x = &r[d.vr_states()..d.vr_states() + d.nx];
-            let p = &r[d.vr_params()..d.vr_params() + d.np];
-            P::derivatives(x, &u, p, out);
-            if let Some(i) = out.iter().position(|v| !v.is_finite()) {
-                return Err(format!(
-                    "der({}) = {} is not finite",
-                    d.variables[d.vr_states() + i].name,
-                    out[i]
-                ));
-            }
+            derivatives_of::<P>(inst, out)?;
             Ok(OK)
         })
     }

@@ -123,6 +123,18 @@ fn derivatives_follow_the_plant_with_saturated_inputs() {
         let mut dx = f64::NAN;
         assert_eq!(fmi2_get_derivatives::<Leak>(c, &mut dx, 1), fmi2OK);
         assert_eq!(dx, -2.0 * 0.5 + 1.0, "u saturated to its max 1");
+        // der(x) of the ME description reads the same, beside x.
+        let nvars = description::<Leak>().variables.len() as u32;
+        let (vrs, mut v) = ([nvars, 0], [f64::NAN; 2]);
+        assert_eq!(
+            fmi2_get_real::<Leak>(c, vrs.as_ptr(), 2, v.as_mut_ptr()),
+            fmi2OK
+        );
+        assert_eq!(v, [dx, 0.5]);
+        assert_eq!(
+            fmi2_get_real::<Leak>(c, &(nvars + 1), 1, v.as_mut_ptr()),
+            fmi2Error
+        );
         let mut x = f64::NAN;
         assert_eq!(fmi2_get_continuous_states::<Leak>(c, &mut x, 1), fmi2OK);
         assert_eq!(x, 0.5);

@@ -207,7 +207,9 @@ fn states_len(n: usize, nx: usize, what: &str) -> Result<(), String> {
 /// `fmi2EnterEventMode`.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_enter_event_mode<P: Plant>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe { with::<P>(c, "fmi2EnterEventMode", RUNNING, |_| Ok(OK)) }
@@ -217,7 +219,9 @@ pub unsafe fn fmi2_enter_event_mode<P: Plant>(c: fmi2Component) -> fmi2Status {
 /// event.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_new_discrete_states<P: Plant>(
     c: fmi2Component,
     info: *mut fmi2EventInfo,
@@ -235,7 +239,9 @@ pub unsafe fn fmi2_new_discrete_states<P: Plant>(
 /// `fmi2EnterContinuousTimeMode`.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_enter_continuous_time_mode<P: Plant>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe { with::<P>(c, "fmi2EnterContinuousTimeMode", RUNNING, |_| Ok(OK)) }
@@ -244,7 +250,9 @@ pub unsafe fn fmi2_enter_continuous_time_mode<P: Plant>(c: fmi2Component) -> fmi
 /// `fmi2CompletedIntegratorStep`: never asks for event mode or to terminate.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_completed_integrator_step<P: Plant>(
     c: fmi2Component,
     _no_set_fmu_state_prior: fmi2Boolean,
@@ -264,7 +272,9 @@ pub unsafe fn fmi2_completed_integrator_step<P: Plant>(
 /// `fmi2SetTime`.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_set_time<P: Plant>(c: fmi2Component, time: fmi2Real) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
@@ -281,7 +291,9 @@ pub unsafe fn fmi2_set_time<P: Plant>(c: fmi2Component, time: fmi2Real) -> fmi2S
 /// `fmi2SetContinuousStates`: the plant's states.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_set_continuous_states<P: Plant>(
     c: fmi2Component,
     x: *const fmi2Real,
@@ -302,7 +314,9 @@ pub unsafe fn fmi2_set_continuous_states<P: Plant>(
 /// `fmi2GetContinuousStates`.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_get_continuous_states<P: Plant>(
     c: fmi2Component,
     x: *mut fmi2Real,
@@ -324,7 +338,9 @@ pub unsafe fn fmi2_get_continuous_states<P: Plant>(
 /// inputs saturated to their bounds, and parameters.
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_get_derivatives<P: Plant>(
     c: fmi2Component,
     dx: *mut fmi2Real,
@@ -345,7 +361,9 @@ pub unsafe fn fmi2_get_derivatives<P: Plant>(
 /// `fmi2GetEventIndicators`: the plants have none (`nz` must be 0).
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_get_event_indicators<P: Plant>(
     c: fmi2Component,
     _z: *mut fmi2Real,
@@ -365,7 +383,9 @@ pub unsafe fn fmi2_get_event_indicators<P: Plant>(
 /// `fmi2GetNominalsOfContinuousStates`: each state's `nominal` (1 if none).
 ///
 /// # Safety
-/// See the module docs of [`super::ffi`].
+/// Pointers are null or valid for the lengths passed, as for every
+/// entry point of [`crate::export`]; a foreign or freed component is
+/// rejected with `fmi2Error`.
 pub unsafe fn fmi2_get_nominals_of_continuous_states<P: Plant>(
     c: fmi2Component,
     x_nominal: *mut fmi2Real,

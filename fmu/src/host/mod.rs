@@ -1,4 +1,4 @@
-//! The host: load and drive any FMI 2.0 Co-Simulation FMU.
+//! The host: load and drive any FMI 2.0 Co-Simulation or Model Exchange FMU.
 //!
 //! ```no_run
 //! use fmu::host::{Fmu, StepOutcome};
@@ -26,6 +26,12 @@
 //! turn. Every call that returns neither `fmi2OK` nor `fmi2Warning` becomes
 //! an [`Error::Call`] with the function name, the status and the FMU's last
 //! log lines.
+//!
+//! Model Exchange: [`Fmu::instantiate_me`] gives a [`MeInstance`] (the
+//! [`ModelExchange`] calls), which a [`MeDriver`] integrates between
+//! communication points. Both the CS [`Instance`] and the driver implement
+//! [`CoSimulation`], the one view [`simulate_cs`] and the controller drive;
+//! [`instantiate`] picks by [`Interface`].
 
 mod archive;
 mod cosim;

@@ -27,6 +27,11 @@ pub use crate::circuit::{Encoding, Entangler, GradientMethod, SpsaSettings};
 use crate::cost::QuadraticCost;
 use crate::mpc::{OnlineSettings, RecedingSettings};
 use crate::optim::OptimizerConfig;
+use crate::problem::config::is_default;
+pub use crate::problem::{
+    ConstraintSettings, DisturbanceSettings, EstimationSettings, Forecast, StateBound,
+    TableSettings,
+};
 use crate::run::limits::Limits;
 use crate::sensitivity::Differences;
 pub use crate::vqc::ActionMap;
@@ -338,6 +343,38 @@ pub struct Experiment {
     /// Size limits of a run (raise them for a larger run).
     #[serde(default)]
     pub limits: Limits,
+    /// Parameters set on the prediction model only, after `parameters`
+    /// (a plant/model mismatch): name = value.
+    #[serde(default)]
+    pub model_parameters: BTreeMap<String, ParamValue>,
+    /// A time-varying reference for some states (docs/algorithm.md §7).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub reference: TableSettings,
+    /// Measured disturbances applied to the plant, and their forecast.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub disturbance: DisturbanceSettings,
+    /// State constraints (soft, exact L1 penalty).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub constraints: ConstraintSettings,
+    /// Offset-free MPC: disturbance estimation.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub estimation: EstimationSettings,
+    /// What a scenario file (`models/scenarios/`) says about itself.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub scenario: ScenarioInfo,
+}
+
+/// `[scenario]`: a config as a scenario of `qimpc-cosim report --scenarios`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioInfo {
+    /// The plant FMU (relative to the config's folder). Default:
+    /// `<id>.fmu` in the folder above the scenario's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu: Option<std::path::PathBuf>,
+    /// One line on what the scenario shows.
+    #[serde(default)]
+    pub description: String,
 }
 
 fn one() -> usize {
@@ -498,7 +535,22 @@ impl Experiment {
     /// Reads and parses a TOML file (unknown keys are errors).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = Self::read(path)?;
-        Self::parse(&text, &path.display().to_string())
+        let mut e = Self::parse(&text, &path.display().to_string())?;
+        e.anchor_files(path);
+        Ok(e)
+    }
+
+    /// Makes the relative file names of the config `path` (reference,
+    /// disturbance, scenario FMU) relative to its folder.
+    pub fn anchor_files(&mut self, path: &Path) {
+        let dir = path.parent().unwrap_or(Path::new(""));
+        self.reference.anchor(dir);
+        self.disturbance.anchor(dir);
+        if let Some(f) = &self.scenario.fmu
+            && f.is_relative()
+        {
+            self.scenario.fmu = Some(dir.join(f));
+        }
     }
 
     /// The text of a config file, at most [`MAX_CONFIG_BYTES`].
@@ -707,7 +759,17 @@ impl Experiment {
         if !(self.sensitivity.rel_step > 0.0 && self.sensitivity.rel_step < 1.0) {
             return Err(invalid("sensitivity.rel_step", "must be in (0, 1)"));
         }
-        Ok(())
+        for (k, v) in &self.model_parameters {
+            if let ParamValue::Number(x) = v
+                && !x.is_finite()
+            {
+                return Err(invalid(
+                    format!("model_parameters.{k}"),
+                    format!("{x} is not a finite number"),
+                ));
+            }
+        }
+        crate::problem::validate(self)
     }
 
     /// Checks names against the plant's `states` and `controls` (with their
@@ -737,7 +799,8 @@ impl Experiment {
         let (n, m) = (states.len(), controls.len());
         let mut target = vec![0.0; n];
         let mut q = vec![0.0; n];
-        if self.cost.target.is_empty() && self.mode != Mode::Classical {
+        if self.cost.target.is_empty() && !self.reference.is_given() && self.mode != Mode::Classical
+        {
             return Err(invalid(
                 "cost.target",
                 format!(
@@ -1073,6 +1136,12 @@ comfort = { T1 = { min = 20.0, max = 24.0 } }
         };
         e.online.policy = Some(PolicySettings::default());
         e.online.optimizer = Some(OptimizerConfig::default());
+        // The problem sections, present (they are left out at their defaults).
+        e.reference.file = Some("ref.csv".into());
+        e.disturbance.file = Some("dist.csv".into());
+        e.constraints.weight = 1.0;
+        e.estimation.enabled = true;
+        e.scenario.fmu = Some("plant.fmu".into());
         samples.push(e.clone());
         let rules = [
             Rule::Sgd { momentum: 0.9 },

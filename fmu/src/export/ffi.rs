@@ -72,7 +72,7 @@ pub(crate) unsafe fn slice_mut<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
-fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+pub(crate) fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     payload
         .downcast_ref::<&str>()
         .map(|s| s.to_string())
@@ -120,7 +120,7 @@ pub(crate) unsafe fn with<P: Plant>(
 }
 
 /// Runs an entry point body, turning a panic into `fallback`.
-fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
+pub(crate) fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(fallback)
 }
 
@@ -144,7 +144,7 @@ pub fn fmi2_get_version() -> *const c_char {
 ///
 /// # Safety
 /// `s` is null or NUL-terminated.
-unsafe fn c_str<'a>(s: fmi2String) -> Option<&'a str> {
+pub(crate) unsafe fn c_str<'a>(s: fmi2String) -> Option<&'a str> {
     if s.is_null() {
         return None;
     }

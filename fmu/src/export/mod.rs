@@ -51,6 +51,7 @@ mod ffi;
 mod instance;
 mod integrate;
 mod me;
+pub mod slave;
 mod table;
 mod xml;
 

@@ -25,6 +25,7 @@ Examples:
   cargo xtask demo                  # FMUs if needed, then the room experiment
   cargo xtask demo --seeds 2 --mode online
   cargo xtask fmus                  # models/<id>.fmu for the five plants
+  cargo xtask fmus --interface me   # models/me/<id>.fmu, their Model Exchange variants
   cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv; cargo test, then pytest)
@@ -40,7 +41,11 @@ struct Cli {
 enum Task {
     /// Build the plant libraries in release mode for glibc 2.17 (cargo-zigbuild
     /// and zig, installed into .venv if missing) and write models/<id>.fmu.
-    Fmus,
+    Fmus {
+        /// me: write the Model Exchange variants, models/me/<id>.fmu, instead.
+        #[arg(long, value_name = "cs|me", value_parser = ["cs", "me"], default_value = "cs")]
+        interface: String,
+    },
     /// Package the FMUs if needed and run `qimpc-cosim --fmu models/room.fmu`.
     ///
     /// Rebuilds models/*.fmu when missing or older than their sources, then
@@ -118,7 +123,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Test { args } => test(&args),
-        Task::Fmus => {
+        Task::Fmus { interface } if interface == "me" => ensure_build_tools()
+            .and_then(|()| fmus::task_me(&root()).map_err(|e| anyhow::anyhow!(e))),
+        Task::Fmus { .. } => {
             ensure_build_tools().and_then(|()| fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)))
         }
         Task::Demo { args } => demo::task(&root(), &args),

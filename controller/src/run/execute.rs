@@ -93,6 +93,7 @@ pub fn execute(
         model_params,
         provenance,
         out_dir,
+        interface,
     } = prepared;
     let lock = folder::Lock::take(&out_dir)?;
     for stale in folder::sweep(&out_dir) {
@@ -119,6 +120,8 @@ pub fn execute(
             start_time: Some(start),
             parameters,
             instance_name: Some(name),
+            interface: interface.0,
+            solver: interface.1.clone(),
         };
         let plant = FmuModel::new(
             &plant_fmu,

@@ -47,6 +47,8 @@ pub struct Prepared {
     pub(super) model_params: Vec<(String, Value)>,
     pub(super) provenance: report::Provenance,
     pub(super) out_dir: PathBuf,
+    /// The FMI interface and the Model Exchange integrator.
+    pub(super) interface: (Option<fmu::host::Interface>, fmu::host::SolverOptions),
 }
 
 impl Prepared {
@@ -272,6 +274,8 @@ pub fn prepare(args: &Settings) -> Result<Prepared, RunError> {
             start_time: Some(plan.info.start_time),
             parameters: params.clone(),
             instance_name: Some("check".into()),
+            interface: args.interface_and_solver().0,
+            solver: args.interface_and_solver().1,
         };
         let mut probe = FmuModel::new(&plant_fmu, &s, &c, options).map_err(|e| {
             let given: Vec<String> = params.iter().map(|(k, v)| format!("{k} = {v}")).collect();
@@ -327,5 +331,6 @@ pub fn prepare(args: &Settings) -> Result<Prepared, RunError> {
         model_params,
         provenance,
         out_dir,
+        interface: args.interface_and_solver(),
     })
 }

@@ -85,7 +85,7 @@ pub(crate) fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 ///
 /// # Safety
 /// `c` is any pointer; it is dereferenced only if registered.
-unsafe fn with<P: Plant>(
+pub(crate) unsafe fn with<P: Plant>(
     c: fmi2Component,
     function: &str,
     allowed: &[Mode],
@@ -188,15 +188,24 @@ pub unsafe fn fmi2_instantiate<P: Plant>(
         if name.is_none() {
             return fail("instanceName is null or not UTF-8".into());
         }
-        if fmu_type != fmi2Type::fmi2CoSimulation as c_int {
+        let model_exchange = fmu_type == fmi2Type::fmi2ModelExchange as c_int;
+        if fmu_type != fmi2Type::fmi2CoSimulation as c_int && !model_exchange {
             return fail(format!(
-                "{} is a Co-Simulation FMU only (fmuType = {fmu_type})",
-                desc.id
+                "fmuType = {fmu_type} is neither Model Exchange (0) nor Co-Simulation (1)"
             ));
         }
         // SAFETY: null or NUL-terminated.
         match unsafe { c_str(guid) } {
-            Some(g) if g == desc.guid => {}
+            // Model Exchange: the GUID of a description that declares it.
+            Some(g) if model_exchange && super::me::is_me_guid::<P>(g) => {}
+            Some(g) if model_exchange && g == desc.guid => {
+                return fail(format!(
+                    "{} was instantiated for Model Exchange with the GUID of its Co-Simulation-only description",
+                    desc.id
+                ));
+            }
+            Some(g) if !model_exchange && super::me::is_both_guid::<P>(g) => {}
+            Some(g) if g == desc.guid && !model_exchange => {}
             Some(g) => {
                 return fail(format!(
                     "GUID {g} does not match {} {} (a stale modelDescription.xml?)",
@@ -208,7 +217,9 @@ pub unsafe fn fmi2_instantiate<P: Plant>(
         if !desc.problems.is_empty() {
             return fail(desc.problems.join("; "));
         }
-        let inst = Box::into_raw(Box::new(Instance::new(desc, cname, callbacks)));
+        let mut inst = Instance::new(desc, cname, callbacks);
+        inst.model_exchange = model_exchange;
+        let inst = Box::into_raw(Box::new(inst));
         registry().insert(inst as usize, TypeId::of::<P>());
         inst.cast()
     })
@@ -366,7 +377,8 @@ pub unsafe fn fmi2_get_real<P: Plant>(
         with::<P>(c, "fmi2GetReal", READABLE, |inst| {
             let vrs = slice(vr, n, "vr")?;
             let out = slice_mut(value, n, "value")?;
-            inst.get_real(vrs, out)?;
+            // Also the der(<state>) variables of the ME description.
+            super::me::get_real::<P>(inst, vrs, out)?;
             Ok(OK)
         })
     }

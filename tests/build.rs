@@ -4,7 +4,8 @@
 //!   OUT_DIR, for the host tests:
 //!   - `FOREIGN_TANK_SO`: the complete FMU,
 //!   - `FOREIGN_TANK_NO_CANCEL_SO`: the same without `fmi2CancelStep`,
-//!   - `FOREIGN_TANK_BAD_PLATFORM_SO`: one whose `fmi2GetTypesPlatform` is wrong.
+//!   - `FOREIGN_TANK_BAD_PLATFORM_SO`: one whose `fmi2GetTypesPlatform` is wrong;
+//! - the FMI 3.0 fixture of `fixtures/fmi3_cs/` as `ARRAY_TANK3_SO`.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -47,4 +48,29 @@ fn main() {
         assert!(status.success(), "compiling {src} failed");
         println!("cargo::rustc-env={env}={}", lib.display());
     }
+    fmi3_fixture(&compiler, &out);
+}
+
+/// The FMI 3.0 Co-Simulation fixture (`fixtures/fmi3_cs/`, arrays and an
+/// early return) as `ARRAY_TANK3_SO`.
+fn fmi3_fixture(compiler: &cc::Tool, out: &std::path::Path) {
+    let src = "fixtures/fmi3_cs/array_tank3.c";
+    println!("cargo::rerun-if-changed={src}");
+    let lib = out.join("array_tank3.so");
+    let status = Command::new(compiler.path())
+        .args([
+            "-shared",
+            "-fPIC",
+            "-O2",
+            "-Wall",
+            "-fvisibility=hidden",
+            "-o",
+        ])
+        .arg(&lib)
+        .arg(src)
+        .arg("-lm")
+        .status()
+        .expect("a C compiler (cc) is needed to build the FMI 3.0 fixture");
+    assert!(status.success(), "compiling {src} failed");
+    println!("cargo::rustc-env=ARRAY_TANK3_SO={}", lib.display());
 }

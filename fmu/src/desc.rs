@@ -13,7 +13,11 @@
 //! attributes it drops are taken from the DOM.
 //!
 //! A description is refused with a [`DescError`] when it is not well-formed
-//! XML, not FMI 2.0, has no `guid`, or has no `<CoSimulation>` element.
+//! XML, not FMI 2.0 or 3.0, has no `guid`, or has no `<CoSimulation>` element.
+//!
+//! FMI 3.0 descriptions (`fmiVersion="3.x"`) are read from the DOM alone
+//! (`fmi3` below): fmi-schema 0.8's FMI 3.0 model refuses `unit` and
+//! `nominal` on `Float64` variables, which every plant here declares.
 #![deny(unsafe_code)]
 
 use std::collections::HashMap;
@@ -22,6 +26,8 @@ use std::io::Read;
 use std::path::Path;
 
 use fmi_schema::fmi2 as schema;
+
+mod fmi3;
 use thiserror::Error;
 
 pub use crate::vocab::{Causality, Initial, Variability};
@@ -53,8 +59,8 @@ pub enum DescError {
     /// The root element is not `fmiModelDescription`.
     #[error("modelDescription.xml: root element is <{0}>, expected <fmiModelDescription>")]
     Root(String),
-    /// The description is not for FMI 2.0.
-    #[error("not an FMI 2.0 FMU: fmiVersion is \"{0}\"")]
+    /// The description is for neither FMI 2.0 nor FMI 3.0.
+    #[error("not an FMI 2.0 or 3.0 FMU: fmiVersion is \"{0}\"")]
     Version(String),
     /// The mandatory `guid` attribute is missing.
     #[error("modelDescription.xml: <fmiModelDescription> has no guid attribute")]
@@ -197,6 +203,20 @@ pub struct Variable {
     pub nominal: Option<f64>,
     /// For a derivative, the 1-based index of the state it is the derivative of.
     pub derivative: Option<u32>,
+    /// FMI 3.0 arrays: the size of each dimension (empty for a scalar).
+    /// Elements are addressed as `name[i]` (1-based, row-major, `name[i,j]`
+    /// for two dimensions).
+    pub dimensions: Vec<usize>,
+    /// FMI 3.0 arrays: the start values of all elements, row-major (empty
+    /// for a scalar, whose start is [`Variable::start`]).
+    pub array_start: Vec<Value>,
+}
+
+impl Variable {
+    /// The number of values: the product of the dimensions (1 for a scalar).
+    pub fn size(&self) -> usize {
+        self.dimensions.iter().product()
+    }
 }
 
 /// The `<CoSimulation>` element: the model identifier and the capability flags.
@@ -224,6 +244,10 @@ pub struct CoSimulation {
     pub can_serialize_fmu_state: bool,
     /// `providesDirectionalDerivative`.
     pub provides_directional_derivative: bool,
+    /// FMI 3.0 `mightReturnEarlyFromDoStep`.
+    pub might_return_early_from_do_step: bool,
+    /// FMI 3.0 `hasEventMode`.
+    pub has_event_mode: bool,
 }
 
 /// `<DefaultExperiment>`.
@@ -275,6 +299,10 @@ pub struct ModelDescription {
     /// `Some(reason)` when `fmi-schema` rejected the raw text and the
     /// description was parsed from its schema-known subset instead.
     pub schema_fallback: Option<String>,
+    /// FMI 3.0 variables of a type the host does not read or write
+    /// (Float32, Int8..UInt64, Enumeration, Binary, Clock), as
+    /// `name (Type)`; they are not in [`ModelDescription::variables`].
+    pub unsupported_variables: Vec<String>,
     by_name: HashMap<String, usize>,
 }
 
@@ -296,6 +324,9 @@ impl ModelDescription {
             return Err(DescError::Root(root.tag_name().name().to_string()));
         }
         let version = root.attribute("fmiVersion").unwrap_or("");
+        if version.starts_with("3.") {
+            return fmi3::parse(&doc);
+        }
         if !(version == "2.0" || version.starts_with("2.")) {
             return Err(DescError::Version(version.to_string()));
         }
@@ -396,6 +427,8 @@ impl ModelDescription {
             can_get_and_set_fmu_state: cs.can_get_and_set_fmu_state.unwrap_or(false),
             can_serialize_fmu_state: cs.can_serialize_fmu_state.unwrap_or(false),
             provides_directional_derivative: cs.provides_directional_derivative.unwrap_or(false),
+            might_return_early_from_do_step: false,
+            has_event_mode: false,
         };
         if co_simulation.model_identifier.is_empty() {
             return Err(DescError::Schema(
@@ -509,6 +542,8 @@ impl ModelDescription {
                 max: num("max")?.or(t_max),
                 nominal: num("nominal")?.or(t_nominal),
                 derivative,
+                dimensions: vec![],
+                array_start: vec![],
             };
             if v.variability == Variability::Continuous && ty != VarType::Real {
                 return Err(var_err(format!("a {ty} variable cannot be continuous")));
@@ -546,6 +581,7 @@ impl ModelDescription {
             number_of_continuous_states: md.model_structure.derivatives.unknowns.len(),
             variables,
             schema_fallback,
+            unsupported_variables: vec![],
             by_name,
         })
     }
@@ -562,12 +598,23 @@ impl ModelDescription {
             .filter(move |v| v.causality == causality)
     }
 
-    /// The path of the Linux 64-bit binary inside an unpacked FMU.
+    /// The path of the Linux 64-bit binary inside an unpacked FMU
+    /// (`binaries/linux64/` for FMI 2.0, `binaries/x86_64-linux/` for 3.0).
     pub fn linux64_binary(&self) -> String {
+        let platform = if self.is_fmi3() {
+            "x86_64-linux"
+        } else {
+            "linux64"
+        };
         format!(
-            "binaries/linux64/{}.so",
+            "binaries/{platform}/{}.so",
             self.co_simulation.model_identifier
         )
+    }
+
+    /// Whether this is an FMI 3.0 description (`fmiVersion` 3.x).
+    pub fn is_fmi3(&self) -> bool {
+        self.fmi_version.starts_with("3.")
     }
 }
 
@@ -909,8 +956,8 @@ mod tests {
         let err = |xml: &str| ModelDescription::parse(xml).unwrap_err().to_string();
         assert!(err("<fmiModelDescription").contains("not well-formed"));
         assert!(
-            err(&PLAIN.replace("fmiVersion=\"2.0\"", "fmiVersion=\"3.0\""))
-                .contains("fmiVersion is \"3.0\"")
+            err(&PLAIN.replace("fmiVersion=\"2.0\"", "fmiVersion=\"4.0\""))
+                .contains("fmiVersion is \"4.0\"")
         );
         assert!(
             err(&PLAIN.replace("fmiVersion=\"2.0\"", "fmiVersion=\"1.0\""))

@@ -2,6 +2,7 @@
 //!
 //! - [`abi`]: the C types and function signatures of `fmi2Functions.h`,
 //!   written once and shared by the export layer and the host.
+//! - [`abi3`]: the same for FMI 3.0 (`fmi3FunctionTypes.h`).
 //! - [`vocab`]: `causality`, `variability`, `initial`, shared likewise.
 //! - [`desc`] (feature `host`): `modelDescription.xml`, parsed with
 //!   `fmi-schema` and a lenient fallback.
@@ -17,6 +18,7 @@
 #![deny(missing_docs)]
 
 pub mod abi;
+pub mod abi3;
 #[cfg(feature = "host")]
 pub mod desc;
 #[cfg(feature = "export")]

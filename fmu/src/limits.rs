@@ -9,6 +9,7 @@
 //! | total unpacked size of an FMU | [`DEFAULT_MAX_UNPACKED_SIZE`] = 1 GiB |
 //! | a state from `fmi2SerializedFMUstateSize` | [`MAX_SERIALIZED_STATE_SIZE`] = 256 MiB |
 //! | a CSV input table | [`MAX_TABLE_SIZE`] = 256 MiB, lines of at most [`MAX_TABLE_LINE`] = 1 MiB |
+//! | values of FMI 3.0 variables (array elements), one and all | [`MAX_ARRAY_VALUES`] = 1 048 576 |
 //! | rows of a `simulate` run | [`DEFAULT_MAX_ROWS`] = 1 000 000 (raise it with `SimulateOptions::max_rows`, `--max-rows`) |
 
 use std::io::{self, Read};
@@ -22,6 +23,11 @@ pub const MAX_DESCRIPTION_SIZE: u64 = 64 << 20;
 /// FMI 2.0 descriptions nest about 6 deep (vendor annotations a few more);
 /// the limit keeps the recursive DOM builders far from the stack's end.
 pub const MAX_XML_DEPTH: usize = 256;
+
+/// The most values the FMI 3.0 variables of a description may hold, each
+/// and together (array elements count one each): a `<Dimension>` of 1e18
+/// is refused before anything is allocated.
+pub const MAX_ARRAY_VALUES: usize = 1 << 20;
 
 /// The default limit on the total unpacked size of an FMU (1 GiB).
 pub const DEFAULT_MAX_UNPACKED_SIZE: u64 = 1 << 30;

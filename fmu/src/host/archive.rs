@@ -12,6 +12,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::desc::{DescError, ModelDescription, VarType};
 
+use super::fmi3::library::Library as Library3;
+use super::fmi3::{Instance3, Instance3Options};
 use super::instance::{Instance, InstanceOptions, Refs};
 use super::library::Library;
 use super::{DEFAULT_MAX_UNPACKED_SIZE, Error};
@@ -36,7 +38,10 @@ impl Default for OpenOptions {
 /// the directory and the library cannot go away before the instances.
 pub struct Fmu {
     // Field order is drop order: unload the library, then delete the files.
-    library: Library,
+    /// The FMI 2.0 library (`None` for FMI 3.0).
+    library: Option<Library>,
+    /// The FMI 3.0 library (`None` for FMI 2.0).
+    library3: Option<Library3>,
     description: ModelDescription,
     resource_uri: CString,
     dir: tempfile::TempDir,
@@ -128,11 +133,17 @@ impl Fmu {
                 },
             });
         }
-        let library = Library::load(&binary)?;
+        let (library, library3) = if description.is_fmi3() {
+            let lib = Library3::load(&binary, true, description.has_model_exchange)?;
+            (None, Some(lib))
+        } else {
+            (Some(Library::load(&binary)?), None)
+        };
         let resource_uri = CString::new(file_uri(&dir.path().join("resources")))
             .map_err(|_| io_err(dir.path(), io::Error::other("path contains NUL")))?;
         Ok(Arc::new(Self {
             library,
+            library3,
             description,
             resource_uri,
             dir,
@@ -163,11 +174,45 @@ impl Fmu {
 
     /// The loaded shared library.
     pub fn library_path(&self) -> &Path {
-        &self.library.path
+        match (&self.library, &self.library3) {
+            (Some(l), _) => &l.path,
+            (None, Some(l)) => &l.path,
+            (None, None) => Path::new(""),
+        }
     }
 
+    /// The FMI 2.0 library. Only instances of an FMI 2.0 FMU call it, and
+    /// [`Instance::new`] refuses an FMI 3.0 one, so it is always there.
     pub(crate) fn library(&self) -> &Library {
-        &self.library
+        self.library
+            .as_ref()
+            .expect("an FMI 2.0 Instance exists only for an FMI 2.0 FMU")
+    }
+
+    /// The FMI 3.0 library; [`Instance3::new`] refuses an FMI 2.0 FMU.
+    pub(crate) fn library3(&self) -> &Library3 {
+        self.library3
+            .as_ref()
+            .expect("an Instance3 exists only for an FMI 3.0 FMU")
+    }
+
+    /// Whether this is an FMI 3.0 FMU (drive it through [`Fmu::instantiate3`]).
+    pub fn is_fmi3(&self) -> bool {
+        self.library3.is_some()
+    }
+
+    /// Creates an FMI 3.0 Co-Simulation instance.
+    pub fn instantiate3(
+        self: &Arc<Self>,
+        name: &str,
+        options: &Instance3Options,
+    ) -> Result<Instance3, Error> {
+        if !self.is_fmi3() {
+            return Err(Error::Unsupported(
+                "FMI 3.0 calls on an FMI 2.0 FMU (use instantiate)",
+            ));
+        }
+        Instance3::new(self.clone(), name, options)
     }
 
     pub(crate) fn resource_uri(&self) -> &CString {
@@ -209,6 +254,9 @@ impl Fmu {
         types: &[VarType],
         requested: &'static str,
     ) -> Result<Refs<T>, Error> {
+        if self.is_fmi3() {
+            return super::fmi3::refs(&self.description, self.id, names, types, requested);
+        }
         let mut vrs = Vec::with_capacity(names.len());
         for name in names {
             let name = name.as_ref();
@@ -230,6 +278,7 @@ impl Fmu {
             names: names.iter().map(|n| n.as_ref().to_string()).collect(),
             fmu: self.id,
             _t: PhantomData,
+            elements: None,
         })
     }
 }

@@ -74,6 +74,8 @@ pub struct Refs<T> {
     /// The [`Fmu::id`] of the FMU the references were resolved in.
     pub(crate) fmu: u64,
     pub(crate) _t: PhantomData<fn() -> T>,
+    /// FMI 3.0: the calls' layout (arrays); `None` for FMI 2.0.
+    pub(crate) elements: Option<super::fmi3::Elements>,
 }
 
 impl<T> Refs<T> {
@@ -223,6 +225,11 @@ impl Drop for FmuState {
 
 impl Instance {
     pub(crate) fn new(fmu: Arc<Fmu>, name: &str, options: &InstanceOptions) -> Result<Self, Error> {
+        if fmu.is_fmi3() {
+            return Err(Error::Unsupported(
+                "FMI 2.0 calls on an FMI 3.0 FMU (use instantiate3)",
+            ));
+        }
         let c_name = CString::new(name).map_err(|_| Error::BadValue {
             name: "instance name".into(),
             message: "contains NUL".into(),

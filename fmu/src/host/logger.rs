@@ -103,6 +103,18 @@ impl LogEnv {
             _ => log::Level::Error,
         };
         let status_name = status.map_or("fmi2Status?", fmi2Status::name);
+        self.record_as(level, status_name, category, message);
+    }
+
+    /// Records one message with the level and status name already chosen
+    /// (the FMI 3.0 logger's entry, whose status names differ).
+    pub(crate) fn record_as(
+        &self,
+        level: log::Level,
+        status_name: &str,
+        category: &str,
+        message: &str,
+    ) {
         let text = format!("[{category}] {status_name}: {message}");
         let mut repeats = self.repeats.lock().unwrap_or_else(|e| e.into_inner());
         if repeats.note(level, &text) {

@@ -28,6 +28,7 @@
 //! log lines.
 
 mod archive;
+pub mod fmi3;
 mod instance;
 mod library;
 mod logger;
@@ -148,6 +149,16 @@ pub enum Error {
         function: &'static str,
         /// Its status.
         status: fmi2Status,
+        /// The FMU's last log lines.
+        log: Vec<String>,
+    },
+    /// An FMI 3.0 call returned neither `fmi3OK` nor `fmi3Warning`.
+    #[error("{function} returned {}{}", status.name(), fmt_log(log))]
+    Call3 {
+        /// The FMI function.
+        function: &'static str,
+        /// Its status.
+        status: crate::abi3::fmi3Status,
         /// The FMU's last log lines.
         log: Vec<String>,
     },

@@ -89,6 +89,13 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
     for (k, v) in caps {
         let _ = writeln!(s, "  {k:<18} {v}");
     }
+    if md.is_fmi3() {
+        let _ = writeln!(
+            s,
+            "  {:<18} {}\n  {:<18} {}",
+            "Early Return", cs.might_return_early_from_do_step, "Event Mode", cs.has_event_mode
+        );
+    }
     if let Some(reason) = &md.schema_fallback {
         let _ = writeln!(
             s,
@@ -130,7 +137,12 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
         "Name", "Causality", "Type", "Start Value", "Unit", "Min", "Max"
     );
     for v in md.variables.iter().filter(|v| shown.contains(&v.causality)) {
-        let mut name = v.name.clone();
+        let mut name = if v.dimensions.is_empty() {
+            v.name.clone()
+        } else {
+            let dims: Vec<String> = v.dimensions.iter().map(usize::to_string).collect();
+            format!("{}[{}]", v.name, dims.join(","))
+        };
         if name.chars().count() > 18 {
             let tail: String = name
                 .chars()
@@ -147,12 +159,28 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
             "  {:<18} {:<12} {:<8} {:>23}  {:<8} {:>10} {:>10}  {}",
             name,
             v.causality.name(),
-            v.ty.name(),
-            opt(&v.start),
+            if md.is_fmi3() {
+                fmu::host::fmi3::fmi3_type_name(v.ty)
+            } else {
+                v.ty.name()
+            },
+            if v.array_start.is_empty() {
+                opt(&v.start)
+            } else {
+                let items: Vec<String> = v.array_start.iter().map(|x| x.to_string()).collect();
+                items.join(" ")
+            },
             opt(&v.unit),
             opt(&v.min),
             opt(&v.max),
             opt(&v.description)
+        );
+    }
+    if !md.unsupported_variables.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n  Not read or written by this host (type): {}",
+            md.unsupported_variables.join(", ")
         );
     }
     s

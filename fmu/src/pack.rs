@@ -164,10 +164,62 @@ pub fn package_foreign(library: &Path, xml: &str, out_dir: &Path) -> Result<Path
     package_with_description(library, xml, out_dir)
 }
 
+/// The symbol that returns the FMI 3.0 description (not an FMI function).
+pub const DESCRIPTION3_SYMBOL: &str = "qimpc_model_description3";
+
+/// The platform folder of an FMI 3.0 binary inside the archive.
+pub const PLATFORM3: &str = "x86_64-linux";
+
+/// Packages the same plant library as an FMI 3.0 Co-Simulation FMU,
+/// `out_dir/<modelIdentifier>.fmu` (`binaries/x86_64-linux/`), with the
+/// description from `qimpc_model_description3`. Checks the FMI 3.0 entry
+/// points the host needs.
+pub fn package3(library: &Path, out_dir: &Path) -> Result<PathBuf, PackError> {
+    let lib = load(library)?;
+    let wanted = crate::abi3::COMMON_FUNCTION_NAMES
+        .iter()
+        .chain(&crate::abi3::CS_FUNCTION_NAMES);
+    for name in wanted {
+        // SAFETY: only the address is looked up; the type is irrelevant.
+        if unsafe { lib.get::<*const ()>(name.as_bytes()) }.is_err() {
+            return Err(PackError::MissingSymbol {
+                path: library.to_path_buf(),
+                symbol: name.to_string(),
+            });
+        }
+    }
+    // SAFETY: the symbol, emitted by `export_fmu!`, has exactly this type.
+    let f = unsafe { lib.get::<extern "C" fn() -> *const c_char>(DESCRIPTION3_SYMBOL.as_bytes()) }
+        .map_err(|_| PackError::MissingSymbol {
+            path: library.to_path_buf(),
+            symbol: DESCRIPTION3_SYMBOL.into(),
+        })?;
+    let p = f();
+    if p.is_null() {
+        return Err(PackError::Description {
+            path: library.to_path_buf(),
+            reason: "the library returned no FMI 3.0 description".into(),
+        });
+    }
+    // SAFETY: non-null, NUL-terminated, static in the loaded library; copied.
+    let xml = unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned();
+    drop(lib);
+    package_in(library, &xml, out_dir, PLATFORM3)
+}
+
 fn package_with_description(
     library: &Path,
     xml: &str,
     out_dir: &Path,
+) -> Result<PathBuf, PackError> {
+    package_in(library, xml, out_dir, PLATFORM)
+}
+
+fn package_in(
+    library: &Path,
+    xml: &str,
+    out_dir: &Path,
+    platform: &str,
 ) -> Result<PathBuf, PackError> {
     let id = attribute(xml, "CoSimulation", "modelIdentifier").ok_or_else(|| {
         PackError::Description {
@@ -206,7 +258,7 @@ fn package_with_description(
     zip.start_file("modelDescription.xml", opts).map_err(zerr)?;
     zip.write_all(xml.as_bytes()).map_err(io)?;
     zip.start_file(
-        format!("binaries/{PLATFORM}/{id}.so"),
+        format!("binaries/{platform}/{id}.so"),
         opts.unix_permissions(0o755),
     )
     .map_err(zerr)?;

@@ -51,6 +51,27 @@ pub fn fmus() -> &'static Path {
     .unwrap_or_else(|e| panic!("building the plant FMUs failed: {e}"))
 }
 
+/// The five plants as FMI 3.0 Co-Simulation FMUs (`cargo xtask fmus --fmi
+/// 3`: the same libraries, FMI 3.0 descriptions), built once per test
+/// binary into `target/fmus/models-fmi3`, with the experiment TOMLs beside
+/// them; returns that folder. Panics with the build error.
+pub fn fmus3() -> &'static Path {
+    static DIR: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let root = workspace_root();
+        let out = fmus_task::target_dir(&root).join("models-fmi3");
+        fmus_task::build3(&root, &out).map_err(|e| e.to_string())?;
+        for id in PLANTS {
+            let toml = root.join("models").join(format!("{id}.toml"));
+            std::fs::copy(&toml, out.join(format!("{id}.toml")))
+                .map_err(|e| format!("copying {}: {e}", toml.display()))?;
+        }
+        Ok(out)
+    })
+    .as_ref()
+    .unwrap_or_else(|e| panic!("building the FMI 3.0 plant FMUs failed: {e}"))
+}
+
 /// The packaged FMU of plant `id` (built on first use).
 pub fn fmu_file(id: &str) -> PathBuf {
     fmus().join(format!("{id}.fmu"))

@@ -153,10 +153,8 @@ fn bad_descriptions_are_refused_clearly() {
         "fmi3",
         &FOREIGN_XML.replace("fmiVersion=\"2.0\"", "fmiVersion=\"3.0\""),
     );
-    assert!(
-        e.contains("not an FMI 2.0 FMU: fmiVersion is \"3.0\""),
-        "{e}"
-    );
+    // Read as FMI 3.0, whose root needs an instantiationToken.
+    assert!(e.contains("has no instantiationToken"), "{e}");
     let me = FOREIGN_XML
         .replace("<CoSimulation", "<ModelExchange")
         .replace("canHandleVariableCommunicationStepSize=\"true\"", "");

@@ -24,6 +24,7 @@ Examples:
   cargo xtask demo                  # FMUs if needed, then the room experiment
   cargo xtask demo --seeds 2 --mode online
   cargo xtask fmus                  # models/<id>.fmu for the five plants
+  cargo xtask fmus --fmi 3          # models/fmi3/<id>.fmu, FMI 3.0 Co-Simulation
   cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv with fmpy)
@@ -38,7 +39,12 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Task {
     /// Build the plant libraries in release mode and write models/<id>.fmu.
-    Fmus,
+    Fmus {
+        /// The FMI version: 2 writes models/<id>.fmu, 3 writes
+        /// models/fmi3/<id>.fmu (FMI 3.0 Co-Simulation, the same libraries).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+        fmi: u8,
+    },
     /// Package the FMUs if needed and run `qimpc-cosim --fmu models/room.fmu`.
     ///
     /// Rebuilds models/*.fmu when missing or older than their sources, then
@@ -104,7 +110,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Test { args } => test(&args),
-        Task::Fmus => fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)),
+        Task::Fmus { fmi } => fmus::task(&root(), fmi).map_err(|e| anyhow::anyhow!(e)),
         Task::Demo { args } => demo::task(&root(), &args),
         Task::Report { args } => demo::report(&root(), &args),
         Task::Install { root: dir } => install::task(&root(), dir.as_deref()),

@@ -22,9 +22,9 @@ use super::{Plant, description};
 use fmi2Status::{fmi2Error as ERROR, fmi2OK as OK};
 
 /// Live instances: address -> the plant type that created it.
-static INSTANCES: Mutex<BTreeMap<usize, TypeId>> = Mutex::new(BTreeMap::new());
+pub(crate) static INSTANCES: Mutex<BTreeMap<usize, TypeId>> = Mutex::new(BTreeMap::new());
 
-fn registry() -> std::sync::MutexGuard<'static, BTreeMap<usize, TypeId>> {
+pub(crate) fn registry() -> std::sync::MutexGuard<'static, BTreeMap<usize, TypeId>> {
     INSTANCES.lock().unwrap_or_else(|e| e.into_inner())
 }
 
@@ -36,7 +36,7 @@ const MAX_LEN: usize = 1 << 24;
 ///
 /// # Safety
 /// `p` is null or valid for `n` reads.
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], String> {
+pub(crate) unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], String> {
     if n == 0 {
         return Ok(&[]);
     }
@@ -54,7 +54,11 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], Str
 ///
 /// # Safety
 /// `p` is null or valid for `n` writes.
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], String> {
+pub(crate) unsafe fn slice_mut<'a, T>(
+    p: *mut T,
+    n: usize,
+    what: &str,
+) -> Result<&'a mut [T], String> {
     if n == 0 {
         return Ok(&mut []);
     }
@@ -81,7 +85,7 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 ///
 /// # Safety
 /// `c` is any pointer; it is dereferenced only if registered.
-unsafe fn with<P: Plant>(
+pub(crate) unsafe fn with<P: Plant>(
     c: fmi2Component,
     function: &str,
     allowed: &[Mode],
@@ -116,7 +120,7 @@ unsafe fn with<P: Plant>(
 }
 
 /// Runs an entry point body, turning a panic into `fallback`.
-fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
+pub(crate) fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(fallback)
 }
 
@@ -140,7 +144,7 @@ pub fn fmi2_get_version() -> *const c_char {
 ///
 /// # Safety
 /// `s` is null or NUL-terminated.
-unsafe fn c_str<'a>(s: fmi2String) -> Option<&'a str> {
+pub(crate) unsafe fn c_str<'a>(s: fmi2String) -> Option<&'a str> {
     if s.is_null() {
         return None;
     }

@@ -148,6 +148,9 @@ pub(crate) struct Instance {
     /// Work space of `fmi2DoStep`: inputs, states, 5 stages (no allocation
     /// per step).
     work: Vec<f64>,
+    /// The FMI 3.0 logger, for an instance made by
+    /// `fmi3InstantiateCoSimulation` (its `callbacks` have no logger).
+    pub log3: Option<crate::export::fmi3::Log3>,
 }
 
 /// Calls a host logger with `"%s"` and the message as its argument.
@@ -178,6 +181,21 @@ pub(crate) fn log_to(
     }
 }
 
+/// [`log_to`], or the FMI 3.0 logger when the instance has one.
+fn log_either(
+    log3: &Option<crate::export::fmi3::Log3>,
+    callbacks: &fmi2CallbackFunctions,
+    instance: &CString,
+    status: fmi2Status,
+    category: &str,
+    message: &str,
+) {
+    match log3 {
+        Some(l) => l.log(status as i32, category, message),
+        None => log_to(callbacks, instance, status, category, message),
+    }
+}
+
 impl Instance {
     pub fn new(
         desc: &'static Description,
@@ -194,19 +212,26 @@ impl Instance {
             saved: Vec::new(),
             warned: vec![false; desc.nu],
             work: vec![0.0; desc.nu + 6 * desc.nx],
+            log3: None,
         }
     }
 
     pub fn log_error(&self, message: &str) {
         if self.categories[1] {
-            log_to(
-                &self.callbacks,
-                &self.name,
-                fmi2Status::fmi2Error,
-                CATEGORIES[1],
-                message,
-            );
+            self.log(fmi2Status::fmi2Error, CATEGORIES[1], message);
         }
+    }
+
+    /// To the FMI 3.0 logger if there is one, else the FMI 2.0 one.
+    fn log(&self, status: fmi2Status, category: &str, message: &str) {
+        log_either(
+            &self.log3,
+            &self.callbacks,
+            &self.name,
+            status,
+            category,
+            message,
+        );
     }
 
     /// `fmi2SetDebugLogging`.
@@ -378,7 +403,8 @@ impl Instance {
                 if !self.warned[i] {
                     self.warned[i] = true;
                     if self.categories[0] {
-                        log_to(
+                        log_either(
+                            &self.log3,
                             &self.callbacks,
                             &self.name,
                             fmi2Status::fmi2Warning,

@@ -48,6 +48,7 @@
 //! the same `fmi2*` symbols.
 
 mod ffi;
+pub mod fmi3;
 mod instance;
 mod integrate;
 mod table;
@@ -88,7 +89,8 @@ pub trait Plant: 'static {
 /// Emits the 34 `fmi2*` entry points of an FMI 2.0 Co-Simulation FMU for
 /// one [`Plant`] type, plus `qimpc_model_description`, which returns the
 /// plant's `modelDescription.xml` as a NUL-terminated string (the packager
-/// reads it). Each entry point only forwards to the generic function of the
+/// reads it); and the `fmi3*` entry points with `qimpc_model_description3`
+/// ([`fmi3`]). Each entry point only forwards to the generic function of the
 /// same name in [`crate::export`].
 #[macro_export]
 macro_rules! export_fmu {
@@ -407,6 +409,9 @@ macro_rules! export_fmu {
                 unsafe { e::fmi2_get_string_status::<P>(c, kind, v) }
             }
         };
+        // The FMI 3.0 Co-Simulation entry points of the same plant (the
+        // symbol names differ, so one library serves both standards).
+        $crate::export_fmi3_entry_points!($plant);
     };
 }
 

@@ -22,7 +22,7 @@ use crate::vocab::Initial;
 type UnitDef = (&'static str, &'static [(&'static str, i32)], f64);
 
 /// The SI decomposition of the units the plants use (`UnitDefinitions`).
-const UNITS: &[UnitDef] = &[
+pub(crate) const UNITS: &[UnitDef] = &[
     ("1", &[], 0.0),
     ("s", &[("s", 1)], 0.0),
     ("m", &[("m", 1)], 0.0),
@@ -45,7 +45,7 @@ const UNITS: &[UnitDef] = &[
 ];
 
 /// Escapes text for an XML attribute.
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for ch in s.chars() {
         match ch {

@@ -1,0 +1,157 @@
+//! The FMI 3.0 `modelDescription.xml` of a plant, from the same variable
+//! list as the FMI 2.0 one (`export::xml`), written by hand for the same
+//! reasons (fmi-schema 0.8's FMI 3.0 `Float64` has no `unit` or `nominal`).
+
+use std::fmt::Write;
+
+use super::super::Plant;
+use super::super::table::{Causality, Description, Role};
+use super::super::xml::{UNITS, esc, guid_of};
+use crate::vocab::Initial;
+
+const TOKEN_PLACEHOLDER: &str = "@TOKEN@";
+
+/// Writes the FMI 3.0 XML of `d` and returns it with its instantiation
+/// token (a hash of the text, as the FMI 2.0 GUID).
+pub(crate) fn write3<P: Plant>(d: &Description) -> (String, String) {
+    let mut x = String::new();
+    let id = esc(P::ID);
+    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"3.0\" modelName=\"{id}\" \
+         instantiationToken=\"{TOKEN_PLACEHOLDER}\" description=\"{}\" \
+         generationTool=\"qimpc fmu::export\" variableNamingConvention=\"flat\">",
+        esc(P::DESCRIPTION)
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{id}\" needsExecutionTool=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUState=\"true\" \
+         canSerializeFMUState=\"true\" providesDirectionalDerivatives=\"false\" \
+         canHandleVariableCommunicationStepSize=\"true\" maxOutputDerivativeOrder=\"0\" \
+         providesIntermediateUpdate=\"false\" mightReturnEarlyFromDoStep=\"false\" \
+         hasEventMode=\"false\"/>"
+    );
+    let mut units: Vec<&str> = d
+        .variables
+        .iter()
+        .map(|v| v.unit)
+        .filter(|u| !u.is_empty())
+        .collect();
+    units.push("s");
+    units.sort_unstable();
+    units.dedup();
+    x.push_str("  <UnitDefinitions>\n");
+    for unit in units {
+        match UNITS.iter().find(|(name, _, _)| *name == unit) {
+            Some((_, base, offset)) => {
+                let mut attrs = String::new();
+                for (b, e) in base.iter() {
+                    let _ = write!(attrs, " {b}=\"{e}\"");
+                }
+                if *offset != 0.0 {
+                    let _ = write!(attrs, " offset=\"{offset}\"");
+                }
+                let _ = writeln!(
+                    x,
+                    "    <Unit name=\"{}\"><BaseUnit{attrs}/></Unit>",
+                    esc(unit)
+                );
+            }
+            None => {
+                let _ = writeln!(x, "    <Unit name=\"{}\"/>", esc(unit));
+            }
+        }
+    }
+    x.push_str("  </UnitDefinitions>\n");
+    x.push_str("  <LogCategories>\n");
+    x.push_str("    <Category name=\"logStatusWarning\" description=\"inputs saturated to their bounds\"/>\n");
+    x.push_str(
+        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
+    );
+    x.push_str("  </LogCategories>\n");
+    let _ = writeln!(
+        x,
+        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
+        P::STOP_TIME,
+        P::STEP_SIZE
+    );
+    x.push_str("  <ModelVariables>\n");
+    let _ = writeln!(
+        x,
+        "    <Float64 name=\"time\" valueReference=\"{}\" causality=\"independent\" \
+         variability=\"continuous\" unit=\"s\" description=\"simulation time\"/>",
+        d.variables.len()
+    );
+    for (vr, v) in d.variables.iter().enumerate() {
+        let ty = if v.is_integer() { "Int32" } else { "Float64" };
+        let _ = write!(
+            x,
+            "    <{ty} name=\"{}\" valueReference=\"{vr}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
+            esc(&v.name),
+            esc(&v.description),
+            v.causality.name(),
+            v.variability.name()
+        );
+        let initial = match v.causality {
+            Causality::Output => Some(Initial::Calculated),
+            Causality::Parameter => Some(Initial::Exact),
+            _ => None,
+        };
+        if let Some(initial) = initial {
+            let _ = write!(x, " initial=\"{initial}\"");
+        }
+        if !v.unit.is_empty() {
+            let _ = write!(x, " unit=\"{}\"", esc(v.unit));
+        }
+        let num = |name: &str, value: Option<f64>, x: &mut String| {
+            if let Some(value) = value {
+                if v.is_integer() {
+                    let _ = write!(x, " {name}=\"{}\"", value as i64);
+                } else {
+                    let _ = write!(x, " {name}=\"{value}\"");
+                }
+            }
+        };
+        num("min", v.min, &mut x);
+        num("max", v.max, &mut x);
+        if !v.is_integer() {
+            num("nominal", v.nominal, &mut x);
+        }
+        num("start", v.start, &mut x);
+        x.push_str("/>\n");
+    }
+    x.push_str("  </ModelVariables>\n");
+    x.push_str("  <ModelStructure>\n");
+    let outputs: Vec<(usize, usize)> = d
+        .variables
+        .iter()
+        .enumerate()
+        .filter_map(|(vr, v)| match v.role {
+            Role::State(i) => Some((vr, d.vr_starts() + i)),
+            _ => None,
+        })
+        .collect();
+    // No direct feed-through: the outputs (states) at a communication point
+    // do not depend on the current inputs.
+    for (vr, _) in &outputs {
+        let _ = writeln!(x, "    <Output valueReference=\"{vr}\" dependencies=\"\"/>");
+    }
+    // After initialization each state equals its `_start` parameter.
+    for (vr, start) in &outputs {
+        let _ = writeln!(
+            x,
+            "    <InitialUnknown valueReference=\"{vr}\" dependencies=\"{start}\" dependenciesKind=\"dependent\"/>"
+        );
+    }
+    x.push_str("  </ModelStructure>\n");
+    x.push_str("</fmiModelDescription>\n");
+    let token = guid_of(&x);
+    (x.replacen(TOKEN_PLACEHOLDER, &token, 1), token)
+}
+
+/// The FMI 3.0 `modelDescription.xml` of plant `P`.
+pub fn model_description3<P: Plant>() -> &'static str {
+    &super::description3::<P>().xml
+}

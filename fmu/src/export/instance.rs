@@ -151,6 +151,9 @@ pub(crate) struct Instance {
     /// The FMI 3.0 logger, for an instance made by
     /// `fmi3InstantiateCoSimulation` (its `callbacks` have no logger).
     pub log3: Option<crate::export::fmi3::Log3>,
+    /// For an instance made by `fmi3InstantiateModelExchange`: event or
+    /// continuous-time mode once initialized.
+    pub me3: Option<crate::export::fmi3::MeMode>,
 }
 
 /// Calls a host logger with `"%s"` and the message as its argument.
@@ -213,6 +216,7 @@ impl Instance {
             warned: vec![false; desc.nu],
             work: vec![0.0; desc.nu + 6 * desc.nx],
             log3: None,
+            me3: None,
         }
     }
 

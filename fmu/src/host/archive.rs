@@ -215,6 +215,20 @@ impl Fmu {
         Instance3::new(self.clone(), name, options)
     }
 
+    /// Creates an FMI 3.0 Model Exchange instance.
+    pub fn instantiate3_me(
+        self: &Arc<Self>,
+        name: &str,
+        options: &Instance3Options,
+    ) -> Result<Instance3, Error> {
+        if !self.is_fmi3() {
+            return Err(Error::Unsupported(
+                "FMI 3.0 calls on an FMI 2.0 FMU (use instantiate)",
+            ));
+        }
+        Instance3::new_me(self.clone(), name, options)
+    }
+
     pub(crate) fn resource_uri(&self) -> &CString {
         &self.resource_uri
     }

@@ -8,11 +8,14 @@
 //! ([`model_description3`]). Value references are those of FMI 2.0; FMI
 //! 3.0's mandatory independent variable `time` is added after them. All
 //! variables are scalars, so every call moves one value per reference.
-//! `fmi3DoStep` never returns early and never asks for event handling;
-//! event mode (`eventModeUsed`), intermediate update, Model Exchange,
-//! Scheduled Execution, clocks and the other types are refused with
-//! `fmi3Error` and a log line.
+//! `fmi3DoStep` never returns early and never asks for event handling.
+//! The same FMU is also a Model Exchange FMU ([`me`]: the plant's states
+//! are the continuous states, `der(<state>)` their derivatives, added after
+//! `time`). Event mode in Co-Simulation (`eventModeUsed`), intermediate
+//! update, Scheduled Execution, clocks and the other types are refused
+//! with `fmi3Error` and a log line.
 
+mod me;
 mod xml;
 
 use std::any::TypeId;
@@ -27,6 +30,7 @@ use super::ffi::{c_str, guard, registry, slice, slice_mut, with};
 use super::instance::{ANY, Instance, Mode, READABLE, WRITABLE};
 use super::{Plant, description};
 
+pub use me::*;
 pub use xml::model_description3;
 
 /// An FMI 3.0 logger and its environment.
@@ -187,11 +191,70 @@ pub unsafe fn fmi3_instantiate_co_simulation<P: Plant>(
     })
 }
 
-/// `fmi3InstantiateModelExchange`: this FMU is Co-Simulation only.
+/// `fmi3InstantiateModelExchange`: checks the token.
 ///
 /// # Safety
 /// Strings null or NUL-terminated.
 pub unsafe fn fmi3_instantiate_model_exchange<P: Plant>(
+    instance_name: fmi3String,
+    token: fmi3String,
+    env: fmi3InstanceEnvironment,
+    log_message: fmi3LogMessageCallback,
+) -> fmi3Instance {
+    guard(std::ptr::null_mut(), || {
+        let log = Log3 {
+            callback: log_message,
+            env,
+        };
+        let fail = |message: String| {
+            log.log(
+                3,
+                "logStatusError",
+                &format!("fmi3InstantiateModelExchange: {message}"),
+            );
+            std::ptr::null_mut()
+        };
+        let desc = description::<P>();
+        let d3 = description3::<P>();
+        // SAFETY: null or NUL-terminated.
+        let Some(name) = (unsafe { c_str(instance_name) }) else {
+            return fail("instanceName is null or not UTF-8".into());
+        };
+        // SAFETY: null or NUL-terminated.
+        match unsafe { c_str(token) } {
+            Some(t) if t == d3.token => {}
+            Some(t) => {
+                return fail(format!(
+                    "instantiationToken {t} does not match {} {}",
+                    desc.id, d3.token
+                ));
+            }
+            None => return fail("instantiationToken is null".into()),
+        }
+        if !desc.problems.is_empty() {
+            return fail(desc.problems.join("; "));
+        }
+        let callbacks = fmi2CallbackFunctions {
+            logger: None,
+            allocate_memory: None,
+            free_memory: None,
+            step_finished: None,
+            component_environment: std::ptr::null_mut(),
+        };
+        let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
+        inst.log3 = Some(log);
+        inst.me3 = Some(MeMode::Event);
+        let inst = Box::into_raw(Box::new(inst));
+        registry().insert(inst as usize, TypeId::of::<P>());
+        inst.cast()
+    })
+}
+
+/// A Scheduled Execution instance: not provided.
+///
+/// # Safety
+/// Nothing is dereferenced but the logger.
+pub unsafe fn fmi3_instantiate_scheduled_execution<P: Plant>(
     env: fmi3InstanceEnvironment,
     log_message: fmi3LogMessageCallback,
 ) -> fmi3Instance {
@@ -204,7 +267,7 @@ pub unsafe fn fmi3_instantiate_model_exchange<P: Plant>(
             3,
             "logStatusError",
             &format!(
-                "fmi3InstantiateModelExchange: {} is a Co-Simulation FMU only",
+                "fmi3InstantiateScheduledExecution: {} has no Scheduled Execution",
                 description::<P>().id
             ),
         );
@@ -280,6 +343,9 @@ pub unsafe fn fmi3_exit_initialization_mode<P: Plant>(c: fmi3Instance) -> fmi3St
             &[Mode::InitializationMode],
             |inst| {
                 inst.mode = Mode::StepComplete;
+                if inst.me3.is_some() {
+                    inst.me3 = Some(MeMode::Event);
+                }
                 Ok(OK)
             },
         )
@@ -309,6 +375,9 @@ pub unsafe fn fmi3_reset<P: Plant>(c: fmi3Instance) -> fmi3Status {
     unsafe {
         with3::<P>(c, "fmi3Reset", ANY, |inst| {
             inst.reset();
+            if inst.me3.is_some() {
+                inst.me3 = Some(MeMode::Event);
+            }
             Ok(OK)
         })
     }
@@ -343,9 +412,17 @@ pub unsafe fn fmi3_get_float64<P: Plant>(
             let vrs = slice(vr, nvr, "vr")?;
             let out = slice_mut(values, n_values, "values")?;
             let t = time_vr::<P>();
+            let nx = inst.desc.nx as u32;
+            let mut dx = vec![];
             for (o, &r) in out.iter_mut().zip(vrs) {
                 if r == t {
                     *o = inst.data.time;
+                } else if r > t && r - t <= nx {
+                    if dx.is_empty() {
+                        dx = vec![0.0; nx as usize];
+                        me::derivatives_of::<P>(inst, &mut dx);
+                    }
+                    *o = dx[(r - t - 1) as usize];
                 } else {
                     let mut one = [0.0];
                     inst.get_real(&[r], &mut one)?;
@@ -374,8 +451,14 @@ pub unsafe fn fmi3_set_float64<P: Plant>(
             scalars("fmi3SetFloat64", nvr, n_values)?;
             let vrs = slice(vr, nvr, "vr")?;
             let vals = slice(values, n_values, "values")?;
-            if vrs.contains(&time_vr::<P>()) {
-                return Err("`time` is the independent variable: it cannot be set".into());
+            let t = time_vr::<P>();
+            if let Some(r) = vrs
+                .iter()
+                .find(|&&r| r >= t && r <= t + inst.desc.nx as u32)
+            {
+                return Err(format!(
+                    "value reference {r} is `time` or a derivative: it cannot be set"
+                ));
             }
             inst.set_real(vrs, vals)?;
             Ok(OK)
@@ -582,6 +665,9 @@ pub unsafe fn fmi3_do_step<P: Plant>(
     // SAFETY: see `with3`; each output pointer is checked for null.
     unsafe {
         with3::<P>(c, "fmi3DoStep", &[Mode::StepComplete], |inst| {
+            if inst.me3.is_some() {
+                return Err("fmi3DoStep on a Model Exchange instance".into());
+            }
             if event_handling_needed.is_null()
                 || terminate_simulation.is_null()
                 || early_return.is_null()
@@ -666,16 +752,16 @@ macro_rules! export_fmi3_entry_points {
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3InstantiateModelExchange(
-                _name: fmi3String,
-                _token: fmi3String,
+                name: fmi3String,
+                token: fmi3String,
                 _resources: fmi3String,
                 _visible: fmi3Boolean,
                 _logging_on: fmi3Boolean,
                 env: fmi3InstanceEnvironment,
                 log: fmi3LogMessageCallback,
             ) -> fmi3Instance {
-                // SAFETY: forwarded; only the logger is used.
-                unsafe { e::fmi3_instantiate_model_exchange::<P>(env, log) }
+                // SAFETY: forwarded; the callee validates the strings.
+                unsafe { e::fmi3_instantiate_model_exchange::<P>(name, token, env, log) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3InstantiateScheduledExecution(
@@ -691,7 +777,7 @@ macro_rules! export_fmi3_entry_points {
                 _unlock: *const ::std::ffi::c_void,
             ) -> fmi3Instance {
                 // SAFETY: forwarded; only the logger is used.
-                unsafe { e::fmi3_instantiate_model_exchange::<P>(env, log) }
+                unsafe { e::fmi3_instantiate_scheduled_execution::<P>(env, log) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3FreeInstance(c: fmi3Instance) {
@@ -835,20 +921,99 @@ macro_rules! export_fmi3_entry_points {
                 // SAFETY: forwarded unchanged; the callee validates every pointer.
                 unsafe { e::fmi3_do_step::<P>(c, t, h, no_prior, event, terminate, early, last) }
             }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3EnterEventMode(c: fmi3Instance) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee checks the instance.
+                unsafe { e::fmi3_enter_event_mode::<P>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3EnterContinuousTimeMode(c: fmi3Instance) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee checks the instance.
+                unsafe { e::fmi3_enter_continuous_time_mode::<P>(c) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
+                c: fmi3Instance,
+                a: *mut fmi3Boolean,
+                b: *mut fmi3Boolean,
+                d: *mut fmi3Boolean,
+                f: *mut fmi3Boolean,
+                g: *mut fmi3Boolean,
+                next: *mut fmi3Float64,
+            ) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi3_update_discrete_states::<P>(c, a, b, d, f, g, next) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3CompletedIntegratorStep(
+                c: fmi3Instance,
+                no_prior: fmi3Boolean,
+                enter: *mut fmi3Boolean,
+                terminate: *mut fmi3Boolean,
+            ) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi3_completed_integrator_step::<P>(c, no_prior, enter, terminate) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3SetTime(c: fmi3Instance, t: fmi3Float64) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee checks the instance.
+                unsafe { e::fmi3_set_time::<P>(c, t) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3SetContinuousStates(
+                c: fmi3Instance,
+                x: *const fmi3Float64,
+                n: usize,
+            ) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi3_set_continuous_states::<P>(c, x, n) }
+            }
+            $crate::export_fmi3_entry_points!(@array
+                fmi3GetContinuousStates States
+                fmi3GetContinuousStateDerivatives Derivatives
+                fmi3GetNominalsOfContinuousStates Nominals
+                fmi3GetEventIndicators EventIndicators
+            );
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3GetNumberOfContinuousStates(
+                c: fmi3Instance,
+                n: *mut usize,
+            ) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi3_get_number::<P>(c, true, n) }
+            }
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi3GetNumberOfEventIndicators(
+                c: fmi3Instance,
+                n: *mut usize,
+            ) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi3_get_number::<P>(c, false, n) }
+            }
             $crate::export_fmi3_entry_points!(@unsupported
-                fmi3EnterEventMode fmi3EnterStepMode fmi3UpdateDiscreteStates
+                fmi3EnterStepMode
                 fmi3EnterConfigurationMode fmi3ExitConfigurationMode fmi3EvaluateDiscreteStates
                 fmi3GetNumberOfVariableDependencies fmi3GetVariableDependencies
                 fmi3GetDirectionalDerivative fmi3GetAdjointDerivative fmi3GetOutputDerivatives
                 fmi3GetIntervalDecimal fmi3GetIntervalFraction fmi3GetShiftDecimal fmi3GetShiftFraction
                 fmi3SetIntervalDecimal fmi3SetIntervalFraction fmi3SetShiftDecimal fmi3SetShiftFraction
-                fmi3EnterContinuousTimeMode fmi3CompletedIntegratorStep fmi3SetTime
-                fmi3SetContinuousStates fmi3GetContinuousStateDerivatives fmi3GetEventIndicators
-                fmi3GetContinuousStates fmi3GetNominalsOfContinuousStates
-                fmi3GetNumberOfEventIndicators fmi3GetNumberOfContinuousStates
                 fmi3ActivateModelPartition
             );
         };
+    };
+    // The Float64 array getters of Model Exchange.
+    (@array $($name:ident $which:ident)*) => {
+        $(
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn $name(
+                c: fmi3Instance,
+                values: *mut fmi3Float64,
+                n: usize,
+            ) -> fmi3Status {
+                // SAFETY: forwarded unchanged; the callee validates every pointer.
+                unsafe { e::fmi3_get_array::<P>(c, e::MeArray::$which, values, n) }
+            }
+        )*
     };
     // Typed getters and setters of types the plants have no variable of:
     // (instance, value references, count, ...) -> fmi3Status.

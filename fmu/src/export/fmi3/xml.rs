@@ -26,6 +26,13 @@ pub(crate) fn write3<P: Plant>(d: &Description) -> (String, String) {
     );
     let _ = writeln!(
         x,
+        "  <ModelExchange modelIdentifier=\"{id}\" needsExecutionTool=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUState=\"true\" \
+         canSerializeFMUState=\"true\" providesDirectionalDerivatives=\"false\" \
+         needsCompletedIntegratorStep=\"false\"/>"
+    );
+    let _ = writeln!(
+        x,
         "  <CoSimulation modelIdentifier=\"{id}\" needsExecutionTool=\"false\" \
          canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUState=\"true\" \
          canSerializeFMUState=\"true\" providesDirectionalDerivatives=\"false\" \
@@ -122,6 +129,20 @@ pub(crate) fn write3<P: Plant>(d: &Description) -> (String, String) {
         num("start", v.start, &mut x);
         x.push_str("/>\n");
     }
+    // Model Exchange: der(<state i>) after time, value reference len + 1 + i.
+    let time_vr = d.variables.len();
+    for (vr, v) in d.variables.iter().enumerate() {
+        if let Role::State(i) = v.role {
+            let _ = writeln!(
+                x,
+                "    <Float64 name=\"der({})\" valueReference=\"{}\" description=\"d{}/dt\" \
+                 causality=\"local\" variability=\"continuous\" initial=\"calculated\" derivative=\"{vr}\"/>",
+                esc(&v.name),
+                time_vr + 1 + i,
+                esc(&v.name),
+            );
+        }
+    }
     x.push_str("  </ModelVariables>\n");
     x.push_str("  <ModelStructure>\n");
     let outputs: Vec<(usize, usize)> = d
@@ -138,11 +159,25 @@ pub(crate) fn write3<P: Plant>(d: &Description) -> (String, String) {
     for (vr, _) in &outputs {
         let _ = writeln!(x, "    <Output valueReference=\"{vr}\" dependencies=\"\"/>");
     }
+    for i in 0..outputs.len() {
+        let _ = writeln!(
+            x,
+            "    <ContinuousStateDerivative valueReference=\"{}\"/>",
+            time_vr + 1 + i
+        );
+    }
     // After initialization each state equals its `_start` parameter.
     for (vr, start) in &outputs {
         let _ = writeln!(
             x,
             "    <InitialUnknown valueReference=\"{vr}\" dependencies=\"{start}\" dependenciesKind=\"dependent\"/>"
+        );
+    }
+    for i in 0..outputs.len() {
+        let _ = writeln!(
+            x,
+            "    <InitialUnknown valueReference=\"{}\"/>",
+            time_vr + 1 + i
         );
     }
     x.push_str("  </ModelStructure>\n");

@@ -177,6 +177,8 @@ unsafe extern "C" fn logger3(
 /// stepping) and frees it once the last [`FmuState3`] is gone.
 pub struct Instance3 {
     inner: Arc<Inner>,
+    /// Made by `fmi3InstantiateModelExchange` (else Co-Simulation).
+    me: bool,
     /// tolerance, start, stop: passed to `fmi3EnterInitializationMode`.
     experiment: (Option<f64>, f64, Option<f64>),
 }
@@ -293,7 +295,73 @@ impl Instance3 {
                 fmu,
             }),
             experiment: (None, 0.0, None),
+            me: false,
         })
+    }
+
+    /// `fmi3InstantiateModelExchange`: an instance for the importer's
+    /// integrator (see the Model Exchange methods below).
+    pub(crate) fn new_me(
+        fmu: Arc<Fmu>,
+        name: &str,
+        options: &Instance3Options,
+    ) -> Result<Self, Error> {
+        let me = fmu.library3().fns.me.as_ref().ok_or(Error::Unsupported(
+            "Model Exchange (no <ModelExchange> element)",
+        ))?;
+        let c_name = CString::new(name).map_err(|_| Error::BadValue {
+            name: "instance name".into(),
+            message: "contains NUL".into(),
+        })?;
+        let token = CString::new(fmu.description().guid.as_str()).map_err(|_| Error::BadValue {
+            name: "instantiationToken".into(),
+            message: "contains NUL".into(),
+        })?;
+        let resources = CString::new(format!("{}/", fmu.dir().join("resources").display()))
+            .map_err(|_| Error::BadValue {
+                name: "resource path".into(),
+                message: "contains NUL".into(),
+            })?;
+        let log = LogEnv::new(name);
+        // SAFETY: as for Co-Simulation: NUL-terminated strings that outlive
+        // the call, a boxed log environment kept until after fmi3FreeInstance.
+        let inst = unsafe {
+            (me.instantiate)(
+                c_name.as_ptr(),
+                token.as_ptr(),
+                resources.as_ptr(),
+                options.visible,
+                options.logging_on,
+                &*log as *const LogEnv as *mut c_void,
+                logger_callback(),
+            )
+        };
+        if inst.is_null() {
+            let err = Error::Instantiate {
+                instance: name.to_string(),
+                log: log.last_lines(),
+            };
+            std::mem::forget(log);
+            return Err(err);
+        }
+        Ok(Self {
+            inner: Arc::new(Inner {
+                raw: Mutex::new(Raw {
+                    inst,
+                    phase: Phase::Instantiated,
+                }),
+                name: name.to_string(),
+                log,
+                fmu,
+            }),
+            experiment: (None, 0.0, None),
+            me: true,
+        })
+    }
+
+    /// Whether this is a Model Exchange instance.
+    pub fn is_model_exchange(&self) -> bool {
+        self.me
     }
 
     /// The instance name.
@@ -430,7 +498,7 @@ impl Instance3 {
 
     /// `fmi3DoStep(t, h, noSetFMUStatePriorToCurrentPoint = false)`.
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<Step3, Error> {
-        let Some(cs) = self.inner.fns().cs.as_ref() else {
+        let Some(cs) = self.inner.fns().cs.as_ref().filter(|_| !self.me) else {
             return Err(Error::Unsupported("fmi3DoStep (no <CoSimulation> element)"));
         };
         let f = cs.do_step;
@@ -629,14 +697,22 @@ impl Instance3 {
     }
 
     /// Parses `text` for the type of variable `name` (an array takes its
-    /// values separated by spaces) and sets it.
+    /// values separated by spaces or commas, optionally in brackets:
+    /// `1 2 3`, `[1, 2, 3]`) and sets it.
     pub fn set_value_str(&mut self, name: &str, text: &str) -> Result<(), Error> {
         let v = self.variable(name)?;
         let ty = v.ty;
         let items: Vec<&str> = if v.dimensions.is_empty() || ty == VarType::String {
             vec![text]
         } else {
-            text.split_ascii_whitespace().collect()
+            let t = text.trim();
+            let t = t
+                .strip_prefix('[')
+                .and_then(|t| t.strip_suffix(']'))
+                .unwrap_or(t);
+            t.split(|c: char| c == ',' || c.is_ascii_whitespace())
+                .filter(|s| !s.is_empty())
+                .collect()
         };
         let values = items
             .iter()
@@ -997,6 +1073,202 @@ impl Instance3 {
             inner: self.inner.clone(),
             phase: Phase::Stepping,
         })
+    }
+}
+
+/// What `fmi3UpdateDiscreteStates` reported.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DiscreteStates3 {
+    /// `discreteStatesNeedUpdate`: call again.
+    pub need_update: bool,
+    /// `terminateSimulation`.
+    pub terminate_simulation: bool,
+    /// `nominalsOfContinuousStatesChanged`.
+    pub nominals_changed: bool,
+    /// `valuesOfContinuousStatesChanged`.
+    pub values_changed: bool,
+    /// `nextEventTime`, when `nextEventTimeDefined`.
+    pub next_event_time: Option<f64>,
+}
+
+/// Model Exchange (an instance from [`Fmu::instantiate3_me`]): the calls an
+/// integrator and event loop make. After `fmi3ExitInitializationMode` the
+/// instance is in event mode.
+impl Instance3 {
+    fn me_fns(&self, function: &'static str) -> Result<&super::library::MeFunctions, Error> {
+        if !self.me {
+            return Err(Error::Unsupported(function));
+        }
+        self.inner
+            .fns()
+            .me
+            .as_ref()
+            .ok_or(Error::Unsupported(function))
+    }
+
+    fn call0(&mut self, function: &'static str, f: fmi3InstanceTYPE) -> Result<(), Error> {
+        let mut raw = self.inner.lock();
+        self.usable(&raw, function, false)?;
+        // SAFETY: live instance.
+        let s = fmi_call!(f; raw.inst);
+        self.check(&mut raw, function, s)
+    }
+
+    /// `fmi3EnterEventMode`.
+    pub fn enter_event_mode(&mut self) -> Result<(), Error> {
+        let f = self.inner.fns().enter_event_mode;
+        self.call0("fmi3EnterEventMode", f)
+    }
+
+    /// `fmi3EnterContinuousTimeMode`.
+    pub fn enter_continuous_time_mode(&mut self) -> Result<(), Error> {
+        let f = self
+            .me_fns("fmi3EnterContinuousTimeMode")?
+            .enter_continuous_time_mode;
+        self.call0("fmi3EnterContinuousTimeMode", f)
+    }
+
+    /// `fmi3UpdateDiscreteStates`.
+    pub fn update_discrete_states(&mut self) -> Result<DiscreteStates3, Error> {
+        let f = self.inner.fns().update_discrete_states;
+        let mut raw = self.inner.lock();
+        self.usable(&raw, "fmi3UpdateDiscreteStates", false)?;
+        let mut flags = [0u8; 5];
+        let mut next = 0.0;
+        let [a, b, c, d, e] = &mut flags;
+        let p = |x: &mut u8| x as *mut u8 as *mut fmi3Boolean;
+        // SAFETY: live instance; six output slots that outlive the call
+        // (Booleans as bytes).
+        let s = fmi_call!(f; raw.inst, p(a), p(b), p(c), p(d), p(e), &mut next);
+        self.check(&mut raw, "fmi3UpdateDiscreteStates", s)?;
+        Ok(DiscreteStates3 {
+            need_update: flags[0] != 0,
+            terminate_simulation: flags[1] != 0,
+            nominals_changed: flags[2] != 0,
+            values_changed: flags[3] != 0,
+            next_event_time: (flags[4] != 0).then_some(next),
+        })
+    }
+
+    /// `fmi3CompletedIntegratorStep(noSetFMUStatePriorToCurrentPoint =
+    /// true)`: (enterEventMode, terminateSimulation).
+    pub fn completed_integrator_step(&mut self) -> Result<(bool, bool), Error> {
+        let f = self
+            .me_fns("fmi3CompletedIntegratorStep")?
+            .completed_integrator_step;
+        let mut raw = self.inner.lock();
+        self.usable(&raw, "fmi3CompletedIntegratorStep", false)?;
+        let (mut enter, mut terminate) = (0u8, 0u8);
+        // SAFETY: live instance; two output slots (bytes).
+        let s = fmi_call!(
+            f;
+            raw.inst,
+            true,
+            &mut enter as *mut u8 as *mut fmi3Boolean,
+            &mut terminate as *mut u8 as *mut fmi3Boolean,
+        );
+        self.check(&mut raw, "fmi3CompletedIntegratorStep", s)?;
+        Ok((enter != 0, terminate != 0))
+    }
+
+    /// `fmi3SetTime`.
+    pub fn set_time(&mut self, time: f64) -> Result<(), Error> {
+        let f = self.me_fns("fmi3SetTime")?.set_time;
+        let mut raw = self.inner.lock();
+        self.usable(&raw, "fmi3SetTime", false)?;
+        // SAFETY: live instance, a plain value.
+        let s = fmi_call!(f; raw.inst, time);
+        self.check(&mut raw, "fmi3SetTime", s)
+    }
+
+    /// `fmi3SetContinuousStates`.
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), Error> {
+        let f = self
+            .me_fns("fmi3SetContinuousStates")?
+            .set_continuous_states;
+        let mut raw = self.inner.lock();
+        self.usable(&raw, "fmi3SetContinuousStates", false)?;
+        // SAFETY: live instance; `x` holds `len` values.
+        let s = fmi_call!(f; raw.inst, x.as_ptr(), x.len());
+        self.check(&mut raw, "fmi3SetContinuousStates", s)
+    }
+
+    fn get_array(
+        &mut self,
+        function: &'static str,
+        f: fmi3GetFloat64ArrayTYPE,
+        out: &mut [f64],
+    ) -> Result<(), Error> {
+        let mut raw = self.inner.lock();
+        self.usable(&raw, function, true)?;
+        // SAFETY: live instance; `out` has room for `len` values.
+        let s = fmi_call!(f; raw.inst, out.as_mut_ptr(), out.len());
+        self.check(&mut raw, function, s)
+    }
+
+    /// `fmi3GetContinuousStates`.
+    pub fn get_continuous_states(&mut self, x: &mut [f64]) -> Result<(), Error> {
+        let f = self
+            .me_fns("fmi3GetContinuousStates")?
+            .get_continuous_states;
+        self.get_array("fmi3GetContinuousStates", f, x)
+    }
+
+    /// `fmi3GetContinuousStateDerivatives`.
+    pub fn get_derivatives(&mut self, dx: &mut [f64]) -> Result<(), Error> {
+        let f = self
+            .me_fns("fmi3GetContinuousStateDerivatives")?
+            .get_continuous_state_derivatives;
+        self.get_array("fmi3GetContinuousStateDerivatives", f, dx)
+    }
+
+    /// `fmi3GetEventIndicators`.
+    pub fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), Error> {
+        let f = self.me_fns("fmi3GetEventIndicators")?.get_event_indicators;
+        self.get_array("fmi3GetEventIndicators", f, z)
+    }
+
+    /// `fmi3GetNominalsOfContinuousStates`.
+    pub fn get_nominals_of_continuous_states(&mut self, n: &mut [f64]) -> Result<(), Error> {
+        let f = self
+            .me_fns("fmi3GetNominalsOfContinuousStates")?
+            .get_nominals_of_continuous_states;
+        self.get_array("fmi3GetNominalsOfContinuousStates", f, n)
+    }
+
+    fn count(&mut self, function: &'static str, f: fmi3GetCountTYPE) -> Result<usize, Error> {
+        let mut raw = self.inner.lock();
+        self.usable(&raw, function, true)?;
+        let mut n = 0usize;
+        // SAFETY: live instance; one output slot.
+        let s = fmi_call!(f; raw.inst, &mut n);
+        self.check(&mut raw, function, s)?;
+        let limit = crate::limits::MAX_ARRAY_VALUES;
+        if n > limit {
+            return Err(Error::BadValue {
+                name: function.into(),
+                message: format!("{n} is more than the limit of {limit}"),
+            });
+        }
+        Ok(n)
+    }
+
+    /// `fmi3GetNumberOfContinuousStates` (at most
+    /// [`crate::limits::MAX_ARRAY_VALUES`]).
+    pub fn number_of_continuous_states(&mut self) -> Result<usize, Error> {
+        let f = self
+            .me_fns("fmi3GetNumberOfContinuousStates")?
+            .get_number_of_continuous_states;
+        self.count("fmi3GetNumberOfContinuousStates", f)
+    }
+
+    /// `fmi3GetNumberOfEventIndicators` (at most
+    /// [`crate::limits::MAX_ARRAY_VALUES`]).
+    pub fn number_of_event_indicators(&mut self) -> Result<usize, Error> {
+        let f = self
+            .me_fns("fmi3GetNumberOfEventIndicators")?
+            .get_number_of_event_indicators;
+        self.count("fmi3GetNumberOfEventIndicators", f)
     }
 }
 

@@ -17,7 +17,6 @@ pub(crate) struct CsFunctions {
 }
 
 /// The Model Exchange entry points.
-#[allow(dead_code)] // driven by the ME driver of `fmu::host` once it takes FMI 3.0
 pub(crate) struct MeFunctions {
     pub instantiate: fmi3InstantiateModelExchangeTYPE,
     pub enter_continuous_time_mode: fmi3InstanceTYPE,

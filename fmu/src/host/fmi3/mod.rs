@@ -12,7 +12,9 @@
 pub(crate) mod instance;
 pub(crate) mod library;
 
-pub use instance::{FmuState3, Instance3, Instance3Options, Step3, fmi3_type_name};
+pub use instance::{
+    DiscreteStates3, FmuState3, Instance3, Instance3Options, Step3, fmi3_type_name,
+};
 
 use std::marker::PhantomData;
 

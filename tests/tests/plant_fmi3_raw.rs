@@ -158,8 +158,8 @@ fn instantiation_checks_token_name_and_options() {
         log.last()
     );
     let version: fmi3GetVersionTYPE = lib.f("fmi3GetVersion");
-    // SAFETY: no arguments, a static string.
     assert_eq!(
+        // SAFETY: no arguments, a static NUL-terminated string.
         unsafe { CStr::from_ptr(version()) }.to_str().unwrap(),
         "3.0"
     );

@@ -5,6 +5,7 @@
 //! lists what `fmpy info` lists; and the FMI 3.0 plants step exactly as
 //! their FMI 2.0 twins (the same library).
 
+mod e2e_support;
 mod host_support;
 
 use std::path::{Path, PathBuf};
@@ -303,7 +304,7 @@ fn info_lists_what_fmpy_info_lists() {
              from fmpy.cli import main; main()",
             &[fmu.to_str().unwrap()],
         );
-        let out = Command::new(env!("CARGO_BIN_EXE_qimpc-cosim"))
+        let out = Command::new(e2e_support::cosim())
             .arg("info")
             .arg(&fmu)
             .output()

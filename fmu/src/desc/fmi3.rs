@@ -15,8 +15,8 @@
 use std::collections::{HashMap, HashSet};
 
 use super::{
-    CoSimulation, DefaultExperiment, DescError, ModelDescription, Value, VarType, Variable,
-    check_model_identifier, parse_f64,
+    CoSimulation, DefaultExperiment, DescError, ModelDescription, ModelExchange, Value, VarType,
+    Variable, check_model_identifier, parse_f64,
 };
 use crate::vocab::{Causality, Initial, Variability};
 
@@ -157,36 +157,84 @@ pub(super) fn parse(doc: &roxmltree::Document<'_>) -> Result<ModelDescription, D
         })?
         .to_string();
     let model_name = root.attribute("modelName").unwrap_or("").to_string();
-    let cs = child(root, "CoSimulation").ok_or(DescError::NoCoSimulation)?;
-    let has_model_exchange = child(root, "ModelExchange").is_some();
-    let model_identifier = cs.attribute("modelIdentifier").unwrap_or("").to_string();
-    if model_identifier.is_empty() {
-        return Err(DescError::Schema(
-            "<CoSimulation> has an empty modelIdentifier".into(),
-        ));
-    }
-    check_model_identifier(&model_identifier)?;
-    let co_simulation = CoSimulation {
-        model_identifier,
-        needs_execution_tool: flag(cs, "needsExecutionTool")?,
-        can_handle_variable_communication_step_size: flag(
-            cs,
-            "canHandleVariableCommunicationStepSize",
-        )?,
-        can_interpolate_inputs: false,
-        max_output_derivative_order: cs
-            .attribute("maxOutputDerivativeOrder")
-            .and_then(|t| t.trim().parse().ok())
-            .unwrap_or(0),
-        can_run_asynchronuously: false,
-        can_be_instantiated_only_once_per_process: flag(cs, "canBeInstantiatedOnlyOncePerProcess")?,
-        can_not_use_memory_management_functions: true,
-        can_get_and_set_fmu_state: flag(cs, "canGetAndSetFMUState")?,
-        can_serialize_fmu_state: flag(cs, "canSerializeFMUState")?,
-        provides_directional_derivative: flag(cs, "providesDirectionalDerivatives")?,
-        might_return_early_from_do_step: flag(cs, "mightReturnEarlyFromDoStep")?,
-        has_event_mode: flag(cs, "hasEventMode")?,
+    let cs_node = child(root, "CoSimulation");
+    let me_node = child(root, "ModelExchange");
+    let model_exchange = me_node
+        .map(|me| -> Result<ModelExchange, DescError> {
+            Ok(ModelExchange {
+                model_identifier: me.attribute("modelIdentifier").unwrap_or("").to_string(),
+                needs_execution_tool: flag(me, "needsExecutionTool")?,
+                needs_completed_integrator_step: flag(me, "needsCompletedIntegratorStep")?,
+                can_be_instantiated_only_once_per_process: flag(
+                    me,
+                    "canBeInstantiatedOnlyOncePerProcess",
+                )?,
+                can_not_use_memory_management_functions: true,
+                can_get_and_set_fmu_state: flag(me, "canGetAndSetFMUState")?,
+                can_serialize_fmu_state: flag(me, "canSerializeFMUState")?,
+                provides_directional_derivative: flag(me, "providesDirectionalDerivatives")?,
+            })
+        })
+        .transpose()?;
+    let co_simulation = match (cs_node, &model_exchange) {
+        (Some(cs), _) => CoSimulation {
+            model_identifier: cs.attribute("modelIdentifier").unwrap_or("").to_string(),
+            needs_execution_tool: flag(cs, "needsExecutionTool")?,
+            can_handle_variable_communication_step_size: flag(
+                cs,
+                "canHandleVariableCommunicationStepSize",
+            )?,
+            can_interpolate_inputs: false,
+            max_output_derivative_order: cs
+                .attribute("maxOutputDerivativeOrder")
+                .and_then(|t| t.trim().parse().ok())
+                .unwrap_or(0),
+            can_run_asynchronuously: false,
+            can_be_instantiated_only_once_per_process: flag(
+                cs,
+                "canBeInstantiatedOnlyOncePerProcess",
+            )?,
+            can_not_use_memory_management_functions: true,
+            can_get_and_set_fmu_state: flag(cs, "canGetAndSetFMUState")?,
+            can_serialize_fmu_state: flag(cs, "canSerializeFMUState")?,
+            provides_directional_derivative: flag(cs, "providesDirectionalDerivatives")?,
+            might_return_early_from_do_step: flag(cs, "mightReturnEarlyFromDoStep")?,
+            has_event_mode: flag(cs, "hasEventMode")?,
+        },
+        // Model Exchange only: the attributes both elements share.
+        (None, Some(me)) => CoSimulation {
+            model_identifier: me.model_identifier.clone(),
+            needs_execution_tool: me.needs_execution_tool,
+            can_be_instantiated_only_once_per_process: me.can_be_instantiated_only_once_per_process,
+            can_not_use_memory_management_functions: true,
+            can_get_and_set_fmu_state: me.can_get_and_set_fmu_state,
+            can_serialize_fmu_state: me.can_serialize_fmu_state,
+            provides_directional_derivative: me.provides_directional_derivative,
+            ..CoSimulation::default()
+        },
+        (None, None) => return Err(DescError::NoCoSimulation),
     };
+    for id in std::iter::once(&co_simulation.model_identifier)
+        .chain(model_exchange.as_ref().map(|m| &m.model_identifier))
+    {
+        if id.is_empty() {
+            return Err(DescError::Schema(
+                "<CoSimulation>/<ModelExchange> has an empty modelIdentifier".into(),
+            ));
+        }
+        check_model_identifier(id)?;
+    }
+    if let Some(me) = &model_exchange {
+        if cs_node.is_some() && me.model_identifier != co_simulation.model_identifier {
+            return Err(DescError::Schema(format!(
+                "<ModelExchange modelIdentifier=\"{}\"> differs from <CoSimulation modelIdentifier=\"{}\"> \
+                 (this host loads one library per FMU)",
+                me.model_identifier, co_simulation.model_identifier
+            )));
+        }
+    }
+    let has_co_simulation = cs_node.is_some();
+    let has_model_exchange = model_exchange.is_some();
 
     let mut types: HashMap<&str, TypeDefaults> = HashMap::new();
     if let Some(td) = child(root, "TypeDefinitions") {
@@ -458,6 +506,8 @@ pub(super) fn parse(doc: &roxmltree::Document<'_>) -> Result<ModelDescription, D
         generation_date_and_time: text("generationDateAndTime"),
         number_of_event_indicators: Some(indicators as u32),
         has_model_exchange,
+        has_co_simulation,
+        model_exchange,
         co_simulation,
         default_experiment,
         log_categories: child(root, "LogCategories")
@@ -559,8 +609,16 @@ mod tests {
         assert!(e.contains("derivative=\"77\" names no Float64"), "{e}");
         let e = err(ARRAYS.replace("start=\"7\"", "start=\"seven\""));
         assert!(e.contains("\"k\"") && e.contains("not an Integer"), "{e}");
-        let e = err(ARRAYS.replace("<CoSimulation", "<ModelExchange"));
-        assert!(e.contains("no <CoSimulation>"), "{e}");
+        // Model Exchange only is an FMU; neither interface is not.
+        let me =
+            ModelDescription::parse(&ARRAYS.replace("<CoSimulation", "<ModelExchange")).unwrap();
+        assert!(!me.has_co_simulation && me.has_model_exchange);
+        assert_eq!(me.co_simulation.model_identifier, "a");
+        let e = err(ARRAYS.replace("<CoSimulation", "<Other"));
+        assert!(
+            e.contains("neither a <CoSimulation> nor a <ModelExchange>"),
+            "{e}"
+        );
         let e = err(ARRAYS.replace("modelIdentifier=\"a\"", "modelIdentifier=\"../a\""));
         assert!(e.contains("not a plain file name"), "{e}");
     }

@@ -15,7 +15,7 @@ use crate::desc::{DescError, ModelDescription, VarType};
 use super::fmi3::library::Library as Library3;
 use super::fmi3::{Instance3, Instance3Options};
 use super::instance::{Instance, InstanceOptions, Refs};
-use super::library::Library;
+use super::library::{Interfaces, Library};
 use super::{DEFAULT_MAX_UNPACKED_SIZE, Error};
 
 /// How to open an FMU.
@@ -134,10 +134,21 @@ impl Fmu {
             });
         }
         let (library, library3) = if description.is_fmi3() {
-            let lib = Library3::load(&binary, true, description.has_model_exchange)?;
+            let lib = Library3::load(
+                &binary,
+                description.has_co_simulation,
+                description.has_model_exchange,
+            )?;
             (None, Some(lib))
         } else {
-            (Some(Library::load(&binary)?), None)
+            let lib = Library::load(
+                &binary,
+                Interfaces {
+                    co_simulation: description.has_co_simulation,
+                    model_exchange: description.has_model_exchange,
+                },
+            )?;
+            (Some(lib), None)
         };
         let resource_uri = CString::new(file_uri(&dir.path().join("resources")))
             .map_err(|_| io_err(dir.path(), io::Error::other("path contains NUL")))?;
@@ -235,7 +246,27 @@ impl Fmu {
 
     /// Creates a Co-Simulation instance with default options.
     pub fn instantiate(self: &Arc<Self>, name: &str) -> Result<Instance, Error> {
-        Instance::new(self.clone(), name, &InstanceOptions::default())
+        self.instantiate_with(name, &InstanceOptions::default())
+    }
+
+    /// Creates a Model Exchange instance (the FMU must declare
+    /// `<ModelExchange>`).
+    pub fn instantiate_me(
+        self: &Arc<Self>,
+        name: &str,
+        options: &InstanceOptions,
+    ) -> Result<super::MeInstance, Error> {
+        if !self.description.has_model_exchange {
+            return Err(Error::Unsupported(
+                "Model Exchange (the FMU has no <ModelExchange> element)",
+            ));
+        }
+        super::MeInstance::new(Instance::new(
+            self.clone(),
+            name,
+            options,
+            crate::abi::fmi2Type::fmi2ModelExchange,
+        )?)
     }
 
     /// Creates a Co-Simulation instance.
@@ -244,7 +275,17 @@ impl Fmu {
         name: &str,
         options: &InstanceOptions,
     ) -> Result<Instance, Error> {
-        Instance::new(self.clone(), name, options)
+        if !self.description.has_co_simulation {
+            return Err(Error::Unsupported(
+                "Co-Simulation (the FMU has no <CoSimulation> element; use Model Exchange)",
+            ));
+        }
+        Instance::new(
+            self.clone(),
+            name,
+            options,
+            crate::abi::fmi2Type::fmi2CoSimulation,
+        )
     }
 
     /// Resolves Real variables by name once, for the step loop.

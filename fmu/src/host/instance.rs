@@ -16,7 +16,7 @@ use super::logger::{LogEnv, qimpc_fmu_logger};
 /// status is, so that an out-of-range value from a broken FMU is read as a
 /// number (an error) rather than as an invalid Rust enum. The parameter
 /// types are the declared ones: nothing is inferred from the arguments.
-trait StatusFn: Copy {
+pub(crate) trait StatusFn: Copy {
     type Raw: Copy;
     fn raw(self) -> Self::Raw;
 }
@@ -111,11 +111,18 @@ pub enum StepOutcome {
         /// `fmi2LastSuccessfulTime`.
         last_successful_time: f64,
     },
+    /// FMI 3.0 early return: the FMU stopped at `last_successful_time`,
+    /// before the communication point (at an internal event); the next
+    /// step starts there.
+    ReturnedEarly {
+        /// `lastSuccessfulTime`.
+        last_successful_time: f64,
+    },
 }
 
 /// Where the instance is in the FMI 2.0 state machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
+pub(crate) enum Phase {
     Instantiated,
     Initializing,
     Stepping,
@@ -140,6 +147,8 @@ struct Inner {
     _callbacks: Box<fmi2CallbackFunctions>,
     log: Box<LogEnv>,
     fmu: Arc<Fmu>,
+    /// Co-Simulation or Model Exchange.
+    kind: fmi2Type,
 }
 
 // SAFETY: the component pointer is only used under the `raw` mutex, so one
@@ -224,7 +233,12 @@ impl Drop for FmuState {
 }
 
 impl Instance {
-    pub(crate) fn new(fmu: Arc<Fmu>, name: &str, options: &InstanceOptions) -> Result<Self, Error> {
+    pub(crate) fn new(
+        fmu: Arc<Fmu>,
+        name: &str,
+        options: &InstanceOptions,
+        kind: fmi2Type,
+    ) -> Result<Self, Error> {
         if fmu.is_fmi3() {
             return Err(Error::Unsupported(
                 "FMI 2.0 calls on an FMI 3.0 FMU (use instantiate3)",
@@ -253,7 +267,7 @@ impl Instance {
         let comp = unsafe {
             (fns.instantiate)(
                 c_name.as_ptr(),
-                fmi2Type::fmi2CoSimulation,
+                kind,
                 guid.as_ptr(),
                 fmu.resource_uri().as_ptr(),
                 &*callbacks,
@@ -285,8 +299,56 @@ impl Instance {
                 _callbacks: callbacks,
                 log,
                 fmu,
+                kind,
             }),
         })
+    }
+
+    /// `(canGetAndSetFMUstate, canSerializeFMUstate)` of the interface this
+    /// instance was made for.
+    fn state_caps(&self) -> (bool, bool) {
+        let md = self.inner.fmu.description();
+        match (&md.model_exchange, self.inner.kind) {
+            (Some(me), fmi2Type::fmi2ModelExchange) => {
+                (me.can_get_and_set_fmu_state, me.can_serialize_fmu_state)
+            }
+            _ => (
+                md.co_simulation.can_get_and_set_fmu_state,
+                md.co_simulation.can_serialize_fmu_state,
+            ),
+        }
+    }
+
+    /// Calls one FMI function on the live component under the lock and
+    /// checks its status; `next` is the phase after success (for the Model
+    /// Exchange calls in [`super::me_instance`]).
+    pub(crate) fn call_raw(
+        &mut self,
+        function: &'static str,
+        allowed_after_error: bool,
+        next: Option<Phase>,
+        f: impl FnOnce(fmi2Component) -> c_int,
+    ) -> Result<(), Error> {
+        let mut raw = self.inner.lock();
+        self.usable(&raw, function, allowed_after_error)?;
+        let s = f(raw.comp);
+        self.check(&mut raw, function, s)?;
+        if let Some(p) = next {
+            raw.phase = p;
+        }
+        Ok(())
+    }
+
+    /// The FMU's Model Exchange entry points.
+    pub(crate) fn me_fns(&self) -> Result<&super::library::MeFunctions, Error> {
+        self.inner
+            .fmu
+            .library()
+            .me
+            .as_ref()
+            .ok_or(Error::Unsupported(
+                "Model Exchange (no <ModelExchange> element)",
+            ))
     }
 
     /// The instance name.
@@ -815,9 +877,8 @@ impl Instance {
 
     /// `fmi2GetFMUstate` (needs `canGetAndSetFMUstate`).
     pub fn get_fmu_state(&mut self) -> Result<FmuState, Error> {
-        let cs = &self.inner.fmu.description().co_simulation;
         self.need(
-            cs.can_get_and_set_fmu_state,
+            self.state_caps().0,
             "fmi2GetFMUstate (canGetAndSetFMUstate is false)",
         )?;
         let f = self.fns().get_fmu_state;
@@ -870,9 +931,8 @@ impl Instance {
     /// `fmi2SerializedFMUstateSize` + `fmi2SerializeFMUstate` (needs
     /// `canSerializeFMUstate`).
     pub fn serialize_fmu_state(&mut self, state: &FmuState) -> Result<Vec<u8>, Error> {
-        let cs = &self.inner.fmu.description().co_simulation;
         self.need(
-            cs.can_serialize_fmu_state,
+            self.state_caps().1,
             "fmi2SerializeFMUstate (canSerializeFMUstate is false)",
         )?;
         if !Arc::ptr_eq(&state.inner, &self.inner) {
@@ -898,9 +958,8 @@ impl Instance {
 
     /// `fmi2DeSerializeFMUstate` (needs `canSerializeFMUstate`).
     pub fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> Result<FmuState, Error> {
-        let cs = &self.inner.fmu.description().co_simulation;
         self.need(
-            cs.can_serialize_fmu_state,
+            self.state_caps().1,
             "fmi2DeSerializeFMUstate (canSerializeFMUstate is false)",
         )?;
         let f = self.fns().de_serialize_fmu_state;

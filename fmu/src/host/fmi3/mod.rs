@@ -11,6 +11,9 @@
 
 pub(crate) mod instance;
 pub(crate) mod library;
+mod view;
+
+pub use view::MeInstance3;
 
 pub use instance::{
     DiscreteStates3, FmuState3, Instance3, Instance3Options, Step3, fmi3_type_name,

@@ -1,13 +1,18 @@
 //! `cargo xtask fmus`: build the plant libraries in release mode and write
-//! `models/<id>.fmu` (`--fmi 3`: `models/fmi3/<id>.fmu`).
+//! `models/<id>.fmu` (`--interface me`: `models/me/<id>.fmu`; `--fmi 3`:
+//! `models/fmi3/<id>.fmu`).
 //!
 //! The build uses its own target directory (`target/fmus`), so the
 //! integration tests can run this same code from inside `cargo test`
 //! without waiting on the workspace's build lock; `tests/src/lib.rs`
-//! includes this file.
+//! includes this file. The libraries are linked for glibc 2.17
+//! ([`portable`]): [`build_libraries`] is the one build step of every FMU
+//! library, for any cdylib package of the workspace.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+#[path = "portable.rs"]
+pub mod portable;
 
 /// The plant crates: package name = lib name = model identifier.
 pub const PLANTS: [&str; 5] = ["tracking", "room", "vehicle", "pendulum", "double_pendulum"];
@@ -20,13 +25,30 @@ pub fn target_dir(root: &Path) -> PathBuf {
     root.join("target").join("fmus")
 }
 
-/// The release shared library of plant `id`.
+/// The release shared library of the cdylib package `id` (a plant: package
+/// name = lib name = model identifier), as [`build_libraries`] builds it.
 pub fn library(root: &Path, id: &str) -> PathBuf {
-    target_dir(root).join("release").join(format!(
-        "{}{id}{}",
-        std::env::consts::DLL_PREFIX,
-        std::env::consts::DLL_SUFFIX
-    ))
+    portable::cdylib(&target_dir(root), id)
+}
+
+/// Builds the cdylib `packages` of the workspace at `root` (release, for
+/// glibc 2.17, in `target/fmus`: the way every FMU library is built) and
+/// returns their shared libraries ([`library`]) in the order given; package
+/// each with `fmu::pack`.
+pub fn build_libraries(root: &Path, packages: &[&str]) -> Result<Vec<PathBuf>, Error> {
+    portable::build_cdylibs(root, &target_dir(root), packages)
+}
+
+/// Builds the cdylib `examples` of `package` (`[[example]]`s with
+/// `crate-type = ["cdylib"]`) like [`build_libraries`]; returns their shared
+/// libraries (`target/fmus/<target>/release/examples/lib<example>.so`).
+#[allow(dead_code)] // for the building<N> FMUs (examples of plants/building)
+pub fn build_examples(
+    root: &Path,
+    package: &str,
+    examples: &[&str],
+) -> Result<Vec<PathBuf>, Error> {
+    portable::build_cdylib_examples(root, &target_dir(root), package, examples)
 }
 
 /// Builds the plant libraries of the workspace at `root` in release mode
@@ -39,9 +61,9 @@ pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
         .collect()
 }
 
-/// The same, as FMI 3.0 Co-Simulation FMUs: the same libraries (they export
-/// the `fmi3*` entry points beside the `fmi2*` ones) with their FMI 3.0
-/// descriptions, as `out_dir/<id>.fmu`.
+/// The same libraries as FMI 3.0 FMUs (they export the `fmi3*` entry
+/// points beside the `fmi2*` ones), each with both interfaces, Co-Simulation
+/// and Model Exchange, and its FMI 3.0 description, as `out_dir/<id>.fmu`.
 pub fn build3(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
     build_libraries(root, &PLANTS)?;
     PLANTS
@@ -50,37 +72,36 @@ pub fn build3(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
         .collect()
 }
 
-/// Builds the cdylib `packages` (release, in [`target_dir`]) and returns
-/// their shared libraries ([`library`]) in the order given.
-pub fn build_libraries(root: &Path, packages: &[&str]) -> Result<Vec<PathBuf>, Error> {
-    let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(root)
-        // Line tables would quadruple the libraries; panics never cross the
-        // C boundary, so there is no backtrace to symbolise.
-        .env("CARGO_PROFILE_RELEASE_STRIP", "debuginfo")
-        .args(["build", "--release", "--lib", "--target-dir"])
-        .arg(target_dir(root));
-    for id in packages {
-        cmd.args(["--package", id]);
+/// `--fmi 3`: builds, then writes `models/fmi3/<id>.fmu` and lists them.
+pub fn task3(root: &Path) -> Result<(), Error> {
+    for fmu in build3(root, &root.join("models").join("fmi3"))? {
+        println!("{}", fmu.display());
     }
-    let status = cmd
-        .status()
-        .map_err(|e| format!("could not start {cmd:?}: {e}"))?;
-    if !status.success() {
-        return Err(format!("{cmd:?} failed with {status}").into());
-    }
-    Ok(packages.iter().map(|id| library(root, id)).collect())
+    Ok(())
 }
 
-/// The task: writes `models/<id>.fmu` (FMI 2.0) or, with `fmi == 3`,
-/// `models/fmi3/<id>.fmu`, and lists them.
-pub fn task(root: &Path, fmi: u8) -> Result<(), Error> {
-    let fmus = if fmi == 3 {
-        build3(root, &root.join("models").join("fmi3"))?
-    } else {
-        build(root, &root.join("models"))?
-    };
-    for fmu in fmus {
+/// Packages the built plant libraries as Model Exchange FMUs
+/// (`out_dir/<id>.fmu`, the ME description of the same tables).
+pub fn package_me(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    std::fs::create_dir_all(out_dir)?;
+    PLANTS
+        .iter()
+        .map(|id| Ok(fmu::pack::package_me(&library(root, id), out_dir)?))
+        .collect()
+}
+
+/// `--interface me`: builds, then writes `models/me/<id>.fmu` and lists them.
+pub fn task_me(root: &Path) -> Result<(), Error> {
+    build_libraries(root, &PLANTS)?;
+    for fmu in package_me(root, &root.join("models").join("me"))? {
+        println!("{}", fmu.display());
+    }
+    Ok(())
+}
+
+/// The task: writes `models/<id>.fmu` and lists them.
+pub fn task(root: &Path) -> Result<(), Error> {
+    for fmu in build(root, &root.join("models"))? {
         println!("{}", fmu.display());
     }
     Ok(())

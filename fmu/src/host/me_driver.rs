@@ -70,7 +70,7 @@ impl Solver {
 }
 
 /// How a [`MeDriver`] integrates.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct SolverOptions {
     /// The method.
     pub solver: Solver,
@@ -83,16 +83,6 @@ pub struct SolverOptions {
     pub fixed_step: Option<f64>,
 }
 
-impl Default for SolverOptions {
-    fn default() -> Self {
-        Self {
-            solver: Solver::default(),
-            relative_tolerance: None,
-            fixed_step: None,
-        }
-    }
-}
-
 /// What one [`MeDriver::advance`] did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Advance {
@@ -102,9 +92,10 @@ pub struct Advance {
     pub state_event: bool,
 }
 
-/// `math.isclose` with its defaults (relative 1e-9), as fmpy compares times.
+/// `math.isclose` with its defaults (relative 1e-9, absolute 0), as fmpy
+/// compares times; an infinity is close only to itself.
 pub(crate) fn isclose(a: f64, b: f64) -> bool {
-    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+    a == b || (a.is_finite() && b.is_finite() && (a - b).abs() <= 1e-9 * a.abs().max(b.abs()))
 }
 
 /// A Model Exchange instance `M` driven as a co-simulation.
@@ -543,6 +534,9 @@ impl<M: ModelExchange> CoSimulation for MeDriver<M> {
         self.next_event_time = None;
         self.time = self.start_time;
         self.me.reset()
+    }
+    fn is_stepping(&self) -> bool {
+        self.running
     }
     fn set_value(&mut self, name: &str, value: &Value) -> Result<(), Error> {
         self.me.set_value(name, value)

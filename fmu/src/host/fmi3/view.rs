@@ -132,6 +132,10 @@ impl CoSimulation for Instance3 {
         })
     }
 
+    fn is_stepping(&self) -> bool {
+        Instance3::is_stepping(self)
+    }
+
     fn can_handle_variable_step(&self) -> bool {
         self.fmu()
             .description()

@@ -152,12 +152,25 @@ impl FmuModel {
             |e: fmu::host::Error| ModelError::Failed(format!("{}: {e}", md.model_name));
         let states_refs = inst.real_refs(states).map_err(resolve_err)?;
         let controls_refs = inst.real_refs(controls).map_err(resolve_err)?;
+        // An FMI 3.0 array stands for several values: name its elements.
+        for (names, refs) in [(states, &states_refs), (controls, &controls_refs)] {
+            if refs.len() != names.len() {
+                let array = names
+                    .iter()
+                    .find(|n| md.variable(n).is_some_and(|v| v.size() != 1))
+                    .unwrap_or(&"");
+                return Err(ModelError::Failed(format!(
+                    "{}: \"{array}\" is an array: name its elements ({array}[1], ...)",
+                    md.model_name
+                )));
+            }
+        }
         for (names, causality) in [
             (states, fmu::desc::Causality::Output),
             (controls, fmu::desc::Causality::Input),
         ] {
             for n in names {
-                let v = md.variable(n).expect("resolved above");
+                let v = md.variable_or_element(n).expect("resolved above");
                 if v.causality != causality {
                     return Err(ModelError::Failed(format!(
                         "{}: \"{n}\" is {}, expected {causality}",
@@ -178,7 +191,7 @@ impl FmuModel {
         let control_bounds = controls
             .iter()
             .map(|n| {
-                let v = md.variable(n).expect("resolved above");
+                let v = md.variable_or_element(n).expect("resolved above");
                 (
                     v.min.unwrap_or(f64::NEG_INFINITY),
                     v.max.unwrap_or(f64::INFINITY),
@@ -189,7 +202,7 @@ impl FmuModel {
             .iter()
             .map(|s| {
                 let start = md.variable(&format!("{s}_start"));
-                let out = md.variable(s);
+                let out = md.variable_or_element(s);
                 let lo = [start.and_then(|v| v.min), out.and_then(|v| v.min)];
                 let hi = [start.and_then(|v| v.max), out.and_then(|v| v.max)];
                 (
@@ -198,7 +211,11 @@ impl FmuModel {
                 )
             })
             .collect();
-        let nominal = |n: &&str| md.variable(n).and_then(|v| v.nominal).unwrap_or(1.0);
+        let nominal = |n: &&str| {
+            md.variable_or_element(n)
+                .and_then(|v| v.nominal)
+                .unwrap_or(1.0)
+        };
         let control_nominals = controls.iter().map(nominal).collect();
         let state_nominals = states.iter().map(nominal).collect();
         let mut model = Self {

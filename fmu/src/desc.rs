@@ -689,6 +689,16 @@ impl ModelDescription {
         self.by_name.get(name).map(|&i| &self.variables[i])
     }
 
+    /// The variable called `name`, or for an FMI 3.0 array element
+    /// `name[i]` / `name[i,j]` the array it belongs to (the indices are
+    /// checked when the handles are resolved).
+    pub fn variable_or_element(&self, name: &str) -> Option<&Variable> {
+        self.variable(name).or_else(|| {
+            let base = name.strip_suffix(']')?.rsplit_once('[')?.0;
+            self.variable(base).filter(|v| !v.dimensions.is_empty())
+        })
+    }
+
     /// The variables of a causality, in document order.
     pub fn variables_with(&self, causality: Causality) -> impl Iterator<Item = &Variable> {
         self.variables

@@ -339,3 +339,96 @@ fn info_lists_what_fmpy_info_lists() {
         assert!(ours.contains("Early Return"), "{ours}");
     }
 }
+
+/// The fixture through Model Exchange (the host's MeDriver on the FMI 3.0
+/// ME calls), fmpy's `ModelExchange` run with the same solver: x[1..3],
+/// events and above at every output point, the state event at x[1] = 1.5
+/// included.
+fn me_rows(fmu: &Path, solver: &str, h: f64, rtol: f64) -> Vec<Vec<f64>> {
+    let script = r#"
+import sys, fmpy
+path, solver, h, rtol = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4])
+r = fmpy.simulate_fmu(path, fmi_type='ModelExchange', solver=solver, output_interval=h, step_size=h,
+                      relative_tolerance=rtol, stop_time=2.0, output=['x', 'events', 'above'])
+for row in r:
+    print(repr(float(row[0])), ' '.join(repr(float(v)) for v in row[1]), int(row[2]), int(row[3]))
+"#;
+    python(
+        script,
+        &[
+            fmu.to_str().unwrap(),
+            solver,
+            &h.to_string(),
+            &rtol.to_string(),
+        ],
+    )
+    .lines()
+    .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+    .collect()
+}
+
+#[test]
+fn the_fixture_through_model_exchange_matches_fmpy() {
+    use fmu::desc::Value;
+    use fmu::host::{Interface, Solver};
+    let dir = tempfile::tempdir().unwrap();
+    let path = fixture(dir.path());
+    let fmu = Fmu::open(&path).unwrap();
+    for (solver, ours_solver, rtol, tol) in [
+        ("Euler", Solver::Euler, 1e-5, 1e-12),
+        ("CVode", Solver::Bdf, 1e-10, 1e-6),
+    ] {
+        let result = fmu::host::simulate(
+            &fmu,
+            &SimulateOptions {
+                stop_time: Some(2.0),
+                output_interval: Some(0.01),
+                relative_tolerance: Some(rtol),
+                output_variables: Some(vec!["x".into(), "events".into(), "above".into()]),
+                interface: Some(Interface::ModelExchange),
+                solver: ours_solver,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(result.names, ["x[1]", "x[2]", "x[3]", "events", "above"]);
+        let ours: Vec<Vec<f64>> = result
+            .rows
+            .iter()
+            .map(|(t, vals)| {
+                let mut row = vec![*t];
+                row.extend(vals.iter().map(|v| match v {
+                    Value::Real(x) => *x,
+                    Value::Integer(i) => *i as f64,
+                    Value::Boolean(b) => *b as i32 as f64,
+                    other => panic!("{other:?}"),
+                }));
+                row
+            })
+            .collect();
+        let theirs = me_rows(&path, solver, 0.01, rtol);
+        assert_eq!(ours.len(), theirs.len(), "{solver}: rows");
+        let mut worst: f64 = 0.0;
+        for (i, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+            // Euler: every value of every row. The error-controlled solvers:
+            // the states at the output points (the issue's 1e-6 relative),
+            // not the order of the rows either side of the state event.
+            let on_grid = ((a[0] / 0.01).round() * 0.01 - a[0]).abs() < 1e-9;
+            let columns = if solver == "Euler" { a.len() } else { 4 };
+            if solver != "Euler" && !on_grid {
+                continue;
+            }
+            for (j, (x, y)) in a.iter().zip(b).enumerate().take(columns) {
+                let d = (x - y).abs() / y.abs().max(1.0);
+                assert!(d <= tol, "{solver}: row {i} column {j}: {x} vs fmpy {y}");
+                worst = worst.max(d);
+            }
+        }
+        let events = ours.last().unwrap()[4];
+        assert_eq!(events, 1.0, "{solver}: one crossing of the level");
+        eprintln!(
+            "array_tank3 ME {solver}: {} rows, worst relative difference to fmpy {worst:.2e}",
+            ours.len()
+        );
+    }
+}

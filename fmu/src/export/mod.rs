@@ -52,6 +52,7 @@ pub mod fmi3;
 mod instance;
 mod integrate;
 mod me;
+pub mod slave;
 mod table;
 mod xml;
 

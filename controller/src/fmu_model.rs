@@ -440,7 +440,7 @@ impl Model for FmuModel {
     /// Disturbances are Real inputs that are not controls, or tunable
     /// parameters (FMI 2.0 sets no other variable while stepping).
     fn bind_disturbances(&mut self, names: &[String]) -> Result<(), ModelError> {
-        let md = self.inst.fmu().description();
+        let md = self.inst.description();
         let controls = self.controls.names();
         for n in names {
             crate::problem::check_disturbance(md, controls, n).map_err(ModelError::Failed)?;
@@ -448,7 +448,6 @@ impl Model for FmuModel {
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
         let refs = self
             .inst
-            .fmu()
             .real_refs(&names)
             .map_err(|e| ModelError::Failed(format!("{}: {e}", md.model_name)))?;
         self.disturbances = Some(refs);

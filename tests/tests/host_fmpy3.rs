@@ -182,8 +182,7 @@ fn the_array_fixture_matches_fmpy_with_its_early_return() {
         22,
         "t = 0, 0.1, ..., 2 and the early return at 0.58"
     );
-    // Arrays set from start values, and an input table on an array element
-    // is refused by name (fmpy's tables are per variable too).
+    // Arrays set from start values.
     let d = compare(
         &fmu,
         None,
@@ -193,6 +192,21 @@ fn the_array_fixture_matches_fmpy_with_its_early_return() {
         &outputs,
     );
     eprintln!("array_tank3 (x_start, level): max |host - fmpy| = {d:e}");
+    // An input table column for an array input is refused by name.
+    let e = fmu::host::simulate(
+        &Fmu::open(&fmu).unwrap(),
+        &SimulateOptions {
+            input: Some(fmu::host::InputTable {
+                names: vec!["u".into()],
+                time: vec![0.0, 1.0],
+                columns: vec![vec![1.0, 2.0]],
+            }),
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("\"u\" is an FMI 3.0 array of 2 values"), "{e}");
 }
 
 #[test]

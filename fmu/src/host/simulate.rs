@@ -156,6 +156,12 @@ impl Inputs {
             let v = md
                 .variable(name)
                 .ok_or_else(|| Error::UnknownVariable(name.clone()))?;
+            if !v.dimensions.is_empty() {
+                return Err(bad(format!(
+                    "\"{name}\" is an FMI 3.0 array of {} values; an input table sets scalars",
+                    v.size()
+                )));
+            }
             if v.causality != Causality::Input && v.variability != Variability::Tunable {
                 return Err(Error::NotSettable {
                     name: name.clone(),

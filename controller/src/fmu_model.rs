@@ -32,6 +32,9 @@ use fmu::host::{
 
 use crate::model::{Model, ModelError};
 
+/// The most FMI 3.0 early returns one control step goes on after.
+pub const MAX_EARLY_RETURNS: usize = 1000;
+
 /// How to set up an [`FmuModel`].
 #[derive(Debug, Clone, Default)]
 pub struct FmuModelOptions {
@@ -151,12 +154,25 @@ impl FmuModel {
             |e: fmu::host::Error| ModelError::Failed(format!("{}: {e}", md.model_name));
         let states_refs = inst.real_refs(states).map_err(resolve_err)?;
         let controls_refs = inst.real_refs(controls).map_err(resolve_err)?;
+        // An FMI 3.0 array stands for several values: name its elements.
+        for (names, refs) in [(states, &states_refs), (controls, &controls_refs)] {
+            if refs.len() != names.len() {
+                let array = names
+                    .iter()
+                    .find(|n| md.variable(n).is_some_and(|v| v.size() != 1))
+                    .unwrap_or(&"");
+                return Err(ModelError::Failed(format!(
+                    "{}: \"{array}\" is an array: name its elements ({array}[1], ...)",
+                    md.model_name
+                )));
+            }
+        }
         for (names, causality) in [
             (states, fmu::desc::Causality::Output),
             (controls, fmu::desc::Causality::Input),
         ] {
             for n in names {
-                let v = md.variable(n).expect("resolved above");
+                let v = md.variable_or_element(n).expect("resolved above");
                 if v.causality != causality {
                     return Err(ModelError::Failed(format!(
                         "{}: \"{n}\" is {}, expected {causality}",
@@ -177,7 +193,7 @@ impl FmuModel {
         let control_bounds = controls
             .iter()
             .map(|n| {
-                let v = md.variable(n).expect("resolved above");
+                let v = md.variable_or_element(n).expect("resolved above");
                 (
                     v.min.unwrap_or(f64::NEG_INFINITY),
                     v.max.unwrap_or(f64::INFINITY),
@@ -188,7 +204,7 @@ impl FmuModel {
             .iter()
             .map(|s| {
                 let start = md.variable(&format!("{s}_start"));
-                let out = md.variable(s);
+                let out = md.variable_or_element(s);
                 let lo = [start.and_then(|v| v.min), out.and_then(|v| v.min)];
                 let hi = [start.and_then(|v| v.max), out.and_then(|v| v.max)];
                 (
@@ -197,7 +213,11 @@ impl FmuModel {
                 )
             })
             .collect();
-        let nominal = |n: &&str| md.variable(n).and_then(|v| v.nominal).unwrap_or(1.0);
+        let nominal = |n: &&str| {
+            md.variable_or_element(n)
+                .and_then(|v| v.nominal)
+                .unwrap_or(1.0)
+        };
         let control_nominals = controls.iter().map(nominal).collect();
         let state_nominals = states.iter().map(nominal).collect();
         let mut model = Self {
@@ -344,24 +364,51 @@ impl Model for FmuModel {
         self.inst
             .set_real(&self.controls, u)
             .map_err(|e| failed(t, e))?;
-        match self.inst.do_step(t, self.h).map_err(|e| failed(t, e))? {
-            StepOutcome::Done => {}
-            StepOutcome::Discarded => {
-                return Err(ModelError::Failed(format!(
-                    "at t = {t}: fmi2DoStep discarded the step (h = {})",
-                    self.h
-                )));
-            }
-            StepOutcome::Terminated {
-                last_successful_time,
-            } => {
-                return Err(ModelError::Failed(format!(
-                    "at t = {t}: the FMU terminated the simulation at t = {last_successful_time}"
-                )));
+        // An FMI 3.0 early return ends the step before t + h: the control
+        // step goes on from there with the same inputs (a bounded number of
+        // times, each making progress).
+        let end = t + self.h;
+        let mut now = t;
+        for _ in 0..=MAX_EARLY_RETURNS {
+            match self
+                .inst
+                .do_step(now, end - now)
+                .map_err(|e| failed(now, e))?
+            {
+                StepOutcome::Done => {
+                    self.steps += 1;
+                    return self.read_state();
+                }
+                StepOutcome::ReturnedEarly {
+                    last_successful_time,
+                } => {
+                    if !(last_successful_time > now && last_successful_time < end) {
+                        return Err(ModelError::Failed(format!(
+                            "at t = {now}: the FMU returned early at t = {last_successful_time}, \
+                             outside ({now}, {end})"
+                        )));
+                    }
+                    now = last_successful_time;
+                }
+                StepOutcome::Discarded => {
+                    return Err(ModelError::Failed(format!(
+                        "at t = {now}: the FMU discarded the step (h = {})",
+                        end - now
+                    )));
+                }
+                StepOutcome::Terminated {
+                    last_successful_time,
+                } => {
+                    return Err(ModelError::Failed(format!(
+                        "at t = {now}: the FMU terminated the simulation at t = {last_successful_time}"
+                    )));
+                }
             }
         }
-        self.steps += 1;
-        self.read_state()
+        Err(ModelError::Failed(format!(
+            "at t = {t}: the FMU returned early more than {MAX_EARLY_RETURNS} times in one step of {}",
+            self.h
+        )))
     }
 
     fn save(&mut self) -> Result<FmuSnapshot, ModelError> {

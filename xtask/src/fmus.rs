@@ -1,5 +1,6 @@
 //! `cargo xtask fmus`: build the plant libraries in release mode and write
-//! `models/<id>.fmu`.
+//! `models/<id>.fmu` (`--interface me`: `models/me/<id>.fmu`; `--fmi 3`:
+//! `models/fmi3/<id>.fmu`).
 //!
 //! The build uses its own target directory (`target/fmus`), so the
 //! integration tests can run this same code from inside `cargo test`
@@ -71,6 +72,25 @@ pub fn build(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
         .chain(buildings)
         .map(|lib| Ok(fmu::pack::package(&lib, out_dir)?))
         .collect()
+}
+
+/// The same libraries as FMI 3.0 FMUs (they export the `fmi3*` entry
+/// points beside the `fmi2*` ones), each with both interfaces, Co-Simulation
+/// and Model Exchange, and its FMI 3.0 description, as `out_dir/<id>.fmu`.
+pub fn build3(root: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    build_libraries(root, &PLANTS)?;
+    PLANTS
+        .iter()
+        .map(|id| Ok(fmu::pack::package3(&library(root, id), out_dir)?))
+        .collect()
+}
+
+/// `--fmi 3`: builds, then writes `models/fmi3/<id>.fmu` and lists them.
+pub fn task3(root: &Path) -> Result<(), Error> {
+    for fmu in build3(root, &root.join("models").join("fmi3"))? {
+        println!("{}", fmu.display());
+    }
+    Ok(())
 }
 
 /// Packages the built plant libraries as Model Exchange FMUs

@@ -26,6 +26,7 @@ Examples:
   cargo xtask demo --seeds 2 --mode online
   cargo xtask fmus                  # models/<id>.fmu for the five plants
   cargo xtask fmus --interface me   # models/me/<id>.fmu, their Model Exchange variants
+  cargo xtask fmus --fmi 3          # models/fmi3/<id>.fmu, FMI 3.0 (CS and ME in one FMU)
   cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv; cargo test, then pytest)
@@ -45,6 +46,10 @@ enum Task {
         /// me: write the Model Exchange variants, models/me/<id>.fmu, instead.
         #[arg(long, value_name = "cs|me", value_parser = ["cs", "me"], default_value = "cs")]
         interface: String,
+        /// 3: write FMI 3.0 FMUs, models/fmi3/<id>.fmu, instead (the same
+        /// libraries; each FMU has both interfaces, so --interface is not needed).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+        fmi: u8,
     },
     /// Package the FMUs if needed and run `qimpc-cosim --fmu models/room.fmu`.
     ///
@@ -123,7 +128,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Test { args } => test(&args),
-        Task::Fmus { interface } if interface == "me" => ensure_build_tools()
+        Task::Fmus { fmi: 3, .. } => ensure_build_tools()
+            .and_then(|()| fmus::task3(&root()).map_err(|e| anyhow::anyhow!(e))),
+        Task::Fmus { interface, .. } if interface == "me" => ensure_build_tools()
             .and_then(|()| fmus::task_me(&root()).map_err(|e| anyhow::anyhow!(e))),
         Task::Fmus { .. } => {
             ensure_build_tools().and_then(|()| fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)))

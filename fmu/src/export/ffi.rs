@@ -22,9 +22,9 @@ use super::{Plant, description};
 use fmi2Status::{fmi2Error as ERROR, fmi2OK as OK};
 
 /// Live instances: address -> the plant type that created it.
-static INSTANCES: Mutex<BTreeMap<usize, TypeId>> = Mutex::new(BTreeMap::new());
+pub(crate) static INSTANCES: Mutex<BTreeMap<usize, TypeId>> = Mutex::new(BTreeMap::new());
 
-fn registry() -> std::sync::MutexGuard<'static, BTreeMap<usize, TypeId>> {
+pub(crate) fn registry() -> std::sync::MutexGuard<'static, BTreeMap<usize, TypeId>> {
     INSTANCES.lock().unwrap_or_else(|e| e.into_inner())
 }
 

@@ -22,7 +22,7 @@ use crate::vocab::Initial;
 type UnitDef = (&'static str, &'static [(&'static str, i32)], f64);
 
 /// The SI decomposition of the units the plants use (`UnitDefinitions`).
-const UNITS: &[UnitDef] = &[
+pub(crate) const UNITS: &[UnitDef] = &[
     ("1", &[], 0.0),
     ("s", &[("s", 1)], 0.0),
     ("m", &[("m", 1)], 0.0),

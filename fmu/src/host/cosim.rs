@@ -274,6 +274,23 @@ pub fn instantiate(
     interface: Interface,
     solver: &super::SolverOptions,
 ) -> Result<Box<dyn CoSimulation>, Error> {
+    if fmu.is_fmi3() {
+        let options3 = super::fmi3::Instance3Options {
+            logging_on: options.logging_on,
+            visible: options.visible,
+            early_return_allowed: fmu
+                .description()
+                .co_simulation
+                .might_return_early_from_do_step,
+        };
+        return Ok(match interface {
+            Interface::CoSimulation => Box::new(fmu.instantiate3(name, &options3)?),
+            Interface::ModelExchange => Box::new(super::MeDriver::new(
+                super::fmi3::MeInstance3::new(fmu.instantiate3_me(name, &options3)?)?,
+                solver.clone(),
+            )?),
+        });
+    }
     Ok(match interface {
         Interface::CoSimulation => Box::new(fmu.instantiate_with(name, options)?),
         Interface::ModelExchange => Box::new(super::MeDriver::new(

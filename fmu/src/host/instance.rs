@@ -74,6 +74,8 @@ pub struct Refs<T> {
     /// The [`Fmu::id`] of the FMU the references were resolved in.
     pub(crate) fmu: u64,
     pub(crate) _t: PhantomData<fn() -> T>,
+    /// FMI 3.0: the calls' layout (arrays); `None` for FMI 2.0.
+    pub(crate) elements: Option<super::fmi3::Elements>,
 }
 
 impl<T> Refs<T> {
@@ -107,6 +109,13 @@ pub enum StepOutcome {
     /// computed up to `last_successful_time`.
     Terminated {
         /// `fmi2LastSuccessfulTime`.
+        last_successful_time: f64,
+    },
+    /// FMI 3.0 early return: the FMU stopped at `last_successful_time`,
+    /// before the communication point (at an internal event); the next
+    /// step starts there.
+    ReturnedEarly {
+        /// `lastSuccessfulTime`.
         last_successful_time: f64,
     },
 }
@@ -230,6 +239,11 @@ impl Instance {
         options: &InstanceOptions,
         kind: fmi2Type,
     ) -> Result<Self, Error> {
+        if fmu.is_fmi3() {
+            return Err(Error::Unsupported(
+                "FMI 2.0 calls on an FMI 3.0 FMU (use instantiate3)",
+            ));
+        }
         let c_name = CString::new(name).map_err(|_| Error::BadValue {
             name: "instance name".into(),
             message: "contains NUL".into(),

@@ -156,6 +156,12 @@ impl Inputs {
             let v = md
                 .variable(name)
                 .ok_or_else(|| Error::UnknownVariable(name.clone()))?;
+            if !v.dimensions.is_empty() {
+                return Err(bad(format!(
+                    "\"{name}\" is an FMI 3.0 array of {} values; an input table sets scalars",
+                    v.size()
+                )));
+            }
             if v.causality != Causality::Input && v.variability != Variability::Tunable {
                 return Err(Error::NotSettable {
                     name: name.clone(),
@@ -356,10 +362,42 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
         visible: false,
     };
     match Interface::choose(md, options.interface)? {
+        Interface::CoSimulation if fmu.is_fmi3() => {
+            let mut inst = fmu.instantiate3(
+                &md.co_simulation.model_identifier,
+                &super::fmi3::Instance3Options {
+                    logging_on: options.logging_on,
+                    visible: false,
+                    early_return_allowed: md.co_simulation.might_return_early_from_do_step,
+                },
+            )?;
+            simulate_cs(&mut inst, options)
+        }
         Interface::CoSimulation => {
             let mut inst =
                 fmu.instantiate_with(&md.co_simulation.model_identifier, &inst_options)?;
             simulate_cs(&mut inst, options)
+        }
+        Interface::ModelExchange if fmu.is_fmi3() => {
+            let me = super::fmi3::MeInstance3::new(fmu.instantiate3_me(
+                &md.co_simulation.model_identifier,
+                &super::fmi3::Instance3Options {
+                    logging_on: options.logging_on,
+                    ..Default::default()
+                },
+            )?)?;
+            let tolerance = options
+                .relative_tolerance
+                .or(md.default_experiment.as_ref().and_then(|d| d.tolerance));
+            let mut driver = MeDriver::new(
+                me,
+                SolverOptions {
+                    solver: options.solver,
+                    relative_tolerance: tolerance,
+                    fixed_step: None,
+                },
+            )?;
+            super::simulate_me::simulate_me(&mut driver, options)
         }
         Interface::ModelExchange => {
             let me = fmu.instantiate_me(&md.co_simulation.model_identifier, &inst_options)?;
@@ -578,9 +616,10 @@ impl Plan {
             .clone()
             .map(|t| Inputs::new(t, md, &mut warnings))
             .transpose()?;
-        let mut names = real_names;
-        names.extend(int_names);
-        names.extend(bool_names);
+        // The handles' names: FMI 3.0 arrays as their elements `x[1]`, ...
+        let mut names = reals.names().to_vec();
+        names.extend(ints.names().iter().cloned());
+        names.extend(bools.names().iter().cloned());
         Ok(Self {
             start,
             stop,
@@ -679,6 +718,13 @@ pub fn simulate_cs(
                 recorder.sample(inst, time)?;
                 warnings.push(format!("the FMU terminated the simulation at t = {time}"));
                 break;
+            }
+            // FMI 3.0, as fmpy: record where the FMU stopped, go on from there.
+            StepOutcome::ReturnedEarly {
+                last_successful_time,
+            } => {
+                time = last_successful_time;
+                discards = 0;
             }
         }
         recorder.sample(inst, time)?;

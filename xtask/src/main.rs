@@ -126,28 +126,28 @@ enum Task {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.task {
-        Task::Test { args } => test(&args),
-        Task::Fmus { fmi: 3, .. } => ensure_build_tools()
-            .and_then(|()| fmus::task3(&root()).map_err(|e| anyhow::anyhow!(e))),
-        Task::Fmus { interface, .. } if interface == "me" => ensure_build_tools()
-            .and_then(|()| fmus::task_me(&root()).map_err(|e| anyhow::anyhow!(e))),
-        Task::Fmus { .. } => {
-            ensure_build_tools().and_then(|()| fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)))
-        }
-        Task::Demo { args } => demo::task(&root(), &args),
-        Task::Report { args } => demo::report(&root(), &args),
-        Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
-        Task::ExampleFmu => ensure_build_tools()
-            .and_then(|()| example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e))),
-        Task::Scenarios { args } => scenarios::task(&root(), &args),
-        Task::Scale { args } => scale::task(&root(), &args),
-        Task::Fuzz {
-            minutes,
-            seed,
-            args,
-        } => fuzz::task(&root(), minutes, seed, &args),
-    };
+    let result =
+        match cli.task {
+            Task::Test { args } => test(&args),
+            Task::Fmus { fmi: 3, .. } => ensure_build_tools()
+                .and_then(|()| fmus::task3(&root()).map_err(|e| anyhow::anyhow!(e))),
+            Task::Fmus { interface, .. } if interface == "me" => ensure_build_tools()
+                .and_then(|()| fmus::task_me(&root()).map_err(|e| anyhow::anyhow!(e))),
+            Task::Fmus { .. } => ensure_build_tools()
+                .and_then(|()| fmus::task(&root()).map_err(|e| anyhow::anyhow!(e))),
+            Task::Demo { args } => demo::task(&root(), &args),
+            Task::Report { args } => demo::report(&root(), &args),
+            Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
+            Task::ExampleFmu => ensure_build_tools()
+                .and_then(|()| example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e))),
+            Task::Scenarios { args } => scenarios::task(&root(), &args),
+            Task::Scale { args } => scale::task(&root(), &args),
+            Task::Fuzz {
+                minutes,
+                seed,
+                args,
+            } => fuzz::task(&root(), minutes, seed, &args),
+        };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

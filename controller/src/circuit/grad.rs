@@ -35,6 +35,7 @@ use rand::Rng;
 
 use super::{Axis, Circuit, CircuitError, Gate, Op, Slot, Workspace, check_len, gate_matrix};
 use crate::sim::kernels::{self, Mat2, mat_dagger, mat_mul};
+use crate::sim::permute;
 use crate::sim::sample::ShotRng;
 
 /// 1 / delta, and 0 for an unperturbed slot (as PennyLane's `spsa_grad`).
@@ -317,6 +318,9 @@ impl Circuit {
             });
         }
         self.set_angles(ws, x, params)?;
+        if method == GradientMethod::Adjoint {
+            self.gradient_buffers(ws)?;
+        }
         self.run_angles(ws, false, method == GradientMethod::Adjoint);
         self.readout(ws, shots, rng, z);
         Ok(())
@@ -543,7 +547,7 @@ impl Circuit {
         let Workspace {
             psi,
             lam,
-            tmp,
+            small,
             mats,
             dslot,
             angles,
@@ -574,11 +578,10 @@ impl Circuit {
                 self.block_derivatives(b, rdms[k], angles, dslot);
             }
             if let Some(p) = self.layers[l - 1].1 {
-                kernels::apply_entangler(lam, tmp, n, p, true);
-                std::mem::swap(lam, tmp);
+                permute::apply_entangler_in_place(lam, n, p, true);
             }
         }
-        kernels::product_transition_rdms(lam, n, vecs, tmp, rdms);
+        kernels::product_transition_rdms(lam, n, vecs, small, rdms);
         for b in self.layers[0].0.clone() {
             self.block_derivatives(b, rdms[self.blocks[b].qubit], angles, dslot);
         }
@@ -610,7 +613,6 @@ impl Circuit {
         let Workspace {
             psi,
             lam,
-            tmp,
             mats,
             dslot,
             angles,
@@ -632,10 +634,8 @@ impl Circuit {
                     self.block_derivatives(b, r, angles, dslot);
                 }
                 Op::Entangle(p) => {
-                    kernels::apply_entangler(psi, tmp, n, p, true);
-                    std::mem::swap(psi, tmp);
-                    kernels::apply_entangler(lam, tmp, n, p, true);
-                    std::mem::swap(lam, tmp);
+                    permute::apply_entangler_in_place(psi, n, p, true);
+                    permute::apply_entangler_in_place(lam, n, p, true);
                 }
             }
         }

@@ -41,7 +41,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::sim::kernels::{self, EntanglerPerm, Mat2};
 use crate::sim::sample::{ShotRng, sample_expval_parity};
-use crate::sim::{self, SimError};
+use crate::sim::{self, SimError, permute};
 
 pub use grad::{GradientMethod, Jacobian, SpsaSettings};
 
@@ -198,13 +198,20 @@ pub struct Circuit {
 }
 
 /// Reusable buffers for evaluating one [`Circuit`].
+///
+/// A forward pass uses one state vector (`psi`, every layer applied in
+/// place); the first adjoint gradient adds the adjoint state `lam`, and with
+/// L > 2 layers the states kept between layers (unless low-memory).
 #[derive(Debug, Clone)]
 pub struct Workspace {
     pub(crate) psi: Vec<Complex64>,
+    /// empty until the first adjoint gradient
     pub(crate) lam: Vec<Complex64>,
-    pub(crate) tmp: Vec<Complex64>,
+    /// O(2^(n/2)) scratch of the product-state kernels
+    pub(crate) small: Vec<Complex64>,
     pub(crate) saved: Vec<Complex64>,
-    /// the state after the blocks of layers 1..L-2 (adjoint without undo)
+    /// the state after the blocks of layers 1..L-2 (adjoint without undo);
+    /// empty until the first adjoint gradient
     pub(crate) stored: Vec<Vec<Complex64>>,
     /// the state entering the blocks of layers 1..L-1 and the block
     /// matrices of the unshifted angles (parameter-shift restarts a shifted
@@ -235,8 +242,8 @@ pub struct Workspace {
 }
 
 impl Workspace {
-    /// Whether the adjoint sweep undoes the circuit on the state (3 state
-    /// vectors held) instead of keeping the state after every layer (L + 1
+    /// Whether the adjoint sweep undoes the circuit on the state (2 state
+    /// vectors held) instead of keeping the state after every layer (L
     /// held; the default when they fit in memory and 4 GiB).
     pub fn is_low_memory(&self) -> bool {
         self.low_memory
@@ -347,8 +354,9 @@ impl Circuit {
     pub fn new(spec: &CircuitSpec) -> Result<Self, CircuitError> {
         spec.validate()?;
         let n = spec.n_qubits;
-        // psi, lam and a scratch buffer are live together.
-        sim::check_fits(n, 3)?;
+        // a forward pass holds one state vector (a gradient allocates the
+        // second on first use, and says so if it does not fit)
+        sim::check_fits(n, 1)?;
         let mut slots = Vec::new();
         let mut blocks = Vec::new();
         let mut ops = Vec::new();
@@ -477,25 +485,19 @@ impl Circuit {
     /// Allocates the buffers for evaluating this circuit.
     pub fn workspace(&self) -> Result<Workspace, CircuitError> {
         let n = self.n_qubits();
-        let zeros = || sim::alloc_zeroed(n);
         let m = self.n_readouts();
         // keeping the states of layers 1..L-2 saves undoing psi in the
         // adjoint sweep; without the memory, undo instead
         let keep = self.spec.layers.saturating_sub(2);
         let low_memory = keep > 0
-            && (sim::check_fits(n, 3 + keep).is_err()
+            && (sim::check_fits(n, 2 + keep).is_err()
                 || sim::state_bytes(n) * keep as u128 > 4 << 30);
-        let stored = if low_memory {
-            Vec::new()
-        } else {
-            (0..keep).map(|_| zeros()).collect::<Result<_, _>>()?
-        };
         Ok(Workspace {
-            psi: zeros()?,
-            lam: zeros()?,
-            tmp: zeros()?,
+            psi: sim::alloc_zeroed(n)?,
+            lam: Vec::new(),
+            small: vec![Complex64::new(0.0, 0.0); kernels::product_scratch_len(n)],
             saved: Vec::new(),
-            stored,
+            stored: Vec::new(),
             entering: Vec::new(),
             base_mats: Vec::new(),
             low_memory,
@@ -516,6 +518,22 @@ impl Circuit {
             spsa: grad::SpsaSettings::default(),
             spsa_k: 0,
         })
+    }
+
+    /// Allocates what the adjoint sweep needs beyond the forward pass (on
+    /// first use): lam, and the states kept between layers.
+    pub(crate) fn gradient_buffers(&self, ws: &mut Workspace) -> Result<(), CircuitError> {
+        let n = self.n_qubits();
+        if ws.lam.len() != ws.psi.len() {
+            ws.lam = sim::alloc_zeroed(n)?;
+        }
+        let keep = self.spec.layers.saturating_sub(2);
+        if !ws.low_memory && ws.stored.len() != keep {
+            ws.stored = (0..keep)
+                .map(|_| sim::alloc_zeroed(n))
+                .collect::<Result<_, _>>()?;
+        }
+        Ok(())
     }
 
     pub(crate) fn check_ws(&self, ws: &Workspace) -> Result<(), CircuitError> {
@@ -563,7 +581,7 @@ impl Circuit {
         let store = store && !ws.low_memory;
         let Workspace {
             psi,
-            tmp,
+            small,
             angles,
             shifted,
             mats,
@@ -576,7 +594,7 @@ impl Circuit {
         for (m, b) in mats.iter_mut().zip(&self.blocks) {
             *m = block_matrix(b, angles);
         }
-        self.first_blocks_state(psi, tmp, vecs, mats);
+        self.first_blocks_state(psi, small, vecs, mats);
         let last = self.layers.len() - 1;
         for (l, (blocks, ent)) in self.layers.iter().enumerate() {
             if l > 0 {
@@ -588,8 +606,7 @@ impl Circuit {
                 }
             }
             if let (Some(p), true) = (ent, l < last) {
-                kernels::apply_entangler(psi, tmp, n, *p, false);
-                std::mem::swap(psi, tmp);
+                permute::apply_entangler_in_place(psi, n, *p, false);
             }
         }
     }
@@ -599,7 +616,7 @@ impl Circuit {
     fn first_blocks_state(
         &self,
         psi: &mut [Complex64],
-        tmp: &mut [Complex64],
+        small: &mut [Complex64],
         vecs: &mut [[Complex64; 2]],
         mats: &[Mat2],
     ) {
@@ -609,7 +626,7 @@ impl Circuit {
             };
             *v = [mats[b][0][0], mats[b][1][0]];
         }
-        kernels::product_state(psi, self.n_qubits(), vecs, tmp);
+        kernels::product_state(psi, self.n_qubits(), vecs, small);
     }
 
     /// Runs the circuit from the blocks of layer `from` with the block
@@ -619,7 +636,7 @@ impl Circuit {
         let n = self.n_qubits();
         let Workspace {
             psi,
-            tmp,
+            small,
             mats,
             vecs,
             entering,
@@ -627,7 +644,7 @@ impl Circuit {
             ..
         } = ws;
         if from == 0 {
-            self.first_blocks_state(psi, tmp, vecs, mats);
+            self.first_blocks_state(psi, small, vecs, mats);
         } else {
             psi.copy_from_slice(&entering[from - 1]);
         }
@@ -639,8 +656,7 @@ impl Circuit {
                 kernels::apply_mat2_many(psi, n, layer_gates);
             }
             if let (Some(p), true) = (ent, l < last) {
-                kernels::apply_entangler(psi, tmp, n, *p, false);
-                std::mem::swap(psi, tmp);
+                permute::apply_entangler_in_place(psi, n, *p, false);
             }
         }
     }
@@ -666,14 +682,14 @@ impl Circuit {
         // replay layer by layer, keeping the state entering each layer
         let Workspace {
             psi,
-            tmp,
+            small,
             mats,
             vecs,
             entering,
             layer_gates,
             ..
         } = ws;
-        self.first_blocks_state(psi, tmp, vecs, mats);
+        self.first_blocks_state(psi, small, vecs, mats);
         for (l, (blocks, ent)) in self.layers.iter().enumerate().take(keep) {
             if l > 0 {
                 layer_gates.clear();
@@ -718,8 +734,7 @@ impl Circuit {
         self.set_angles(&mut ws, x, params)?;
         self.run_angles(&mut ws, false, false);
         if let Some(p) = self.final_entangler() {
-            kernels::apply_entangler(&ws.psi, &mut ws.tmp, self.n_qubits(), p, false);
-            return Ok(ws.tmp);
+            permute::apply_entangler_in_place(&mut ws.psi, self.n_qubits(), p, false);
         }
         Ok(ws.psi)
     }

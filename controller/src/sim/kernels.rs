@@ -321,9 +321,17 @@ pub fn product_state(
     let bottom = &mut rest[..1 << k];
     kron_into(top, &vecs[..n - k]);
     kron_into(bottom, &vecs[n - k..]);
-    for (chunk, &a) in state.chunks_exact_mut(1 << k).zip(top.iter()) {
-        scale_into(chunk, bottom, a);
-    }
+    let (top, bottom): (&[Complex64], &[Complex64]) = (top, bottom);
+    super::threads::for_chunks(state, 1 << k, super::threads::split(n), |a, chunk| {
+        scale_into(chunk, bottom, top[a])
+    });
+}
+
+/// Entries of the scratch buffer [`product_state`] and
+/// [`product_transition_rdms`] need on `n` qubits: O(2^(n/2)).
+pub fn product_scratch_len(n: usize) -> usize {
+    let (k, rest) = (n / 2, n - n / 2);
+    3 * (1 << rest) + 2 * (1 << k)
 }
 
 /// out = v_0 (x) ... (x) v_{j-1}, built by doubling in place.
@@ -467,6 +475,10 @@ fn low_signs(mask: usize, len: usize) -> [f64; 1 << PARITY_BLOCK_BITS] {
     t
 }
 
+/// Amplitudes per block of a reduction over the whole state: partial sums
+/// of fixed blocks, added in order, whatever the thread count.
+const REDUCE_BITS: usize = 14;
+
 /// Expectations of the Z strings `masks` (bit masks over indices):
 /// `out[k] = sum_i |a_i|^2 (-1)^{popcount(i & masks[k])}`, in one pass.
 pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &mut [f64]) {
@@ -494,19 +506,39 @@ pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &
     for (t, &m) in tables.iter_mut().zip(masks) {
         *t = low_signs(m, len);
     }
-    let mut p = [0.0f64; 1 << PARITY_BLOCK_BITS];
-    for (c, ch) in state.chunks_exact(len).enumerate() {
-        for (pj, a) in p.iter_mut().zip(ch) {
-            *pj = a.re * a.re + a.im * a.im;
-        }
-        let hi = c << bits;
-        for ((o, t), &m) in out.iter_mut().zip(&tables).zip(masks) {
-            let s: f64 = p.iter().zip(t).map(|(a, b)| a * b).sum();
-            if (hi & m).count_ones() % 2 == 0 {
-                *o += s;
-            } else {
-                *o -= s;
+    let red = 1usize << REDUCE_BITS.min(n);
+    let partial = |r: usize| {
+        let mut part = [0.0f64; 8];
+        let mut p = [0.0f64; 1 << PARITY_BLOCK_BITS];
+        let first = r * (red / len);
+        for (c, ch) in state[r * red..(r + 1) * red].chunks_exact(len).enumerate() {
+            for (pj, a) in p.iter_mut().zip(ch) {
+                *pj = a.re * a.re + a.im * a.im;
             }
+            let hi = (first + c) << bits;
+            for ((o, t), &m) in part.iter_mut().zip(&tables).zip(masks) {
+                let s: f64 = p.iter().zip(t).map(|(a, b)| a * b).sum();
+                if (hi & m).count_ones() % 2 == 0 {
+                    *o += s;
+                } else {
+                    *o -= s;
+                }
+            }
+        }
+        part
+    };
+    let blocks = state.len() / red;
+    let partials = if blocks == 1 {
+        vec![]
+    } else {
+        super::threads::map_units(blocks, super::threads::split(n), partial)
+    };
+    for part in partials
+        .into_iter()
+        .chain((blocks == 1).then(|| partial(0)))
+    {
+        for (o, v) in out.iter_mut().zip(part) {
+            *o += v;
         }
     }
 }
@@ -528,54 +560,122 @@ pub fn apply_weighted_parity(
     for (t, &m) in tables.iter_mut().zip(masks) {
         *t = low_signs(m, len);
     }
-    let mut f = [0.0f64; 1 << PARITY_BLOCK_BITS];
-    for (c, (pc, lc)) in psi
-        .chunks_exact(len)
-        .zip(lam.chunks_exact_mut(len))
-        .enumerate()
-    {
-        let hi = c << bits;
-        if direct {
-            for (j, fj) in f.iter_mut().enumerate().take(len) {
-                *fj = masks
-                    .iter()
-                    .zip(weights)
-                    .map(|(&m, &w)| {
-                        if ((hi | j) & m).count_ones() % 2 == 0 {
-                            w
-                        } else {
-                            -w
-                        }
-                    })
-                    .sum();
-            }
-        } else {
-            f.iter_mut().for_each(|v| *v = 0.0);
-            for ((t, &m), &w) in tables.iter().zip(masks).zip(weights) {
-                let sw = if (hi & m).count_ones() % 2 == 0 {
-                    w
-                } else {
-                    -w
-                };
-                for (fj, tj) in f.iter_mut().zip(t) {
-                    *fj += sw * tj;
+    let red = 1usize << REDUCE_BITS.min(n);
+    super::threads::for_chunks(lam, red, super::threads::split(n), |r, lr| {
+        let mut f = [0.0f64; 1 << PARITY_BLOCK_BITS];
+        let pr = &psi[r * red..(r + 1) * red];
+        let first = r * (red / len);
+        for (c, (pc, lc)) in pr
+            .chunks_exact(len)
+            .zip(lr.chunks_exact_mut(len))
+            .enumerate()
+        {
+            let hi = (first + c) << bits;
+            if direct {
+                for (j, fj) in f.iter_mut().enumerate().take(len) {
+                    *fj = masks
+                        .iter()
+                        .zip(weights)
+                        .map(|(&m, &w)| {
+                            if ((hi | j) & m).count_ones() % 2 == 0 {
+                                w
+                            } else {
+                                -w
+                            }
+                        })
+                        .sum();
+                }
+            } else {
+                f.iter_mut().for_each(|v| *v = 0.0);
+                for ((t, &m), &w) in tables.iter().zip(masks).zip(weights) {
+                    let sw = if (hi & m).count_ones() % 2 == 0 {
+                        w
+                    } else {
+                        -w
+                    };
+                    for (fj, tj) in f.iter_mut().zip(t) {
+                        *fj += sw * tj;
+                    }
                 }
             }
+            for ((l, p), fj) in lc.iter_mut().zip(pc).zip(&f) {
+                *l = p * fj;
+            }
         }
-        for ((l, p), fj) in lc.iter_mut().zip(pc).zip(&f) {
-            *l = p * fj;
-        }
-    }
+    });
 }
 
 /// For a product state psi = v_0 (x) ... (x) v_{n-1} and any lam, the
-/// transition matrices R_q = Tr_{not q} |psi><lam| of every qubit, in
-/// O(2^n) instead of one pass per qubit: R_q = v_q mu_q^H with
+/// transition matrices R_q = Tr_{not q} |psi><lam| of every qubit, in one
+/// pass over lam instead of one per qubit: R_q = v_q mu_q^H with
 /// `mu_q[b] = <(x)_{q' != q} v_q' | lam_{q = b}>`.
 ///
-/// `lam` is consumed (overwritten by partial contractions); `scratch`
-/// needs 2^n entries. `out[q]` receives R_q.
+/// With lam as a matrix Lam[a][r] (a the top k = n/2 qubits, r the
+/// others), one pass gives B[a] = <P_bottom | Lam[a]> and T[r] =
+/// sum_a conj(P_top[a]) Lam[a][r] (P the products of the v); the top
+/// qubits' mu follow from B, the bottom ones' from T, both small.
+/// `scratch` needs [`product_scratch_len`] entries; `out[q]` receives R_q.
 pub fn product_transition_rdms(
+    lam: &[Complex64],
+    n: usize,
+    vecs: &[[Complex64; 2]],
+    scratch: &mut [Complex64],
+    out: &mut [Mat2],
+) {
+    debug_assert_eq!(vecs.len(), n);
+    debug_assert_eq!(lam.len(), 1 << n);
+    let k = n / 2;
+    let (rows, cols) = (1usize << k, 1usize << (n - k));
+    let (ptop, rest) = scratch.split_at_mut(rows);
+    let (pbot, rest) = rest.split_at_mut(cols);
+    let (bt, rest) = rest.split_at_mut(rows);
+    let (tt, rest) = rest.split_at_mut(cols);
+    kron_into(ptop, &vecs[..k]);
+    kron_into(pbot, &vecs[k..]);
+    let (ptop, pbot): (&[Complex64], &[Complex64]) = (ptop, pbot);
+    // B[a] for the rows a of `range` into b, their share of T into t
+    let fill = |range: std::ops::Range<usize>, b: &mut [Complex64], t: &mut [Complex64]| {
+        t.iter_mut().for_each(|x| *x = ZERO);
+        for (a, bv) in range.zip(b.iter_mut()) {
+            let row = &lam[a * cols..(a + 1) * cols];
+            *bv = pbot.iter().zip(row).map(|(p, l)| p.conj() * l).sum();
+            let c = ptop[a].conj();
+            for (ti, l) in t.iter_mut().zip(row) {
+                *ti += c * l;
+            }
+        }
+    };
+    if n < super::threads::PAR_MIN_QUBITS {
+        fill(0..rows, bt, tt);
+    } else {
+        // 16 fixed blocks of rows, T summed block by block in order
+        let per = rows.div_ceil(16);
+        let parts =
+            super::threads::map_units(rows.div_ceil(per), super::threads::split(n), |blk| {
+                let range = blk * per..((blk + 1) * per).min(rows);
+                let (mut b, mut t) = (vec![ZERO; range.len()], vec![ZERO; cols]);
+                fill(range, &mut b, &mut t);
+                (b, t)
+            });
+        tt.iter_mut().for_each(|t| *t = ZERO);
+        for ((b, t), bo) in parts.into_iter().zip(bt.chunks_mut(per)) {
+            bo.copy_from_slice(&b);
+            for (x, y) in tt.iter_mut().zip(&t) {
+                *x += y;
+            }
+        }
+    }
+    let (top_out, bottom_out) = out.split_at_mut(k);
+    if k > 0 {
+        product_rdms_small(bt, k, &vecs[..k], &mut rest[..rows], top_out);
+    }
+    product_rdms_small(tt, n - k, &vecs[k..], &mut rest[..cols], bottom_out);
+}
+
+/// [`product_transition_rdms`] on a small tensor by contracting qubit after
+/// qubit: `lam` is consumed (overwritten by partial contractions);
+/// `scratch` needs 2^n entries.
+fn product_rdms_small(
     lam: &mut [Complex64],
     n: usize,
     vecs: &[[Complex64; 2]],
@@ -636,25 +736,14 @@ pub fn product_transition_rdms(
 pub const CHUNK_BITS: usize = 13;
 
 /// Applies 2x2 matrices to distinct qubits (`gates[k] = (qubit, matrix)`;
-/// they commute): the low qubits chunk by chunk in one sweep, the others one
-/// pass each.
+/// they commute) in few sweeps, split across threads on large states
+/// ([`super::layer::apply_layer`]).
 pub fn apply_mat2_many(state: &mut [Complex64], n: usize, gates: &[(usize, Mat2)]) {
-    let b = CHUNK_BITS.min(n);
-    let low = |q: usize| bit(n, q) < b;
-    if gates.iter().any(|&(q, _)| low(q)) {
-        for chunk in state.chunks_exact_mut(1 << b) {
-            for (q, m) in gates.iter().filter(|g| low(g.0)) {
-                apply_mat2(chunk, b, b - 1 - bit(n, *q), m);
-            }
-        }
-    }
-    for (q, m) in gates.iter().filter(|g| !low(g.0)) {
-        apply_mat2(state, n, *q, m);
-    }
+    super::layer::apply_layer(state, n, gates);
 }
 
 /// [`transition_rdm`] of several distinct qubits at once (`out[k]` for
-/// `qubits[k]`), the low ones chunk by chunk in one sweep.
+/// `qubits[k]`), in few sweeps ([`super::layer::layer_rdms`]).
 pub fn transition_rdm_many(
     psi: &[Complex64],
     lam: &[Complex64],
@@ -662,25 +751,76 @@ pub fn transition_rdm_many(
     qubits: &[usize],
     out: &mut [Mat2],
 ) {
-    let b = CHUNK_BITS.min(n);
-    let low = |q: usize| bit(n, q) < b;
-    out.iter_mut().for_each(|r| *r = [[ZERO; 2]; 2]);
-    if qubits.iter().any(|&q| low(q)) {
-        for (pc, lc) in psi.chunks_exact(1 << b).zip(lam.chunks_exact(1 << b)) {
-            for (&q, r) in qubits.iter().zip(out.iter_mut()) {
-                if low(q) {
-                    let t = transition_rdm(pc, lc, b, b - 1 - bit(n, q));
-                    for k in 0..4 {
-                        r[k / 2][k % 2] += t[k / 2][k % 2];
-                    }
-                }
-            }
+    super::layer::layer_rdms(psi, lam, n, qubits, out);
+}
+
+/// Applies `m` to the pairs (a[i], b[i]) of two segments of equal, even
+/// length.
+pub(crate) fn apply_mat2_segments(a: &mut [Complex64], b: &mut [Complex64], m: &Mat2) {
+    debug_assert!(a.len() == b.len() && a.len() % 2 == 0);
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above); a and b
+        // are distinct slices (&mut) of the same even length.
+        unsafe { super::simd::apply_mat2_segments(a.as_mut_ptr(), b.as_mut_ptr(), a.len(), m) };
+        return;
+    }
+    let [[m00, m01], [m10, m11]] = *m;
+    for (x, y) in a.iter_mut().zip(b.iter_mut()) {
+        let (u, v) = (*x, *y);
+        *x = m00 * u + m01 * v;
+        *y = m10 * u + m11 * v;
+    }
+}
+
+/// A transition matrix summed over segment pairs (see
+/// [`RdmSum::add`]); AVX2 + FMA lanes when the CPU has them.
+#[derive(Default, Clone, Copy)]
+pub(crate) struct RdmSum {
+    #[cfg(target_arch = "x86_64")]
+    simd: super::simd::RdmAcc,
+    plain: [[Complex64; 2]; 2],
+}
+
+impl RdmSum {
+    /// Adds sum_i [p0_i, p1_i]^T conj([l0_i, l1_i]) (four segments of equal,
+    /// even length).
+    pub(crate) fn add(
+        &mut self,
+        p0: &[Complex64],
+        p1: &[Complex64],
+        l0: &[Complex64],
+        l1: &[Complex64],
+    ) {
+        let len = p0.len();
+        assert!(p1.len() == len && l0.len() == len && l1.len() == len && len % 2 == 0);
+        #[cfg(target_arch = "x86_64")]
+        if super::simd::available() {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above); four
+            // slices of the same even length.
+            unsafe {
+                self.simd
+                    .add(p0.as_ptr(), p1.as_ptr(), l0.as_ptr(), l1.as_ptr(), len)
+            };
+            return;
+        }
+        let r = &mut self.plain;
+        for (((x0, x1), y0), y1) in p0.iter().zip(p1).zip(l0).zip(l1) {
+            let (c0, c1) = (y0.conj(), y1.conj());
+            r[0][0] += x0 * c0;
+            r[0][1] += x0 * c1;
+            r[1][0] += x1 * c0;
+            r[1][1] += x1 * c1;
         }
     }
-    for (&q, r) in qubits.iter().zip(out.iter_mut()) {
-        if !low(q) {
-            *r = transition_rdm(psi, lam, n, q);
+
+    /// The sum.
+    pub(crate) fn finish(&self) -> Mat2 {
+        #[cfg(target_arch = "x86_64")]
+        if super::simd::available() {
+            return self.simd.finish();
         }
+        self.plain
     }
 }
 
@@ -942,7 +1082,7 @@ mod tests {
 
     #[test]
     fn product_state_transition_matrices() {
-        for n in 1..=6 {
+        for n in (1..=6).chain([19]) {
             let mats: Vec<Mat2> = (0..n)
                 .map(|q| mat_rot(0.3 * q as f64, 1.0 - 0.2 * q as f64, 0.7))
                 .collect();
@@ -950,10 +1090,9 @@ mod tests {
             let mut psi = vec![ZERO; 1 << n];
             product_state(&mut psi, n, &vecs, &mut vec![ZERO; 1 << n]);
             let lam = random_state(n, 99 + n as u64);
-            let mut lam_c = lam.clone();
-            let mut scratch = vec![ZERO; 1 << n];
+            let mut scratch = vec![ZERO; product_scratch_len(n)];
             let mut out = vec![[[ZERO; 2]; 2]; n];
-            product_transition_rdms(&mut lam_c, n, &vecs, &mut scratch, &mut out);
+            product_transition_rdms(&lam, n, &vecs, &mut scratch, &mut out);
             for (q, oq) in out.iter().enumerate() {
                 let r = transition_rdm(&psi, &lam, n, q);
                 let err = (0..4).map(|k| (r[k / 2][k % 2] - oq[k / 2][k % 2]).norm());

@@ -6,9 +6,11 @@
 //! `q0 2^{n-1} + ... + q_{n-1}`.
 //!
 //! [`kernels`] holds stateless gate kernels over such a slice
-//! (`apply_rx(state, n, target, theta)`), [`sample`] the seeded shot
-//! sampling. [`alloc_state`] refuses a qubit count whose state would not fit
-//! in memory with an error instead of aborting.
+//! (`apply_rx(state, n, target, theta)`), [`layer`] a layer of gates in few
+//! sweeps, [`permute`] the entangling layers in place, [`sample`] the seeded
+//! shot sampling, [`threads`] how many threads the kernels split a large
+//! state across. [`alloc_state`] refuses a qubit count whose state would not
+//! fit in memory with an error instead of aborting.
 //!
 //! ```
 //! use qimpc::sim::{alloc_state, kernels};
@@ -21,9 +23,12 @@
 //! ```
 
 pub mod kernels;
+pub mod layer;
+pub mod permute;
 pub mod sample;
 #[cfg(target_arch = "x86_64")]
 mod simd;
+pub mod threads;
 
 pub use num_complex::Complex64;
 
@@ -96,20 +101,29 @@ pub fn alloc_state(n: usize) -> Result<Vec<Complex64>, SimError> {
     Ok(psi)
 }
 
-/// Allocates 2^n zero amplitudes with a fallible reservation.
+/// Allocates 2^n zero amplitudes, fallibly. The memory comes zeroed from
+/// the allocator (calloc: fresh pages of a large state are mapped on first
+/// write), so an allocation costs no pass over the state and adds nothing
+/// to the resident set until it is used.
 pub fn alloc_zeroed(n: usize) -> Result<Vec<Complex64>, SimError> {
     check_fits(n, 1)?;
     let len = 1usize << n;
-    let mut v = Vec::new();
-    v.try_reserve_exact(len)
-        .map_err(|_| SimError::TooManyQubits {
-            n_qubits: n,
-            copies: 1,
-            needed: state_bytes(n),
-            available: 0,
-        })?;
-    v.resize(len, Complex64::new(0.0, 0.0));
-    Ok(v)
+    let refused = || SimError::TooManyQubits {
+        n_qubits: n,
+        copies: 1,
+        needed: state_bytes(n),
+        available: 0,
+    };
+    let layout = std::alloc::Layout::array::<Complex64>(len).map_err(|_| refused())?;
+    // SAFETY: the layout has a non-zero size (n >= 1, checked above).
+    let ptr = unsafe { std::alloc::alloc_zeroed(layout) }.cast::<Complex64>();
+    if ptr.is_null() {
+        return Err(refused());
+    }
+    // SAFETY: `ptr` was allocated by the global allocator with the layout of
+    // `len` Complex64 (the layout a Vec of capacity `len` uses), and all-zero
+    // bytes are a valid Complex64 (two 0.0 f64), so all `len` are initialised.
+    Ok(unsafe { Vec::from_raw_parts(ptr, len, len) })
 }
 
 /// The squared norm sum |a_i|^2.

@@ -102,41 +102,57 @@ pub(crate) unsafe fn scale_into(dst: &mut [Complex64], src: &[Complex64], c: Com
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn apply_mat2(state: &mut [Complex64], half: usize, m: &Mat2) {
     assert!(half >= 2 && half % 2 == 0 && state.len() % (2 * half) == 0);
+    for chunk in state.chunks_exact_mut(2 * half) {
+        let (lo, hi) = chunk.split_at_mut(half);
+        // SAFETY: AVX2 and FMA (this function's precondition); lo and hi
+        // are disjoint slices of `half` (even) amplitudes.
+        unsafe { apply_mat2_segments(lo.as_mut_ptr(), hi.as_mut_ptr(), half, m) };
+    }
+}
+
+/// Applies `m` to the pairs (a[i], b[i]) of two segments of `len`
+/// amplitudes: [a, b] -> [m00 a + m01 b, m10 a + m11 b].
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA ([`available`]); `len` is even, `a`
+/// and `b` are valid for `len` amplitudes each and do not overlap.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn apply_mat2_segments(
+    a: *mut Complex64,
+    b: *mut Complex64,
+    len: usize,
+    m: &Mat2,
+) {
+    debug_assert!(len % 2 == 0);
     let (m00r, m00i) = splat(m[0][0]);
     let (m01r, m01i) = splat(m[0][1]);
     let (m10r, m10i) = splat(m[1][0]);
     let (m11r, m11i) = splat(m[1][1]);
-    let len = state.len();
-    let p = state.as_mut_ptr().cast::<f64>();
-    let mut base = 0;
-    while base < len {
-        let mut k = 0;
-        while k < half {
-            let (i0, i1) = (base + k, base + k + half);
-            // SAFETY: i0 + 1 < base + half and i1 + 1 < base + 2 half <= len
-            // (k even, half even), so both 2-amplitude loads and stores stay
-            // inside `state`, whose amplitudes are two f64 each (repr(C)).
-            unsafe {
-                let x = _mm256_loadu_pd(p.add(2 * i0));
-                let y = _mm256_loadu_pd(p.add(2 * i1));
-                let xs = _mm256_permute_pd(x, 0b0101);
-                let ys = _mm256_permute_pd(y, 0b0101);
-                let a = _mm256_fmadd_pd(
-                    x,
-                    m00r,
-                    _mm256_fmadd_pd(xs, m00i, _mm256_fmadd_pd(y, m01r, _mm256_mul_pd(ys, m01i))),
-                );
-                let b = _mm256_fmadd_pd(
-                    x,
-                    m10r,
-                    _mm256_fmadd_pd(xs, m10i, _mm256_fmadd_pd(y, m11r, _mm256_mul_pd(ys, m11i))),
-                );
-                _mm256_storeu_pd(p.add(2 * i0), a);
-                _mm256_storeu_pd(p.add(2 * i1), b);
-            }
-            k += 2;
+    let (pa, pb) = (a.cast::<f64>(), b.cast::<f64>());
+    let mut k = 0;
+    while k < len {
+        // SAFETY: k + 1 < len (k and len even), so both 2-amplitude loads
+        // and stores stay inside the segments, whose amplitudes are two
+        // f64 each (repr(C)).
+        unsafe {
+            let x = _mm256_loadu_pd(pa.add(2 * k));
+            let y = _mm256_loadu_pd(pb.add(2 * k));
+            let xs = _mm256_permute_pd(x, 0b0101);
+            let ys = _mm256_permute_pd(y, 0b0101);
+            let a = _mm256_fmadd_pd(
+                x,
+                m00r,
+                _mm256_fmadd_pd(xs, m00i, _mm256_fmadd_pd(y, m01r, _mm256_mul_pd(ys, m01i))),
+            );
+            let b = _mm256_fmadd_pd(
+                x,
+                m10r,
+                _mm256_fmadd_pd(xs, m10i, _mm256_fmadd_pd(y, m11r, _mm256_mul_pd(ys, m11i))),
+            );
+            _mm256_storeu_pd(pa.add(2 * k), a);
+            _mm256_storeu_pd(pb.add(2 * k), b);
         }
-        base += 2 * half;
+        k += 2;
     }
 }
 
@@ -191,32 +207,72 @@ pub(crate) unsafe fn transition_rdm_adjacent(psi: &[Complex64], lam: &[Complex64
 /// R[a][b] = sum over pairs of psi_a conj(lam_b), as
 /// [`super::kernels::transition_rdm`]; same conditions on `half`.
 ///
-/// x conj(y) = (x re(y) + swap(x) im(y) * (1, -1)), so two accumulators per
-/// entry (the x re(y) and the swap(x) im(y) parts) are combined at the end.
-///
 /// # Safety
 /// The CPU must support AVX2 and FMA ([`available`]).
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn transition_rdm(psi: &[Complex64], lam: &[Complex64], half: usize) -> Mat2 {
     assert!(half >= 2 && half % 2 == 0 && psi.len() % (2 * half) == 0);
     assert_eq!(psi.len(), lam.len());
-    let len = psi.len();
-    let (pp, pl) = (psi.as_ptr().cast::<f64>(), lam.as_ptr().cast::<f64>());
-    let mut a = [_mm256_setzero_pd(); 4];
-    let mut b = [_mm256_setzero_pd(); 4];
-    let mut base = 0;
-    while base < len {
+    let mut acc = RdmAcc::default();
+    for (pc, lc) in psi.chunks_exact(2 * half).zip(lam.chunks_exact(2 * half)) {
+        let (p0, p1) = pc.split_at(half);
+        let (l0, l1) = lc.split_at(half);
+        // SAFETY: AVX2 and FMA (this function's precondition); four
+        // segments of `half` (even) amplitudes.
+        unsafe { acc.add(p0.as_ptr(), p1.as_ptr(), l0.as_ptr(), l1.as_ptr(), half) };
+    }
+    acc.finish()
+}
+
+/// Running sums of a transition matrix over segment pairs, in the lanes of
+/// eight registers (kept as f64 between calls: storing and reloading them
+/// is exact, so the sum does not depend on how the segments are grouped
+/// into calls).
+///
+/// x conj(y) = (x re(y) + swap(x) im(y) * (1, -1)), so two accumulators per
+/// entry (the x re(y) and the swap(x) im(y) parts) are combined at the end.
+#[derive(Default, Clone, Copy)]
+pub(crate) struct RdmAcc {
+    a: [[f64; 4]; 4],
+    b: [[f64; 4]; 4],
+}
+
+impl RdmAcc {
+    /// Adds sum_i [p0_i, p1_i]^T conj([l0_i, l1_i]) over four segments of
+    /// `len` amplitudes (the pairs of one qubit).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA ([`available`]); `len` is even and
+    /// every pointer is valid for `len` amplitudes.
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn add(
+        &mut self,
+        p0: *const Complex64,
+        p1: *const Complex64,
+        l0: *const Complex64,
+        l1: *const Complex64,
+        len: usize,
+    ) {
+        debug_assert!(len % 2 == 0);
+        let (mut a, mut b) = ([_mm256_setzero_pd(); 4], [_mm256_setzero_pd(); 4]);
+        for k in 0..4 {
+            // SAFETY: loads of 4 f64 from 4-element arrays.
+            unsafe {
+                a[k] = _mm256_loadu_pd(self.a[k].as_ptr());
+                b[k] = _mm256_loadu_pd(self.b[k].as_ptr());
+            }
+        }
+        let (pp0, pp1) = (p0.cast::<f64>(), p1.cast::<f64>());
+        let (pl0, pl1) = (l0.cast::<f64>(), l1.cast::<f64>());
         let mut k = 0;
-        while k < half {
-            let (i0, i1) = (base + k, base + k + half);
-            // SAFETY: as in `apply_mat2`, each load covers amplitudes
-            // i, i + 1 < len of psi or lam (equal lengths).
+        while k < len {
+            // SAFETY: amplitudes k, k + 1 < len of each segment.
             let (x0, x1, y0, y1) = unsafe {
                 (
-                    _mm256_loadu_pd(pp.add(2 * i0)),
-                    _mm256_loadu_pd(pp.add(2 * i1)),
-                    _mm256_loadu_pd(pl.add(2 * i0)),
-                    _mm256_loadu_pd(pl.add(2 * i1)),
+                    _mm256_loadu_pd(pp0.add(2 * k)),
+                    _mm256_loadu_pd(pp1.add(2 * k)),
+                    _mm256_loadu_pd(pl0.add(2 * k)),
+                    _mm256_loadu_pd(pl1.add(2 * k)),
                 )
             };
             let (x0s, x1s) = (_mm256_permute_pd(x0, 0b0101), _mm256_permute_pd(x1, 0b0101));
@@ -232,17 +288,22 @@ pub(crate) unsafe fn transition_rdm(psi: &[Complex64], lam: &[Complex64], half: 
             b[3] = _mm256_fmadd_pd(x1s, y1i, b[3]);
             k += 2;
         }
-        base += 2 * half;
-    }
-    let mut r = [Complex64::new(0.0, 0.0); 4];
-    for (k, rk) in r.iter_mut().enumerate() {
-        let (mut av, mut bv) = ([0.0f64; 4], [0.0f64; 4]);
-        // SAFETY: stores of one register into 4-element f64 arrays.
-        unsafe {
-            _mm256_storeu_pd(av.as_mut_ptr(), a[k]);
-            _mm256_storeu_pd(bv.as_mut_ptr(), b[k]);
+        for k in 0..4 {
+            // SAFETY: stores of one register into 4-element f64 arrays.
+            unsafe {
+                _mm256_storeu_pd(self.a[k].as_mut_ptr(), a[k]);
+                _mm256_storeu_pd(self.b[k].as_mut_ptr(), b[k]);
+            }
         }
-        *rk = Complex64::new(av[0] + av[2] + bv[0] + bv[2], av[1] + av[3] - bv[1] - bv[3]);
     }
-    [[r[0], r[1]], [r[2], r[3]]]
+
+    /// The matrix the sums stand for.
+    pub(crate) fn finish(&self) -> Mat2 {
+        let mut r = [Complex64::new(0.0, 0.0); 4];
+        for (k, rk) in r.iter_mut().enumerate() {
+            let (av, bv) = (self.a[k], self.b[k]);
+            *rk = Complex64::new(av[0] + av[2] + bv[0] + bv[2], av[1] + av[3] - bv[1] - bv[3]);
+        }
+        [[r[0], r[1]], [r[2], r[3]]]
+    }
 }

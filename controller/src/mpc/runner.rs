@@ -453,6 +453,10 @@ where
     (0..seeds as u64)
         .into_par_iter()
         .map(|seed| match make(seed) {
+            // several seeds in parallel: one thread each, kernels included
+            Ok((mut plant, mut model)) if seeds > 1 => crate::sim::threads::single_threaded(|| {
+                run_seed(plan, seed, &mut plant, &mut model, &mut |_| on_step())
+            }),
             Ok((mut plant, mut model)) => {
                 run_seed(plan, seed, &mut plant, &mut model, &mut |_| on_step())
             }

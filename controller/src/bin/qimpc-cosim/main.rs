@@ -28,6 +28,12 @@ struct Cli {
     command: Option<Command>,
     #[command(flatten)]
     run: run::Args,
+    /// Threads for the simulator's kernels on states of 18 qubits or more,
+    /// and for seeds in parallel (each seed then runs its kernels on one
+    /// thread) [default: QIMPC_THREADS, else every core]. Results do not
+    /// depend on it.
+    #[arg(long, global = true, value_name = "T", value_parser = clap::value_parser!(u16).range(1..))]
+    threads: Option<u16>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -49,6 +55,10 @@ enum Command {
 fn main() -> ExitCode {
     restore_default_sigpipe();
     let cli = Cli::parse();
+    if let Err(err) = configure_threads(cli.threads) {
+        eprintln!("error: {err}");
+        return ExitCode::from(2);
+    }
     let result = match cli.command {
         Some(Command::Circuit(a)) => circuit::run(a),
         Some(Command::Evaluate(a)) => evaluate::run(a),
@@ -79,6 +89,25 @@ fn main() -> ExitCode {
 /// Lets a closed pipe (`qimpc-cosim circuit ... | head`) end the process
 /// quietly, as for any Unix filter, instead of a panic in `println!`: Rust
 /// ignores SIGPIPE by default.
+/// The thread count from --threads, else QIMPC_THREADS, else every core:
+/// the simulator's kernels and rayon's pool (seeds in parallel) both get it.
+fn configure_threads(flag: Option<u16>) -> Result<(), String> {
+    use qimpc::sim::threads;
+    let t = match flag {
+        Some(t) => usize::from(t),
+        None => match threads::from_env()? {
+            Some(t) => t,
+            None => threads::threads(),
+        },
+    };
+    threads::set_threads(t);
+    // Fails only when the pool already exists (it does not, this early).
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(t)
+        .build_global();
+    Ok(())
+}
+
 fn restore_default_sigpipe() {
     #[cfg(unix)]
     // SAFETY: called first thing in main, before any thread exists; resetting

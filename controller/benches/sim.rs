@@ -1,13 +1,16 @@
 //! Simulator benchmarks: forward pass, adjoint VJP, full Jacobian and
 //! parameter-shift gradient of the paper's circuit (rxyz encoding of 3
 //! inputs, L layers of Rot, ring, readouts 0..2) at n in {2, 4, 6, 10, 14,
-//! 18, 20} and L in {2, 6}, plus the single kernels.
+//! 18, 20} and L in {2, 6}; forward and VJP at n = 22 and 24 (L = 2); from
+//! n = 18 on one thread (`t1`) and on two (`t2`); plus the single kernels
+//! (the ring entangler in place against a plain copy of the state).
 //!
 //! Sized for a shared 2-core machine: short warm-up and measurement, 10
 //! samples. The parameter-shift gradient (2 circuits per angle, ~3nL+9
-//! angles) is skipped above n = 14, where one gradient takes seconds.
+//! angles) is skipped above n = 14, where one gradient takes seconds, and
+//! the Jacobian above n = 20.
 //!
-//! `cargo bench -p qimpc --bench sim` (filter: `-- forward/n10`).
+//! `cargo bench -p qimpc --bench sim` (filter: `-- n24/`).
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -15,11 +18,13 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod};
 use qimpc::sim::kernels::{self, EntanglerPerm};
+use qimpc::sim::permute::apply_entangler_in_place;
 use qimpc::sim::sample::ShotRng;
+use qimpc::sim::threads::{self, PAR_MIN_QUBITS};
 use qimpc::sim::{self, Complex64};
 use rand::SeedableRng;
 
-const SIZES: [usize; 7] = [2, 4, 6, 10, 14, 18, 20];
+const SIZES: [usize; 9] = [2, 4, 6, 10, 14, 18, 20, 22, 24];
 const LAYERS: [usize; 2] = [2, 6];
 
 fn case(n: usize, layers: usize) -> (Circuit, Vec<f64>, Vec<f64>) {
@@ -53,20 +58,31 @@ fn configure(
 fn circuits(c: &mut Criterion) {
     for n in SIZES {
         let mut g = configure(c, n);
-        for layers in LAYERS {
+        let threads: &[usize] = if n >= PAR_MIN_QUBITS { &[1, 2] } else { &[1] };
+        let layers: &[usize] = if n > 20 { &[2] } else { &LAYERS };
+        for (&layers, &t) in layers
+            .iter()
+            .flat_map(|l| threads.iter().map(move |t| (l, t)))
+        {
+            threads::set_threads(t);
+            let tag = if n >= PAR_MIN_QUBITS {
+                format!("L{layers}_t{t}")
+            } else {
+                format!("L{layers}")
+            };
             let (circ, x, p) = case(n, layers);
             let mut ws = circ.workspace().unwrap();
             let m = circ.n_readouts();
             let (mut z, cot) = (vec![0.0; m], vec![1.0; m]);
             let (mut dp, mut dx) = (vec![0.0; circ.n_params()], vec![0.0; circ.n_inputs()]);
             let mut rng = ShotRng::seed_from_u64(0);
-            g.bench_function(BenchmarkId::new("forward", format!("L{layers}")), |b| {
+            g.bench_function(BenchmarkId::new("forward", &tag), |b| {
                 b.iter(|| {
                     circ.expvals(&mut ws, black_box(&x), black_box(&p), &mut z)
                         .unwrap()
                 })
             });
-            g.bench_function(BenchmarkId::new("adjoint_vjp", format!("L{layers}")), |b| {
+            g.bench_function(BenchmarkId::new("adjoint_vjp", &tag), |b| {
                 b.iter(|| {
                     circ.vjp(
                         &mut ws,
@@ -80,36 +96,32 @@ fn circuits(c: &mut Criterion) {
                     .unwrap()
                 })
             });
-            g.bench_function(
-                BenchmarkId::new("adjoint_jacobian", format!("L{layers}")),
-                |b| {
+            if n <= 20 {
+                g.bench_function(BenchmarkId::new("adjoint_jacobian", &tag), |b| {
                     b.iter(|| {
                         circ.jacobian(&mut ws, GradientMethod::Adjoint, &x, &p, 0, &mut rng)
                             .unwrap()
                     })
-                },
-            );
+                });
+            }
             if n <= 14 {
-                g.bench_function(
-                    BenchmarkId::new("parameter_shift_vjp", format!("L{layers}")),
-                    |b| {
-                        b.iter(|| {
-                            circ.vjp_with(
-                                &mut ws,
-                                GradientMethod::ParameterShift,
-                                &x,
-                                &p,
-                                &cot,
-                                0,
-                                &mut rng,
-                                &mut z,
-                                &mut dp,
-                                &mut dx,
-                            )
-                            .unwrap()
-                        })
-                    },
-                );
+                g.bench_function(BenchmarkId::new("parameter_shift_vjp", &tag), |b| {
+                    b.iter(|| {
+                        circ.vjp_with(
+                            &mut ws,
+                            GradientMethod::ParameterShift,
+                            &x,
+                            &p,
+                            &cot,
+                            0,
+                            &mut rng,
+                            &mut z,
+                            &mut dp,
+                            &mut dx,
+                        )
+                        .unwrap()
+                    })
+                });
             }
         }
         g.finish();
@@ -117,7 +129,7 @@ fn circuits(c: &mut Criterion) {
 }
 
 fn kernel_benches(c: &mut Criterion) {
-    for n in [10, 20] {
+    for n in [10, 20, 24] {
         let mut g = configure(c, n);
         let mut psi = sim::alloc_state(n).unwrap();
         kernels::apply_h(&mut psi, n, 0);
@@ -133,6 +145,16 @@ fn kernel_benches(c: &mut Criterion) {
         });
         g.bench_function("kernel_ring_permutation", |b| {
             b.iter(|| kernels::apply_entangler(&psi, &mut tmp, n, EntanglerPerm::Ring, false))
+        });
+        for t in [1, 2] {
+            threads::set_threads(t);
+            g.bench_function(format!("kernel_ring_in_place_t{t}"), |b| {
+                b.iter(|| apply_entangler_in_place(&mut psi, n, EntanglerPerm::Ring, false))
+            });
+        }
+        threads::set_threads(1);
+        g.bench_function("kernel_copy", |b| {
+            b.iter(|| tmp.copy_from_slice(black_box(&psi)))
         });
         g.finish();
     }

@@ -66,10 +66,10 @@ fn the_state_equals_one_pass_per_gate() {
     let pi = std::f64::consts::PI;
     for l in 0..2 {
         for q in 0..n {
-            if q < 3 {
-                kernels::apply_ry(&mut psi, n, q, pi * x[q]);
-                kernels::apply_rx(&mut psi, n, q, pi * (x[q] + 0.5));
-                kernels::apply_rz(&mut psi, n, q, pi * x[q] / 2.0);
+            if let Some(&xq) = x.get(q) {
+                kernels::apply_ry(&mut psi, n, q, pi * xq);
+                kernels::apply_rx(&mut psi, n, q, pi * (xq + 0.5));
+                kernels::apply_rz(&mut psi, n, q, pi * xq / 2.0);
             }
             let j = 3 * (l * n + q);
             kernels::apply_rot(&mut psi, n, q, p[j], p[j + 1], p[j + 2]);

@@ -42,7 +42,7 @@ fn high_groups<T: Copy>(n: usize, items: &[(usize, T)]) -> Vec<Vec<(usize, T)>> 
         .filter(|(q, _)| bit(n, *q) >= b)
         .map(|&(q, t)| (bit(n, q), t))
         .collect();
-    high.sort_by(|x, y| y.0.cmp(&x.0));
+    high.sort_by_key(|h| std::cmp::Reverse(h.0));
     high.chunks(GROUP).map(<[_]>::to_vec).collect()
 }
 

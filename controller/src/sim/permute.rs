@@ -23,6 +23,11 @@ use super::threads::{self, Shared};
 /// Amplitudes per block of the in-place permutation: 2^10 (16 KiB).
 pub const BLOCK_BITS: usize = 10;
 
+thread_local! {
+    /// The copy of a state of at most 2^BLOCK_BITS amplitudes.
+    static SMALL: std::cell::RefCell<Vec<Complex64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 #[inline]
 fn gray(i: usize) -> usize {
     i ^ (i >> 1)
@@ -48,6 +53,15 @@ pub fn apply_entangler_in_place(
     inverse: bool,
 ) {
     debug_assert_eq!(state.len(), 1 << n);
+    if n <= BLOCK_BITS {
+        // one block: a copy, then the gather back (no cycles to follow)
+        return SMALL.with(|buf| {
+            let mut buf = buf.borrow_mut();
+            buf.clear();
+            buf.extend_from_slice(state);
+            super::kernels::apply_entangler(&buf, state, n, perm, inverse);
+        });
+    }
     match (perm, inverse) {
         (EntanglerPerm::Chain, inv) => chain(state, n, inv),
         (EntanglerPerm::Ring, false) => {
@@ -171,7 +185,16 @@ mod tests {
 
     #[test]
     fn in_place_equals_the_gather_into_a_second_vector() {
-        for n in [1, 2, 3, 5, BLOCK_BITS, BLOCK_BITS + 1, BLOCK_BITS + 4] {
+        for n in [
+            1,
+            2,
+            3,
+            5,
+            BLOCK_BITS,
+            BLOCK_BITS + 1,
+            BLOCK_BITS + 2,
+            BLOCK_BITS + 5,
+        ] {
             let mut rng = ChaCha8Rng::seed_from_u64(n as u64);
             let base: Vec<Complex64> = (0..1 << n)
                 .map(|_| Complex64::new(rng.random(), rng.random()))

@@ -114,7 +114,8 @@ struct Flags {
     no_jacobian: bool,
     /// Batch timing: run forward, VJP (cotangent all ones) and Jacobian K
     /// times each, in 10 batches, and add the seconds per call of the
-    /// fastest and of the median batch under "timing".
+    /// fastest and of the median batch under "timing" (wall clock; the
+    /// `*_cpu_s` entries: CPU seconds of the fastest batch).
     #[arg(long, value_name = "K")]
     bench: Option<usize>,
 }
@@ -201,22 +202,37 @@ fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
 
 /// Seconds per call of `f` over `k` calls in up to 10 batches: the fastest
 /// batch (robust to other processes on the machine) and the median one.
+/// CPU seconds of this process (all its threads).
+fn cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec into `ts`, a valid pointer.
+    unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// (fastest, median) wall seconds per call, and the fastest batch's CPU
+/// seconds per call (robust to other processes on a loaded machine).
 fn time_batches(
     k: usize,
     f: &mut dyn FnMut() -> Result<(), qimpc::circuit::CircuitError>,
-) -> anyhow::Result<(f64, f64)> {
+) -> anyhow::Result<(f64, f64, f64)> {
     let batches = k.min(10);
     let per = k.div_ceil(batches);
     let mut times = Vec::with_capacity(batches);
+    let mut cpu = f64::INFINITY;
     for _ in 0..batches {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_seconds());
         for _ in 0..per {
             f()?;
         }
+        cpu = cpu.min((cpu_seconds() - c) / per as f64);
         times.push(t.elapsed().as_secs_f64() / per as f64);
     }
     times.sort_by(f64::total_cmp);
-    Ok((times[0], times[times.len() / 2]))
+    Ok((times[0], times[times.len() / 2], cpu))
 }
 
 /// Runs `circuit`.
@@ -333,18 +349,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let (mut z, cot) = (vec![0.0; m], vec![1.0; m]);
         let (mut dp, mut dx) = (vec![0.0; circuit.n_params()], vec![0.0; circuit.n_inputs()]);
         let mut forward = || circuit.expvals(&mut ws, &x, &params, &mut z).map(|_| ());
-        let (fwd_min, fwd_med) = time_batches(k, &mut forward)?;
+        let (fwd_min, fwd_med, fwd_cpu) = time_batches(k, &mut forward)?;
         let mut z = vec![0.0; m];
         let mut vjp = || {
             circuit.vjp_with(
                 &mut ws, method, &x, &params, &cot, shots, &mut rng, &mut z, &mut dp, &mut dx,
             )
         };
-        let (vjp_min, vjp_med) = time_batches(k, &mut vjp)?;
+        let (vjp_min, vjp_med, vjp_cpu) = time_batches(k, &mut vjp)?;
         let mut timing = json!({
             "repeats": k,
-            "forward_s": fwd_min, "forward_median_s": fwd_med,
-            "vjp_s": vjp_min, "vjp_median_s": vjp_med,
+            "forward_s": fwd_min, "forward_median_s": fwd_med, "forward_cpu_s": fwd_cpu,
+            "vjp_s": vjp_min, "vjp_median_s": vjp_med, "vjp_cpu_s": vjp_cpu,
         });
         if !args.no_jacobian {
             let mut jac = || {
@@ -352,7 +368,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     .jacobian(&mut ws, method, &x, &params, shots, &mut rng)
                     .map(|_| ())
             };
-            let (jac_min, jac_med) = time_batches(k, &mut jac)?;
+            let (jac_min, jac_med, _) = time_batches(k, &mut jac)?;
             timing["jacobian_s"] = json!(jac_min);
             timing["jacobian_median_s"] = json!(jac_med);
         }

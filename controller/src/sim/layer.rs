@@ -4,7 +4,7 @@
 //! The low qubits (bit below [`CHUNK_BITS`]) act inside contiguous chunks of
 //! 2^13 amplitudes, all in one sweep. The others are taken up to [`GROUP`]
 //! at a time: a *tile* is the 2^k segments of [`SEG`] consecutive amplitudes
-//! that differ only in the group's bits (32 KiB for k = 5, cache resident),
+//! that differ only in the group's bits (64 KiB for k = 6, L2 resident),
 //! so one sweep over the state applies k gates, or accumulates k transition
 //! matrices, where a pass per qubit would read the state k times. Tiles are
 //! disjoint, so threads take whole ranges of them; every amplitude is
@@ -16,8 +16,9 @@ use num_complex::Complex64;
 use super::kernels::{self, CHUNK_BITS, Mat2};
 use super::threads::{self, Shared};
 
-/// At most this many high qubits share one sweep.
-pub const GROUP: usize = 5;
+/// At most this many high qubits share one sweep (n = 24: 11 high qubits
+/// in two sweeps; 6 measured 8-10% faster than 5 there).
+pub const GROUP: usize = 6;
 
 /// Amplitudes per segment of a tile (1 KiB).
 pub const SEG: usize = 1 << SEG_BITS;

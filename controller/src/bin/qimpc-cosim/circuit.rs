@@ -317,18 +317,18 @@ fn run_design(args: &Flags) -> anyhow::Result<ExitCode> {
         let k = k.max(1);
         let w = vec![1.0; x.len()];
         let mut forward = || policy.try_act(&x, &params).map(|_| ()).map_err(to_circuit);
-        let (fwd_min, fwd_med) = time_batches(k, &mut forward)?;
+        let (fwd_min, fwd_med, fwd_cpu) = time_batches(k, &mut forward)?;
         let mut vjp = || {
             policy
                 .try_vjp(&x, &params, &w)
                 .map(|_| ())
                 .map_err(to_circuit)
         };
-        let (vjp_min, vjp_med) = time_batches(k, &mut vjp)?;
+        let (vjp_min, vjp_med, vjp_cpu) = time_batches(k, &mut vjp)?;
         out["timing"] = json!({
             "repeats": k,
-            "forward_s": fwd_min, "forward_median_s": fwd_med,
-            "vjp_s": vjp_min, "vjp_median_s": vjp_med,
+            "forward_s": fwd_min, "forward_median_s": fwd_med, "forward_cpu_s": fwd_cpu,
+            "vjp_s": vjp_min, "vjp_median_s": vjp_med, "vjp_cpu_s": vjp_cpu,
         });
     }
     println!("{}", serde_json::to_string_pretty(&out)?);

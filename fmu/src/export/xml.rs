@@ -109,51 +109,7 @@ pub(crate) fn write<P: Plant>(d: &Description) -> (String, String) {
          canNotUseMemoryManagementFunctions=\"true\" canGetAndSetFMUstate=\"true\" \
          canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"/>"
     );
-    let mut units: Vec<&str> = d
-        .variables
-        .iter()
-        .map(|v| v.unit)
-        .filter(|u| !u.is_empty())
-        .collect();
-    units.sort_unstable();
-    units.dedup();
-    if !units.is_empty() {
-        x.push_str("  <UnitDefinitions>\n");
-        for unit in units {
-            match UNITS.iter().find(|(name, _, _)| *name == unit) {
-                Some((_, base, offset)) => {
-                    let mut attrs = String::new();
-                    for (b, e) in base.iter() {
-                        let _ = write!(attrs, " {b}=\"{e}\"");
-                    }
-                    if *offset != 0.0 {
-                        let _ = write!(attrs, " offset=\"{offset}\"");
-                    }
-                    let _ = writeln!(
-                        x,
-                        "    <Unit name=\"{}\"><BaseUnit{attrs}/></Unit>",
-                        esc(unit)
-                    );
-                }
-                None => {
-                    let _ = writeln!(x, "    <Unit name=\"{}\"/>", esc(unit));
-                }
-            }
-        }
-        x.push_str("  </UnitDefinitions>\n");
-    }
-    x.push_str("  <LogCategories>\n");
-    x.push_str("    <Category name=\"logStatusWarning\" description=\"inputs saturated to their bounds\"/>\n");
-    x.push_str(
-        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
-    );
-    x.push_str("  </LogCategories>\n");
-    let _ = writeln!(
-        x,
-        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        P::STOP_TIME,
-        P::STEP_SIZE
-    );
+    write_units_logs_experiment::<P>(&mut x, d, &[]);
     x.push_str("  <ModelVariables>\n");
     for (vr, v) in d.variables.iter().enumerate() {
         let _ = write!(
@@ -229,6 +185,62 @@ pub(crate) fn write<P: Plant>(d: &Description) -> (String, String) {
     x.push_str("</fmiModelDescription>\n");
     let guid = guid_of(&x);
     (x.replacen(GUID_PLACEHOLDER, &guid, 1), guid)
+}
+
+/// Writes the parts of a plant's description that FMI 2.0 and 3.0 spell
+/// alike: `UnitDefinitions` (the variables' units and `extra_units`, if
+/// any), `LogCategories` and `DefaultExperiment`.
+pub(crate) fn write_units_logs_experiment<P: Plant>(
+    x: &mut String,
+    d: &Description,
+    extra_units: &[&'static str],
+) {
+    let mut units: Vec<&str> = d
+        .variables
+        .iter()
+        .map(|v| v.unit)
+        .filter(|u| !u.is_empty())
+        .chain(extra_units.iter().copied())
+        .collect();
+    units.sort_unstable();
+    units.dedup();
+    if !units.is_empty() {
+        x.push_str("  <UnitDefinitions>\n");
+        for unit in units {
+            match UNITS.iter().find(|(name, _, _)| *name == unit) {
+                Some((_, base, offset)) => {
+                    let mut attrs = String::new();
+                    for (b, e) in base.iter() {
+                        let _ = write!(attrs, " {b}=\"{e}\"");
+                    }
+                    if *offset != 0.0 {
+                        let _ = write!(attrs, " offset=\"{offset}\"");
+                    }
+                    let _ = writeln!(
+                        x,
+                        "    <Unit name=\"{}\"><BaseUnit{attrs}/></Unit>",
+                        esc(unit)
+                    );
+                }
+                None => {
+                    let _ = writeln!(x, "    <Unit name=\"{}\"/>", esc(unit));
+                }
+            }
+        }
+        x.push_str("  </UnitDefinitions>\n");
+    }
+    x.push_str("  <LogCategories>\n");
+    x.push_str("    <Category name=\"logStatusWarning\" description=\"inputs saturated to their bounds\"/>\n");
+    x.push_str(
+        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
+    );
+    x.push_str("  </LogCategories>\n");
+    let _ = writeln!(
+        x,
+        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
+        P::STOP_TIME,
+        P::STEP_SIZE
+    );
 }
 
 /// The `modelDescription.xml` of plant `P`.

@@ -6,7 +6,7 @@ use std::fmt::Write;
 
 use super::super::Plant;
 use super::super::table::{Causality, Description, Role};
-use super::super::xml::{UNITS, esc, guid_of};
+use super::super::xml::{esc, guid_of, write_units_logs_experiment};
 use crate::vocab::Initial;
 
 const TOKEN_PLACEHOLDER: &str = "@TOKEN@";
@@ -40,50 +40,7 @@ pub(crate) fn write3<P: Plant>(d: &Description) -> (String, String) {
          providesIntermediateUpdate=\"false\" mightReturnEarlyFromDoStep=\"false\" \
          hasEventMode=\"false\"/>"
     );
-    let mut units: Vec<&str> = d
-        .variables
-        .iter()
-        .map(|v| v.unit)
-        .filter(|u| !u.is_empty())
-        .collect();
-    units.push("s");
-    units.sort_unstable();
-    units.dedup();
-    x.push_str("  <UnitDefinitions>\n");
-    for unit in units {
-        match UNITS.iter().find(|(name, _, _)| *name == unit) {
-            Some((_, base, offset)) => {
-                let mut attrs = String::new();
-                for (b, e) in base.iter() {
-                    let _ = write!(attrs, " {b}=\"{e}\"");
-                }
-                if *offset != 0.0 {
-                    let _ = write!(attrs, " offset=\"{offset}\"");
-                }
-                let _ = writeln!(
-                    x,
-                    "    <Unit name=\"{}\"><BaseUnit{attrs}/></Unit>",
-                    esc(unit)
-                );
-            }
-            None => {
-                let _ = writeln!(x, "    <Unit name=\"{}\"/>", esc(unit));
-            }
-        }
-    }
-    x.push_str("  </UnitDefinitions>\n");
-    x.push_str("  <LogCategories>\n");
-    x.push_str("    <Category name=\"logStatusWarning\" description=\"inputs saturated to their bounds\"/>\n");
-    x.push_str(
-        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
-    );
-    x.push_str("  </LogCategories>\n");
-    let _ = writeln!(
-        x,
-        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        P::STOP_TIME,
-        P::STEP_SIZE
-    );
+    write_units_logs_experiment::<P>(&mut x, d, &["s"]);
     x.push_str("  <ModelVariables>\n");
     let _ = writeln!(
         x,

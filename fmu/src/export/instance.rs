@@ -537,13 +537,18 @@ pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
     b
 }
 
-struct Reader<'a> {
+/// Reads a serialized FMU state front to back; every read names what it
+/// reads when the bytes run out (shared with the run-time-sized export).
+pub(crate) struct Reader<'a> {
     bytes: &'a [u8],
     at: usize,
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+    pub(crate) fn new(bytes: &'a [u8]) -> Self {
+        Reader { bytes, at: 0 }
+    }
+    pub(crate) fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
         let Some(end) = end else {
             return Err(format!(
@@ -556,11 +561,18 @@ impl<'a> Reader<'a> {
         self.at = end;
         Ok(s)
     }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
+    pub(crate) fn u32(&mut self, what: &str) -> Result<u32, String> {
         let s = self.take(4, what)?;
         Ok(u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
     }
-    fn f64(&mut self, what: &str) -> Result<f64, String> {
+    /// Refuses bytes left over after the last read.
+    pub(crate) fn finish(&self) -> Result<(), String> {
+        match self.bytes.len() - self.at {
+            0 => Ok(()),
+            n => Err(format!("serialized FMU state has {n} trailing bytes")),
+        }
+    }
+    pub(crate) fn f64(&mut self, what: &str) -> Result<f64, String> {
         let s = self.take(8, what)?;
         let mut a = [0u8; 8];
         a.copy_from_slice(s);
@@ -581,7 +593,7 @@ fn check_value(v: &super::table::ModelVariable, value: f64) -> Result<(), String
 }
 
 pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, String> {
-    let mut r = Reader { bytes, at: 0 };
+    let mut r = Reader::new(bytes);
     if r.take(8, "the magic number")? != MAGIC {
         return Err("not a serialized qimpc FMU state (bad magic number)".into());
     }
@@ -618,12 +630,7 @@ pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, 
         check_value(v, x).map_err(|e| format!("serialized FMU state is refused: {e}"))?;
         reals.push(x);
     }
-    if r.at != bytes.len() {
-        return Err(format!(
-            "serialized FMU state has {} trailing bytes",
-            bytes.len() - r.at
-        ));
-    }
+    r.finish()?;
     let mode = Mode::from_code(mode);
     if Method::from_code(method).is_none() || !time.is_finite() || mode.is_none() {
         return Err("serialized FMU state is corrupt (mode, method or time)".into());

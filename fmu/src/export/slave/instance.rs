@@ -5,7 +5,7 @@ use std::ffi::CString;
 
 use crate::abi::{fmi2CallbackFunctions, fmi2Status};
 
-use super::super::instance::{CATEGORIES, Mode, log_to};
+use super::super::instance::{CATEGORIES, Mode, Reader, log_to};
 use super::Slave;
 use super::table::{Causality, SlaveTable, Variability};
 
@@ -331,43 +331,12 @@ pub(crate) fn serialize(guid: &str, s: &SlaveSnapshot) -> Vec<u8> {
     b
 }
 
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
-        let Some(end) = end else {
-            return Err(format!(
-                "serialized FMU state is truncated: {} bytes, {what} needs {n} more from byte {}",
-                self.bytes.len(),
-                self.at
-            ));
-        };
-        let s = &self.bytes[self.at..end];
-        self.at = end;
-        Ok(s)
-    }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
-        let s = self.take(4, what)?;
-        Ok(u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
-    }
-    fn f64(&mut self, what: &str) -> Result<f64, String> {
-        let s = self.take(8, what)?;
-        let mut a = [0u8; 8];
-        a.copy_from_slice(s);
-        Ok(f64::from_le_bytes(a))
-    }
-}
-
 pub(crate) fn deserialize(
     guid: &str,
     n_values: usize,
     bytes: &[u8],
 ) -> Result<SlaveSnapshot, String> {
-    let mut r = Reader { bytes, at: 0 };
+    let mut r = Reader::new(bytes);
     if r.take(8, "the magic number")? != MAGIC {
         return Err("not a serialized qimpc FMU state (bad magic number)".into());
     }
@@ -415,12 +384,7 @@ pub(crate) fn deserialize(
             list.push(x);
         }
     }
-    if r.at != bytes.len() {
-        return Err(format!(
-            "serialized FMU state has {} trailing bytes",
-            bytes.len() - r.at
-        ));
-    }
+    r.finish()?;
     let [values, internal] = lists;
     Ok(SlaveSnapshot {
         mode,

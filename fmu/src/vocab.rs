@@ -1,6 +1,7 @@
 //! The attribute vocabulary of `modelDescription.xml` (FMI 2.0, section
-//! 2.2.7): `causality`, `variability` and `initial`. One home for both
-//! sides: the export layer writes these values, the host reads them.
+//! 2.2.7): `causality`, `variability` and `initial`, and the escaping of
+//! attribute text. One home for both sides: the export layer writes these
+//! values, the host reads them.
 
 use std::fmt;
 
@@ -101,4 +102,23 @@ impl fmt::Display for Initial {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
+}
+
+/// Escapes text for an XML attribute (the descriptions the export layer
+/// writes, the SSP system structure).
+#[cfg(any(feature = "export", feature = "host"))]
+pub(crate) fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for ch in s.chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c if (c as u32) < 0x20 => out.push_str(&format!("&#{};", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
 }

@@ -44,24 +44,7 @@ pub(crate) const UNITS: &[UnitDef] = &[
     ("degC", &[("K", 1)], 273.15),
 ];
 
-/// Escapes text for an XML attribute.
-pub(crate) fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for ch in s.chars() {
-        match ch {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(out, "&#{};", c as u32);
-            }
-            c => out.push(c),
-        }
-    }
-    out
-}
+pub(crate) use crate::vocab::esc;
 
 /// 128-bit FNV-1a.
 fn fnv1a128(bytes: &[u8]) -> u128 {

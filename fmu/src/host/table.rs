@@ -121,8 +121,26 @@ pub fn read_csv(path: &Path) -> Result<InputTable, Error> {
     Ok(table)
 }
 
-/// Writes a result table; Reals round-trip exactly, Booleans are 1/0.
+/// Appends `x` in the shortest digits that read back to the same f64,
+/// through zmij (core::fmt's float formatting was most of a `cosim`
+/// step): laid out as `{x:?}` writes it; magnitudes outside [2e-4, 1e16)
+/// but 0 (where zmij's layout differs: `0.0000123`, `1e+16`) and
+/// non-finite values go through core::fmt. Where two shortest digit
+/// strings are equally close (an exact tie), zmij rounds the last digit
+/// half to even, core::fmt up.
+fn push_real(line: &mut String, digits: &mut zmij::Buffer, x: f64) {
+    use std::fmt::Write as _;
+    if (2e-4..1e16).contains(&x.abs()) || x == 0.0 {
+        line.push_str(digits.format_finite(x));
+    } else {
+        let _ = write!(line, "{x:?}");
+    }
+}
+
+/// Writes a result table; Reals round-trip exactly (written as `{:?}`
+/// writes them), Booleans are 1/0.
 pub fn write_csv(out: impl Write, result: &SimulationResult) -> Result<(), Error> {
+    use std::fmt::Write as _;
     let io = |e: std::io::Error| Error::Io {
         path: "CSV output".into(),
         source: e,
@@ -134,19 +152,96 @@ pub fn write_csv(out: impl Write, result: &SimulationResult) -> Result<(), Error
         .collect();
     writeln!(w, "{}", header.join(",")).map_err(io)?;
     let mut line = String::new();
+    let mut digits = zmij::Buffer::new();
     for (t, row) in &result.rows {
         line.clear();
-        line.push_str(&format!("{t:?}"));
+        push_real(&mut line, &mut digits, *t);
         for v in row {
             line.push(',');
             match v {
-                Value::Real(x) => line.push_str(&format!("{x:?}")),
-                Value::Integer(x) => line.push_str(&x.to_string()),
+                Value::Real(x) => push_real(&mut line, &mut digits, *x),
+                Value::Integer(x) => {
+                    let _ = write!(line, "{x}");
+                }
                 Value::Boolean(b) => line.push_str(if *b { "1" } else { "0" }),
                 Value::String(s) => line.push_str(s),
             }
         }
-        writeln!(w, "{line}").map_err(io)?;
+        line.push('\n');
+        w.write_all(line.as_bytes()).map_err(io)?;
     }
     w.flush().map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every Real reads back to the same bits, in as many characters as
+    /// `{:?}` writes (the same layout, the shortest digits), and equals
+    /// `{:?}`'s text but for a last digit rounded the other way at an exact
+    /// tie: on bit patterns across the whole range, the boundaries of the
+    /// fixed notation and the special values.
+    #[test]
+    fn reals_round_trip_in_the_layout_of_debug() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            18.2,
+            18.0 + 2f64.powi(-16),
+            1e-4,
+            1e-5,
+            1e16,
+            1e15,
+            9999999999999998.0,
+            1e-7,
+            1.5e-7,
+            123456789.0,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            f64::MIN,
+            f64::EPSILON,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for e in -330..=310 {
+            let p = 10f64.powi(e);
+            let (below, above) = (p.to_bits().wrapping_sub(1), p.to_bits() + 1);
+            xs.extend([p, -p, f64::from_bits(below), f64::from_bits(above)]);
+            xs.extend([1.2345 * p, 9.87654321 * p]);
+        }
+        // a fixed xorshift: bit patterns of every exponent
+        let mut s = 0x9E37_79B9_7F4A_7C15u64;
+        for _ in 0..200_000 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            xs.push(f64::from_bits(s));
+        }
+        let (mut ties, mut digits, mut line) = (0, zmij::Buffer::new(), String::new());
+        for x in xs {
+            line.clear();
+            push_real(&mut line, &mut digits, x);
+            let debug = format!("{x:?}");
+            let back: f64 = line.parse().unwrap();
+            assert!(
+                back.to_bits() == x.to_bits() || (x.is_nan() && back.is_nan()),
+                "{line} for {debug}"
+            );
+            assert_eq!(line.len(), debug.len(), "{line} for {debug}");
+            if line != debug {
+                // the same digits but the last (before an exponent)
+                let end = line.find('e').unwrap_or(line.len());
+                assert_eq!(line[end..], debug[end..], "{line} for {debug}");
+                assert_eq!(line[..end - 1], debug[..end - 1], "{line} for {debug}");
+                ties += 1;
+            }
+        }
+        assert!(ties < 100, "{ties} ties");
+    }
 }

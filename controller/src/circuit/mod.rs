@@ -189,6 +189,9 @@ pub struct Circuit {
     /// the readouts as Z strings on the state *before* the last entangler
     /// (which is never applied for exact readouts)
     pub(crate) masks: Vec<usize>,
+    /// the masks' sign tables over the low bits of an index
+    /// ([`kernels::parity_tables`]), built once
+    parity_tables: Vec<kernels::ParityTable>,
     /// 2^(number of readouts): the joint outcomes of the readouts
     outcomes: usize,
     /// per slot: its block; per block: its layer
@@ -228,6 +231,8 @@ pub struct Workspace {
     pub(crate) angles: Vec<f64>,
     pub(crate) shifted: Vec<f64>,
     pub(crate) mats: Vec<Mat2>,
+    /// the block matrices memoised by their angles ([`BlockMemo`])
+    pub(crate) memo: BlockMemo,
     pub(crate) dslot: Vec<f64>,
     pub(crate) zbuf: Vec<f64>,
     pub(crate) zbuf2: Vec<f64>,
@@ -407,7 +412,7 @@ impl Circuit {
             layers.push((first..blocks.len(), ent));
         }
         let z_mask = |w: usize| 1usize << (n - 1 - w);
-        let masks = spec
+        let masks: Vec<usize> = spec
             .readout_qubits
             .iter()
             .map(|&w| match layers.last().and_then(|l| l.1) {
@@ -439,6 +444,7 @@ impl Circuit {
             param_slot,
             prefix: n,
             layers,
+            parity_tables: kernels::parity_tables(n, &masks),
             masks,
             outcomes: 1 << spec.readout_qubits.len(),
         })
@@ -509,6 +515,7 @@ impl Circuit {
             angles: vec![0.0; self.slots.len()],
             shifted: vec![0.0; self.slots.len()],
             mats: vec![kernels::mat_identity(); self.blocks.len()],
+            memo: BlockMemo::new(self.slots.len(), self.blocks.len()),
             dslot: vec![0.0; self.slots.len()],
             zbuf: vec![0.0; m],
             zbuf2: vec![0.0; m],
@@ -587,14 +594,15 @@ impl Circuit {
             angles,
             shifted,
             mats,
+            memo,
             vecs,
             stored,
             layer_gates,
             ..
         } = ws;
         let angles: &[f64] = if use_shifted { shifted } else { angles };
-        for (m, b) in mats.iter_mut().zip(&self.blocks) {
-            *m = block_matrix(b, angles);
+        for (k, (m, b)) in mats.iter_mut().zip(&self.blocks).enumerate() {
+            *m = memo.matrix(k, b, angles);
         }
         self.first_blocks_state(psi, small, vecs, mats);
         let last = self.layers.len() - 1;
@@ -668,8 +676,8 @@ impl Circuit {
     /// above 1 GiB), for
     /// shifted circuits that restart at their layer. Leaves ws.mats set.
     pub(crate) fn prepare_restarts(&self, ws: &mut Workspace) {
-        for (m, b) in ws.mats.iter_mut().zip(&self.blocks) {
-            *m = block_matrix(b, &ws.angles);
+        for (k, (m, b)) in ws.mats.iter_mut().zip(&self.blocks).enumerate() {
+            *m = ws.memo.matrix(k, b, &ws.angles);
         }
         ws.base_mats.clone_from(&ws.mats);
         let keep = self.layers.len() - 1;
@@ -713,7 +721,7 @@ impl Circuit {
         let b = self.slot_block[s];
         let saved = ws.angles[s];
         ws.angles[s] = angle;
-        ws.mats[b] = block_matrix(&self.blocks[b], &ws.angles);
+        ws.mats[b] = ws.memo.matrix(b, &self.blocks[b], &ws.angles);
         ws.angles[s] = saved;
         let from = if ws.entering.is_empty() {
             0
@@ -752,7 +760,7 @@ impl Circuit {
         check_len("out", self.n_readouts(), out.len())?;
         self.set_angles(ws, x, params)?;
         self.run_angles(ws, false, false);
-        kernels::expval_parity_many(&ws.psi, self.n_qubits(), &self.masks, out);
+        self.exact_readouts(&ws.psi, out);
         Ok(())
     }
 
@@ -774,6 +782,12 @@ impl Circuit {
         Ok(())
     }
 
+    /// Exact readouts of `psi`, the state before the last entangler (which
+    /// the readout masks account for).
+    pub(crate) fn exact_readouts(&self, psi: &[Complex64], out: &mut [f64]) {
+        kernels::expval_parity_tables(psi, self.n_qubits(), &self.masks, &self.parity_tables, out);
+    }
+
     /// Readouts of ws.psi (the state before the last entangler, which the
     /// readout masks account for), exact or sampled: with shots, the counts
     /// of the readouts' joint outcomes are one multinomial draw.
@@ -785,7 +799,7 @@ impl Circuit {
         out: &mut [f64],
     ) {
         if shots == 0 {
-            kernels::expval_parity_many(&ws.psi, self.n_qubits(), &self.masks, out);
+            self.exact_readouts(&ws.psi, out);
         } else {
             sample_expval_parity(
                 &ws.psi,
@@ -862,10 +876,65 @@ pub(crate) fn gate_matrix(g: Gate, angles: &[f64]) -> Mat2 {
     }
 }
 
+/// The block matrices of the last angles seen, kept across evaluations: a
+/// block whose angles are all unchanged (to the bit) is not recomputed, and
+/// sin/cos of an unchanged half angle are not taken again. The parameters
+/// of a trained policy stay fixed while its inputs change, so a forward
+/// pass recomputes only the encoding blocks, with the sines of their
+/// parameter gates kept. Every matrix is the one [`block_matrix`] computes
+/// from the same angles, bit for bit.
+#[derive(Debug, Clone)]
+pub(crate) struct BlockMemo {
+    /// per slot: the bits of its angle and (sin, cos) of half of it
+    trig: Vec<(u64, f64, f64)>,
+    /// per block: its matrix from the angles in `trig`, once computed
+    mats: Vec<Option<Mat2>>,
+}
+
+impl BlockMemo {
+    fn new(slots: usize, blocks: usize) -> Self {
+        BlockMemo {
+            trig: vec![(u64::MAX, 0.0, 0.0); slots],
+            mats: vec![None; blocks],
+        }
+    }
+
+    /// The matrix of block `k` (`b`) for `angles`.
+    #[inline]
+    pub(crate) fn matrix(&mut self, k: usize, b: &Block, angles: &[f64]) -> Mat2 {
+        let mut same = true;
+        for &g in &b.gates {
+            if let Gate::R(_, s) = g {
+                let bits = angles[s].to_bits();
+                if self.trig[s].0 != bits {
+                    let (sn, cs) = (angles[s] / 2.0).sin_cos();
+                    self.trig[s] = (bits, sn, cs);
+                    same = false;
+                }
+            }
+        }
+        match self.mats[k] {
+            Some(m) if same => m,
+            _ => {
+                let m = block_product(b, |s| (self.trig[s].1, self.trig[s].2));
+                self.mats[k] = Some(m);
+                m
+            }
+        }
+    }
+}
+
 /// The product of a block's gates, each applied to the rows of the running
 /// product by its own sparse form (RZ is diagonal, RY real, RX and H two
 /// terms per entry) instead of a general 2x2 product.
+#[cfg(test)]
 fn block_matrix(b: &Block, angles: &[f64]) -> Mat2 {
+    block_product(b, |s| (angles[s] / 2.0).sin_cos())
+}
+
+/// [`block_matrix`] with (sin, cos) of each slot's half angle from `trig`.
+#[inline]
+fn block_product(b: &Block, trig: impl Fn(usize) -> (f64, f64)) -> Mat2 {
     let mut m = kernels::mat_identity();
     for &g in &b.gates {
         let [r0, r1] = m;
@@ -878,7 +947,7 @@ fn block_matrix(b: &Block, angles: &[f64]) -> Mat2 {
                 ]
             }
             Gate::R(axis, slot) => {
-                let (sn, cs) = (angles[slot] / 2.0).sin_cos();
+                let (sn, cs) = trig(slot);
                 match axis {
                     // [[c - i s, 0], [0, c + i s]]
                     Axis::Z => {
@@ -929,6 +998,41 @@ mod tests {
         let got = block_matrix(&block, &angles);
         for (a, b) in got.iter().flatten().zip(want.iter().flatten()) {
             assert!((a - b).norm() < 1e-15, "{got:?} vs {want:?}");
+        }
+    }
+
+    /// The memo gives block_matrix's bits whichever angles changed since
+    /// the last call (none, some, all, a sign of zero), on every block of
+    /// a reuploading circuit.
+    #[test]
+    fn memoised_blocks_equal_block_matrix_to_the_bit() {
+        let spec = CircuitSpec {
+            n_qubits: 3,
+            layers: 3,
+            encoding: Encoding::Rxyz,
+            entangler: Entangler::Ring,
+            reupload: true,
+            n_inputs: 2,
+            readout_qubits: vec![0],
+        };
+        let c = Circuit::new(&spec).unwrap();
+        let mut memo = BlockMemo::new(c.slots.len(), c.blocks.len());
+        let mut angles: Vec<f64> = (0..c.slots.len()).map(|j| 0.3 * j as f64 - 2.0).collect();
+        for round in 0..6 {
+            match round {
+                1 => {}
+                2 => angles[0] += 0.1,
+                3 => angles.iter_mut().for_each(|a| *a *= -1.5),
+                4 => angles[1] = -0.0,
+                _ => angles[1] = 0.0,
+            }
+            for (k, b) in c.blocks.iter().enumerate() {
+                let (got, want) = (memo.matrix(k, b, &angles), block_matrix(b, &angles));
+                for (x, y) in got.iter().flatten().zip(want.iter().flatten()) {
+                    assert_eq!(x.re.to_bits(), y.re.to_bits(), "round {round} block {k}");
+                    assert_eq!(x.im.to_bits(), y.im.to_bits(), "round {round} block {k}");
+                }
+            }
         }
     }
 }

@@ -479,9 +479,35 @@ fn low_signs(mask: usize, len: usize) -> [f64; 1 << PARITY_BLOCK_BITS] {
 /// of fixed blocks, added in order, whatever the thread count.
 const REDUCE_BITS: usize = 14;
 
+/// The +-1 signs of one Z string over the low bits of an index (the
+/// table of [`expval_parity_tables`]).
+pub type ParityTable = [f64; 1 << PARITY_BLOCK_BITS];
+
+/// The sign tables of `masks` on `n` qubits for [`expval_parity_tables`]
+/// (none when there are more than 8 masks: those are summed directly).
+pub fn parity_tables(n: usize, masks: &[usize]) -> Vec<ParityTable> {
+    if masks.len() > 8 {
+        return Vec::new();
+    }
+    let len = 1usize << PARITY_BLOCK_BITS.min(n);
+    masks.iter().map(|&m| low_signs(m, len)).collect()
+}
+
 /// Expectations of the Z strings `masks` (bit masks over indices):
 /// `out[k] = sum_i |a_i|^2 (-1)^{popcount(i & masks[k])}`, in one pass.
 pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &mut [f64]) {
+    expval_parity_tables(state, n, masks, &parity_tables(n, masks), out);
+}
+
+/// [`expval_parity_many`] with the sign tables of `masks` built beforehand
+/// ([`parity_tables`]).
+pub fn expval_parity_tables(
+    state: &[Complex64],
+    n: usize,
+    masks: &[usize],
+    tables: &[ParityTable],
+    out: &mut [f64],
+) {
     debug_assert_eq!(masks.len(), out.len());
     let bits = PARITY_BLOCK_BITS.min(n);
     let len = 1usize << bits;
@@ -502,10 +528,7 @@ pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &
         }
         return;
     }
-    let mut tables = [[0.0f64; 1 << PARITY_BLOCK_BITS]; 8];
-    for (t, &m) in tables.iter_mut().zip(masks) {
-        *t = low_signs(m, len);
-    }
+    debug_assert_eq!(tables.len(), masks.len());
     let red = 1usize << REDUCE_BITS.min(n);
     let partial = |r: usize| {
         let mut part = [0.0f64; 8];
@@ -516,7 +539,7 @@ pub fn expval_parity_many(state: &[Complex64], n: usize, masks: &[usize], out: &
                 *pj = a.re * a.re + a.im * a.im;
             }
             let hi = (first + c) << bits;
-            for ((o, t), &m) in part.iter_mut().zip(&tables).zip(masks) {
+            for ((o, t), &m) in part.iter_mut().zip(tables).zip(masks) {
                 let s: f64 = p.iter().zip(t).map(|(a, b)| a * b).sum();
                 if (hi & m).count_ones() % 2 == 0 {
                     *o += s;

@@ -78,8 +78,9 @@ impl Slave for Controller {
     ) -> Result<fmi2Status, String> {
         let (x, rest) = values.split_at_mut(self.nx);
         let (u, theta) = rest.split_at_mut(self.nu);
-        let out = self.policy.try_act(x, theta).map_err(|e| e.to_string())?;
-        u.copy_from_slice(&out);
+        self.policy
+            .act_into(x, theta, u)
+            .map_err(|e| e.to_string())?;
         Ok(fmi2Status::fmi2OK)
     }
 

@@ -619,8 +619,15 @@ impl VqcPolicy {
     /// The readouts z = <Z_w>, w = 0..m-1 (sampled when `shots > 0`); one
     /// circuit execution.
     pub fn readouts(&mut self, x: &[f64], theta: &[f64]) -> Result<Vec<f64>, VqcError> {
-        self.load_xh(x)?;
         let mut z = vec![0.0; self.z.len()];
+        self.readouts_into(x, theta, &mut z)?;
+        Ok(z)
+    }
+
+    /// [`VqcPolicy::readouts`] into `z` (m entries).
+    fn readouts_into(&mut self, x: &[f64], theta: &[f64], z: &mut [f64]) -> Result<(), VqcError> {
+        self.load_xh(x)?;
+        crate::circuit::check_len("z", self.cfg.n_controls(), z.len())?;
         match &mut self.scalable {
             None => self.circuit.expvals_sampled(
                 &mut self.ws,
@@ -628,24 +635,37 @@ impl VqcPolicy {
                 theta,
                 self.cfg.shots,
                 &mut self.rng,
-                &mut z,
+                z,
             )?,
-            Some(Scalable::Amplitude(a)) => a.expvals(&self.xh, theta, &mut z)?,
+            Some(Scalable::Amplitude(a)) => a.expvals(&self.xh, theta, z)?,
             Some(Scalable::Blocks(b)) => {
-                b.expvals(&self.xh, theta, self.cfg.shots, &mut self.rng, &mut z)?
+                b.expvals(&self.xh, theta, self.cfg.shots, &mut self.rng, z)?
             }
         }
         self.executions += self.forward_executions();
-        Ok(z)
+        Ok(())
     }
 
     /// u = pi(x; theta), or an error naming the bad argument.
     pub fn try_act(&mut self, x: &[f64], theta: &[f64]) -> Result<Vec<f64>, VqcError> {
-        let z = self.readouts(x, theta)?;
-        Ok(z.iter()
-            .enumerate()
-            .map(|(c, &zc)| map_one(&self.cfg, c, zc).0)
-            .collect())
+        let mut u = vec![0.0; self.z.len()];
+        self.act_into(x, theta, &mut u)?;
+        Ok(u)
+    }
+
+    /// [`VqcPolicy::try_act`] into `u` (m entries, left as they were on an
+    /// error), allocating nothing: the controller FMU's evaluation.
+    pub fn act_into(&mut self, x: &[f64], theta: &[f64], u: &mut [f64]) -> Result<(), VqcError> {
+        crate::circuit::check_len("u", self.z.len(), u.len())?;
+        let mut z = std::mem::take(&mut self.z);
+        let r = self.readouts_into(x, theta, &mut z);
+        if r.is_ok() {
+            for (c, (uc, &zc)) in u.iter_mut().zip(&z).enumerate() {
+                *uc = map_one(&self.cfg, c, zc).0;
+            }
+        }
+        self.z = z;
+        r
     }
 
     /// u with w^T du/dtheta and w^T du/dx, or an error naming the bad

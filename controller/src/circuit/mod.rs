@@ -192,6 +192,9 @@ pub struct Circuit {
     /// the masks' sign tables over the low bits of an index
     /// ([`kernels::parity_tables`]), built once
     parity_tables: Vec<kernels::ParityTable>,
+    /// on at most [`permute::BLOCK_BITS`] qubits, the entangler as a
+    /// gather: amplitude d after it is amplitude `gather[d]` before
+    gather: Vec<u32>,
     /// 2^(number of readouts): the joint outcomes of the readouts
     outcomes: usize,
     /// per slot: its block; per block: its layer
@@ -233,6 +236,8 @@ pub struct Workspace {
     pub(crate) mats: Vec<Mat2>,
     /// the block matrices memoised by their angles ([`BlockMemo`])
     pub(crate) memo: BlockMemo,
+    /// the copy of psi the small-state entangler gathers from
+    pub(crate) ent_buf: Vec<Complex64>,
     pub(crate) dslot: Vec<f64>,
     pub(crate) zbuf: Vec<f64>,
     pub(crate) zbuf2: Vec<f64>,
@@ -433,6 +438,7 @@ impl Circuit {
                 }
             }
         }
+        let gather = gather_table(n, layers.iter().find_map(|l| l.1));
         Ok(Circuit {
             live,
             slot_block,
@@ -445,6 +451,7 @@ impl Circuit {
             prefix: n,
             layers,
             parity_tables: kernels::parity_tables(n, &masks),
+            gather,
             masks,
             outcomes: 1 << spec.readout_qubits.len(),
         })
@@ -516,6 +523,7 @@ impl Circuit {
             shifted: vec![0.0; self.slots.len()],
             mats: vec![kernels::mat_identity(); self.blocks.len()],
             memo: BlockMemo::new(self.slots.len(), self.blocks.len()),
+            ent_buf: Vec::with_capacity(self.gather.len()),
             dslot: vec![0.0; self.slots.len()],
             zbuf: vec![0.0; m],
             zbuf2: vec![0.0; m],
@@ -595,6 +603,7 @@ impl Circuit {
             shifted,
             mats,
             memo,
+            ent_buf,
             vecs,
             stored,
             layer_gates,
@@ -616,8 +625,22 @@ impl Circuit {
                 }
             }
             if let (Some(p), true) = (ent, l < last) {
-                permute::apply_entangler_in_place(psi, n, *p, false);
+                self.entangle(psi, ent_buf, *p);
             }
+        }
+    }
+
+    /// Applies the entangler `p` (the circuit's) to `psi`: on small states
+    /// a gather from a copy in `buf` through the circuit's table, else
+    /// [`permute::apply_entangler_in_place`] (the same permutation).
+    fn entangle(&self, psi: &mut [Complex64], buf: &mut Vec<Complex64>, p: EntanglerPerm) {
+        if self.gather.len() != psi.len() {
+            return permute::apply_entangler_in_place(psi, self.n_qubits(), p, false);
+        }
+        buf.clear();
+        buf.extend_from_slice(psi);
+        for (a, &i) in psi.iter_mut().zip(&self.gather) {
+            *a = buf[i as usize];
         }
     }
 
@@ -651,6 +674,7 @@ impl Circuit {
             vecs,
             entering,
             layer_gates,
+            ent_buf,
             ..
         } = ws;
         if from == 0 {
@@ -666,7 +690,7 @@ impl Circuit {
                 kernels::apply_mat2_many(psi, n, layer_gates);
             }
             if let (Some(p), true) = (ent, l < last) {
-                permute::apply_entangler_in_place(psi, n, *p, false);
+                self.entangle(psi, ent_buf, *p);
             }
         }
     }
@@ -824,6 +848,23 @@ impl Circuit {
         let mut angles = vec![0.0; self.slots.len()];
         self.fill_angles(&mut angles, x, params)?;
         Ok(draw::draw(self, &angles, decimals))
+    }
+}
+
+/// The gather table of entangler `perm` on `n` qubits (empty when there
+/// is none or the state has more than [`permute::BLOCK_BITS`] qubits): the
+/// source index of every amplitude, as [`kernels::apply_entangler`] reads.
+fn gather_table(n: usize, perm: Option<EntanglerPerm>) -> Vec<u32> {
+    match perm {
+        Some(p) if n <= permute::BLOCK_BITS => {
+            let index: Vec<Complex64> = (0..1u32 << n)
+                .map(|i| Complex64::new(f64::from(i), 0.0))
+                .collect();
+            let mut out = index.clone();
+            kernels::apply_entangler(&index, &mut out, n, p, false);
+            out.iter().map(|c| c.re as u32).collect()
+        }
+        _ => Vec::new(),
     }
 }
 
@@ -998,6 +1039,36 @@ mod tests {
         let got = block_matrix(&block, &angles);
         for (a, b) in got.iter().flatten().zip(want.iter().flatten()) {
             assert!((a - b).norm() < 1e-15, "{got:?} vs {want:?}");
+        }
+    }
+
+    /// The small-state gather is the in-place entangler, amplitude for
+    /// amplitude.
+    #[test]
+    fn gathered_entangler_equals_the_in_place_one() {
+        for n in 1..=7 {
+            for entangler in [Entangler::Ring, Entangler::Chain] {
+                let spec = CircuitSpec {
+                    n_qubits: n,
+                    layers: 1,
+                    encoding: Encoding::Ry,
+                    entangler,
+                    reupload: false,
+                    n_inputs: 0,
+                    readout_qubits: vec![0],
+                };
+                let c = Circuit::new(&spec).unwrap();
+                let Some(p) = c.final_entangler() else {
+                    continue;
+                };
+                let psi: Vec<Complex64> = (0..1 << n)
+                    .map(|i| Complex64::new(i as f64, -(i as f64) / 3.0))
+                    .collect();
+                let (mut got, mut want, mut buf) = (psi.clone(), psi, Vec::new());
+                c.entangle(&mut got, &mut buf, p);
+                permute::apply_entangler_in_place(&mut want, n, p, false);
+                assert_eq!(got, want, "n = {n}, {entangler:?}");
+            }
         }
     }
 

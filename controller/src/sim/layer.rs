@@ -77,6 +77,14 @@ fn segment_offsets(bits: &[usize]) -> Vec<usize> {
 /// high ones [`GROUP`] per sweep.
 pub fn apply_layer(state: &mut [Complex64], n: usize, gates: &[(usize, Mat2)]) {
     debug_assert_eq!(state.len(), 1 << n);
+    if n <= CHUNK_BITS {
+        // the whole state is one chunk: the sweep below, without its
+        // chunking and grouping (each gate in order over the state)
+        for (q, m) in gates {
+            kernels::apply_mat2(state, n, *q, m);
+        }
+        return;
+    }
     let par = threads::split(n);
     let b = CHUNK_BITS.min(n);
     let low = |q: usize| bit(n, q) < b;

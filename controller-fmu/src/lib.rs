@@ -13,8 +13,11 @@
 //!   instantiation, saying so.
 #![deny(missing_docs)]
 
-pub mod spec;
 pub mod table;
+
+/// The controller spec (`resources/controller.json`), shared with the
+/// exporting side.
+pub use qimpc::export::spec;
 
 use std::path::Path;
 

@@ -16,6 +16,8 @@
 //! - [`problem`]: references, disturbances, state constraints and
 //!   offset-free estimation (the problem beyond a constant target).
 //! - [`experiment`]: the settings of a run (`models/<id>.toml`), validated.
+//! - [`export`]: the trained controller as an FMI 2.0 CS FMU (the
+//!   `export-controller` command, Python's `Policy.export_controller`).
 //! - [`report`]: trajectory CSV, summary JSON, SVG plots, written atomically.
 //! - [`run`]: the main job as one API (settings resolved over the config,
 //!   prepare, execute) that the CLI and the Python package call; size
@@ -31,6 +33,7 @@ pub mod circuit;
 pub mod classical;
 pub mod cost;
 pub mod experiment;
+pub mod export;
 pub mod fmu_model;
 pub mod model;
 pub mod mpc;

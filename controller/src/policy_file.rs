@@ -161,10 +161,15 @@ impl PolicyFile {
             path: path.display().to_string(),
             source,
         };
-        let mut json =
-            serde_json::to_string_pretty(self).map_err(|e| io(std::io::Error::other(e)))?;
+        crate::report::write_atomic(path, self.to_json().as_bytes()).map_err(io)
+    }
+
+    /// The document as pretty JSON text, ending in a newline.
+    pub fn to_json(&self) -> String {
+        // Plain data (strings, numbers, vectors): serialising cannot fail.
+        let mut json = serde_json::to_string_pretty(self).unwrap_or_default();
         json.push('\n');
-        crate::report::write_atomic(path, json.as_bytes()).map_err(io)
+        json
     }
 
     /// Reads `path` (at most [`MAX_POLICY_BYTES`]) and checks the format,

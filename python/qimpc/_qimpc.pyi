@@ -81,6 +81,14 @@ class Policy:
         """The circuit drawn at plant state `x` with the trained parameters."""
     def evaluate(self, fmu: _Path, **kwargs: Any) -> Any:
         """Runs the policy frozen in closed loop with `fmu` (a qimpc.Run)."""
+    def export_controller(
+        self,
+        path: _Path,
+        plant: Optional[_Path] = None,
+        kind: str = "policy",
+        library: Optional[_Path] = None,
+    ) -> str:
+        """Writes the controller as an FMI 2.0 CS FMU; returns the path."""
     @property
     def states(self) -> List[str]: ...
     @property

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use qimpc::export::{ControllerExport, export_controller, spec::Kind};
 use qimpc::policy_file::PolicyFile;
 use qimpc::vqc::VqcPolicy;
 
@@ -113,6 +114,60 @@ impl Policy {
         kw.set_item("init_policy", path)?;
         kw.set_item("evaluate", true)?;
         py.import("qimpc")?.getattr("run")?.call((fmu,), Some(&kw))
+    }
+
+    /// Writes the controller FMU `path` (an FMI 2.0 Co-Simulation FMU), as
+    /// `qimpc-cosim export-controller`: `kind` "policy" (the frozen policy;
+    /// "receding" is not implemented yet); `plant` checks the names against
+    /// a plant FMU and copies its DefaultExperiment; `library` is the
+    /// controller library (default: $QIMPC_CONTROLLER_LIBRARY, else
+    /// libqimpc_controller.so beside this package or beside `qimpc-cosim`
+    /// on PATH). Returns the path written.
+    #[pyo3(signature = (path, plant=None, kind="policy", library=None))]
+    fn export_controller(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        plant: Option<PathBuf>,
+        kind: &str,
+        library: Option<PathBuf>,
+    ) -> PyResult<PathBuf> {
+        let kind = match kind {
+            "policy" => Kind::Policy,
+            "receding" => Kind::Receding,
+            other => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "kind: {other:?}: expected \"policy\" or \"receding\""
+                )));
+            }
+        };
+        let mut search = Vec::new();
+        if let Ok(file) = py
+            .import("qimpc")?
+            .getattr("__file__")?
+            .extract::<PathBuf>()
+        {
+            search.extend(file.parent().map(PathBuf::from));
+        }
+        if let Some(paths) = std::env::var_os("PATH") {
+            search
+                .extend(std::env::split_paths(&paths).filter(|d| d.join("qimpc-cosim").is_file()));
+        }
+        let origin = self
+            .path
+            .as_ref()
+            .map_or("<policy>".to_string(), |p| p.display().to_string());
+        let export = ControllerExport {
+            policy: &self.file,
+            origin: &origin,
+            kind,
+            plant: plant.as_deref(),
+            library: library.as_deref(),
+            search: &search,
+        };
+        py.detach(|| export_controller(&export, &path))
+            .map_err(|e| value_error(&e))?;
+        Ok(path)
     }
 
     /// The plant states it reads, in the order `act` takes them.

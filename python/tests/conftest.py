@@ -52,3 +52,16 @@ def run_cli(cosim: Path, *args, cwd=None) -> subprocess.CompletedProcess:
     return subprocess.run(
         [str(cosim), *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
     )
+
+
+@pytest.fixture(scope="session")
+def controller_library() -> Path:
+    """The controller FMU's shared library (libqimpc_controller.so)."""
+    lib = os.environ.get("QIMPC_CONTROLLER_LIBRARY")
+    if not lib or not Path(lib).is_file():
+        pytest.fail(
+            "QIMPC_CONTROLLER_LIBRARY does not name the controller library: run `cargo xtask "
+            "test`, or `cargo build --release -p qimpc_controller` and set it to "
+            "target/release/libqimpc_controller.so"
+        )
+    return Path(lib)

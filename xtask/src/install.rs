@@ -1,5 +1,7 @@
-//! `cargo xtask install`: `cargo install --path controller --locked`, then
-//! says where `qimpc-cosim` went and whether that folder is on `PATH`.
+//! `cargo xtask install`: `cargo install --path controller --locked`, the
+//! controller FMU library (`libqimpc_controller.so`, which
+//! `export-controller` looks for beside the binary) copied next to it,
+//! then says where `qimpc-cosim` went and whether that folder is on `PATH`.
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -59,7 +61,19 @@ pub fn task(workspace: &Path, root: Option<&Path>) -> anyhow::Result<()> {
         "cargo install succeeded but {} is not there",
         exe.display()
     );
+    // export-controller packages this library into every controller FMU:
+    // built as every FMU library is (portable, glibc 2.17).
+    let built = crate::fmus::build_libraries(workspace, &["qimpc_controller"])
+        .map_err(|e| anyhow::anyhow!("building the controller library: {e}"))?
+        .remove(0);
+    let lib = "libqimpc_controller.so";
+    std::fs::copy(&built, dir.join(lib))
+        .with_context(|| format!("copying {} into {}", built.display(), dir.display()))?;
     eprintln!("install: qimpc-cosim is {}", exe.display());
+    eprintln!(
+        "install: its controller library is {}",
+        dir.join(lib).display()
+    );
     if !on_path(&dir, var("PATH")) {
         eprintln!(
             "install: {} is not on PATH; add it (export PATH=\"{}:$PATH\") or run {}",

@@ -308,10 +308,16 @@ fn pytest(python: &Path, totals: &mut TestTotals) -> anyhow::Result<()> {
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| root.join("target"));
+    // Policy.export_controller's tests need the controller library, built
+    // as every FMU library is (the integration tests built it already).
+    let controller = fmus::build_libraries(&root, &["qimpc_controller"])
+        .map_err(|e| anyhow::anyhow!("building the controller library for the Python tests: {e}"))?
+        .remove(0);
     let mut child = Command::new(python)
         .current_dir(&root)
         .env("PATH", &path)
         .env("QIMPC_COSIM", target.join("debug").join("qimpc-cosim"))
+        .env("QIMPC_CONTROLLER_LIBRARY", &controller)
         .args([
             "-m",
             "pytest",

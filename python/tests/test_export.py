@@ -1,0 +1,77 @@
+"""Policy.export_controller writes the FMU qimpc-cosim export-controller writes."""
+
+import zipfile
+
+import numpy as np
+import pytest
+
+import qimpc
+from conftest import run_cli
+
+
+@pytest.fixture(scope="module")
+def trained(fmus, tmp_path_factory):
+    d = tmp_path_factory.mktemp("export")
+    run = qimpc.run(fmus / "room.fmu", seeds=1, steps=4, warmup=3, iterations=2,
+                    out=d / "train", quiet=True)
+    run.policy.save(d / "p.json")
+    return d, qimpc.Policy.load(d / "p.json")
+
+
+def test_export_equals_the_cli_and_runs_the_policy(trained, fmus, cosim, controller_library):
+    try:
+        import fmpy
+        from fmpy.fmi2 import FMU2Slave
+    except ImportError:
+        pytest.fail("fmpy is not installed in this Python: `cargo xtask test` puts it in .venv")
+
+    d, policy = trained
+    plant = fmus / "room.fmu"
+    # The model name is the file's stem: the same name in two folders.
+    (d / "py").mkdir()
+    (d / "cli").mkdir()
+    py_fmu = policy.export_controller(d / "py" / "room_qimpc.fmu", plant=plant,
+                                      library=controller_library)
+    assert str(py_fmu) == str(d / "py" / "room_qimpc.fmu")
+    cli_fmu = d / "cli" / "room_qimpc.fmu"
+    p = run_cli(cosim, "export-controller", "--policy", d / "p.json", "--plant", plant,
+                "--library", controller_library, "-o", cli_fmu, "--quiet")
+    assert p.returncode == 0, p.stderr
+    # The same resources, so the same description (the GUID is its hash).
+    md_py = fmpy.read_model_description(str(py_fmu))
+    md_cli = fmpy.read_model_description(str(cli_fmu))
+    assert md_py.guid == md_cli.guid
+    with zipfile.ZipFile(py_fmu) as a, zipfile.ZipFile(cli_fmu) as b:
+        for name in ("modelDescription.xml", "resources/policy.json", "resources/controller.json"):
+            assert a.read(name) == b.read(name), name
+    inputs = [v for v in md_py.modelVariables if v.causality == "input"]
+    outputs = [v for v in md_py.modelVariables if v.causality == "output"]
+    assert [v.name for v in inputs] == policy.states
+    assert [v.name for v in outputs] == policy.controls
+    # One step in fmpy: the outputs are pi(x; theta) to the bit.
+    unzipped = fmpy.extract(str(py_fmu))
+    fmu = FMU2Slave(guid=md_py.guid, unzipDirectory=unzipped,
+                    modelIdentifier=md_py.coSimulation.modelIdentifier, instanceName="c")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    for k, x in enumerate(([18.0, 18.5, 19.0], [22.0, 21.0, 20.5])):
+        fmu.setReal([v.valueReference for v in inputs], x)
+        fmu.doStep(currentCommunicationPoint=0.1 * k, communicationStepSize=0.1)
+        u = fmu.getReal([v.valueReference for v in outputs])
+        np.testing.assert_array_equal(u, policy.act(x))
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_export_refuses_bad_input_naming_it(trained, fmus, controller_library, tmp_path):
+    _, policy = trained
+    with pytest.raises(ValueError, match="kind"):
+        policy.export_controller(tmp_path / "x.fmu", kind="mpc", library=controller_library)
+    with pytest.raises(ValueError, match="not among the outputs"):
+        policy.export_controller(tmp_path / "x.fmu", plant=fmus / "tracking.fmu",
+                                 library=controller_library)
+    with pytest.raises(ValueError, match="no-such.so: no such file"):
+        policy.export_controller(tmp_path / "x.fmu", library=tmp_path / "no-such.so")
+    assert not (tmp_path / "x.fmu").exists()

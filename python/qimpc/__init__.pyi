@@ -5,6 +5,7 @@ import numpy as np
 
 from ._qimpc import Circuit as Circuit, Policy as Policy, __version__ as __version__
 from ._run import Run as Run, RunFailed as RunFailed
+from ._system import cosim as cosim, export_system as export_system
 
 _Path = Union[str, "os.PathLike[str]"]
 

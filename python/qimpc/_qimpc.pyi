@@ -1,6 +1,7 @@
 """Type stubs of the Rust extension qimpc._qimpc."""
 
 import os
+import pathlib
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -87,7 +88,7 @@ class Policy:
         plant: Optional[_Path] = None,
         kind: str = "policy",
         library: Optional[_Path] = None,
-    ) -> str:
+    ) -> "pathlib.Path":
         """Writes the controller as an FMI 2.0 CS FMU; returns the path."""
     @property
     def states(self) -> List[str]: ...
@@ -115,3 +116,16 @@ def run_settings(
 
 def resolved_config(settings: SettingsBox) -> str:
     """The fully resolved configuration as TOML."""
+
+def export_system(plant: _Path, controller: _Path, out: _Path) -> "pathlib.Path":
+    """Writes the SSP archive of the closed loop; returns `out`."""
+
+def cosim_columns(
+    ssp: _Path,
+    scheme: str = "feedthrough",
+    start_time: Optional[float] = None,
+    stop_time: Optional[float] = None,
+    step_size: Optional[float] = None,
+    max_rows: Optional[int] = None,
+) -> List[Tuple[str, npt.NDArray[np.float64]]]:
+    """The columns of the co-simulation of an SSP system (qimpc.cosim shapes them)."""

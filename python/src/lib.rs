@@ -2,7 +2,8 @@
 //!
 //! It wraps the `qimpc` library and has no logic of its own: the main job
 //! is [`qimpc::run`] (the CLI's), the circuits are [`qimpc::circuit`], the
-//! saved policies [`qimpc::policy_file`]. The Python half (`python/qimpc/`)
+//! saved policies [`qimpc::policy_file`], the closed loop as an SSP system
+//! [`fmu::ssp`]. The Python half (`python/qimpc/`)
 //! shapes the results into numpy structured arrays and runs sweeps.
 //!
 //! Errors become Python exceptions with the Rust error's text: bad input is
@@ -13,6 +14,7 @@ mod circuit;
 mod job;
 mod logger;
 mod policy;
+mod system;
 
 use pyo3::prelude::*;
 
@@ -24,6 +26,7 @@ fn _qimpc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     job::register(m)?;
     m.add_class::<circuit::Circuit>()?;
     m.add_class::<policy::Policy>()?;
+    system::register(m)?;
     Ok(())
 }
 

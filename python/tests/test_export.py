@@ -1,5 +1,6 @@
 """Policy.export_controller writes the FMU qimpc-cosim export-controller writes."""
 
+import csv
 import zipfile
 
 import numpy as np
@@ -75,3 +76,39 @@ def test_export_refuses_bad_input_naming_it(trained, fmus, controller_library, t
     with pytest.raises(ValueError, match="no-such.so: no such file"):
         policy.export_controller(tmp_path / "x.fmu", library=tmp_path / "no-such.so")
     assert not (tmp_path / "x.fmu").exists()
+
+
+@pytest.mark.parametrize("scheme", ["feedthrough", "jacobi"])
+def test_export_system_and_cosim_equal_the_cli(trained, fmus, cosim, controller_library,
+                                               tmp_path, scheme):
+    d, policy = trained
+    plant = fmus / "room.fmu"
+    ctrl = policy.export_controller(tmp_path / "room_qimpc.fmu", plant=plant,
+                                    library=controller_library)
+    ssp = qimpc.export_system(plant, ctrl, tmp_path / "room_loop.ssp")
+    assert ssp.is_file()
+    table = qimpc.cosim(ssp, scheme=scheme, stop_time=1.0)
+    p = run_cli(cosim, "cosim", ssp, "--scheme", scheme, "--stop-time", "1",
+                "--output-file", tmp_path / "cli.csv")
+    assert p.returncode == 0, p.stderr
+    with open(tmp_path / "cli.csv", newline="") as f:
+        header, *rows = list(csv.reader(f))
+    rows = [[float(v) for v in r] for r in rows]
+    assert list(table.dtype.names) == header
+    assert len(table) == len(rows) > 5
+    for j, name in enumerate(header):
+        np.testing.assert_array_equal(table[name], [r[j] for r in rows], err_msg=name)
+    # The controller's outputs are the policy of the plant's states.
+    if scheme == "feedthrough":
+        x = [table[0][f"plant.{s}"] for s in policy.states]
+        u = [table[0][f"controller.{c}"] for c in policy.controls]
+        np.testing.assert_array_equal(u, policy.act(x))
+
+
+def test_cosim_refuses_bad_input_naming_it(tmp_path):
+    with pytest.raises(ValueError, match="scheme"):
+        qimpc.cosim(tmp_path / "x.ssp", scheme="gauss")
+    with pytest.raises(ValueError, match="x.ssp"):
+        qimpc.cosim(tmp_path / "x.ssp")
+    with pytest.raises(ValueError, match="no-plant.fmu"):
+        qimpc.export_system(tmp_path / "no-plant.fmu", tmp_path / "c.fmu", tmp_path / "l.ssp")

@@ -163,11 +163,7 @@ fn check_plant(e: &ControllerExport<'_>, plant: &Path) -> Result<(f64, f64), Exp
         ("states", &e.policy.states, &outputs, "outputs"),
         ("controls", &e.policy.controls, &inputs, "inputs"),
     ] {
-        let missing: Vec<&str> = ours
-            .iter()
-            .filter(|n| !theirs.contains(n))
-            .map(String::as_str)
-            .collect();
+        let missing = fmu::ssp::missing(ours, theirs);
         if !missing.is_empty() {
             return Err(ExportError::Input(format!(
                 "{}: `{field}`: [{}] not among the {what} [{}] of --plant {}",

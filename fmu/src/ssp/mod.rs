@@ -10,10 +10,12 @@
 //! writes.
 
 mod archive;
+mod closed_loop;
 mod master;
 mod ssd;
 
 pub use archive::{SspArchive, write_ssp};
+pub use closed_loop::{closed_loop, missing, write_closed_loop};
 pub use master::{CosimOptions, Scheme, cosimulate, feedthrough};
 pub use ssd::{parse_ssd, write_ssd};
 

@@ -58,6 +58,17 @@ impl<M: Model> Model for Interruptible<M> {
     fn restore(&mut self, snapshot: &Self::Snapshot) -> Result<(), ModelError> {
         self.inner.restore(snapshot)
     }
+    // Forwarded, not left to the defaults: the finite differences take
+    // one-sided steps at the FMU's bounds only if they see them.
+    fn control_limits(&self) -> Vec<(f64, f64)> {
+        self.inner.control_limits()
+    }
+    fn state_limits(&self) -> Vec<(f64, f64)> {
+        self.inner.state_limits()
+    }
+    fn begin_step(&mut self, k: usize, x: &[f64], u_prev: &[f64]) -> Result<(), ModelError> {
+        self.inner.begin_step(k, x, u_prev)
+    }
     fn bind_disturbances(&mut self, names: &[String]) -> Result<(), ModelError> {
         self.inner.bind_disturbances(names)
     }
@@ -70,6 +81,21 @@ impl<M: Model> Model for Interruptible<M> {
 mod tests {
     use super::*;
     use crate::model::FnModel;
+
+    #[test]
+    fn limits_are_those_of_the_wrapped_model() {
+        let inner = FnModel::new(
+            |x: &[f64], u: &[f64]| vec![x[0] + u[0]],
+            vec![0.0],
+            &["x"],
+            &["u"],
+        )
+        .with_control_limits(vec![(-1.0, 2.0)])
+        .with_state_limits(vec![(0.0, 5.0)]);
+        let m = Interruptible::new(inner, Arc::new(AtomicBool::new(false)));
+        assert_eq!(m.control_limits(), vec![(-1.0, 2.0)]);
+        assert_eq!(m.state_limits(), vec![(0.0, 5.0)]);
+    }
 
     #[test]
     fn steps_fail_once_the_flag_is_set() {

@@ -1,6 +1,8 @@
-//! The generic bodies of the `fmi2*` entry points. Each checks its
-//! pointers, the instance (created by this plant type and not freed) and
-//! the state machine, then runs inside `catch_unwind`.
+//! The generic bodies of the `fmi2*` entry points, written once for every
+//! [`Fmi2Model`] (a [`Plant`] through [`PlantFmu`](super::PlantFmu), a
+//! [`Slave`](super::slave::Slave)). Each checks its pointers, the instance
+//! (created by this model type and not freed) and the state machine, then
+//! runs inside `catch_unwind`.
 //!
 //! # Safety (all functions)
 //!
@@ -16,17 +18,22 @@ use std::sync::Mutex;
 
 use crate::abi::*;
 
-use super::instance::{self, ANY, Instance, Mode, READABLE, STATEFUL, Snapshot, WRITABLE};
+use super::instance::{ANY, CATEGORIES, Mode, READABLE, STATEFUL, WRITABLE, log_to};
+use super::model::{Fmi2Instance, Fmi2Model, no_variables};
 use super::{Plant, description};
 
 use fmi2Status::{fmi2Error as ERROR, fmi2OK as OK};
 
-/// Live instances: address -> the plant type that created it.
-pub(crate) static INSTANCES: Mutex<BTreeMap<usize, TypeId>> = Mutex::new(BTreeMap::new());
+/// Live instances of every model type: address -> the model type
+/// ([`Fmi2Model`]) that created it.
+static INSTANCES: Mutex<BTreeMap<usize, TypeId>> = Mutex::new(BTreeMap::new());
 
-pub(crate) fn registry() -> std::sync::MutexGuard<'static, BTreeMap<usize, TypeId>> {
+fn registry() -> std::sync::MutexGuard<'static, BTreeMap<usize, TypeId>> {
     INSTANCES.lock().unwrap_or_else(|e| e.into_inner())
 }
+
+/// What an FMU state of `M` saves.
+type Snapshot<M> = <<M as Fmi2Model>::Instance as Fmi2Instance>::Snapshot;
 
 /// The largest array an FMI call may pass (a sanity bound against garbage
 /// lengths).
@@ -80,26 +87,26 @@ pub(crate) fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
-/// Runs `body` on the instance behind `c` if it is a live instance of `P`
+/// Runs `body` on the instance behind `c` if it is a live instance of `M`
 /// in one of the `allowed` modes; logs and returns `fmi2Error` otherwise.
 ///
 /// # Safety
 /// `c` is any pointer; it is dereferenced only if registered.
-pub(crate) unsafe fn with<P: Plant>(
+pub(crate) unsafe fn with<M: Fmi2Model>(
     c: fmi2Component,
     function: &str,
     allowed: &[Mode],
-    body: impl FnOnce(&mut Instance) -> Result<fmi2Status, String>,
+    body: impl FnOnce(&mut M::Instance) -> Result<fmi2Status, String>,
 ) -> fmi2Status {
-    if c.is_null() || registry().get(&(c as usize)) != Some(&TypeId::of::<P>()) {
+    if c.is_null() || registry().get(&(c as usize)) != Some(&TypeId::of::<M>()) {
         return ERROR;
     }
-    // SAFETY: registered addresses come from Box::into_raw in
-    // `fmi2_instantiate` and are unregistered before the box is dropped; FMI
-    // forbids concurrent calls on one instance.
-    let inst = unsafe { &mut *(c as *mut Instance) };
-    if !allowed.contains(&inst.mode) {
-        inst.log_error(&format!("{function}: not allowed in {}", inst.mode));
+    // SAFETY: registered addresses come from Box::into_raw in `register`
+    // and are unregistered before the box is dropped; FMI forbids
+    // concurrent calls on one instance.
+    let inst = unsafe { &mut *(c as *mut M::Instance) };
+    if !allowed.contains(&inst.mode()) {
+        inst.log_error(&format!("{function}: not allowed in {}", inst.mode()));
         return ERROR;
     }
     match catch_unwind(AssertUnwindSafe(|| body(&mut *inst))) {
@@ -109,7 +116,7 @@ pub(crate) unsafe fn with<P: Plant>(
             ERROR
         }
         Err(payload) => {
-            inst.mode = Mode::Error;
+            inst.set_mode(Mode::Error);
             inst.log_error(&format!(
                 "{function}: internal error: {}",
                 panic_text(&*payload)
@@ -152,15 +159,17 @@ pub(crate) unsafe fn c_str<'a>(s: fmi2String) -> Option<&'a str> {
     unsafe { CStr::from_ptr(s) }.to_str().ok()
 }
 
-/// `fmi2Instantiate`: checks the callbacks, the FMU type and the GUID.
+/// `fmi2Instantiate`: checks the callbacks and the instance name, then
+/// the model's own checks ([`Fmi2Model::instantiate`]: FMU type, GUID,
+/// resources); a refusal is logged through the host's logger.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_instantiate<P: Plant>(
+pub unsafe fn fmi2_instantiate<M: Fmi2Model>(
     instance_name: fmi2String,
     fmu_type: c_int,
     guid: fmi2String,
-    _resource_location: fmi2String,
+    resource_location: fmi2String,
     functions: *const fmi2CallbackFunctions,
     _visible: fmi2Boolean,
     _logging_on: fmi2Boolean,
@@ -174,72 +183,56 @@ pub unsafe fn fmi2_instantiate<P: Plant>(
         // SAFETY: null or NUL-terminated.
         let name = unsafe { c_str(instance_name) };
         let cname = CString::new(name.unwrap_or("")).unwrap_or_default();
-        let fail = |message: String| {
-            instance::log_to(
-                &callbacks,
-                &cname,
-                ERROR,
-                "logStatusError",
-                &format!("fmi2Instantiate: {message}"),
-            );
-            std::ptr::null_mut()
-        };
-        let desc = description::<P>();
         if name.is_none() {
-            return fail("instanceName is null or not UTF-8".into());
-        }
-        let model_exchange = fmu_type == fmi2Type::fmi2ModelExchange as c_int;
-        if fmu_type != fmi2Type::fmi2CoSimulation as c_int && !model_exchange {
-            return fail(format!(
-                "fmuType = {fmu_type} is neither Model Exchange (0) nor Co-Simulation (1)"
-            ));
+            instantiate_failed(&callbacks, &cname, "instanceName is null or not UTF-8");
+            return std::ptr::null_mut();
         }
         // SAFETY: null or NUL-terminated.
-        match unsafe { c_str(guid) } {
-            // Model Exchange: the GUID of a description that declares it.
-            Some(g) if model_exchange && super::me::is_me_guid::<P>(g) => {}
-            Some(g) if model_exchange && g == desc.guid => {
-                return fail(format!(
-                    "{} was instantiated for Model Exchange with the GUID of its Co-Simulation-only description",
-                    desc.id
-                ));
+        let (guid, location) = unsafe { (c_str(guid), c_str(resource_location)) };
+        match M::instantiate(cname.clone(), fmu_type, guid, location, callbacks) {
+            Ok(inst) => register::<M>(inst).cast(),
+            Err(message) => {
+                instantiate_failed(&callbacks, &cname, &message);
+                std::ptr::null_mut()
             }
-            Some(g) if !model_exchange && super::me::is_both_guid::<P>(g) => {}
-            Some(g) if g == desc.guid && !model_exchange => {}
-            Some(g) => {
-                return fail(format!(
-                    "GUID {g} does not match {} {} (a stale modelDescription.xml?)",
-                    desc.id, desc.guid
-                ));
-            }
-            None => return fail("fmuGUID is null".into()),
         }
-        if !desc.problems.is_empty() {
-            return fail(desc.problems.join("; "));
-        }
-        let mut inst = Instance::new(desc, cname, callbacks);
-        inst.model_exchange = model_exchange;
-        let inst = Box::into_raw(Box::new(inst));
-        registry().insert(inst as usize, TypeId::of::<P>());
-        inst.cast()
     })
+}
+
+/// Logs why `fmi2Instantiate` refused.
+fn instantiate_failed(callbacks: &fmi2CallbackFunctions, name: &CString, message: &str) {
+    log_to(
+        callbacks,
+        name,
+        ERROR,
+        "logStatusError",
+        &format!("fmi2Instantiate: {message}"),
+    );
+}
+
+/// Boxes a new instance of `M` and registers it; returns its address (the
+/// component handed to the host).
+pub(crate) fn register<M: Fmi2Model>(inst: M::Instance) -> *mut M::Instance {
+    let inst = Box::into_raw(Box::new(inst));
+    registry().insert(inst as usize, TypeId::of::<M>());
+    inst
 }
 
 /// `fmi2FreeInstance`: frees the instance and the FMU states it handed out.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_free_instance<P: Plant>(c: fmi2Component) {
+pub unsafe fn fmi2_free_instance<M: Fmi2Model>(c: fmi2Component) {
     guard((), || {
         let mut reg = registry();
-        if c.is_null() || reg.get(&(c as usize)) != Some(&TypeId::of::<P>()) {
+        if c.is_null() || reg.get(&(c as usize)) != Some(&TypeId::of::<M>()) {
             return;
         }
         reg.remove(&(c as usize));
         drop(reg);
-        // SAFETY: registered, so a live Box<Instance>; now unregistered, so
-        // dropped once.
-        drop(unsafe { Box::from_raw(c as *mut Instance) });
+        // SAFETY: registered, so a live Box of `M::Instance`; now
+        // unregistered, so dropped once.
+        drop(unsafe { Box::from_raw(c as *mut M::Instance) });
     })
 }
 
@@ -247,7 +240,7 @@ pub unsafe fn fmi2_free_instance<P: Plant>(c: fmi2Component) {
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_set_debug_logging<P: Plant>(
+pub unsafe fn fmi2_set_debug_logging<M: Fmi2Model>(
     c: fmi2Component,
     logging_on: fmi2Boolean,
     n: usize,
@@ -255,27 +248,48 @@ pub unsafe fn fmi2_set_debug_logging<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetDebugLogging", ANY, |inst| {
+        with::<M>(c, "fmi2SetDebugLogging", ANY, |inst| {
             let cats = slice(categories, n, "categories")?;
             let mut names = Vec::with_capacity(n);
             for &s in cats {
-                names.push(
-                    c_str(s)
-                        .ok_or("a category is null or not UTF-8")?
-                        .to_string(),
-                );
+                names.push(c_str(s).ok_or("a category is null or not UTF-8")?);
             }
-            inst.set_debug_logging(logging_on != 0, &names)?;
+            set_categories(inst.categories(), logging_on != 0, &names)?;
             Ok(OK)
         })
     }
+}
+
+/// Turns the log categories `names` (all if none) on or off; an unknown
+/// name changes nothing.
+fn set_categories(categories: &mut [bool; 2], on: bool, names: &[&str]) -> Result<(), String> {
+    if names.is_empty() {
+        *categories = [on; 2];
+        return Ok(());
+    }
+    let mut which = Vec::new();
+    for c in names {
+        match CATEGORIES.iter().position(|k| k == c) {
+            Some(i) => which.push(i),
+            None => {
+                return Err(format!(
+                    "unknown log category `{c}` (known: {})",
+                    CATEGORIES.join(", ")
+                ));
+            }
+        }
+    }
+    for i in which {
+        categories[i] = on;
+    }
+    Ok(())
 }
 
 /// `fmi2SetupExperiment`: sets the start time.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_setup_experiment<P: Plant>(
+pub unsafe fn fmi2_setup_experiment<M: Fmi2Model>(
     c: fmi2Component,
     _tolerance_defined: fmi2Boolean,
     _tolerance: fmi2Real,
@@ -285,11 +299,11 @@ pub unsafe fn fmi2_setup_experiment<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetupExperiment", &[Mode::Instantiated], |inst| {
+        with::<M>(c, "fmi2SetupExperiment", &[Mode::Instantiated], |inst| {
             if !start_time.is_finite() {
                 return Err(format!("startTime must be finite, not {start_time}"));
             }
-            inst.data.time = start_time;
+            inst.set_start_time(start_time);
             Ok(OK)
         })
     }
@@ -299,35 +313,38 @@ pub unsafe fn fmi2_setup_experiment<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_enter_initialization_mode<P: Plant>(c: fmi2Component) -> fmi2Status {
+pub unsafe fn fmi2_enter_initialization_mode<M: Fmi2Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(
+        with::<M>(
             c,
             "fmi2EnterInitializationMode",
             &[Mode::Instantiated],
             |inst| {
-                inst.mode = Mode::InitializationMode;
+                inst.set_mode(Mode::InitializationMode);
                 Ok(OK)
             },
         )
     }
 }
 
-/// `fmi2ExitInitializationMode`: the states now equal their `_start` values.
+/// `fmi2ExitInitializationMode`: the model's own step
+/// ([`Fmi2Instance::exit_initialization`]: a plant's states already equal
+/// their `_start` values, a slave computes its outputs), then step mode.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_exit_initialization_mode<P: Plant>(c: fmi2Component) -> fmi2Status {
+pub unsafe fn fmi2_exit_initialization_mode<M: Fmi2Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(
+        with::<M>(
             c,
             "fmi2ExitInitializationMode",
             &[Mode::InitializationMode],
             |inst| {
-                inst.mode = Mode::StepComplete;
-                Ok(OK)
+                let status = inst.exit_initialization()?;
+                inst.set_mode(Mode::StepComplete);
+                Ok(status)
             },
         )
     }
@@ -337,11 +354,11 @@ pub unsafe fn fmi2_exit_initialization_mode<P: Plant>(c: fmi2Component) -> fmi2S
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_terminate<P: Plant>(c: fmi2Component) -> fmi2Status {
+pub unsafe fn fmi2_terminate<M: Fmi2Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2Terminate", &[Mode::StepComplete], |inst| {
-            inst.mode = Mode::Terminated;
+        with::<M>(c, "fmi2Terminate", &[Mode::StepComplete], |inst| {
+            inst.set_mode(Mode::Terminated);
             Ok(OK)
         })
     }
@@ -352,21 +369,21 @@ pub unsafe fn fmi2_terminate<P: Plant>(c: fmi2Component) -> fmi2Status {
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_reset<P: Plant>(c: fmi2Component) -> fmi2Status {
+pub unsafe fn fmi2_reset<M: Fmi2Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2Reset", ANY, |inst| {
+        with::<M>(c, "fmi2Reset", ANY, |inst| {
             inst.reset();
             Ok(OK)
         })
     }
 }
 
-/// `fmi2GetReal`.
+/// `fmi2GetReal` ([`Fmi2Model::get_real`]).
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_real<P: Plant>(
+pub unsafe fn fmi2_get_real<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
@@ -374,21 +391,19 @@ pub unsafe fn fmi2_get_real<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetReal", READABLE, |inst| {
+        with::<M>(c, "fmi2GetReal", READABLE, |inst| {
             let vrs = slice(vr, n, "vr")?;
             let out = slice_mut(value, n, "value")?;
-            // Also the der(<state>) variables of the ME description.
-            super::me::get_real::<P>(inst, vrs, out)?;
-            Ok(OK)
+            M::get_real(inst, vrs, out)
         })
     }
 }
 
-/// `fmi2GetInteger` (the `method` parameter).
+/// `fmi2GetInteger` ([`Fmi2Instance::get_integer`]).
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_integer<P: Plant>(
+pub unsafe fn fmi2_get_integer<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
@@ -396,7 +411,7 @@ pub unsafe fn fmi2_get_integer<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetInteger", READABLE, |inst| {
+        with::<M>(c, "fmi2GetInteger", READABLE, |inst| {
             let vrs = slice(vr, n, "vr")?;
             let out = slice_mut(value, n, "value")?;
             inst.get_integer(vrs, out)?;
@@ -405,62 +420,41 @@ pub unsafe fn fmi2_get_integer<P: Plant>(
     }
 }
 
-/// Rejects every value reference: the plants have no variable of this type.
-fn no_variables(vrs: &[u32], ty: &str) -> Result<fmi2Status, String> {
-    match vrs.first() {
-        None => Ok(OK),
-        Some(vr) => Err(format!(
-            "unknown value reference {vr}: this FMU has no {ty} variables"
-        )),
-    }
-}
-
 /// `fmi2GetBoolean`: there are no Boolean variables.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_boolean<P: Plant>(
+pub unsafe fn fmi2_get_boolean<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
-    unsafe {
-        with::<P>(c, "fmi2GetBoolean", READABLE, |_| {
-            let vrs = slice(vr, n, "vr")?;
-            slice_mut(value, n, "value")?;
-            no_variables(vrs, "Boolean")
-        })
-    }
+    unsafe { no_values::<M, _>(c, "fmi2GetBoolean", vr, n, value, "Boolean") }
 }
 
 /// `fmi2GetString`: there are no String variables.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_string<P: Plant>(
+pub unsafe fn fmi2_get_string<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
     value: *mut fmi2String,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
-    unsafe {
-        with::<P>(c, "fmi2GetString", READABLE, |_| {
-            let vrs = slice(vr, n, "vr")?;
-            slice_mut(value, n, "value")?;
-            no_variables(vrs, "String")
-        })
-    }
+    unsafe { no_values::<M, _>(c, "fmi2GetString", vr, n, value, "String") }
 }
 
-/// `fmi2SetReal`: inputs and parameters, as their variability allows; all
-/// values are checked (finite, allowed now) before any is stored.
+/// `fmi2SetReal` ([`Fmi2Instance::set_real`]): inputs and parameters, as
+/// their variability allows; all values are checked (finite, allowed now)
+/// before any is stored.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_set_real<P: Plant>(
+pub unsafe fn fmi2_set_real<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
@@ -468,7 +462,7 @@ pub unsafe fn fmi2_set_real<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetReal", WRITABLE, |inst| {
+        with::<M>(c, "fmi2SetReal", WRITABLE, |inst| {
             let vrs = slice(vr, n, "vr")?;
             let values = slice(value, n, "value")?;
             inst.set_real(vrs, values)?;
@@ -477,11 +471,11 @@ pub unsafe fn fmi2_set_real<P: Plant>(
     }
 }
 
-/// `fmi2SetInteger` (the `method` parameter, before initialization ends).
+/// `fmi2SetInteger` ([`Fmi2Instance::set_integer`]).
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_set_integer<P: Plant>(
+pub unsafe fn fmi2_set_integer<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
@@ -489,7 +483,7 @@ pub unsafe fn fmi2_set_integer<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetInteger", WRITABLE, |inst| {
+        with::<M>(c, "fmi2SetInteger", WRITABLE, |inst| {
             let vrs = slice(vr, n, "vr")?;
             let values = slice(value, n, "value")?;
             inst.set_integer(vrs, values)?;
@@ -502,71 +496,84 @@ pub unsafe fn fmi2_set_integer<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_set_boolean<P: Plant>(
+pub unsafe fn fmi2_set_boolean<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
     value: *const fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
-    unsafe {
-        with::<P>(c, "fmi2SetBoolean", WRITABLE, |_| {
-            let vrs = slice(vr, n, "vr")?;
-            slice(value, n, "value")?;
-            no_variables(vrs, "Boolean")
-        })
-    }
+    unsafe { no_values::<M, _>(c, "fmi2SetBoolean", vr, n, value, "Boolean") }
 }
 
 /// `fmi2SetString`: there are no String variables.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_set_string<P: Plant>(
+pub unsafe fn fmi2_set_string<M: Fmi2Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
     n: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
+    unsafe { no_values::<M, _>(c, "fmi2SetString", vr, n, value, "String") }
+}
+
+/// Get (`fmi2Get*`: readable modes) or set (writable modes) of a type the
+/// model has no variables of: checks the arrays, refuses any value
+/// reference.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn no_values<M: Fmi2Model, T>(
+    c: fmi2Component,
+    function: &str,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const T,
+    ty: &str,
+) -> fmi2Status {
+    let modes = if function.starts_with("fmi2Get") {
+        READABLE
+    } else {
+        WRITABLE
+    };
+    // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetString", WRITABLE, |_| {
+        with::<M>(c, function, modes, |_| {
             let vrs = slice(vr, n, "vr")?;
             slice(value, n, "value")?;
-            no_variables(vrs, "String")
+            no_variables(vrs, ty)?;
+            Ok(OK)
         })
     }
 }
 
-/// `fmi2GetFMUstate`: a copy of the model data; overwrites `*state` in
-/// place if it is a state of this instance.
+/// `fmi2GetFMUstate`: a copy of the instance's state; overwrites `*state`
+/// in place if it is a state of this instance.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_fmu_state<P: Plant>(
+pub unsafe fn fmi2_get_fmu_state<M: Fmi2Model>(
     c: fmi2Component,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetFMUstate", STATEFUL, |inst| {
+        with::<M>(c, "fmi2GetFMUstate", STATEFUL, |inst| {
             if state.is_null() {
                 return Err("FMUstate is a null pointer".into());
             }
-            let slot = (*state).cast::<Snapshot>();
-            if inst.owns(slot) {
-                // SAFETY: an owned state is a live box (see `Instance::store`);
-                // `clone_from` reuses its buffers.
-                (*slot).mode = inst.mode;
-                (*slot).data.clone_from(&inst.data);
+            let mut slot = (*state).cast::<Snapshot<M>>();
+            if inst.states().owns(slot) {
+                // SAFETY: an owned state is a live box (see
+                // `SavedStates::store`), apart from the instance.
+                inst.snapshot_into(&mut *slot);
                 return Ok(OK);
             }
-            let mut slot = slot;
-            let snap = Snapshot {
-                mode: inst.mode,
-                data: inst.data.clone(),
-            };
-            inst.store(&mut slot, snap)?;
+            let snap = inst.snapshot();
+            inst.states_mut().store(&mut slot, snap)?;
             *state = slot.cast();
             Ok(OK)
         })
@@ -579,16 +586,17 @@ pub unsafe fn fmi2_get_fmu_state<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_set_fmu_state<P: Plant>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+pub unsafe fn fmi2_set_fmu_state<M: Fmi2Model>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetFMUstate", ANY, |inst| {
-            let state = state.cast::<Snapshot>();
-            inst.saved_state(state)?;
-            // SAFETY: checked just above: an owned, live state, distinct from
-            // `inst.data`; `clone_from` reuses the buffers.
-            inst.data.clone_from(&(*state).data);
-            inst.mode = (*state).mode;
+        with::<M>(c, "fmi2SetFMUstate", ANY, |inst| {
+            let state = inst.states().check(state.cast::<Snapshot<M>>())?;
+            // SAFETY: checked just above: an owned, live state, apart from
+            // the instance's own memory.
+            inst.restore(&*state)?;
             Ok(OK)
         })
     }
@@ -598,20 +606,20 @@ pub unsafe fn fmi2_set_fmu_state<P: Plant>(c: fmi2Component, state: fmi2FMUstate
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_free_fmu_state<P: Plant>(
+pub unsafe fn fmi2_free_fmu_state<M: Fmi2Model>(
     c: fmi2Component,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2FreeFMUstate", ANY, |inst| {
+        with::<M>(c, "fmi2FreeFMUstate", ANY, |inst| {
             if state.is_null() {
                 return Err("FMUstate is a null pointer".into());
             }
             if (*state).is_null() {
                 return Ok(OK);
             }
-            inst.free_state((*state).cast())?;
+            inst.states_mut().free((*state).cast())?;
             *state = std::ptr::null_mut();
             Ok(OK)
         })
@@ -622,19 +630,19 @@ pub unsafe fn fmi2_free_fmu_state<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_serialized_fmu_state_size<P: Plant>(
+pub unsafe fn fmi2_serialized_fmu_state_size<M: Fmi2Model>(
     c: fmi2Component,
     state: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SerializedFMUstateSize", STATEFUL, |inst| {
+        with::<M>(c, "fmi2SerializedFMUstateSize", STATEFUL, |inst| {
             if size.is_null() {
                 return Err("size is a null pointer".into());
             }
-            let data = inst.saved_state(state.cast())?;
-            *size = instance::serialize(inst.desc, data).len();
+            let snap = inst.states().get(state.cast())?;
+            *size = inst.serialize(snap).len();
             Ok(OK)
         })
     }
@@ -645,7 +653,7 @@ pub unsafe fn fmi2_serialized_fmu_state_size<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_serialize_fmu_state<P: Plant>(
+pub unsafe fn fmi2_serialize_fmu_state<M: Fmi2Model>(
     c: fmi2Component,
     state: fmi2FMUstate,
     bytes: *mut fmi2Byte,
@@ -653,9 +661,9 @@ pub unsafe fn fmi2_serialize_fmu_state<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SerializeFMUstate", STATEFUL, |inst| {
-            let data = inst.saved_state(state.cast())?;
-            let blob = instance::serialize(inst.desc, data);
+        with::<M>(c, "fmi2SerializeFMUstate", STATEFUL, |inst| {
+            let snap = inst.states().get(state.cast())?;
+            let blob = inst.serialize(snap);
             if size != blob.len() {
                 return Err(format!(
                     "size is {size} bytes; the serialized state takes {} (see fmi2SerializedFMUstateSize)",
@@ -673,7 +681,7 @@ pub unsafe fn fmi2_serialize_fmu_state<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_de_serialize_fmu_state<P: Plant>(
+pub unsafe fn fmi2_de_serialize_fmu_state<M: Fmi2Model>(
     c: fmi2Component,
     bytes: *const fmi2Byte,
     size: usize,
@@ -681,7 +689,7 @@ pub unsafe fn fmi2_de_serialize_fmu_state<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2DeSerializeFMUstate", STATEFUL, |inst| {
+        with::<M>(c, "fmi2DeSerializeFMUstate", STATEFUL, |inst| {
             if state.is_null() {
                 return Err("FMUstate is a null pointer".into());
             }
@@ -689,20 +697,20 @@ pub unsafe fn fmi2_de_serialize_fmu_state<P: Plant>(
                 return Err("serializedState is a null pointer".into());
             }
             let blob = slice(bytes.cast::<u8>(), size, "serializedState")?;
-            let data = instance::deserialize(inst.desc, blob)?;
-            let mut slot = (*state).cast::<Snapshot>();
-            inst.store(&mut slot, data)?;
+            let snap = inst.deserialize(blob)?;
+            let mut slot = (*state).cast::<Snapshot<M>>();
+            inst.states_mut().store(&mut slot, snap)?;
             *state = slot.cast();
             Ok(OK)
         })
     }
 }
 
-/// `fmi2DoStep`: integrates [t, t + h].
+/// `fmi2DoStep`: [t, t + h] ([`Fmi2Model::do_step`]).
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_do_step<P: Plant>(
+pub unsafe fn fmi2_do_step<M: Fmi2Model>(
     c: fmi2Component,
     current_communication_point: fmi2Real,
     communication_step_size: fmi2Real,
@@ -710,8 +718,8 @@ pub unsafe fn fmi2_do_step<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2DoStep", &[Mode::StepComplete], |inst| {
-            inst.do_step::<P>(current_communication_point, communication_step_size)
+        with::<M>(c, "fmi2DoStep", &[Mode::StepComplete], |inst| {
+            M::do_step(inst, current_communication_point, communication_step_size)
         })
     }
 }
@@ -722,10 +730,10 @@ pub unsafe fn fmi2_do_step<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn unsupported<P: Plant>(c: fmi2Component, function: &str) -> fmi2Status {
+pub unsafe fn unsupported<M: Fmi2Model>(c: fmi2Component, function: &str) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, function, ANY, |_| {
+        with::<M>(c, function, ANY, |_| {
             Err(
                 "not supported by this FMU (see the capability flags in modelDescription.xml)"
                     .into(),
@@ -741,34 +749,34 @@ const STATUS_MODES: &[Mode] = &[Mode::StepComplete, Mode::Terminated];
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_status<P: Plant>(
+pub unsafe fn fmi2_get_status<M: Fmi2Model>(
     c: fmi2Component,
     _kind: c_int,
     _value: *mut fmi2Status,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
-    unsafe { with::<P>(c, "fmi2GetStatus", STATUS_MODES, |_| Err(NO_ASYNC.into())) }
+    unsafe { with::<M>(c, "fmi2GetStatus", STATUS_MODES, |_| Err(NO_ASYNC.into())) }
 }
 
 /// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` gives the current time.
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_real_status<P: Plant>(
+pub unsafe fn fmi2_get_real_status<M: Fmi2Model>(
     c: fmi2Component,
     kind: c_int,
     value: *mut fmi2Real,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetRealStatus", STATUS_MODES, |inst| {
+        with::<M>(c, "fmi2GetRealStatus", STATUS_MODES, |inst| {
             if value.is_null() {
                 return Err("value is a null pointer".into());
             }
             if kind != fmi2StatusKind::fmi2LastSuccessfulTime as c_int {
                 return Err(format!("status kind {kind} is not a Real status"));
             }
-            *value = inst.data.time;
+            *value = inst.time();
             Ok(OK)
         })
     }
@@ -778,14 +786,14 @@ pub unsafe fn fmi2_get_real_status<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_integer_status<P: Plant>(
+pub unsafe fn fmi2_get_integer_status<M: Fmi2Model>(
     c: fmi2Component,
     kind: c_int,
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetIntegerStatus", STATUS_MODES, |_| {
+        with::<M>(c, "fmi2GetIntegerStatus", STATUS_MODES, |_| {
             Err(format!("status kind {kind} is not an Integer status"))
         })
     }
@@ -795,14 +803,14 @@ pub unsafe fn fmi2_get_integer_status<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_boolean_status<P: Plant>(
+pub unsafe fn fmi2_get_boolean_status<M: Fmi2Model>(
     c: fmi2Component,
     kind: c_int,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetBooleanStatus", STATUS_MODES, |_| {
+        with::<M>(c, "fmi2GetBooleanStatus", STATUS_MODES, |_| {
             if value.is_null() {
                 return Err("value is a null pointer".into());
             }
@@ -819,14 +827,14 @@ pub unsafe fn fmi2_get_boolean_status<P: Plant>(
 ///
 /// # Safety
 /// See the module docs.
-pub unsafe fn fmi2_get_string_status<P: Plant>(
+pub unsafe fn fmi2_get_string_status<M: Fmi2Model>(
     c: fmi2Component,
     _kind: c_int,
     _value: *mut fmi2String,
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetStringStatus", STATUS_MODES, |_| {
+        with::<M>(c, "fmi2GetStringStatus", STATUS_MODES, |_| {
             Err(NO_ASYNC.into())
         })
     }

@@ -1,14 +1,15 @@
 //! One FMU instance: its state machine, values, saved states and logger.
 //! Everything here works on Rust slices; `ffi` turns pointers into them.
 
-use std::ffi::CString;
+use std::ffi::{CString, c_int};
 use std::fmt;
 
-use crate::abi::{fmi2CallbackFunctions, fmi2Status};
+use crate::abi::{fmi2CallbackFunctions, fmi2Status, fmi2Type};
 
-use super::Plant;
 use super::integrate::{self, Method};
+use super::model::{Fmi2Instance, Fmi2Model, PlantFmu, SavedStates};
 use super::table::{Causality, Description, Role, Variability};
+use super::{Plant, description};
 
 /// The FMI 2.0 Co-Simulation instance states this layer distinguishes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -68,7 +69,7 @@ pub(crate) const ANY: &[Mode] = &[
 
 /// The model data: exactly what an FMU state saves.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Data {
+pub struct Data {
     /// Current time.
     pub time: f64,
     /// Every Real variable by value reference (the Integer slot unused).
@@ -80,8 +81,10 @@ pub(crate) struct Data {
 /// A saved FMU state: the model data and the mode it was taken in
 /// (restoring it restores both, as FMI 2.0 allows even after `fmi2Error`).
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Snapshot {
+pub struct Snapshot {
+    /// The mode it was taken in.
     pub mode: Mode,
+    /// The model data.
     pub data: Data,
 }
 
@@ -109,6 +112,7 @@ impl Mode {
 }
 
 impl Data {
+    /// Every value at its default, the states at their `_start` values.
     pub fn initial(desc: &Description) -> Self {
         let mut reals: Vec<f64> = desc
             .variables
@@ -129,18 +133,23 @@ impl Data {
 /// Log categories, in the order of `LogCategories`.
 pub(crate) const CATEGORIES: [&str; 2] = ["logStatusWarning", "logStatusError"];
 
-/// One FMU instance.
-pub(crate) struct Instance {
+/// One FMU instance of a plant (FMI 2.0 or 3.0).
+pub struct Instance {
+    /// The plant's variables and GUID.
     pub desc: &'static Description,
+    /// The instance name.
     pub name: CString,
+    /// The host's FMI 2.0 callbacks.
     pub callbacks: fmi2CallbackFunctions,
     /// Which of [`CATEGORIES`] go to the logger.
     pub categories: [bool; 2],
+    /// The state machine.
     pub mode: Mode,
+    /// What an FMU state saves.
     pub data: Data,
     /// FMU states handed out by `fmi2GetFMUstate`/`fmi2DeSerializeFMUstate`
     /// and not yet freed; owned by this instance.
-    pub saved: Vec<*mut Snapshot>,
+    pub saved: SavedStates<Snapshot>,
     /// Instantiated as `fmi2ModelExchange` (its `der(<state>)` variables
     /// can be read).
     pub model_exchange: bool,
@@ -203,6 +212,7 @@ fn log_either(
 }
 
 impl Instance {
+    /// A new instance in [`Mode::Instantiated`].
     pub fn new(
         desc: &'static Description,
         name: CString,
@@ -215,18 +225,12 @@ impl Instance {
             categories: [true; 2],
             mode: Mode::Instantiated,
             data: Data::initial(desc),
-            saved: Vec::new(),
+            saved: SavedStates::default(),
             model_exchange: false,
             warned: vec![false; desc.nu],
             work: vec![0.0; desc.nu + 6 * desc.nx],
             log3: None,
             me3: None,
-        }
-    }
-
-    pub fn log_error(&self, message: &str) {
-        if self.categories[1] {
-            self.log(fmi2Status::fmi2Error, CATEGORIES[1], message);
         }
     }
 
@@ -240,30 +244,6 @@ impl Instance {
             category,
             message,
         );
-    }
-
-    /// `fmi2SetDebugLogging`.
-    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Result<(), String> {
-        if categories.is_empty() {
-            self.categories = [on; 2];
-            return Ok(());
-        }
-        let mut which = Vec::new();
-        for c in categories {
-            match CATEGORIES.iter().position(|k| k == c) {
-                Some(i) => which.push(i),
-                None => {
-                    return Err(format!(
-                        "unknown log category `{c}` (known: {})",
-                        CATEGORIES.join(", ")
-                    ));
-                }
-            }
-        }
-        for i in which {
-            self.categories[i] = on;
-        }
-        Ok(())
     }
 
     /// Checks a value reference and returns its index.
@@ -324,61 +304,10 @@ impl Instance {
         Ok(())
     }
 
-    /// `fmi2SetReal`: all values are checked before any is stored.
-    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        let mut idx = Vec::with_capacity(vrs.len());
-        for (&vr, &value) in vrs.iter().zip(values) {
-            let i = self.variable(vr, false)?;
-            self.check_set(i, value)?;
-            idx.push(i);
-        }
-        let before_init_end = matches!(self.mode, Mode::Instantiated | Mode::InitializationMode);
-        for (i, &value) in idx.into_iter().zip(values) {
-            self.data.reals[i] = value;
-            if let Role::Start(s) = self.desc.variables[i].role {
-                if before_init_end {
-                    self.data.reals[self.desc.vr_states() + s] = value;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// `fmi2GetInteger`.
-    pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), String> {
-        for &vr in vrs {
-            self.variable(vr, true)?;
-        }
-        out.fill(self.data.method);
-        Ok(())
-    }
-
-    /// `fmi2SetInteger`.
-    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), String> {
-        for (&vr, &value) in vrs.iter().zip(values) {
-            self.variable(vr, true)?;
-            if self.mode == Mode::StepComplete {
-                return Err(
-                    "`method` is a fixed parameter: it can be set only before fmi2ExitInitializationMode"
-                        .into(),
-                );
-            }
-            if Method::from_code(value).is_none() {
-                return Err(format!(
-                    "`method` must be 0 (explicit Euler) or 1 (RK4), not {value}"
-                ));
-            }
-        }
-        if let Some(&last) = values.last() {
-            self.data.method = last;
-        }
-        Ok(())
-    }
-
     /// `fmi2DoStep`: integrates [t, t + h]. Returns `fmi2Warning` when an
     /// input was saturated for the first time. On a non-finite state the
     /// instance enters [`Mode::Error`] and keeps the values of time `t`.
-    pub fn do_step<P: Plant>(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
+    pub(crate) fn do_step<P: Plant>(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
         let d = self.desc;
         let now = self.data.time;
         if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
@@ -448,70 +377,186 @@ impl Instance {
             }
         }
     }
+}
 
-    /// `fmi2Reset`: back to `Instantiated` with every value at its default.
-    pub fn reset(&mut self) {
+impl Fmi2Instance for Instance {
+    type Snapshot = Snapshot;
+
+    fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    fn set_mode(&mut self, mode: Mode) {
+        self.mode = mode;
+    }
+
+    fn log_error(&self, message: &str) {
+        if self.categories[1] {
+            self.log(fmi2Status::fmi2Error, CATEGORIES[1], message);
+        }
+    }
+
+    fn categories(&mut self) -> &mut [bool; 2] {
+        &mut self.categories
+    }
+
+    fn time(&self) -> f64 {
+        self.data.time
+    }
+
+    fn set_start_time(&mut self, t: f64) {
+        self.data.time = t;
+    }
+
+    /// Back to `Instantiated` with every value at its default.
+    fn reset(&mut self) {
         self.mode = Mode::Instantiated;
         self.data = Data::initial(self.desc);
     }
 
-    /// Is `state` one this instance handed out and has not freed?
-    pub fn owns(&self, state: *mut Snapshot) -> bool {
-        !state.is_null() && self.saved.contains(&state)
-    }
-
-    /// Stores `data` into `*slot`: in place if `*slot` is one of ours, else
-    /// as a new state. A foreign non-null `*slot` is an error.
-    pub fn store(&mut self, slot: &mut *mut Snapshot, data: Snapshot) -> Result<(), String> {
-        if slot.is_null() {
-            let p = Box::into_raw(Box::new(data));
-            self.saved.push(p);
-            *slot = p;
-            Ok(())
-        } else if self.owns(*slot) {
-            // SAFETY: `*slot` is in `saved`: it came from Box::into_raw above
-            // and has not been freed.
-            unsafe { **slot = data };
-            Ok(())
-        } else {
-            Err("the FMU state pointer is not one this instance created (or it was freed)".into())
+    /// `fmi2SetReal`: all values are checked before any is stored.
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        let mut idx = Vec::with_capacity(vrs.len());
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let i = self.variable(vr, false)?;
+            self.check_set(i, value)?;
+            idx.push(i);
         }
-    }
-
-    /// A saved state, if it is ours.
-    pub fn saved_state(&self, state: *mut Snapshot) -> Result<&Snapshot, String> {
-        if self.owns(state) {
-            // SAFETY: owned states are live boxes (see `store`).
-            Ok(unsafe { &*state })
-        } else {
-            Err("the FMU state pointer is not one this instance created (or it was freed)".into())
+        let before_init_end = matches!(self.mode, Mode::Instantiated | Mode::InitializationMode);
+        for (i, &value) in idx.into_iter().zip(values) {
+            self.data.reals[i] = value;
+            if let Role::Start(s) = self.desc.variables[i].role {
+                if before_init_end {
+                    self.data.reals[self.desc.vr_states() + s] = value;
+                }
+            }
         }
-    }
-
-    /// Frees a saved state.
-    pub fn free_state(&mut self, state: *mut Snapshot) -> Result<(), String> {
-        let Some(pos) = self.saved.iter().position(|&p| p == state) else {
-            return Err(
-                "the FMU state pointer is not one this instance created (or it was freed)".into(),
-            );
-        };
-        let p = self.saved.swap_remove(pos);
-        // SAFETY: `p` came from Box::into_raw in `store` and is removed from
-        // `saved` before being dropped, so it is dropped once.
-        drop(unsafe { Box::from_raw(p) });
         Ok(())
     }
-}
 
-impl Drop for Instance {
-    fn drop(&mut self) {
-        for p in self.saved.drain(..) {
-            // SAFETY: see `free_state`; each pointer is in `saved` once.
-            drop(unsafe { Box::from_raw(p) });
+    /// `fmi2GetInteger`: the `method` parameter.
+    fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), String> {
+        for &vr in vrs {
+            self.variable(vr, true)?;
         }
+        out.fill(self.data.method);
+        Ok(())
+    }
+
+    /// `fmi2SetInteger`: the `method` parameter, before initialization ends.
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), String> {
+        for (&vr, &value) in vrs.iter().zip(values) {
+            self.variable(vr, true)?;
+            if self.mode == Mode::StepComplete {
+                return Err(
+                    "`method` is a fixed parameter: it can be set only before fmi2ExitInitializationMode"
+                        .into(),
+                );
+            }
+            if Method::from_code(value).is_none() {
+                return Err(format!(
+                    "`method` must be 0 (explicit Euler) or 1 (RK4), not {value}"
+                ));
+            }
+        }
+        if let Some(&last) = values.last() {
+            self.data.method = last;
+        }
+        Ok(())
+    }
+
+    fn states(&self) -> &SavedStates<Snapshot> {
+        &self.saved
+    }
+
+    fn states_mut(&mut self) -> &mut SavedStates<Snapshot> {
+        &mut self.saved
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            mode: self.mode,
+            data: self.data.clone(),
+        }
+    }
+
+    /// `clone_from` reuses the state's buffers.
+    fn snapshot_into(&self, state: &mut Snapshot) {
+        state.mode = self.mode;
+        state.data.clone_from(&self.data);
+    }
+
+    fn restore(&mut self, state: &Snapshot) -> Result<(), String> {
+        self.data.clone_from(&state.data);
+        self.mode = state.mode;
+        Ok(())
+    }
+
+    fn serialize(&self, state: &Snapshot) -> Vec<u8> {
+        serialize(self.desc, state)
+    }
+
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, String> {
+        deserialize(self.desc, bytes)
     }
 }
 
+impl<P: Plant> Fmi2Model for PlantFmu<P> {
+    type Instance = Instance;
+
+    /// Checks the FMU type (Co-Simulation, or Model Exchange with the GUID
+    /// of a description that declares it), the GUID and the table.
+    fn instantiate(
+        name: CString,
+        fmu_type: c_int,
+        guid: Option<&str>,
+        _resource_location: Option<&str>,
+        callbacks: fmi2CallbackFunctions,
+    ) -> Result<Instance, String> {
+        let desc = description::<P>();
+        let model_exchange = fmu_type == fmi2Type::fmi2ModelExchange as c_int;
+        if fmu_type != fmi2Type::fmi2CoSimulation as c_int && !model_exchange {
+            return Err(format!(
+                "fmuType = {fmu_type} is neither Model Exchange (0) nor Co-Simulation (1)"
+            ));
+        }
+        match guid {
+            // Model Exchange: the GUID of a description that declares it.
+            Some(g) if model_exchange && super::me::is_me_guid::<P>(g) => {}
+            Some(g) if model_exchange && g == desc.guid => {
+                return Err(format!(
+                    "{} was instantiated for Model Exchange with the GUID of its Co-Simulation-only description",
+                    desc.id
+                ));
+            }
+            Some(g) if !model_exchange && super::me::is_both_guid::<P>(g) => {}
+            Some(g) if g == desc.guid && !model_exchange => {}
+            Some(g) => {
+                return Err(format!(
+                    "GUID {g} does not match {} {} (a stale modelDescription.xml?)",
+                    desc.id, desc.guid
+                ));
+            }
+            None => return Err("fmuGUID is null".into()),
+        }
+        if !desc.problems.is_empty() {
+            return Err(desc.problems.join("; "));
+        }
+        let mut inst = Instance::new(desc, name, callbacks);
+        inst.model_exchange = model_exchange;
+        Ok(inst)
+    }
+
+    /// Also the `der(<state>)` variables of the ME description.
+    fn get_real(inst: &mut Instance, vrs: &[u32], out: &mut [f64]) -> Result<fmi2Status, String> {
+        super::me::get_real::<P>(inst, vrs, out)?;
+        Ok(fmi2Status::fmi2OK)
+    }
+
+    fn do_step(inst: &mut Instance, t: f64, h: f64) -> Result<fmi2Status, String> {
+        inst.do_step::<P>(t, h)
+    }
+}
 /// Serialized FMU state: `MAGIC`, version (u32), GUID (u32 length + bytes),
 /// mode (u32), time (f64), method (i32), reals (u32 count + f64s);
 /// little-endian throughout. (Version 1 also carried the saturation-warning

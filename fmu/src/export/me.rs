@@ -24,6 +24,7 @@ use crate::abi::*;
 
 use super::ffi::{slice, slice_mut, with};
 use super::instance::{Mode, READABLE};
+use super::model::PlantFmu;
 use super::{Plant, description, guid_of};
 
 use fmi2Status::fmi2OK as OK;
@@ -212,7 +213,7 @@ fn states_len(n: usize, nx: usize, what: &str) -> Result<(), String> {
 /// rejected with `fmi2Error`.
 pub unsafe fn fmi2_enter_event_mode<P: Plant>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
-    unsafe { with::<P>(c, "fmi2EnterEventMode", RUNNING, |_| Ok(OK)) }
+    unsafe { with::<PlantFmu<P>>(c, "fmi2EnterEventMode", RUNNING, |_| Ok(OK)) }
 }
 
 /// `fmi2NewDiscreteStates`: nothing discrete; no further iteration, no time
@@ -228,7 +229,7 @@ pub unsafe fn fmi2_new_discrete_states<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2NewDiscreteStates", RUNNING, |_| {
+        with::<PlantFmu<P>>(c, "fmi2NewDiscreteStates", RUNNING, |_| {
             let out = slice_mut(info, 1, "fmi2EventInfo")?;
             out[0] = fmi2EventInfo::default();
             Ok(OK)
@@ -244,7 +245,7 @@ pub unsafe fn fmi2_new_discrete_states<P: Plant>(
 /// rejected with `fmi2Error`.
 pub unsafe fn fmi2_enter_continuous_time_mode<P: Plant>(c: fmi2Component) -> fmi2Status {
     // SAFETY: see the module docs.
-    unsafe { with::<P>(c, "fmi2EnterContinuousTimeMode", RUNNING, |_| Ok(OK)) }
+    unsafe { with::<PlantFmu<P>>(c, "fmi2EnterContinuousTimeMode", RUNNING, |_| Ok(OK)) }
 }
 
 /// `fmi2CompletedIntegratorStep`: never asks for event mode or to terminate.
@@ -261,7 +262,7 @@ pub unsafe fn fmi2_completed_integrator_step<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2CompletedIntegratorStep", RUNNING, |_| {
+        with::<PlantFmu<P>>(c, "fmi2CompletedIntegratorStep", RUNNING, |_| {
             slice_mut(enter_event_mode, 1, "enterEventMode")?[0] = FMI2_FALSE;
             slice_mut(terminate_simulation, 1, "terminateSimulation")?[0] = FMI2_FALSE;
             Ok(OK)
@@ -278,7 +279,7 @@ pub unsafe fn fmi2_completed_integrator_step<P: Plant>(
 pub unsafe fn fmi2_set_time<P: Plant>(c: fmi2Component, time: fmi2Real) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetTime", RUNNING, |inst| {
+        with::<PlantFmu<P>>(c, "fmi2SetTime", RUNNING, |inst| {
             if !time.is_finite() {
                 return Err(format!("time must be finite, not {time}"));
             }
@@ -301,7 +302,7 @@ pub unsafe fn fmi2_set_continuous_states<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2SetContinuousStates", RUNNING, |inst| {
+        with::<PlantFmu<P>>(c, "fmi2SetContinuousStates", RUNNING, |inst| {
             let d = inst.desc;
             states_len(nx, d.nx, "fmi2SetContinuousStates")?;
             let x = slice(x, nx, "x")?;
@@ -324,7 +325,7 @@ pub unsafe fn fmi2_get_continuous_states<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetContinuousStates", READABLE, |inst| {
+        with::<PlantFmu<P>>(c, "fmi2GetContinuousStates", READABLE, |inst| {
             let d = inst.desc;
             states_len(nx, d.nx, "fmi2GetContinuousStates")?;
             let out = slice_mut(x, nx, "x")?;
@@ -348,7 +349,7 @@ pub unsafe fn fmi2_get_derivatives<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetDerivatives", READABLE, |inst| {
+        with::<PlantFmu<P>>(c, "fmi2GetDerivatives", READABLE, |inst| {
             let d = inst.desc;
             states_len(nx, d.nx, "fmi2GetDerivatives")?;
             let out = slice_mut(dx, nx, "derivatives")?;
@@ -371,7 +372,7 @@ pub unsafe fn fmi2_get_event_indicators<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetEventIndicators", READABLE, |_| {
+        with::<PlantFmu<P>>(c, "fmi2GetEventIndicators", READABLE, |_| {
             if nz != 0 {
                 return Err(format!("{nz} event indicators asked for; there are 0"));
             }
@@ -393,7 +394,7 @@ pub unsafe fn fmi2_get_nominals_of_continuous_states<P: Plant>(
 ) -> fmi2Status {
     // SAFETY: see the module docs.
     unsafe {
-        with::<P>(c, "fmi2GetNominalsOfContinuousStates", READABLE, |inst| {
+        with::<PlantFmu<P>>(c, "fmi2GetNominalsOfContinuousStates", READABLE, |inst| {
             let d = inst.desc;
             states_len(nx, d.nx, "fmi2GetNominalsOfContinuousStates")?;
             let out = slice_mut(x_nominal, nx, "x_nominal")?;

@@ -44,7 +44,7 @@ fn instantiate(ty: fmi2Type, guid: &str) -> fmi2Component {
     let guid = CString::new(guid).unwrap();
     // SAFETY: valid strings and callbacks.
     unsafe {
-        fmi2_instantiate::<Leak>(
+        fmi2_instantiate::<PlantFmu<Leak>>(
             c"leak".as_ptr(),
             ty as c_int,
             guid.as_ptr(),
@@ -65,11 +65,11 @@ fn running() -> fmi2Component {
     // SAFETY: a live instance.
     unsafe {
         assert_eq!(
-            fmi2_setup_experiment::<Leak>(c, 0, 0.0, 0.0, 0, 0.0),
+            fmi2_setup_experiment::<PlantFmu<Leak>>(c, 0, 0.0, 0.0, 0, 0.0),
             fmi2OK
         );
-        assert_eq!(fmi2_enter_initialization_mode::<Leak>(c), fmi2OK);
-        assert_eq!(fmi2_exit_initialization_mode::<Leak>(c), fmi2OK);
+        assert_eq!(fmi2_enter_initialization_mode::<PlantFmu<Leak>>(c), fmi2OK);
+        assert_eq!(fmi2_exit_initialization_mode::<PlantFmu<Leak>>(c), fmi2OK);
     }
     c
 }
@@ -106,7 +106,7 @@ fn instantiate_matches_the_interface_to_the_guid() {
         let c = instantiate(ty, guid);
         assert_eq!(!c.is_null(), ok, "{ty:?} with {guid}");
         // SAFETY: null or a live instance, freed once.
-        unsafe { fmi2_free_instance::<Leak>(c) };
+        unsafe { fmi2_free_instance::<PlantFmu<Leak>>(c) };
     }
 }
 
@@ -116,8 +116,8 @@ fn derivatives_follow_the_plant_with_saturated_inputs() {
     let (vr_u, vr_k) = (1u32, 3u32);
     // SAFETY: a live instance; every array has the length passed.
     unsafe {
-        assert_eq!(fmi2_set_real::<Leak>(c, &vr_u, 1, &5.0), fmi2OK);
-        assert_eq!(fmi2_set_real::<Leak>(c, &vr_k, 1, &2.0), fmi2OK);
+        assert_eq!(fmi2_set_real::<PlantFmu<Leak>>(c, &vr_u, 1, &5.0), fmi2OK);
+        assert_eq!(fmi2_set_real::<PlantFmu<Leak>>(c, &vr_k, 1, &2.0), fmi2OK);
         assert_eq!(fmi2_set_time::<Leak>(c, 0.25), fmi2OK);
         assert_eq!(fmi2_set_continuous_states::<Leak>(c, &0.5, 1), fmi2OK);
         let mut dx = f64::NAN;
@@ -127,12 +127,12 @@ fn derivatives_follow_the_plant_with_saturated_inputs() {
         let nvars = description::<Leak>().variables.len() as u32;
         let (vrs, mut v) = ([nvars, 0], [f64::NAN; 2]);
         assert_eq!(
-            fmi2_get_real::<Leak>(c, vrs.as_ptr(), 2, v.as_mut_ptr()),
+            fmi2_get_real::<PlantFmu<Leak>>(c, vrs.as_ptr(), 2, v.as_mut_ptr()),
             fmi2OK
         );
         assert_eq!(v, [dx, 0.5]);
         assert_eq!(
-            fmi2_get_real::<Leak>(c, &(nvars + 1), 1, v.as_mut_ptr()),
+            fmi2_get_real::<PlantFmu<Leak>>(c, &(nvars + 1), 1, v.as_mut_ptr()),
             fmi2Error
         );
         let mut x = f64::NAN;
@@ -160,7 +160,7 @@ fn derivatives_follow_the_plant_with_saturated_inputs() {
         );
         assert_eq!((enter, term), (0, 0));
         assert_eq!(fmi2_get_event_indicators::<Leak>(c, null_mut(), 0), fmi2OK);
-        fmi2_free_instance::<Leak>(c);
+        fmi2_free_instance::<PlantFmu<Leak>>(c);
     }
 }
 
@@ -209,7 +209,7 @@ fn hostile_arguments_are_errors_not_crashes() {
         );
         // The instance still works after all that.
         assert_eq!(fmi2_get_derivatives::<Leak>(c, v.as_mut_ptr(), 1), fmi2OK);
-        fmi2_free_instance::<Leak>(c);
+        fmi2_free_instance::<PlantFmu<Leak>>(c);
         assert_eq!(fmi2_set_time::<Leak>(c, 0.0), fmi2Error);
     }
     // Before initialization, the continuous-time calls are refused.
@@ -221,6 +221,6 @@ fn hostile_arguments_are_errors_not_crashes() {
     unsafe {
         assert_eq!(fmi2_set_time::<Leak>(c, 0.0), fmi2Error);
         assert_eq!(fmi2_enter_event_mode::<Leak>(c), fmi2Error);
-        fmi2_free_instance::<Leak>(c);
+        fmi2_free_instance::<PlantFmu<Leak>>(c);
     }
 }

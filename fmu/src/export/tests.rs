@@ -87,7 +87,7 @@ fn new<P: Plant>() -> fmi2Component {
     let guid = CString::new(description::<P>().guid.clone()).unwrap();
     // SAFETY: valid strings and callbacks.
     unsafe {
-        fmi2_instantiate::<P>(
+        fmi2_instantiate::<PlantFmu<P>>(
             c"i".as_ptr(),
             fmi2Type::fmi2CoSimulation as c_int,
             guid.as_ptr(),
@@ -102,22 +102,26 @@ fn new<P: Plant>() -> fmi2Component {
 fn init<P: Plant>(c: fmi2Component) {
     // SAFETY: a live instance.
     unsafe {
-        assert_eq!(fmi2_setup_experiment::<P>(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
-        assert_eq!(fmi2_enter_initialization_mode::<P>(c), fmi2OK);
-        assert_eq!(fmi2_exit_initialization_mode::<P>(c), fmi2OK);
+        assert_eq!(
+            fmi2_setup_experiment::<PlantFmu<P>>(c, 0, 0.0, 0.0, 0, 0.0),
+            fmi2OK
+        );
+        assert_eq!(fmi2_enter_initialization_mode::<PlantFmu<P>>(c), fmi2OK);
+        assert_eq!(fmi2_exit_initialization_mode::<PlantFmu<P>>(c), fmi2OK);
     }
 }
 
 fn get<P: Plant>(c: fmi2Component, vr: u32) -> f64 {
     let mut v = f64::NAN;
     // SAFETY: one value reference, one value.
-    assert_eq!(unsafe { fmi2_get_real::<P>(c, &vr, 1, &mut v) }, fmi2OK);
+    let status = unsafe { fmi2_get_real::<PlantFmu<P>>(c, &vr, 1, &mut v) };
+    assert_eq!(status, fmi2OK);
     v
 }
 
 fn set<P: Plant>(c: fmi2Component, vr: u32, v: f64) -> fmi2Status {
     // SAFETY: one value reference, one value.
-    unsafe { fmi2_set_real::<P>(c, &vr, 1, &v) }
+    unsafe { fmi2_set_real::<PlantFmu<P>>(c, &vr, 1, &v) }
 }
 
 #[test]
@@ -173,37 +177,43 @@ fn lifecycle_values_and_variability_rules() {
     unsafe {
         assert_eq!(set::<Toy>(c, 2, 3.0), fmi2OK, "x_start before init");
         assert_eq!(set::<Toy>(c, 0, 3.0), fmi2Error, "x is an output");
-        assert_eq!(fmi2_setup_experiment::<Toy>(c, 0, 0.0, 2.0, 0, 0.0), fmi2OK);
-        assert_eq!(fmi2_enter_initialization_mode::<Toy>(c), fmi2OK);
+        assert_eq!(
+            fmi2_setup_experiment::<PlantFmu<Toy>>(c, 0, 0.0, 2.0, 0, 0.0),
+            fmi2OK
+        );
+        assert_eq!(fmi2_enter_initialization_mode::<PlantFmu<Toy>>(c), fmi2OK);
         assert_eq!(get::<Toy>(c, 0), 3.0, "the state follows its start");
         assert_eq!(set::<Toy>(c, 2, 4.0), fmi2OK);
         assert_eq!(get::<Toy>(c, 0), 4.0);
-        assert_eq!(fmi2_set_integer::<Toy>(c, &6, 1, &1), fmi2OK);
-        assert_eq!(fmi2_exit_initialization_mode::<Toy>(c), fmi2OK);
+        assert_eq!(fmi2_set_integer::<PlantFmu<Toy>>(c, &6, 1, &1), fmi2OK);
+        assert_eq!(fmi2_exit_initialization_mode::<PlantFmu<Toy>>(c), fmi2OK);
         assert_eq!(set::<Toy>(c, 2, 5.0), fmi2Error, "fixed after init");
         assert_eq!(set::<Toy>(c, 4, 5.0), fmi2Error, "fixed after init");
         assert_eq!(set::<Toy>(c, 3, 1.0), fmi2OK, "tunable");
         assert_eq!(set::<Toy>(c, 1, 0.5), fmi2OK);
         // One RK4 step of dx/dt = -x + 0.5 from 4 at t = 2.
-        assert_eq!(fmi2_do_step::<Toy>(c, 2.0, 0.1, 0), fmi2OK);
+        assert_eq!(fmi2_do_step::<PlantFmu<Toy>>(c, 2.0, 0.1, 0), fmi2OK);
         let mut x = [4.0];
         integrate::<Toy>(Method::Rk4, &mut x, &[0.5], &[1.0, 2.0], 0.1, 0.1).unwrap();
         assert_eq!(get::<Toy>(c, 0), x[0]);
         assert!((x[0] - (0.5 + 3.5 * (-0.1f64).exp())).abs() < 1e-6);
         let mut t = 0.0;
-        assert_eq!(fmi2_get_real_status::<Toy>(c, 2, &mut t), fmi2OK);
+        assert_eq!(fmi2_get_real_status::<PlantFmu<Toy>>(c, 2, &mut t), fmi2OK);
         assert_eq!(t, 2.1);
         let mut m = 0;
-        assert_eq!(fmi2_get_integer::<Toy>(c, &6, 1, &mut m), fmi2OK);
+        assert_eq!(fmi2_get_integer::<PlantFmu<Toy>>(c, &6, 1, &mut m), fmi2OK);
         assert_eq!(m, 1);
-        assert_eq!(fmi2_get_boolean::<Toy>(c, null(), 0, null_mut()), fmi2OK);
-        assert_eq!(fmi2_terminate::<Toy>(c), fmi2OK);
-        assert_eq!(fmi2_do_step::<Toy>(c, 2.1, 0.1, 0), fmi2Error);
-        assert_eq!(fmi2_reset::<Toy>(c), fmi2OK);
+        assert_eq!(
+            fmi2_get_boolean::<PlantFmu<Toy>>(c, null(), 0, null_mut()),
+            fmi2OK
+        );
+        assert_eq!(fmi2_terminate::<PlantFmu<Toy>>(c), fmi2OK);
+        assert_eq!(fmi2_do_step::<PlantFmu<Toy>>(c, 2.1, 0.1, 0), fmi2Error);
+        assert_eq!(fmi2_reset::<PlantFmu<Toy>>(c), fmi2OK);
         init::<Toy>(c);
         assert_eq!(get::<Toy>(c, 0), 1.0, "reset restores the defaults");
-        fmi2_free_instance::<Toy>(c);
-        assert_eq!(fmi2_reset::<Toy>(c), fmi2Error, "freed");
+        fmi2_free_instance::<PlantFmu<Toy>>(c);
+        assert_eq!(fmi2_reset::<PlantFmu<Toy>>(c), fmi2Error, "freed");
     }
 }
 
@@ -212,10 +222,13 @@ fn a_component_of_another_plant_type_is_refused() {
     let c = new::<Toy>();
     // SAFETY: the type check is what is under test.
     unsafe {
-        assert_eq!(fmi2_enter_initialization_mode::<Panicky>(c), fmi2Error);
-        fmi2_free_instance::<Panicky>(c); // not freed: not a Panicky
-        assert_eq!(fmi2_enter_initialization_mode::<Toy>(c), fmi2OK);
-        fmi2_free_instance::<Toy>(c);
+        assert_eq!(
+            fmi2_enter_initialization_mode::<PlantFmu<Panicky>>(c),
+            fmi2Error
+        );
+        fmi2_free_instance::<PlantFmu<Panicky>>(c); // not freed: not a Panicky
+        assert_eq!(fmi2_enter_initialization_mode::<PlantFmu<Toy>>(c), fmi2OK);
+        fmi2_free_instance::<PlantFmu<Toy>>(c);
     }
 }
 
@@ -225,14 +238,15 @@ fn substeps_are_equal_and_cover_the_step() {
     init::<Toy>(c);
     assert_eq!(set::<Toy>(c, 1, 1.0), fmi2OK);
     // SAFETY: a live instance.
-    assert_eq!(unsafe { fmi2_do_step::<Toy>(c, 0.0, 0.25, 0) }, fmi2OK);
+    let status = unsafe { fmi2_do_step::<PlantFmu<Toy>>(c, 0.0, 0.25, 0) };
+    assert_eq!(status, fmi2OK);
     let mut x = 1.0f64;
     for _ in 0..3 {
         x += 0.25 / 3.0 * (-0.5 * x + 1.0);
     }
     assert_eq!(get::<Toy>(c, 0), x);
     // SAFETY: a live instance.
-    unsafe { fmi2_free_instance::<Toy>(c) };
+    unsafe { fmi2_free_instance::<PlantFmu<Toy>>(c) };
 }
 
 #[test]
@@ -242,16 +256,16 @@ fn a_panicking_plant_becomes_an_error_not_an_abort() {
     assert_eq!(set::<Panicky>(c, 1, 0.4), fmi2OK);
     // SAFETY: a live instance.
     unsafe {
-        assert_eq!(fmi2_do_step::<Panicky>(c, 0.0, 0.1, 0), fmi2OK);
+        assert_eq!(fmi2_do_step::<PlantFmu<Panicky>>(c, 0.0, 0.1, 0), fmi2OK);
         assert_eq!(set::<Panicky>(c, 1, 0.9), fmi2OK);
-        assert_eq!(fmi2_do_step::<Panicky>(c, 0.1, 0.1, 0), fmi2Error);
+        assert_eq!(fmi2_do_step::<PlantFmu<Panicky>>(c, 0.1, 0.1, 0), fmi2Error);
         assert_eq!(
-            fmi2_do_step::<Panicky>(c, 0.1, 0.1, 0),
+            fmi2_do_step::<PlantFmu<Panicky>>(c, 0.1, 0.1, 0),
             fmi2Error,
             "in error"
         );
-        assert_eq!(fmi2_reset::<Panicky>(c), fmi2OK);
-        fmi2_free_instance::<Panicky>(c);
+        assert_eq!(fmi2_reset::<PlantFmu<Panicky>>(c), fmi2OK);
+        fmi2_free_instance::<PlantFmu<Panicky>>(c);
     }
 }
 
@@ -264,19 +278,19 @@ fn fmu_states_are_owned_per_instance() {
     let mut s: fmi2FMUstate = null_mut();
     // SAFETY: live instances; foreign states are what is under test.
     unsafe {
-        assert_eq!(fmi2_get_fmu_state::<Toy>(a, &mut s), fmi2OK);
-        assert_eq!(fmi2_set_fmu_state::<Toy>(b, s), fmi2Error);
+        assert_eq!(fmi2_get_fmu_state::<PlantFmu<Toy>>(a, &mut s), fmi2OK);
+        assert_eq!(fmi2_set_fmu_state::<PlantFmu<Toy>>(b, s), fmi2Error);
         let mut t = s;
         assert_eq!(
-            fmi2_get_fmu_state::<Toy>(b, &mut t),
+            fmi2_get_fmu_state::<PlantFmu<Toy>>(b, &mut t),
             fmi2Error,
             "not b's to overwrite"
         );
-        assert_eq!(fmi2_set_fmu_state::<Toy>(a, s), fmi2OK);
+        assert_eq!(fmi2_set_fmu_state::<PlantFmu<Toy>>(a, s), fmi2OK);
         // Freeing the instance frees its states (checked by Miri/ASan runs,
         // here only that nothing crashes).
-        fmi2_free_instance::<Toy>(a);
-        fmi2_free_instance::<Toy>(b);
+        fmi2_free_instance::<PlantFmu<Toy>>(a);
+        fmi2_free_instance::<PlantFmu<Toy>>(b);
     }
 }
 
@@ -311,31 +325,35 @@ fn restoring_a_state_does_not_rearm_the_saturation_warning() {
     // SAFETY: a live instance and its own state.
     unsafe {
         // Saved before the warning was given.
-        assert_eq!(fmi2_get_fmu_state::<Toy>(c, &mut s), fmi2OK);
+        assert_eq!(fmi2_get_fmu_state::<PlantFmu<Toy>>(c, &mut s), fmi2OK);
         assert_eq!(set::<Toy>(c, 1, 2.0), fmi2OK);
         assert_eq!(
-            fmi2_do_step::<Toy>(c, 0.0, 0.1, 0),
+            fmi2_do_step::<PlantFmu<Toy>>(c, 0.0, 0.1, 0),
             fmi2Warning,
             "first saturation"
         );
-        assert_eq!(fmi2_do_step::<Toy>(c, 0.1, 0.1, 0), fmi2OK, "said once");
-        assert_eq!(fmi2_set_fmu_state::<Toy>(c, s), fmi2OK);
+        assert_eq!(
+            fmi2_do_step::<PlantFmu<Toy>>(c, 0.1, 0.1, 0),
+            fmi2OK,
+            "said once"
+        );
+        assert_eq!(fmi2_set_fmu_state::<PlantFmu<Toy>>(c, s), fmi2OK);
         assert_eq!(get::<Toy>(c, 0), 1.0, "the state is restored");
         assert_eq!(set::<Toy>(c, 1, 2.0), fmi2OK);
         assert_eq!(
-            fmi2_do_step::<Toy>(c, 0.0, 0.1, 0),
+            fmi2_do_step::<PlantFmu<Toy>>(c, 0.0, 0.1, 0),
             fmi2OK,
             "not re-armed by a restore"
         );
-        assert_eq!(fmi2_reset::<Toy>(c), fmi2OK);
+        assert_eq!(fmi2_reset::<PlantFmu<Toy>>(c), fmi2OK);
         init::<Toy>(c);
         assert_eq!(set::<Toy>(c, 1, -5.0), fmi2OK);
         assert_eq!(
-            fmi2_do_step::<Toy>(c, 0.0, 0.1, 0),
+            fmi2_do_step::<PlantFmu<Toy>>(c, 0.0, 0.1, 0),
             fmi2OK,
             "nor by a reset"
         );
-        fmi2_free_instance::<Toy>(c);
+        fmi2_free_instance::<PlantFmu<Toy>>(c);
     }
     // Another instance warns on its own.
     let d = new::<Toy>();
@@ -343,8 +361,8 @@ fn restoring_a_state_does_not_rearm_the_saturation_warning() {
     assert_eq!(set::<Toy>(d, 1, 2.0), fmi2OK);
     // SAFETY: a live instance.
     unsafe {
-        assert_eq!(fmi2_do_step::<Toy>(d, 0.0, 0.1, 0), fmi2Warning);
-        fmi2_free_instance::<Toy>(d);
+        assert_eq!(fmi2_do_step::<PlantFmu<Toy>>(d, 0.0, 0.1, 0), fmi2Warning);
+        fmi2_free_instance::<PlantFmu<Toy>>(d);
     }
 }
 

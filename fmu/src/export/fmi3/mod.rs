@@ -26,8 +26,9 @@ use std::sync::Mutex;
 use crate::abi::{fmi2CallbackFunctions, fmi2Component, fmi2FMUstate, fmi2Status};
 use crate::abi3::*;
 
-use super::ffi::{c_str, guard, registry, slice, slice_mut, with};
+use super::ffi::{c_str, guard, register, slice, slice_mut, with};
 use super::instance::{ANY, Instance, Mode, READABLE, WRITABLE};
+use super::model::{Fmi2Instance, PlantFmu};
 use super::{Plant, description};
 
 pub use me::*;
@@ -108,7 +109,7 @@ unsafe fn with3<P: Plant>(
     body: impl FnOnce(&mut Instance) -> Result<fmi2Status, String>,
 ) -> fmi3Status {
     // SAFETY: forwarded; `with` checks the registry before dereferencing.
-    status3(unsafe { with::<P>(c as fmi2Component, function, allowed, body) })
+    status3(unsafe { with::<PlantFmu<P>>(c as fmi2Component, function, allowed, body) })
 }
 
 /// `fmi3InstantiateCoSimulation`: checks the token and refuses event mode
@@ -185,9 +186,7 @@ pub unsafe fn fmi3_instantiate_co_simulation<P: Plant>(
         };
         let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
         inst.log3 = Some(log);
-        let inst = Box::into_raw(Box::new(inst));
-        registry().insert(inst as usize, TypeId::of::<P>());
-        inst.cast()
+        register::<PlantFmu<P>>(inst).cast()
     })
 }
 
@@ -244,9 +243,7 @@ pub unsafe fn fmi3_instantiate_model_exchange<P: Plant>(
         let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
         inst.log3 = Some(log);
         inst.me3 = Some(MeMode::Event);
-        let inst = Box::into_raw(Box::new(inst));
-        registry().insert(inst as usize, TypeId::of::<P>());
-        inst.cast()
+        register::<PlantFmu<P>>(inst).cast()
     })
 }
 
@@ -281,7 +278,7 @@ pub unsafe fn fmi3_instantiate_scheduled_execution<P: Plant>(
 /// `c` is any pointer; it is dereferenced only if registered.
 pub unsafe fn fmi3_free_instance<P: Plant>(c: fmi3Instance) {
     // SAFETY: the FMI 2.0 body checks the registry.
-    unsafe { super::fmi2_free_instance::<P>(c as fmi2Component) }
+    unsafe { super::fmi2_free_instance::<PlantFmu<P>>(c as fmi2Component) }
 }
 
 /// `fmi3SetDebugLogging`.
@@ -296,7 +293,7 @@ pub unsafe fn fmi3_set_debug_logging<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: the FMI 2.0 body validates every pointer.
     status3(unsafe {
-        super::fmi2_set_debug_logging::<P>(c as fmi2Component, on as i32, n, categories)
+        super::fmi2_set_debug_logging::<PlantFmu<P>>(c as fmi2Component, on as i32, n, categories)
     })
 }
 
@@ -563,7 +560,7 @@ pub unsafe fn fmi3_get_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: the FMI 2.0 body validates the pointers; the states are the same.
     status3(unsafe {
-        super::fmi2_get_fmu_state::<P>(c as fmi2Component, state as *mut fmi2FMUstate)
+        super::fmi2_get_fmu_state::<PlantFmu<P>>(c as fmi2Component, state as *mut fmi2FMUstate)
     })
 }
 
@@ -573,7 +570,9 @@ pub unsafe fn fmi3_get_fmu_state<P: Plant>(
 /// `state` any pointer; used only if this instance made it.
 pub unsafe fn fmi3_set_fmu_state<P: Plant>(c: fmi3Instance, state: fmi3FMUState) -> fmi3Status {
     // SAFETY: as above.
-    status3(unsafe { super::fmi2_set_fmu_state::<P>(c as fmi2Component, state as fmi2FMUstate) })
+    status3(unsafe {
+        super::fmi2_set_fmu_state::<PlantFmu<P>>(c as fmi2Component, state as fmi2FMUstate)
+    })
 }
 
 /// `fmi3FreeFMUState`.
@@ -586,7 +585,7 @@ pub unsafe fn fmi3_free_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_free_fmu_state::<P>(c as fmi2Component, state as *mut fmi2FMUstate)
+        super::fmi2_free_fmu_state::<PlantFmu<P>>(c as fmi2Component, state as *mut fmi2FMUstate)
     })
 }
 
@@ -601,7 +600,11 @@ pub unsafe fn fmi3_serialized_fmu_state_size<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_serialized_fmu_state_size::<P>(c as fmi2Component, state as fmi2FMUstate, size)
+        super::fmi2_serialized_fmu_state_size::<PlantFmu<P>>(
+            c as fmi2Component,
+            state as fmi2FMUstate,
+            size,
+        )
     })
 }
 
@@ -617,7 +620,7 @@ pub unsafe fn fmi3_serialize_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_serialize_fmu_state::<P>(
+        super::fmi2_serialize_fmu_state::<PlantFmu<P>>(
             c as fmi2Component,
             state as fmi2FMUstate,
             bytes as *mut crate::abi::fmi2Byte,
@@ -638,7 +641,7 @@ pub unsafe fn fmi3_deserialize_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_de_serialize_fmu_state::<P>(
+        super::fmi2_de_serialize_fmu_state::<PlantFmu<P>>(
             c as fmi2Component,
             bytes as *const crate::abi::fmi2Byte,
             size,

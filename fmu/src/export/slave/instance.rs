@@ -6,6 +6,7 @@ use std::ffi::CString;
 use crate::abi::{fmi2CallbackFunctions, fmi2Status};
 
 use super::super::instance::{CATEGORIES, Mode, Reader, log_to};
+use super::super::model::{Fmi2Instance, SavedStates};
 use super::Slave;
 use super::table::{Causality, SlaveTable, Variability};
 
@@ -45,27 +46,27 @@ impl SlaveLog {
     }
 }
 
-/// What an FMU state saves.
+/// What an FMU state of a slave saves.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct SlaveSnapshot {
-    pub mode: Mode,
-    pub time: f64,
-    pub values: Vec<f64>,
-    pub internal: Vec<f64>,
+pub struct SlaveSnapshot {
+    mode: Mode,
+    time: f64,
+    values: Vec<f64>,
+    internal: Vec<f64>,
 }
 
-/// One instance.
-pub(crate) struct SlaveInstance<S: Slave> {
-    pub slave: S,
-    pub guid: String,
-    pub log: SlaveLog,
-    pub mode: Mode,
-    pub time: f64,
-    pub values: Vec<f64>,
+/// One instance of a [`Slave`].
+pub struct SlaveInstance<S: Slave> {
+    slave: S,
+    guid: String,
+    log: SlaveLog,
+    mode: Mode,
+    time: f64,
+    values: Vec<f64>,
     /// The outputs are stale: an input or parameter changed since they were
     /// computed.
-    pub stale: bool,
-    pub saved: Vec<*mut SlaveSnapshot>,
+    stale: bool,
+    saved: SavedStates<SlaveSnapshot>,
 }
 
 fn initial_values(t: &SlaveTable) -> Vec<f64> {
@@ -73,6 +74,8 @@ fn initial_values(t: &SlaveTable) -> Vec<f64> {
 }
 
 impl<S: Slave> SlaveInstance<S> {
+    /// A new instance in [`Mode::Instantiated`] of the model `slave` whose
+    /// description has GUID `guid`.
     pub fn new(slave: S, guid: String, name: CString, callbacks: fmi2CallbackFunctions) -> Self {
         let values = initial_values(slave.table());
         Self {
@@ -87,7 +90,7 @@ impl<S: Slave> SlaveInstance<S> {
             time: 0.0,
             values,
             stale: true,
-            saved: Vec::new(),
+            saved: SavedStates::default(),
         }
     }
 
@@ -117,7 +120,7 @@ impl<S: Slave> SlaveInstance<S> {
     }
 
     /// `fmi2GetReal`: outputs are computed first if stale.
-    pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<fmi2Status, String> {
+    pub(crate) fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<fmi2Status, String> {
         let idx = vrs
             .iter()
             .map(|&vr| self.variable(vr))
@@ -137,8 +140,66 @@ impl<S: Slave> SlaveInstance<S> {
         Ok(status)
     }
 
+    /// `fmi2DoStep`.
+    pub(crate) fn do_step(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
+        let now = self.time;
+        if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
+            return Err(format!(
+                "currentCommunicationPoint {t} is not the FMU's time {now}"
+            ));
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return Err(format!("communicationStepSize must be positive, not {h}"));
+        }
+        // The step starts from outputs consistent with the inputs.
+        let first = self.refresh()?;
+        let stepped = self.slave.do_step(t, h, &mut self.values, &self.log);
+        let status = match stepped {
+            Ok(s) => s,
+            Err(e) => {
+                self.mode = Mode::Error;
+                return Err(e);
+            }
+        };
+        self.time = t + h;
+        if !self.slave.step_changes_outputs() {
+            return Ok(worst(first, status));
+        }
+        self.stale = true;
+        let after = self.refresh()?;
+        Ok(worst(worst(first, status), after))
+    }
+}
+
+impl<S: Slave> Fmi2Instance for SlaveInstance<S> {
+    type Snapshot = SlaveSnapshot;
+
+    fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    fn set_mode(&mut self, mode: Mode) {
+        self.mode = mode;
+    }
+
+    fn log_error(&self, message: &str) {
+        self.log.error(message);
+    }
+
+    fn categories(&mut self) -> &mut [bool; 2] {
+        &mut self.log.categories
+    }
+
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    fn set_start_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
     /// `fmi2SetReal`: all values are checked before any is stored.
-    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
         let mut idx = Vec::with_capacity(vrs.len());
         for (&vr, &value) in vrs.iter().zip(values) {
             let i = self.variable(vr)?;
@@ -172,42 +233,12 @@ impl<S: Slave> SlaveInstance<S> {
     }
 
     /// `fmi2ExitInitializationMode`: the outputs are computed.
-    pub fn exit_initialization(&mut self) -> Result<fmi2Status, String> {
+    fn exit_initialization(&mut self) -> Result<fmi2Status, String> {
         self.stale = true;
         self.refresh()
     }
 
-    /// `fmi2DoStep`.
-    pub fn do_step(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
-        let now = self.time;
-        if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
-            return Err(format!(
-                "currentCommunicationPoint {t} is not the FMU's time {now}"
-            ));
-        }
-        if !(h.is_finite() && h > 0.0) {
-            return Err(format!("communicationStepSize must be positive, not {h}"));
-        }
-        // The step starts from outputs consistent with the inputs.
-        let first = self.refresh()?;
-        let stepped = self.slave.do_step(t, h, &mut self.values, &self.log);
-        let status = match stepped {
-            Ok(s) => s,
-            Err(e) => {
-                self.mode = Mode::Error;
-                return Err(e);
-            }
-        };
-        self.time = t + h;
-        if !self.slave.step_changes_outputs() {
-            return Ok(worst(first, status));
-        }
-        self.stale = true;
-        let after = self.refresh()?;
-        Ok(worst(worst(first, status), after))
-    }
-
-    pub fn reset(&mut self) {
+    fn reset(&mut self) {
         self.slave.reset();
         self.mode = Mode::Instantiated;
         self.time = 0.0;
@@ -215,7 +246,15 @@ impl<S: Slave> SlaveInstance<S> {
         self.stale = true;
     }
 
-    pub fn snapshot(&self) -> SlaveSnapshot {
+    fn states(&self) -> &SavedStates<SlaveSnapshot> {
+        &self.saved
+    }
+
+    fn states_mut(&mut self) -> &mut SavedStates<SlaveSnapshot> {
+        &mut self.saved
+    }
+
+    fn snapshot(&self) -> SlaveSnapshot {
         SlaveSnapshot {
             mode: self.mode,
             time: self.time,
@@ -224,7 +263,7 @@ impl<S: Slave> SlaveInstance<S> {
         }
     }
 
-    pub fn restore(&mut self, s: &SlaveSnapshot) -> Result<(), String> {
+    fn restore(&mut self, s: &SlaveSnapshot) -> Result<(), String> {
         self.slave.restore_state(&s.internal)?;
         self.mode = s.mode;
         self.time = s.time;
@@ -233,61 +272,12 @@ impl<S: Slave> SlaveInstance<S> {
         Ok(())
     }
 
-    pub fn owns(&self, state: *mut SlaveSnapshot) -> bool {
-        !state.is_null() && self.saved.contains(&state)
+    fn serialize(&self, state: &SlaveSnapshot) -> Vec<u8> {
+        serialize(&self.guid, state)
     }
 
-    /// Stores `snap` into `*slot`: in place if it is one of ours, else as a
-    /// new state; a foreign non-null `*slot` is an error.
-    pub fn store(
-        &mut self,
-        slot: &mut *mut SlaveSnapshot,
-        snap: SlaveSnapshot,
-    ) -> Result<(), String> {
-        if slot.is_null() {
-            let p = Box::into_raw(Box::new(snap));
-            self.saved.push(p);
-            *slot = p;
-            Ok(())
-        } else if self.owns(*slot) {
-            // SAFETY: `*slot` is in `saved`: a live box from `Box::into_raw`.
-            unsafe { **slot = snap };
-            Ok(())
-        } else {
-            Err(FOREIGN.into())
-        }
-    }
-
-    /// The saved state behind `state`, if it is one of ours.
-    pub fn saved_state(&self, state: *mut SlaveSnapshot) -> Result<&SlaveSnapshot, String> {
-        if self.owns(state) {
-            // SAFETY: owned, so a live box (see `store`).
-            Ok(unsafe { &*state })
-        } else {
-            Err(FOREIGN.into())
-        }
-    }
-
-    pub fn free_state(&mut self, state: *mut SlaveSnapshot) -> Result<(), String> {
-        let Some(pos) = self.saved.iter().position(|&p| p == state) else {
-            return Err(FOREIGN.into());
-        };
-        let p = self.saved.swap_remove(pos);
-        // SAFETY: from Box::into_raw in `store`, removed from `saved` first,
-        // so dropped once.
-        drop(unsafe { Box::from_raw(p) });
-        Ok(())
-    }
-}
-
-const FOREIGN: &str = "the FMU state pointer is not one this instance created (or it was freed)";
-
-impl<S: Slave> Drop for SlaveInstance<S> {
-    fn drop(&mut self) {
-        for p in self.saved.drain(..) {
-            // SAFETY: see `free_state`; each pointer is in `saved` once.
-            drop(unsafe { Box::from_raw(p) });
-        }
+    fn deserialize(&self, bytes: &[u8]) -> Result<SlaveSnapshot, String> {
+        deserialize(&self.guid, self.slave.table().variables.len(), bytes)
     }
 }
 

@@ -2,10 +2,12 @@
 //! time: a [`Slave`] reads itself from the FMU's `resources/` folder at
 //! `fmi2Instantiate` (one shared library, many FMUs), and
 //! [`export_slave!`](crate::export_slave) writes the 34 `fmi2*` entry
-//! points over it, with the rules of the plant layer ([`super`]): the FMI
-//! 2.0 state machine, every pointer and value reference checked, every body
-//! inside `catch_unwind`, FMU states saved, restored and serialized
-//! (versioned, GUID and length checked), messages through the FMI logger.
+//! points over it: the plant layer's own ([`super`], written once for both,
+//! a slave being an [`Fmi2Model`](super::Fmi2Model)), so the same rules
+//! hold: the FMI 2.0 state machine, every pointer and value reference
+//! checked, every body inside `catch_unwind`, FMU states saved, restored
+//! and serialized (versioned, GUID and length checked), messages through
+//! the FMI logger.
 //!
 //! Outputs may depend on the inputs of the same communication point
 //! (direct feedthrough, declared per output in
@@ -106,13 +108,15 @@ pub fn slave_description<S: Slave>(resources: &Path) -> Result<(String, String),
 /// one [`Slave`](crate::export::slave::Slave) type, plus
 /// `qimpc_slave_description(resources)` (the description of the model in a
 /// resources folder, or null; freed with `qimpc_slave_free`), which the
-/// packager calls.
+/// packager calls. The entry points are those of the plants
+/// ([`export_fmu!`](crate::export_fmu)): the same generic bodies, with the
+/// slave as the [`Fmi2Model`](crate::export::Fmi2Model).
 #[macro_export]
 macro_rules! export_slave {
     ($slave:ty) => {
+        $crate::export_fmi2_entry_points!($slave);
         const _: () = {
-            use ::std::ffi::{c_char, c_int};
-            use $crate::abi::*;
+            use ::std::ffi::c_char;
             use $crate::export::slave as e;
             type S = $slave;
 
@@ -130,308 +134,6 @@ macro_rules! export_slave {
             pub unsafe extern "C" fn qimpc_slave_free(s: *mut c_char) {
                 // SAFETY: forwarded unchanged.
                 unsafe { e::slave_free(s) }
-            }
-            #[unsafe(no_mangle)]
-            pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
-                $crate::export::fmi2_get_types_platform()
-            }
-            #[unsafe(no_mangle)]
-            pub extern "C" fn fmi2GetVersion() -> *const c_char {
-                $crate::export::fmi2_get_version()
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetDebugLogging(
-                c: fmi2Component,
-                on: fmi2Boolean,
-                n: usize,
-                cats: *const fmi2String,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::set_debug_logging::<S>(c, on, n, cats) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2Instantiate(
-                name: fmi2String,
-                ty: c_int,
-                guid: fmi2String,
-                resources: fmi2String,
-                functions: *const fmi2CallbackFunctions,
-                visible: fmi2Boolean,
-                logging_on: fmi2Boolean,
-            ) -> fmi2Component {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe {
-                    e::instantiate::<S>(name, ty, guid, resources, functions, visible, logging_on)
-                }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::free_instance::<S>(c) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetupExperiment(
-                c: fmi2Component,
-                tol_defined: fmi2Boolean,
-                tol: fmi2Real,
-                start: fmi2Real,
-                stop_defined: fmi2Boolean,
-                stop: fmi2Real,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::setup_experiment::<S>(c, tol_defined, tol, start, stop_defined, stop) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::enter_initialization_mode::<S>(c) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::exit_initialization_mode::<S>(c) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::terminate::<S>(c) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::reset::<S>(c) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetReal(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *mut fmi2Real,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::get_real::<S>(c, vr, n, v) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetInteger(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *mut fmi2Integer,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe {
-                    e::no_values::<S, _>(c, "fmi2GetInteger", vr, n, v.cast_const(), "Integer")
-                }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetBoolean(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *mut fmi2Boolean,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe {
-                    e::no_values::<S, _>(c, "fmi2GetBoolean", vr, n, v.cast_const(), "Boolean")
-                }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetString(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *mut fmi2String,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::no_values::<S, _>(c, "fmi2GetString", vr, n, v.cast_const(), "String") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetReal(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *const fmi2Real,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::set_real::<S>(c, vr, n, v) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetInteger(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *const fmi2Integer,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::no_values::<S, _>(c, "fmi2SetInteger", vr, n, v, "Integer") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetBoolean(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *const fmi2Boolean,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::no_values::<S, _>(c, "fmi2SetBoolean", vr, n, v, "Boolean") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetString(
-                c: fmi2Component,
-                vr: *const fmi2ValueReference,
-                n: usize,
-                v: *const fmi2String,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::no_values::<S, _>(c, "fmi2SetString", vr, n, v, "String") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetFMUstate(
-                c: fmi2Component,
-                s: *mut fmi2FMUstate,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::get_fmu_state::<S>(c, s) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetFMUstate(
-                c: fmi2Component,
-                s: fmi2FMUstate,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::set_fmu_state::<S>(c, s) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2FreeFMUstate(
-                c: fmi2Component,
-                s: *mut fmi2FMUstate,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::free_fmu_state::<S>(c, s) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
-                c: fmi2Component,
-                s: fmi2FMUstate,
-                size: *mut usize,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::serialized_fmu_state_size::<S>(c, s, size) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SerializeFMUstate(
-                c: fmi2Component,
-                s: fmi2FMUstate,
-                bytes: *mut fmi2Byte,
-                size: usize,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::serialize_fmu_state::<S>(c, s, bytes, size) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
-                c: fmi2Component,
-                bytes: *const fmi2Byte,
-                size: usize,
-                s: *mut fmi2FMUstate,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::de_serialize_fmu_state::<S>(c, bytes, size, s) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-                c: fmi2Component,
-                _unknown: *const fmi2ValueReference,
-                _n_unknown: usize,
-                _known: *const fmi2ValueReference,
-                _n_known: usize,
-                _dv_known: *const fmi2Real,
-                _dv_unknown: *mut fmi2Real,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::unsupported::<S>(c, "fmi2GetDirectionalDerivative") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-                c: fmi2Component,
-                _vr: *const fmi2ValueReference,
-                _n: usize,
-                _order: *const fmi2Integer,
-                _v: *const fmi2Real,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::unsupported::<S>(c, "fmi2SetRealInputDerivatives") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-                c: fmi2Component,
-                _vr: *const fmi2ValueReference,
-                _n: usize,
-                _order: *const fmi2Integer,
-                _v: *mut fmi2Real,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::unsupported::<S>(c, "fmi2GetRealOutputDerivatives") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2DoStep(
-                c: fmi2Component,
-                t: fmi2Real,
-                h: fmi2Real,
-                no_prior: fmi2Boolean,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::do_step::<S>(c, t, h, no_prior) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates the pointer.
-                unsafe { e::unsupported::<S>(c, "fmi2CancelStep") }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetStatus(
-                c: fmi2Component,
-                kind: c_int,
-                v: *mut fmi2Status,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::get_status::<S>(c, kind, v) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetRealStatus(
-                c: fmi2Component,
-                kind: c_int,
-                v: *mut fmi2Real,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::get_real_status::<S>(c, kind, v) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetIntegerStatus(
-                c: fmi2Component,
-                kind: c_int,
-                v: *mut fmi2Integer,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::get_integer_status::<S>(c, kind, v) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetBooleanStatus(
-                c: fmi2Component,
-                kind: c_int,
-                v: *mut fmi2Boolean,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::get_boolean_status::<S>(c, kind, v) }
-            }
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetStringStatus(
-                c: fmi2Component,
-                kind: c_int,
-                v: *mut fmi2String,
-            ) -> fmi2Status {
-                // SAFETY: forwarded unchanged; the callee validates every pointer.
-                unsafe { e::get_string_status::<S>(c, kind, v) }
             }
         };
     };

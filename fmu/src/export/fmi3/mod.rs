@@ -29,7 +29,7 @@ use crate::abi3::*;
 use super::ffi::{c_str, guard, register, slice, slice_mut, with};
 use super::instance::{ANY, Instance, Mode, READABLE, WRITABLE};
 use super::model::{Fmi2Instance, PlantFmu};
-use super::{Plant, description};
+use super::{Description, Plant, description};
 
 pub use me::*;
 pub use xml::model_description3;
@@ -132,62 +132,34 @@ pub unsafe fn fmi3_instantiate_co_simulation<P: Plant>(
     log_message: fmi3LogMessageCallback,
     _intermediate_update: fmi3IntermediateUpdateCallback,
 ) -> fmi3Instance {
-    guard(std::ptr::null_mut(), || {
-        let log = Log3 {
-            callback: log_message,
-            env,
-        };
-        let fail = |message: String| {
-            log.log(
-                3,
-                "logStatusError",
-                &format!("fmi3InstantiateCoSimulation: {message}"),
-            );
-            std::ptr::null_mut()
-        };
-        let desc = description::<P>();
-        let d3 = description3::<P>();
-        // SAFETY: null or NUL-terminated.
-        let Some(name) = (unsafe { c_str(instance_name) }) else {
-            return fail("instanceName is null or not UTF-8".into());
-        };
-        // SAFETY: null or NUL-terminated.
-        match unsafe { c_str(token) } {
-            Some(t) if t == d3.token => {}
-            Some(t) => {
-                return fail(format!(
-                    "instantiationToken {t} does not match {} {} (a stale modelDescription.xml?)",
-                    desc.id, d3.token
-                ));
-            }
-            None => return fail("instantiationToken is null".into()),
-        }
-        if event_mode_used {
-            return fail(format!(
-                "{} has no event mode (hasEventMode=\"false\")",
-                desc.id
-            ));
-        }
-        if n_required > 0 {
-            return fail(format!(
-                "{} has no intermediate update ({n_required} required intermediate variables)",
-                desc.id
-            ));
-        }
-        if !desc.problems.is_empty() {
-            return fail(desc.problems.join("; "));
-        }
-        let callbacks = fmi2CallbackFunctions {
-            logger: None,
-            allocate_memory: None,
-            free_memory: None,
-            step_finished: None,
-            component_environment: std::ptr::null_mut(),
-        };
-        let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
-        inst.log3 = Some(log);
-        register::<PlantFmu<P>>(inst).cast()
-    })
+    let log = Log3 {
+        callback: log_message,
+        env,
+    };
+    // SAFETY: forwarded; null or NUL-terminated.
+    unsafe {
+        instantiate3::<P>(
+            "fmi3InstantiateCoSimulation",
+            instance_name,
+            token,
+            log,
+            |desc| {
+                if event_mode_used {
+                    return Err(format!(
+                        "{} has no event mode (hasEventMode=\"false\")",
+                        desc.id
+                    ));
+                }
+                if n_required > 0 {
+                    return Err(format!(
+                        "{} has no intermediate update ({n_required} required intermediate variables)",
+                        desc.id
+                    ));
+                }
+                Ok(None)
+            },
+        )
+    }
 }
 
 /// `fmi3InstantiateModelExchange`: checks the token.
@@ -200,50 +172,78 @@ pub unsafe fn fmi3_instantiate_model_exchange<P: Plant>(
     env: fmi3InstanceEnvironment,
     log_message: fmi3LogMessageCallback,
 ) -> fmi3Instance {
+    let log = Log3 {
+        callback: log_message,
+        env,
+    };
+    // SAFETY: forwarded; null or NUL-terminated.
+    unsafe {
+        instantiate3::<P>(
+            "fmi3InstantiateModelExchange",
+            instance_name,
+            token,
+            log,
+            |_| Ok(Some(MeMode::Event)),
+        )
+    }
+}
+
+/// The instantiation both interfaces share: the instance name, the token,
+/// the interface's own checks (`check`, which also gives the Model
+/// Exchange mode if any) and the table; a refusal is logged as
+/// `function: ...` through `log`.
+///
+/// # Safety
+/// Strings null or NUL-terminated.
+unsafe fn instantiate3<P: Plant>(
+    function: &str,
+    instance_name: fmi3String,
+    token: fmi3String,
+    log: Log3,
+    check: impl FnOnce(&Description) -> Result<Option<MeMode>, String>,
+) -> fmi3Instance {
     guard(std::ptr::null_mut(), || {
-        let log = Log3 {
-            callback: log_message,
-            env,
-        };
-        let fail = |message: String| {
-            log.log(
-                3,
-                "logStatusError",
-                &format!("fmi3InstantiateModelExchange: {message}"),
-            );
-            std::ptr::null_mut()
-        };
         let desc = description::<P>();
         let d3 = description3::<P>();
-        // SAFETY: null or NUL-terminated.
-        let Some(name) = (unsafe { c_str(instance_name) }) else {
-            return fail("instanceName is null or not UTF-8".into());
-        };
-        // SAFETY: null or NUL-terminated.
-        match unsafe { c_str(token) } {
-            Some(t) if t == d3.token => {}
-            Some(t) => {
-                return fail(format!(
-                    "instantiationToken {t} does not match {} {}",
-                    desc.id, d3.token
-                ));
+        let made = (|| {
+            // SAFETY: null or NUL-terminated.
+            let Some(name) = (unsafe { c_str(instance_name) }) else {
+                return Err("instanceName is null or not UTF-8".to_string());
+            };
+            // SAFETY: null or NUL-terminated.
+            match unsafe { c_str(token) } {
+                Some(t) if t == d3.token => {}
+                Some(t) => {
+                    return Err(format!(
+                        "instantiationToken {t} does not match {} {} (a stale modelDescription.xml?)",
+                        desc.id, d3.token
+                    ));
+                }
+                None => return Err("instantiationToken is null".into()),
             }
-            None => return fail("instantiationToken is null".into()),
+            let me3 = check(desc)?;
+            if !desc.problems.is_empty() {
+                return Err(desc.problems.join("; "));
+            }
+            let callbacks = fmi2CallbackFunctions {
+                logger: None,
+                allocate_memory: None,
+                free_memory: None,
+                step_finished: None,
+                component_environment: std::ptr::null_mut(),
+            };
+            let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
+            inst.log3 = Some(log);
+            inst.me3 = me3;
+            Ok(inst)
+        })();
+        match made {
+            Ok(inst) => register::<PlantFmu<P>>(inst).cast(),
+            Err(message) => {
+                log.log(3, "logStatusError", &format!("{function}: {message}"));
+                std::ptr::null_mut()
+            }
         }
-        if !desc.problems.is_empty() {
-            return fail(desc.problems.join("; "));
-        }
-        let callbacks = fmi2CallbackFunctions {
-            logger: None,
-            allocate_memory: None,
-            free_memory: None,
-            step_finished: None,
-            component_environment: std::ptr::null_mut(),
-        };
-        let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
-        inst.log3 = Some(log);
-        inst.me3 = Some(MeMode::Event);
-        register::<PlantFmu<P>>(inst).cast()
     })
 }
 

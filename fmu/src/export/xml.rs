@@ -15,8 +15,8 @@
 use std::fmt::Write;
 
 use super::Plant;
-use super::table::{Causality, Description, Role};
-use crate::vocab::Initial;
+use super::table::{Description, ModelVariable, Role};
+use crate::vocab::{Causality, Initial, Variability};
 
 /// A unit: name, SI base-unit exponents, offset.
 type UnitDef = (&'static str, &'static [(&'static str, i32)], f64);
@@ -69,69 +69,28 @@ pub fn guid_of(text: &str) -> String {
     )
 }
 
-const GUID_PLACEHOLDER: &str = "@GUID@";
+/// Where the GUID goes until the text it hashes is complete.
+pub(crate) const GUID_PLACEHOLDER: &str = "@GUID@";
 
 /// Writes the XML and returns it with its GUID.
 pub(crate) fn write<P: Plant>(d: &Description) -> (String, String) {
     let mut x = String::new();
-    let id = esc(P::ID);
-    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    let _ = writeln!(
-        x,
-        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{id}\" guid=\"{GUID_PLACEHOLDER}\" \
-         description=\"{}\" generationTool=\"qimpc fmu::export\" \
-         variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">",
-        esc(P::DESCRIPTION)
-    );
-    let _ = writeln!(
-        x,
-        "  <CoSimulation modelIdentifier=\"{id}\" needsExecutionTool=\"false\" \
-         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
-         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
-         canBeInstantiatedOnlyOncePerProcess=\"false\" \
-         canNotUseMemoryManagementFunctions=\"true\" canGetAndSetFMUstate=\"true\" \
-         canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"/>"
-    );
+    write_header2(&mut x, P::ID, P::DESCRIPTION, P::ID);
     write_units_logs_experiment::<P>(&mut x, d, &[]);
     x.push_str("  <ModelVariables>\n");
     for (vr, v) in d.variables.iter().enumerate() {
-        let _ = write!(
-            x,
-            "    <!-- index {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{vr}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
-            vr + 1,
-            esc(&v.name),
-            esc(&v.description),
-            v.causality.name(),
-            v.variability.name()
+        let _ = write!(x, "    <!-- index {} -->\n    <ScalarVariable", vr + 1);
+        write_variable_head(
+            &mut x,
+            vr,
+            &v.name,
+            &v.description,
+            v.causality,
+            v.variability,
         );
-        let initial = match v.causality {
-            Causality::Output => Some(Initial::Calculated),
-            Causality::Parameter => Some(Initial::Exact),
-            _ => None,
-        };
-        if let Some(initial) = initial {
-            let _ = write!(x, " initial=\"{initial}\"");
-        }
         x.push('>');
         let mut attrs = String::new();
-        if !v.unit.is_empty() {
-            let _ = write!(attrs, " unit=\"{}\"", esc(v.unit));
-        }
-        let num = |name: &str, value: Option<f64>, attrs: &mut String| {
-            if let Some(value) = value {
-                if v.is_integer() {
-                    let _ = write!(attrs, " {name}=\"{}\"", value as i64);
-                } else {
-                    let _ = write!(attrs, " {name}=\"{value}\"");
-                }
-            }
-        };
-        num("min", v.min, &mut attrs);
-        num("max", v.max, &mut attrs);
-        if !v.is_integer() {
-            num("nominal", v.nominal, &mut attrs);
-        }
-        num("start", v.start, &mut attrs);
+        write_value_attrs(&mut attrs, v);
         let ty = if v.is_integer() { "Integer" } else { "Real" };
         let _ = writeln!(x, "<{ty}{attrs}/></ScalarVariable>");
     }
@@ -164,10 +123,117 @@ pub(crate) fn write<P: Plant>(d: &Description) -> (String, String) {
         }
         x.push_str("    </InitialUnknowns>\n");
     }
+    finish(x, GUID_PLACEHOLDER)
+}
+
+/// Writes the XML declaration, the FMI 2.0 root element and the
+/// `CoSimulation` element every FMI 2.0 description of this layer has
+/// (plants and slaves alike).
+pub(crate) fn write_header2(x: &mut String, model_name: &str, description: &str, id: &str) {
+    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{}\" guid=\"{GUID_PLACEHOLDER}\" \
+         description=\"{}\" generationTool=\"qimpc fmu::export\" \
+         variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">",
+        esc(model_name),
+        esc(description)
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{}\" needsExecutionTool=\"false\" \
+         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
+         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" \
+         canNotUseMemoryManagementFunctions=\"true\" canGetAndSetFMUstate=\"true\" \
+         canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"/>",
+        esc(id)
+    );
+}
+
+/// Writes the attributes every variable element starts with (FMI 2.0
+/// `ScalarVariable`, FMI 3.0 `Float64`/`Int32`): name, value reference,
+/// description, causality, variability and, for outputs and parameters,
+/// `initial`.
+pub(crate) fn write_variable_head(
+    x: &mut String,
+    vr: usize,
+    name: &str,
+    description: &str,
+    causality: Causality,
+    variability: Variability,
+) {
+    let _ = write!(
+        x,
+        " name=\"{}\" valueReference=\"{vr}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
+        esc(name),
+        esc(description),
+        causality.name(),
+        variability.name()
+    );
+    let initial = match causality {
+        Causality::Output => Some(Initial::Calculated),
+        Causality::Parameter => Some(Initial::Exact),
+        _ => None,
+    };
+    if let Some(initial) = initial {
+        let _ = write!(x, " initial=\"{initial}\"");
+    }
+}
+
+/// Writes a plant variable's `unit`, `min`, `max`, `nominal` (Reals) and
+/// `start` attributes, each if it has one (FMI 2.0 and 3.0 alike).
+pub(crate) fn write_value_attrs(x: &mut String, v: &ModelVariable) {
+    if !v.unit.is_empty() {
+        let _ = write!(x, " unit=\"{}\"", esc(v.unit));
+    }
+    let mut num = |name: &str, value: Option<f64>| {
+        if let Some(value) = value {
+            if v.is_integer() {
+                let _ = write!(x, " {name}=\"{}\"", value as i64);
+            } else {
+                let _ = write!(x, " {name}=\"{value}\"");
+            }
+        }
+    };
+    num("min", v.min);
+    num("max", v.max);
+    if !v.is_integer() {
+        num("nominal", v.nominal);
+    }
+    num("start", v.start);
+}
+
+/// Closes `ModelStructure` and the root element, then puts the GUID (a
+/// hash of the text with `placeholder` in its place) in; returns the text
+/// and the GUID.
+pub(crate) fn finish(mut x: String, placeholder: &str) -> (String, String) {
     x.push_str("  </ModelStructure>\n");
     x.push_str("</fmiModelDescription>\n");
     let guid = guid_of(&x);
-    (x.replacen(GUID_PLACEHOLDER, &guid, 1), guid)
+    (x.replacen(placeholder, &guid, 1), guid)
+}
+
+/// Writes `LogCategories`: the two categories every FMU of this layer
+/// logs under, the warnings described as `warnings`.
+pub(crate) fn write_log_categories(x: &mut String, warnings: &str) {
+    x.push_str("  <LogCategories>\n");
+    let _ = writeln!(
+        x,
+        "    <Category name=\"logStatusWarning\" description=\"{warnings}\"/>"
+    );
+    x.push_str(
+        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
+    );
+    x.push_str("  </LogCategories>\n");
+}
+
+/// Writes `DefaultExperiment` (start time 0).
+pub(crate) fn write_default_experiment(x: &mut String, stop_time: f64, step_size: f64) {
+    let _ = writeln!(
+        x,
+        "  <DefaultExperiment startTime=\"0\" stopTime=\"{stop_time}\" stepSize=\"{step_size}\"/>"
+    );
 }
 
 /// Writes the parts of a plant's description that FMI 2.0 and 3.0 spell
@@ -212,18 +278,8 @@ pub(crate) fn write_units_logs_experiment<P: Plant>(
         }
         x.push_str("  </UnitDefinitions>\n");
     }
-    x.push_str("  <LogCategories>\n");
-    x.push_str("    <Category name=\"logStatusWarning\" description=\"inputs saturated to their bounds\"/>\n");
-    x.push_str(
-        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
-    );
-    x.push_str("  </LogCategories>\n");
-    let _ = writeln!(
-        x,
-        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        P::STOP_TIME,
-        P::STEP_SIZE
-    );
+    write_log_categories(x, "inputs saturated to their bounds");
+    write_default_experiment(x, P::STOP_TIME, P::STEP_SIZE);
 }
 
 /// The `modelDescription.xml` of plant `P`.

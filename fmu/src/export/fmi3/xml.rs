@@ -5,10 +5,12 @@
 use std::fmt::Write;
 
 use super::super::Plant;
-use super::super::table::{Causality, Description, Role};
-use super::super::xml::{esc, guid_of, write_units_logs_experiment};
-use crate::vocab::Initial;
+use super::super::table::{Description, Role};
+use super::super::xml::{
+    esc, finish, write_units_logs_experiment, write_value_attrs, write_variable_head,
+};
 
+/// Where the token goes until the text it hashes is complete.
 const TOKEN_PLACEHOLDER: &str = "@TOKEN@";
 
 /// Writes the FMI 3.0 XML of `d` and returns it with its instantiation
@@ -50,40 +52,16 @@ pub(crate) fn write3<P: Plant>(d: &Description) -> (String, String) {
     );
     for (vr, v) in d.variables.iter().enumerate() {
         let ty = if v.is_integer() { "Int32" } else { "Float64" };
-        let _ = write!(
-            x,
-            "    <{ty} name=\"{}\" valueReference=\"{vr}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
-            esc(&v.name),
-            esc(&v.description),
-            v.causality.name(),
-            v.variability.name()
+        let _ = write!(x, "    <{ty}");
+        write_variable_head(
+            &mut x,
+            vr,
+            &v.name,
+            &v.description,
+            v.causality,
+            v.variability,
         );
-        let initial = match v.causality {
-            Causality::Output => Some(Initial::Calculated),
-            Causality::Parameter => Some(Initial::Exact),
-            _ => None,
-        };
-        if let Some(initial) = initial {
-            let _ = write!(x, " initial=\"{initial}\"");
-        }
-        if !v.unit.is_empty() {
-            let _ = write!(x, " unit=\"{}\"", esc(v.unit));
-        }
-        let num = |name: &str, value: Option<f64>, x: &mut String| {
-            if let Some(value) = value {
-                if v.is_integer() {
-                    let _ = write!(x, " {name}=\"{}\"", value as i64);
-                } else {
-                    let _ = write!(x, " {name}=\"{value}\"");
-                }
-            }
-        };
-        num("min", v.min, &mut x);
-        num("max", v.max, &mut x);
-        if !v.is_integer() {
-            num("nominal", v.nominal, &mut x);
-        }
-        num("start", v.start, &mut x);
+        write_value_attrs(&mut x, v);
         x.push_str("/>\n");
     }
     // Model Exchange: der(<state i>) after time, value reference len + 1 + i.
@@ -137,10 +115,7 @@ pub(crate) fn write3<P: Plant>(d: &Description) -> (String, String) {
             time_vr + 1 + i
         );
     }
-    x.push_str("  </ModelStructure>\n");
-    x.push_str("</fmiModelDescription>\n");
-    let token = guid_of(&x);
-    (x.replacen(TOKEN_PLACEHOLDER, &token, 1), token)
+    finish(x, TOKEN_PLACEHOLDER)
 }
 
 /// The FMI 3.0 `modelDescription.xml` of plant `P`.

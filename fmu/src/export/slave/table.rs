@@ -3,8 +3,10 @@
 
 use std::fmt::Write;
 
-use super::super::xml::{esc, guid_of};
-use crate::vocab::Initial;
+use super::super::xml::{
+    GUID_PLACEHOLDER, finish, write_default_experiment, write_header2, write_log_categories,
+    write_variable_head,
+};
 pub use crate::vocab::{Causality, Variability};
 
 /// One Real variable of a [`SlaveTable`]; value reference = its position.
@@ -156,61 +158,24 @@ impl SlaveTable {
     }
 }
 
-const GUID_PLACEHOLDER: &str = "@GUID@";
-
 /// `modelDescription.xml` of the table with model identifier `id`, and its
 /// GUID (a hash of the text: the same table, the same GUID).
 pub fn slave_model_description(id: &str, t: &SlaveTable) -> (String, String) {
     let mut x = String::new();
-    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
-    let _ = writeln!(
-        x,
-        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{}\" guid=\"{GUID_PLACEHOLDER}\" \
-         description=\"{}\" generationTool=\"qimpc fmu::export\" \
-         variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">",
-        esc(&t.model_name),
-        esc(&t.description)
-    );
-    let _ = writeln!(
-        x,
-        "  <CoSimulation modelIdentifier=\"{}\" needsExecutionTool=\"false\" \
-         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
-         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
-         canBeInstantiatedOnlyOncePerProcess=\"false\" \
-         canNotUseMemoryManagementFunctions=\"true\" canGetAndSetFMUstate=\"true\" \
-         canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\"/>",
-        esc(id)
-    );
-    x.push_str("  <LogCategories>\n");
-    x.push_str("    <Category name=\"logStatusWarning\" description=\"warnings of the model\"/>\n");
-    x.push_str(
-        "    <Category name=\"logStatusError\" description=\"rejected calls and failed steps\"/>\n",
-    );
-    x.push_str("  </LogCategories>\n");
-    let _ = writeln!(
-        x,
-        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        t.stop_time, t.step_size
-    );
+    write_header2(&mut x, &t.model_name, &t.description, id);
+    write_log_categories(&mut x, "warnings of the model");
+    write_default_experiment(&mut x, t.stop_time, t.step_size);
     x.push_str("  <ModelVariables>\n");
     for (vr, v) in t.variables.iter().enumerate() {
-        let _ = write!(
-            x,
-            "    <!-- index {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{vr}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
-            vr + 1,
-            esc(&v.name),
-            esc(&v.description),
-            v.causality.name(),
-            v.variability.name()
+        let _ = write!(x, "    <!-- index {} -->\n    <ScalarVariable", vr + 1);
+        write_variable_head(
+            &mut x,
+            vr,
+            &v.name,
+            &v.description,
+            v.causality,
+            v.variability,
         );
-        let initial = match v.causality {
-            Causality::Output => Some(Initial::Calculated),
-            Causality::Parameter => Some(Initial::Exact),
-            _ => None,
-        };
-        if let Some(initial) = initial {
-            let _ = write!(x, " initial=\"{initial}\"");
-        }
         x.push_str("><Real");
         for (name, value) in [("min", v.min), ("max", v.max), ("start", v.start)] {
             if let Some(value) = value {
@@ -256,10 +221,7 @@ pub fn slave_model_description(id: &str, t: &SlaveTable) -> (String, String) {
         }
         x.push_str("    </InitialUnknowns>\n");
     }
-    x.push_str("  </ModelStructure>\n");
-    x.push_str("</fmiModelDescription>\n");
-    let guid = guid_of(&x);
-    (x.replacen(GUID_PLACEHOLDER, &guid, 1), guid)
+    finish(x, GUID_PLACEHOLDER)
 }
 
 #[cfg(test)]

@@ -802,21 +802,31 @@ mod tests {
         }
     }
 
+    /// A controller of `horizon` stages toward `target`, u in [-1, 1].
+    fn nmpc(horizon: usize, target: f64) -> Nmpc {
+        let settings = NmpcSettings {
+            horizon,
+            ..NmpcSettings::default()
+        };
+        Nmpc::new(settings, cost(target), &[-1.0], &[1.0]).unwrap()
+    }
+
+    /// The model x+ = 0.5 x + u, from `x0`.
+    fn halving(x0: f64) -> impl Model {
+        FnModel::new(
+            |x: &[f64], u: &[f64]| vec![0.5 * x[0] + u[0]],
+            vec![x0],
+            &["x"],
+            &["u"],
+        )
+    }
+
     #[test]
     fn a_qp_clarabel_cannot_solve_falls_back_to_the_shifted_plan() {
         // A target of 1e150: the scaled gradient is ~1e150, which Clarabel
         // cannot solve with any setting; the costs stay finite (~1e300).
-        let settings = NmpcSettings {
-            horizon: 3,
-            ..NmpcSettings::default()
-        };
-        let mut nmpc = Nmpc::new(settings, cost(1e150), &[-1.0], &[1.0]).unwrap();
-        let mut model = FnModel::new(
-            |x: &[f64], u: &[f64]| vec![0.5 * x[0] + u[0]],
-            vec![0.0],
-            &["x"],
-            &["u"],
-        );
+        let mut nmpc = nmpc(3, 1e150);
+        let mut model = halving(0.0);
         let first = nmpc.control(&mut model, &[0.0], &[0.25]).unwrap();
         assert_eq!(first.status, SolveStatus::Fallback);
         assert_eq!(first.u, vec![0.25], "no plan yet: u_prev held");
@@ -834,19 +844,8 @@ mod tests {
 
     /// x+ = 0.5 x + u with u in [-1, 1], one stage, cost (x+ - r)^2 + 0.1 u^2.
     fn one_step(scenario: Scenario) -> f64 {
-        let settings = NmpcSettings {
-            horizon: 1,
-            ..NmpcSettings::default()
-        };
-        let mut nmpc = Nmpc::new(settings, cost(0.0), &[-1.0], &[1.0])
-            .unwrap()
-            .with_scenario(Arc::new(scenario));
-        let mut model = FnModel::new(
-            |x: &[f64], u: &[f64]| vec![0.5 * x[0] + u[0]],
-            vec![0.2],
-            &["x"],
-            &["u"],
-        );
+        let mut nmpc = nmpc(1, 0.0).with_scenario(Arc::new(scenario));
+        let mut model = halving(0.2);
         let step = nmpc.control(&mut model, &[0.2], &[0.0]).unwrap();
         assert!(
             matches!(step.status, SolveStatus::Converged),
@@ -896,17 +895,8 @@ mod tests {
 
     #[test]
     fn an_ordinary_qp_is_solved_without_falling_back() {
-        let settings = NmpcSettings {
-            horizon: 3,
-            ..NmpcSettings::default()
-        };
-        let mut nmpc = Nmpc::new(settings, cost(0.5), &[-1.0], &[1.0]).unwrap();
-        let mut model = FnModel::new(
-            |x: &[f64], u: &[f64]| vec![0.5 * x[0] + u[0]],
-            vec![0.0],
-            &["x"],
-            &["u"],
-        );
+        let mut nmpc = nmpc(3, 0.5);
+        let mut model = halving(0.0);
         let step = nmpc.control(&mut model, &[0.0], &[0.0]).unwrap();
         assert_eq!(step.status, SolveStatus::Converged);
         assert!(step.u[0] > 0.0 && step.u[0] < 1.0, "{:?}", step.u);

@@ -20,84 +20,72 @@ fn main() {
         .warnings(true)
         .compile("qimpc_test_logger");
 
-    let src = "fixtures/foreign_fmu/foreign_tank.c";
-    println!("cargo::rerun-if-changed={src}");
     println!("cargo::rerun-if-changed=build.rs");
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     let compiler = cc::Build::new().get_compiler();
-    for (env, file, defines) in [
-        ("FOREIGN_TANK_SO", "foreign_tank.so", &[][..]),
-        (
-            "FOREIGN_TANK_NO_CANCEL_SO",
-            "foreign_tank_no_cancel.so",
-            &["-DOMIT_CANCEL_STEP"][..],
-        ),
-        (
-            "FOREIGN_TANK_BAD_PLATFORM_SO",
-            "foreign_tank_bad_platform.so",
-            &["-DBAD_PLATFORM"][..],
-        ),
-    ] {
-        let lib = out.join(file);
-        let status = Command::new(compiler.path())
-            .args(["-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden"])
-            .args(defines)
-            .arg("-o")
-            .arg(&lib)
-            .arg(src)
-            .arg("-lm")
-            .status()
-            .expect("a C compiler (cc) is needed to build the foreign FMU fixture");
-        assert!(status.success(), "compiling {src} failed");
-        println!("cargo::rustc-env={env}={}", lib.display());
-    }
-
-    let src = "fixtures/me_fmu/bouncing_ball.c";
-    println!("cargo::rerun-if-changed={src}");
-    for (env, file, defines) in [
-        ("BOUNCING_BALL_SO", "bouncing_ball.so", &[][..]),
-        (
-            "BOUNCING_BALL_FOREVER_SO",
-            "bouncing_ball_forever.so",
-            &["-DEVENTS_FOREVER"][..],
-        ),
-    ] {
-        let lib = out.join(file);
-        let status = Command::new(compiler.path())
-            .args(["-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden"])
-            .args(defines)
-            .arg("-o")
-            .arg(&lib)
-            .arg(src)
-            .arg("-lm")
-            .status()
-            .expect("a C compiler (cc) is needed to build the Model Exchange fixture");
-        assert!(status.success(), "compiling {src} failed");
-        println!("cargo::rustc-env={env}={}", lib.display());
-    }
-    fmi3_fixture(&compiler, &out);
+    let build = |src: &str, what: &str, variants: &[(&str, &str, &[&str])]| {
+        fixture(&compiler, &out, src, what, variants)
+    };
+    build(
+        "fixtures/foreign_fmu/foreign_tank.c",
+        "the foreign FMU fixture",
+        &[
+            ("FOREIGN_TANK_SO", "foreign_tank.so", &[]),
+            (
+                "FOREIGN_TANK_NO_CANCEL_SO",
+                "foreign_tank_no_cancel.so",
+                &["-DOMIT_CANCEL_STEP"],
+            ),
+            (
+                "FOREIGN_TANK_BAD_PLATFORM_SO",
+                "foreign_tank_bad_platform.so",
+                &["-DBAD_PLATFORM"],
+            ),
+        ],
+    );
+    build(
+        "fixtures/me_fmu/bouncing_ball.c",
+        "the Model Exchange fixture",
+        &[
+            ("BOUNCING_BALL_SO", "bouncing_ball.so", &[]),
+            (
+                "BOUNCING_BALL_FOREVER_SO",
+                "bouncing_ball_forever.so",
+                &["-DEVENTS_FOREVER"],
+            ),
+        ],
+    );
+    // The FMI 3.0 Co-Simulation fixture (arrays and an early return).
+    build(
+        "fixtures/fmi3_cs/array_tank3.c",
+        "the FMI 3.0 fixture",
+        &[("ARRAY_TANK3_SO", "array_tank3.so", &[])],
+    );
 }
 
-/// The FMI 3.0 Co-Simulation fixture (`fixtures/fmi3_cs/`, arrays and an
-/// early return) as `ARRAY_TANK3_SO`.
-fn fmi3_fixture(compiler: &cc::Tool, out: &std::path::Path) {
-    let src = "fixtures/fmi3_cs/array_tank3.c";
+/// Compiles the C file `src` once per variant `(env, file, defines)` into
+/// the shared library `out/file`, whose path the tests read from `env`;
+/// `what` names the fixture in the error when there is no C compiler.
+fn fixture(
+    compiler: &cc::Tool,
+    out: &std::path::Path,
+    src: &str,
+    what: &str,
+    variants: &[(&str, &str, &[&str])],
+) {
     println!("cargo::rerun-if-changed={src}");
-    let lib = out.join("array_tank3.so");
-    let status = Command::new(compiler.path())
-        .args([
-            "-shared",
-            "-fPIC",
-            "-O2",
-            "-Wall",
-            "-fvisibility=hidden",
-            "-o",
-        ])
-        .arg(&lib)
-        .arg(src)
-        .arg("-lm")
-        .status()
-        .expect("a C compiler (cc) is needed to build the FMI 3.0 fixture");
-    assert!(status.success(), "compiling {src} failed");
-    println!("cargo::rustc-env=ARRAY_TANK3_SO={}", lib.display());
+    for (env, file, defines) in variants {
+        let lib = out.join(file);
+        let status = Command::new(compiler.path())
+            .args(["-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden"])
+            .args(*defines)
+            .arg("-o")
+            .arg(&lib)
+            .arg(src)
+            .arg("-lm")
+            .status()
+            .unwrap_or_else(|e| panic!("a C compiler (cc) is needed to build {what}: {e}"));
+        assert!(status.success(), "compiling {src} failed");
+        println!("cargo::rustc-env={env}={}", lib.display());
+    }
 }

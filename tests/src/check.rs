@@ -337,6 +337,41 @@ pub fn observed_order<P: Plant>(method: Method, dt: f64, t_end: f64, u: &[f64]) 
     (e[0] - e[2]) / 2.0
 }
 
+/// The observed order (see [`observed_order`]) RK4 must show on a smooth
+/// plant.
+pub const RK4_ORDER: std::ops::Range<f64> = 3.7..4.3;
+/// The observed order explicit Euler must show.
+pub const EULER_ORDER: std::ops::Range<f64> = 0.8..1.2;
+
+/// Asserts that the observed orders of RK4 and explicit Euler on `P`
+/// (step `dt` to `t_end` under the inputs `u`) lie in `rk4` and `euler`.
+pub fn assert_orders<P: Plant>(
+    dt: f64,
+    t_end: f64,
+    u: &[f64],
+    rk4: std::ops::Range<f64>,
+    euler: std::ops::Range<f64>,
+) {
+    let rk4_order = observed_order::<P>(Method::Rk4, dt, t_end, u);
+    let euler_order = observed_order::<P>(Method::Euler, dt, t_end, u);
+    assert!(rk4.contains(&rk4_order), "RK4 order {rk4_order}");
+    assert!(euler.contains(&euler_order), "Euler order {euler_order}");
+}
+
+/// Asserts that the library's `fmi2DoStep` gives the states of the
+/// plant's own Rust integration to the bit, with either method, over
+/// `steps` steps of `h` under [`inputs`].
+pub fn assert_library_runs_the_rust_integration<P: Plant>(h: f64, steps: usize) {
+    for method in [Method::Euler, Method::Rk4] {
+        let u = inputs::<P>(steps);
+        assert_eq!(
+            fmu_run::<P>(method, h, &u),
+            rust_run::<P>(method, h, &u),
+            "{method:?}"
+        );
+    }
+}
+
 /// Asserts that the XML inside the shared library is byte for byte the one
 /// this process generates from the same table (so the GUID is a function of
 /// the description alone).

@@ -48,6 +48,19 @@ fn run_in(cwd: &Path, args: &[&str], code: i32) -> (String, String) {
     (o, e)
 }
 
+/// Runs the room with [`SMALL`] and the flags `extra` in `cwd`, quiet,
+/// into `out` if given; asserts the exit code; returns stdout and stderr.
+fn run_small(cwd: &Path, out: Option<&Path>, extra: &[&str], code: i32) -> (String, String) {
+    let fmu = room();
+    let mut args = vec!["--fmu", s(&fmu), "-q"];
+    if let Some(out) = out {
+        args.extend(["--out", s(out)]);
+    }
+    args.extend(extra);
+    args.extend(SMALL);
+    run_in(cwd, &args, code)
+}
+
 /// Every file under `dir` with its bytes.
 fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     let mut files = BTreeMap::new();
@@ -66,9 +79,7 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 fn modes_write_their_own_folders_and_the_summary_records_provenance() {
     let cwd = tempdir();
     let fmu = room();
-    let mut args = vec!["--fmu", s(&fmu), "-q"];
-    args.extend(SMALL);
-    run_in(cwd.path(), &args, 0);
+    run_small(cwd.path(), None, &[], 0);
     run_in(
         cwd.path(),
         &[
@@ -119,21 +130,9 @@ fn fmu_guid(fmu: &Path) -> String {
 #[test]
 fn shots_from_epsilon_and_delta_are_recorded() {
     let cwd = tempdir();
-    let fmu = room();
     let out = cwd.path().join("out");
-    let mut args = vec![
-        "--fmu",
-        s(&fmu),
-        "-q",
-        "--epsilon",
-        "0.5",
-        "--delta",
-        "0.05",
-        "--out",
-        s(&out),
-    ];
-    args.extend(SMALL);
-    run_in(cwd.path(), &args, 0);
+    let flags = ["--epsilon", "0.5", "--delta", "0.05"];
+    run_small(cwd.path(), Some(&out), &flags, 0);
     let p = &read_summary(&out)["provenance"];
     // M = ceil(2 ln(2 / 0.05) / 0.5^2) = 30.
     assert_eq!(p["shots"], 30);
@@ -146,17 +145,7 @@ fn target_t1_keeps_t2_and_t3_in_the_cost() {
     let cwd = tempdir();
     let fmu = room();
     let out = cwd.path().join("out");
-    let mut args = vec![
-        "--fmu",
-        s(&fmu),
-        "-q",
-        "--target",
-        "T1=21",
-        "--out",
-        s(&out),
-    ];
-    args.extend(SMALL);
-    run_in(cwd.path(), &args, 0);
+    run_small(cwd.path(), Some(&out), &["--target", "T1=21"], 0);
     let target = &read_summary(&out)["provenance"]["config"]["cost"]["target"];
     assert_eq!(target["T1"], 21.0);
     assert_eq!(target["T2"], 22.0);
@@ -214,11 +203,8 @@ fn print_config_prints_every_section_and_writes_nothing() {
 #[test]
 fn a_rejected_run_leaves_the_results_folder_byte_identical() {
     let cwd = tempdir();
-    let fmu = room();
     let out = cwd.path().join("out");
-    let mut args = vec!["--fmu", s(&fmu), "-q", "--out", s(&out)];
-    args.extend(SMALL);
-    run_in(cwd.path(), &args, 0);
+    run_small(cwd.path(), Some(&out), &[], 0);
     let before = snapshot(&out);
     assert!(before.len() >= 6, "{:?}", before.keys());
     let rejected: [(&[&str], &str); 5] = [
@@ -244,9 +230,7 @@ fn a_rejected_run_leaves_the_results_folder_byte_identical() {
         ),
     ];
     for (extra, message) in rejected {
-        let mut a = args.clone();
-        a.extend_from_slice(extra);
-        let (_, err) = run_in(cwd.path(), &a, 2);
+        let (_, err) = run_small(cwd.path(), Some(&out), extra, 2);
         assert!(
             err.contains(&format!("error: {message}")),
             "{extra:?}: {err}"

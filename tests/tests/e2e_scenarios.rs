@@ -290,33 +290,17 @@ fn every_shipped_scenario_resolves() {
 #[test]
 fn bad_problem_input_is_refused_naming_it() {
     let dir = tempdir();
+    let room = plant("room");
+    let refused = |flag: &str, value: &str| {
+        run_code(&["--fmu", s(&room), flag, value, "--steps", "2"], 2)
+    };
     let fixed = write(dir.path(), "r.csv", "\"time\",\"R\"\n0,0.6\n");
-    let err = run_code(
-        &[
-            "--fmu",
-            s(&plant("room")),
-            "--disturbance",
-            &fixed,
-            "--steps",
-            "2",
-        ],
-        2,
-    );
+    let err = refused("--disturbance", &fixed);
     assert!(err.contains("\"R\"") && err.contains("fixed"), "{err}");
     let unknown = write(dir.path(), "ref.csv", "\"time\",\"T9\"\n0,1\n");
-    let err = run_code(
-        &[
-            "--fmu",
-            s(&plant("room")),
-            "--reference",
-            &unknown,
-            "--steps",
-            "2",
-        ],
-        2,
-    );
+    let err = refused("--reference", &unknown);
     assert!(err.contains("T9") && err.contains("reference"), "{err}");
-    let err = run_code(&["--fmu", s(&plant("room")), "--constraint", "T1=24:20"], 2);
+    let err = refused("--constraint", "T1=24:20");
     assert!(err.contains("constraints.bounds.T1"), "{err}");
 }
 

@@ -105,21 +105,12 @@ fn explicit_euler_is_the_discrete_map_exactly() {
 #[test]
 fn rk4_is_fourth_order_and_euler_first() {
     let u = [5.0, -2.0];
-    let rk4 = check::observed_order::<P>(Method::Rk4, 0.0125, 1.0, &u);
-    let euler = check::observed_order::<P>(Method::Euler, 0.0125, 1.0, &u);
-    assert!((3.7..4.3).contains(&rk4), "RK4 order {rk4}");
-    assert!((0.8..1.2).contains(&euler), "Euler order {euler}");
+    check::assert_orders::<P>(0.0125, 1.0, &u, check::RK4_ORDER, check::EULER_ORDER);
 }
 
 #[test]
 fn the_library_runs_the_plants_rust_integration() {
-    for method in [Method::Euler, Method::Rk4] {
-        let u = check::inputs::<P>(50);
-        assert_eq!(
-            check::fmu_run::<P>(method, 0.05, &u),
-            check::rust_run::<P>(method, 0.05, &u)
-        );
-    }
+    check::assert_library_runs_the_rust_integration::<P>(0.05, 50);
 }
 
 #[test]

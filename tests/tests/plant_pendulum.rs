@@ -58,21 +58,12 @@ fn pendulum_facts() {
 
 #[test]
 fn rk4_is_fourth_order_and_euler_first() {
-    let rk4 = check::observed_order::<P>(Method::Rk4, 0.01, 2.0, &[1.0]);
-    let euler = check::observed_order::<P>(Method::Euler, 0.01, 2.0, &[1.0]);
-    assert!((3.7..4.3).contains(&rk4), "RK4 order {rk4}");
-    assert!((0.8..1.2).contains(&euler), "Euler order {euler}");
+    check::assert_orders::<P>(0.01, 2.0, &[1.0], check::RK4_ORDER, check::EULER_ORDER);
 }
 
 #[test]
 fn the_library_runs_the_plants_rust_integration() {
-    for method in [Method::Euler, Method::Rk4] {
-        let u = check::inputs::<P>(50);
-        assert_eq!(
-            check::fmu_run::<P>(method, 0.05, &u),
-            check::rust_run::<P>(method, 0.05, &u)
-        );
-    }
+    check::assert_library_runs_the_rust_integration::<P>(0.05, 50);
 }
 
 #[test]

@@ -59,21 +59,12 @@ fn six_watts_hold_every_room_at_22_degc() {
 #[test]
 fn rk4_is_fourth_order_and_euler_first() {
     let u = [2.0, 6.0, 9.0];
-    let rk4 = check::observed_order::<P>(Method::Rk4, 0.1, 2.0, &u);
-    let euler = check::observed_order::<P>(Method::Euler, 0.1, 2.0, &u);
-    assert!((3.7..4.3).contains(&rk4), "RK4 order {rk4}");
-    assert!((0.8..1.2).contains(&euler), "Euler order {euler}");
+    check::assert_orders::<P>(0.1, 2.0, &u, check::RK4_ORDER, check::EULER_ORDER);
 }
 
 #[test]
 fn the_library_runs_the_plants_rust_integration() {
-    for method in [Method::Euler, Method::Rk4] {
-        let u = check::inputs::<P>(50);
-        assert_eq!(
-            check::fmu_run::<P>(method, 0.1, &u),
-            check::rust_run::<P>(method, 0.1, &u)
-        );
-    }
+    check::assert_library_runs_the_rust_integration::<P>(0.1, 50);
 }
 
 #[test]

@@ -41,19 +41,12 @@ fn explicit_euler_is_the_papers_map_exactly() {
 #[test]
 fn rk4_is_fourth_order_and_euler_first() {
     let u = [0.8, -0.3, 0.5];
-    let rk4 = check::observed_order::<P>(Method::Rk4, 1.0, 8.0, &u);
-    let euler = check::observed_order::<P>(Method::Euler, 1.0, 8.0, &u);
-    assert!((3.8..4.2).contains(&rk4), "RK4 order {rk4}");
-    assert!((0.9..1.1).contains(&euler), "Euler order {euler}");
+    check::assert_orders::<P>(1.0, 8.0, &u, 3.8..4.2, 0.9..1.1);
 }
 
 #[test]
 fn the_library_runs_the_plants_rust_integration() {
-    for method in [Method::Euler, Method::Rk4] {
-        let u = check::inputs::<P>(20);
-        let a = check::fmu_run::<P>(method, 1.0, &u);
-        assert_eq!(a, check::rust_run::<P>(method, 1.0, &u));
-    }
+    check::assert_library_runs_the_rust_integration::<P>(1.0, 20);
 }
 
 #[test]

@@ -291,9 +291,8 @@ fn every_shipped_scenario_resolves() {
 fn bad_problem_input_is_refused_naming_it() {
     let dir = tempdir();
     let room = plant("room");
-    let refused = |flag: &str, value: &str| {
-        run_code(&["--fmu", s(&room), flag, value, "--steps", "2"], 2)
-    };
+    let refused =
+        |flag: &str, value: &str| run_code(&["--fmu", s(&room), flag, value, "--steps", "2"], 2);
     let fixed = write(dir.path(), "r.csv", "\"time\",\"R\"\n0,0.6\n");
     let err = refused("--disturbance", &fixed);
     assert!(err.contains("\"R\"") && err.contains("fixed"), "{err}");

@@ -89,7 +89,8 @@ pub struct Snapshot {
 }
 
 impl Mode {
-    fn code(self) -> u32 {
+    /// The mode's number in a serialized FMU state.
+    pub(crate) fn code(self) -> u32 {
         match self {
             Self::Instantiated => 0,
             Self::InitializationMode => 1,
@@ -100,7 +101,7 @@ impl Mode {
     }
 
     /// The modes a saved state can be in (never `Error`).
-    fn from_code(code: u32) -> Option<Self> {
+    pub(crate) fn from_code(code: u32) -> Option<Self> {
         Some(match code {
             0 => Self::Instantiated,
             1 => Self::InitializationMode,
@@ -290,6 +291,34 @@ impl Instance {
             ));
         }
         check_value(v, value)
+    }
+
+    /// Model Exchange's `SetTime` (FMI 2.0 and 3.0): a finite time.
+    pub(crate) fn set_time(&mut self, time: f64) -> Result<(), String> {
+        if !time.is_finite() {
+            return Err(format!("time must be finite, not {time}"));
+        }
+        self.data.time = time;
+        Ok(())
+    }
+
+    /// [`Plant::derivatives`] at the current states, inputs saturated to
+    /// their bounds (as `fmi2DoStep` saturates them), and parameters.
+    pub(crate) fn derivatives<P: Plant>(&self, dx: &mut [f64]) {
+        let d = self.desc;
+        let r = &self.data.reals;
+        let u: Vec<f64> = (0..d.nu)
+            .map(|i| {
+                let v = &d.variables[d.vr_inputs() + i];
+                r[d.vr_inputs() + i].clamp(
+                    v.min.unwrap_or(f64::NEG_INFINITY),
+                    v.max.unwrap_or(f64::INFINITY),
+                )
+            })
+            .collect();
+        let x = &r[d.vr_states()..d.vr_states() + d.nx];
+        let p = &r[d.vr_params()..d.vr_params() + d.np];
+        P::derivatives(x, &u, p, dx);
     }
 
     /// `fmi2GetReal`.
@@ -568,10 +597,7 @@ pub(crate) const SERIAL_VERSION: u32 = 2;
 pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
     let data = &snap.data;
     let mut b = Vec::with_capacity(64 + 8 * data.reals.len());
-    b.extend_from_slice(MAGIC);
-    b.extend_from_slice(&SERIAL_VERSION.to_le_bytes());
-    b.extend_from_slice(&(desc.guid.len() as u32).to_le_bytes());
-    b.extend_from_slice(desc.guid.as_bytes());
+    write_header(&mut b, MAGIC, SERIAL_VERSION, &desc.guid);
     b.extend_from_slice(&snap.mode.code().to_le_bytes());
     b.extend_from_slice(&data.time.to_le_bytes());
     b.extend_from_slice(&data.method.to_le_bytes());
@@ -582,6 +608,15 @@ pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
     b
 }
 
+/// Writes the head of a serialized FMU state: `magic`, `version` (u32),
+/// the GUID (u32 length + bytes); little-endian.
+pub(crate) fn write_header(b: &mut Vec<u8>, magic: &[u8; 8], version: u32, guid: &str) {
+    b.extend_from_slice(magic);
+    b.extend_from_slice(&version.to_le_bytes());
+    b.extend_from_slice(&(guid.len() as u32).to_le_bytes());
+    b.extend_from_slice(guid.as_bytes());
+}
+
 /// Reads a serialized FMU state front to back; every read names what it
 /// reads when the bytes run out (shared with the run-time-sized export).
 pub(crate) struct Reader<'a> {
@@ -590,8 +625,33 @@ pub(crate) struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    pub(crate) fn new(bytes: &'a [u8]) -> Self {
-        Reader { bytes, at: 0 }
+    /// A reader of `bytes` past their [`write_header`] head, which must
+    /// carry `magic`, `version` and `guid` (`this`: the model, as the
+    /// error names it).
+    pub(crate) fn open(
+        bytes: &'a [u8],
+        (magic, version, guid): (&[u8; 8], u32, &str),
+        this: &str,
+    ) -> Result<Self, String> {
+        let mut r = Reader { bytes, at: 0 };
+        if r.take(8, "the magic number")? != magic {
+            return Err("not a serialized qimpc FMU state (bad magic number)".into());
+        }
+        let theirs = r.u32("the version")?;
+        if theirs != version {
+            return Err(format!(
+                "serialized FMU state has version {theirs}; this FMU reads version {version}"
+            ));
+        }
+        let n = r.u32("the GUID length")? as usize;
+        let theirs = r.take(n, "the GUID")?;
+        if theirs != guid.as_bytes() {
+            return Err(format!(
+                "serialized FMU state belongs to another model (GUID {}, this is {this})",
+                String::from_utf8_lossy(theirs)
+            ));
+        }
+        Ok(r)
     }
     pub(crate) fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
@@ -638,26 +698,8 @@ fn check_value(v: &super::table::ModelVariable, value: f64) -> Result<(), String
 }
 
 pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, String> {
-    let mut r = Reader::new(bytes);
-    if r.take(8, "the magic number")? != MAGIC {
-        return Err("not a serialized qimpc FMU state (bad magic number)".into());
-    }
-    let version = r.u32("the version")?;
-    if version != SERIAL_VERSION {
-        return Err(format!(
-            "serialized FMU state has version {version}; this FMU reads version {SERIAL_VERSION}"
-        ));
-    }
-    let n = r.u32("the GUID length")? as usize;
-    let guid = r.take(n, "the GUID")?;
-    if guid != desc.guid.as_bytes() {
-        return Err(format!(
-            "serialized FMU state belongs to another model (GUID {}, this is {} {})",
-            String::from_utf8_lossy(guid),
-            desc.id,
-            desc.guid
-        ));
-    }
+    let this = format!("{} {}", desc.id, desc.guid);
+    let mut r = Reader::open(bytes, (MAGIC, SERIAL_VERSION, &desc.guid), &this)?;
     let mode = r.u32("the mode")?;
     let time = r.f64("the time")?;
     let method = r.u32("the method")? as i32;

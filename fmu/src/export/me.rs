@@ -168,25 +168,13 @@ pub(crate) fn get_real<P: Plant>(
 }
 
 /// [`Plant::derivatives`] at the instance's states, saturated inputs and
-/// parameters.
+/// parameters; a non-finite derivative is an error naming it.
 fn derivatives_of<P: Plant>(
     inst: &super::instance::Instance,
     out: &mut [f64],
 ) -> Result<(), String> {
     let d = inst.desc;
-    let r = &inst.data.reals;
-    let u: Vec<f64> = (0..d.nu)
-        .map(|i| {
-            let v = &d.variables[d.vr_inputs() + i];
-            r[d.vr_inputs() + i].clamp(
-                v.min.unwrap_or(f64::NEG_INFINITY),
-                v.max.unwrap_or(f64::INFINITY),
-            )
-        })
-        .collect();
-    let x = &r[d.vr_states()..d.vr_states() + d.nx];
-    let p = &r[d.vr_params()..d.vr_params() + d.np];
-    P::derivatives(x, &u, p, out);
+    inst.derivatives::<P>(out);
     if let Some(i) = out.iter().position(|v| !v.is_finite()) {
         return Err(format!(
             "der({}) = {} is not finite",
@@ -280,10 +268,7 @@ pub unsafe fn fmi2_set_time<P: Plant>(c: fmi2Component, time: fmi2Real) -> fmi2S
     // SAFETY: see the module docs.
     unsafe {
         with::<PlantFmu<P>>(c, "fmi2SetTime", RUNNING, |inst| {
-            if !time.is_finite() {
-                return Err(format!("time must be finite, not {time}"));
-            }
-            inst.data.time = time;
+            inst.set_time(time)?;
             Ok(OK)
         })
     }

@@ -24,24 +24,6 @@ pub enum MeMode {
 
 const OK: fmi2Status = fmi2Status::fmi2OK;
 
-/// dx/dt at the instance's current values (inputs saturated).
-pub(crate) fn derivatives_of<P: Plant>(inst: &Instance, dx: &mut [f64]) {
-    let d = inst.desc;
-    let r = &inst.data.reals;
-    let x = &r[d.vr_states()..d.vr_states() + d.nx];
-    let u: Vec<f64> = (0..d.nu)
-        .map(|i| {
-            let v = &d.variables[d.vr_inputs() + i];
-            r[d.vr_inputs() + i].clamp(
-                v.min.unwrap_or(f64::NEG_INFINITY),
-                v.max.unwrap_or(f64::INFINITY),
-            )
-        })
-        .collect();
-    let p = &r[d.vr_params()..d.vr_params() + d.np];
-    P::derivatives(x, &u, p, dx);
-}
-
 /// Runs `body` on a Model Exchange instance in one of `modes` (`None`:
 /// any initialized or not).
 ///
@@ -188,10 +170,7 @@ pub unsafe fn fmi3_set_time<P: Plant>(c: fmi3Instance, time: fmi3Float64) -> fmi
     // SAFETY: see `with_me`.
     unsafe {
         with_me::<P>(c, "fmi3SetTime", ANY, None, |inst| {
-            if !time.is_finite() {
-                return Err(format!("time must be finite, not {time}"));
-            }
-            inst.data.time = time;
+            inst.set_time(time)?;
             Ok(OK)
         })
     }
@@ -278,7 +257,7 @@ pub unsafe fn fmi3_get_array<P: Plant>(
                 MeArray::States => {
                     out.copy_from_slice(&inst.data.reals[d.vr_states()..d.vr_states() + d.nx])
                 }
-                MeArray::Derivatives => derivatives_of::<P>(inst, out),
+                MeArray::Derivatives => inst.derivatives::<P>(out),
                 MeArray::Nominals => {
                     for (o, v) in out.iter_mut().zip(&d.variables[d.vr_states()..]) {
                         *o = v.nominal.unwrap_or(1.0);

@@ -391,6 +391,28 @@ fn scalars(function: &str, nvr: usize, n_values: usize) -> Result<(), String> {
     }
 }
 
+/// Runs `body` with the checked value references of a getter or setter of
+/// scalars (`nValues == nvr`).
+///
+/// # Safety
+/// `c` is any pointer; `vr` valid for `nvr`.
+unsafe fn with_refs<P: Plant>(
+    c: fmi3Instance,
+    function: &str,
+    allowed: &[Mode],
+    (vr, nvr, n_values): (*const fmi3ValueReference, usize, usize),
+    body: impl FnOnce(&mut Instance, &[u32]) -> Result<(), String>,
+) -> fmi3Status {
+    // SAFETY: see `with3`; the slice is checked for null and length.
+    unsafe {
+        with3::<P>(c, function, allowed, |inst| {
+            scalars(function, nvr, n_values)?;
+            body(inst, slice(vr, nvr, "vr")?)?;
+            Ok(OK)
+        })
+    }
+}
+
 /// `fmi3GetFloat64` (`time` included).
 ///
 /// # Safety
@@ -402,11 +424,10 @@ pub unsafe fn fmi3_get_float64<P: Plant>(
     values: *mut fmi3Float64,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`; the slices are checked for null and length.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3GetFloat64", READABLE, |inst| {
-            scalars("fmi3GetFloat64", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
+        with_refs::<P>(c, "fmi3GetFloat64", READABLE, refs, |inst, vrs| {
             let out = slice_mut(values, n_values, "values")?;
             let t = time_vr::<P>();
             let nx = inst.desc.nx as u32;
@@ -417,7 +438,7 @@ pub unsafe fn fmi3_get_float64<P: Plant>(
                 } else if r > t && r - t <= nx {
                     if dx.is_empty() {
                         dx = vec![0.0; nx as usize];
-                        me::derivatives_of::<P>(inst, &mut dx);
+                        inst.derivatives::<P>(&mut dx);
                     }
                     *o = dx[(r - t - 1) as usize];
                 } else {
@@ -426,7 +447,7 @@ pub unsafe fn fmi3_get_float64<P: Plant>(
                     *o = one[0];
                 }
             }
-            Ok(OK)
+            Ok(())
         })
     }
 }
@@ -442,11 +463,10 @@ pub unsafe fn fmi3_set_float64<P: Plant>(
     values: *const fmi3Float64,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`; the slices are checked for null and length.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3SetFloat64", WRITABLE, |inst| {
-            scalars("fmi3SetFloat64", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
+        with_refs::<P>(c, "fmi3SetFloat64", WRITABLE, refs, |inst, vrs| {
             let vals = slice(values, n_values, "values")?;
             let t = time_vr::<P>();
             if let Some(r) = vrs
@@ -457,8 +477,7 @@ pub unsafe fn fmi3_set_float64<P: Plant>(
                     "value reference {r} is `time` or a derivative: it cannot be set"
                 ));
             }
-            inst.set_real(vrs, vals)?;
-            Ok(OK)
+            inst.set_real(vrs, vals)
         })
     }
 }
@@ -474,14 +493,11 @@ pub unsafe fn fmi3_get_int32<P: Plant>(
     values: *mut fmi3Int32,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3GetInt32", READABLE, |inst| {
-            scalars("fmi3GetInt32", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
-            let out = slice_mut(values, n_values, "values")?;
-            inst.get_integer(vrs, out)?;
-            Ok(OK)
+        with_refs::<P>(c, "fmi3GetInt32", READABLE, refs, |inst, vrs| {
+            inst.get_integer(vrs, slice_mut(values, n_values, "values")?)
         })
     }
 }
@@ -497,14 +513,11 @@ pub unsafe fn fmi3_set_int32<P: Plant>(
     values: *const fmi3Int32,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3SetInt32", WRITABLE, |inst| {
-            scalars("fmi3SetInt32", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
-            let vals = slice(values, n_values, "values")?;
-            inst.set_integer(vrs, vals)?;
-            Ok(OK)
+        with_refs::<P>(c, "fmi3SetInt32", WRITABLE, refs, |inst, vrs| {
+            inst.set_integer(vrs, slice(values, n_values, "values")?)
         })
     }
 }

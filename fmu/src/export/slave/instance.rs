@@ -5,7 +5,7 @@ use std::ffi::CString;
 
 use crate::abi::{fmi2CallbackFunctions, fmi2Status};
 
-use super::super::instance::{CATEGORIES, Mode, Reader, log_to};
+use super::super::instance::{CATEGORIES, Mode, Reader, log_to, write_header};
 use super::super::model::{Fmi2Instance, SavedStates};
 use super::Slave;
 use super::table::{Causality, SlaveTable, Variability};
@@ -294,23 +294,10 @@ const SERIAL_VERSION: u32 = 1;
 /// At most this many internal values (64 MiB).
 const MAX_INTERNAL: usize = 1 << 23;
 
-fn mode_code(m: Mode) -> u32 {
-    match m {
-        Mode::Instantiated => 0,
-        Mode::InitializationMode => 1,
-        Mode::StepComplete => 2,
-        Mode::Terminated => 3,
-        Mode::Error => 4,
-    }
-}
-
 pub(crate) fn serialize(guid: &str, s: &SlaveSnapshot) -> Vec<u8> {
     let mut b = Vec::with_capacity(64 + 8 * (s.values.len() + s.internal.len()));
-    b.extend_from_slice(MAGIC);
-    b.extend_from_slice(&SERIAL_VERSION.to_le_bytes());
-    b.extend_from_slice(&(guid.len() as u32).to_le_bytes());
-    b.extend_from_slice(guid.as_bytes());
-    b.extend_from_slice(&mode_code(s.mode).to_le_bytes());
+    write_header(&mut b, MAGIC, SERIAL_VERSION, guid);
+    b.extend_from_slice(&s.mode.code().to_le_bytes());
     b.extend_from_slice(&s.time.to_le_bytes());
     for list in [&s.values, &s.internal] {
         b.extend_from_slice(&(list.len() as u32).to_le_bytes());
@@ -326,31 +313,10 @@ pub(crate) fn deserialize(
     n_values: usize,
     bytes: &[u8],
 ) -> Result<SlaveSnapshot, String> {
-    let mut r = Reader::new(bytes);
-    if r.take(8, "the magic number")? != MAGIC {
-        return Err("not a serialized qimpc FMU state (bad magic number)".into());
-    }
-    let version = r.u32("the version")?;
-    if version != SERIAL_VERSION {
-        return Err(format!(
-            "serialized FMU state has version {version}; this FMU reads version {SERIAL_VERSION}"
-        ));
-    }
-    let n = r.u32("the GUID length")? as usize;
-    let theirs = r.take(n, "the GUID")?;
-    if theirs != guid.as_bytes() {
-        return Err(format!(
-            "serialized FMU state belongs to another model (GUID {}, this is {guid})",
-            String::from_utf8_lossy(theirs)
-        ));
-    }
-    let mode = match r.u32("the mode")? {
-        0 => Mode::Instantiated,
-        1 => Mode::InitializationMode,
-        2 => Mode::StepComplete,
-        3 => Mode::Terminated,
-        m => return Err(format!("serialized FMU state is corrupt (mode {m})")),
-    };
+    let mut r = Reader::open(bytes, (MAGIC, SERIAL_VERSION, guid), guid)?;
+    let m = r.u32("the mode")?;
+    let mode =
+        Mode::from_code(m).ok_or_else(|| format!("serialized FMU state is corrupt (mode {m})"))?;
     let time = r.f64("the time")?;
     if !time.is_finite() {
         return Err("serialized FMU state is corrupt (time)".into());

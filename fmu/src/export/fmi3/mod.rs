@@ -9,7 +9,7 @@
 //! 3.0's mandatory independent variable `time` is added after them. All
 //! variables are scalars, so every call moves one value per reference.
 //! `fmi3DoStep` never returns early and never asks for event handling.
-//! The same FMU is also a Model Exchange FMU ([`me`]: the plant's states
+//! The same FMU is also a Model Exchange FMU (its `me` module: the plant's states
 //! are the continuous states, `der(<state>)` their derivatives, added after
 //! `time`). Event mode in Co-Simulation (`eventModeUsed`), intermediate
 //! update, Scheduled Execution, clocks and the other types are refused

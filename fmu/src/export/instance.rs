@@ -1,14 +1,15 @@
 //! One FMU instance: its state machine, values, saved states and logger.
 //! Everything here works on Rust slices; `ffi` turns pointers into them.
 
-use std::ffi::CString;
+use std::ffi::{CString, c_int};
 use std::fmt;
 
-use crate::abi::{fmi2CallbackFunctions, fmi2Status};
+use crate::abi::{fmi2CallbackFunctions, fmi2Status, fmi2Type};
 
-use super::Plant;
 use super::integrate::{self, Method};
+use super::model::{Fmi2Instance, Fmi2Model, PlantFmu, SavedStates};
 use super::table::{Causality, Description, Role, Variability};
+use super::{Plant, description};
 
 /// The FMI 2.0 Co-Simulation instance states this layer distinguishes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -68,7 +69,7 @@ pub(crate) const ANY: &[Mode] = &[
 
 /// The model data: exactly what an FMU state saves.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Data {
+pub struct Data {
     /// Current time.
     pub time: f64,
     /// Every Real variable by value reference (the Integer slot unused).
@@ -80,13 +81,16 @@ pub(crate) struct Data {
 /// A saved FMU state: the model data and the mode it was taken in
 /// (restoring it restores both, as FMI 2.0 allows even after `fmi2Error`).
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct Snapshot {
+pub struct Snapshot {
+    /// The mode it was taken in.
     pub mode: Mode,
+    /// The model data.
     pub data: Data,
 }
 
 impl Mode {
-    fn code(self) -> u32 {
+    /// The mode's number in a serialized FMU state.
+    pub(crate) fn code(self) -> u32 {
         match self {
             Self::Instantiated => 0,
             Self::InitializationMode => 1,
@@ -97,7 +101,7 @@ impl Mode {
     }
 
     /// The modes a saved state can be in (never `Error`).
-    fn from_code(code: u32) -> Option<Self> {
+    pub(crate) fn from_code(code: u32) -> Option<Self> {
         Some(match code {
             0 => Self::Instantiated,
             1 => Self::InitializationMode,
@@ -109,6 +113,7 @@ impl Mode {
 }
 
 impl Data {
+    /// Every value at its default, the states at their `_start` values.
     pub fn initial(desc: &Description) -> Self {
         let mut reals: Vec<f64> = desc
             .variables
@@ -129,18 +134,23 @@ impl Data {
 /// Log categories, in the order of `LogCategories`.
 pub(crate) const CATEGORIES: [&str; 2] = ["logStatusWarning", "logStatusError"];
 
-/// One FMU instance.
-pub(crate) struct Instance {
+/// One FMU instance of a plant (FMI 2.0 or 3.0).
+pub struct Instance {
+    /// The plant's variables and GUID.
     pub desc: &'static Description,
+    /// The instance name.
     pub name: CString,
+    /// The host's FMI 2.0 callbacks.
     pub callbacks: fmi2CallbackFunctions,
     /// Which of [`CATEGORIES`] go to the logger.
     pub categories: [bool; 2],
+    /// The state machine.
     pub mode: Mode,
+    /// What an FMU state saves.
     pub data: Data,
     /// FMU states handed out by `fmi2GetFMUstate`/`fmi2DeSerializeFMUstate`
     /// and not yet freed; owned by this instance.
-    pub saved: Vec<*mut Snapshot>,
+    pub saved: SavedStates<Snapshot>,
     /// Instantiated as `fmi2ModelExchange` (its `der(<state>)` variables
     /// can be read).
     pub model_exchange: bool,
@@ -203,6 +213,7 @@ fn log_either(
 }
 
 impl Instance {
+    /// A new instance in [`Mode::Instantiated`].
     pub fn new(
         desc: &'static Description,
         name: CString,
@@ -215,18 +226,12 @@ impl Instance {
             categories: [true; 2],
             mode: Mode::Instantiated,
             data: Data::initial(desc),
-            saved: Vec::new(),
+            saved: SavedStates::default(),
             model_exchange: false,
             warned: vec![false; desc.nu],
             work: vec![0.0; desc.nu + 6 * desc.nx],
             log3: None,
             me3: None,
-        }
-    }
-
-    pub fn log_error(&self, message: &str) {
-        if self.categories[1] {
-            self.log(fmi2Status::fmi2Error, CATEGORIES[1], message);
         }
     }
 
@@ -240,30 +245,6 @@ impl Instance {
             category,
             message,
         );
-    }
-
-    /// `fmi2SetDebugLogging`.
-    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Result<(), String> {
-        if categories.is_empty() {
-            self.categories = [on; 2];
-            return Ok(());
-        }
-        let mut which = Vec::new();
-        for c in categories {
-            match CATEGORIES.iter().position(|k| k == c) {
-                Some(i) => which.push(i),
-                None => {
-                    return Err(format!(
-                        "unknown log category `{c}` (known: {})",
-                        CATEGORIES.join(", ")
-                    ));
-                }
-            }
-        }
-        for i in which {
-            self.categories[i] = on;
-        }
-        Ok(())
     }
 
     /// Checks a value reference and returns its index.
@@ -312,6 +293,34 @@ impl Instance {
         check_value(v, value)
     }
 
+    /// Model Exchange's `SetTime` (FMI 2.0 and 3.0): a finite time.
+    pub(crate) fn set_time(&mut self, time: f64) -> Result<(), String> {
+        if !time.is_finite() {
+            return Err(format!("time must be finite, not {time}"));
+        }
+        self.data.time = time;
+        Ok(())
+    }
+
+    /// [`Plant::derivatives`] at the current states, inputs saturated to
+    /// their bounds (as `fmi2DoStep` saturates them), and parameters.
+    pub(crate) fn derivatives<P: Plant>(&self, dx: &mut [f64]) {
+        let d = self.desc;
+        let r = &self.data.reals;
+        let u: Vec<f64> = (0..d.nu)
+            .map(|i| {
+                let v = &d.variables[d.vr_inputs() + i];
+                r[d.vr_inputs() + i].clamp(
+                    v.min.unwrap_or(f64::NEG_INFINITY),
+                    v.max.unwrap_or(f64::INFINITY),
+                )
+            })
+            .collect();
+        let x = &r[d.vr_states()..d.vr_states() + d.nx];
+        let p = &r[d.vr_params()..d.vr_params() + d.np];
+        P::derivatives(x, &u, p, dx);
+    }
+
     /// `fmi2GetReal`.
     pub fn get_real(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), String> {
         let idx = vrs
@@ -324,61 +333,10 @@ impl Instance {
         Ok(())
     }
 
-    /// `fmi2SetReal`: all values are checked before any is stored.
-    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        let mut idx = Vec::with_capacity(vrs.len());
-        for (&vr, &value) in vrs.iter().zip(values) {
-            let i = self.variable(vr, false)?;
-            self.check_set(i, value)?;
-            idx.push(i);
-        }
-        let before_init_end = matches!(self.mode, Mode::Instantiated | Mode::InitializationMode);
-        for (i, &value) in idx.into_iter().zip(values) {
-            self.data.reals[i] = value;
-            if let Role::Start(s) = self.desc.variables[i].role {
-                if before_init_end {
-                    self.data.reals[self.desc.vr_states() + s] = value;
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// `fmi2GetInteger`.
-    pub fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), String> {
-        for &vr in vrs {
-            self.variable(vr, true)?;
-        }
-        out.fill(self.data.method);
-        Ok(())
-    }
-
-    /// `fmi2SetInteger`.
-    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), String> {
-        for (&vr, &value) in vrs.iter().zip(values) {
-            self.variable(vr, true)?;
-            if self.mode == Mode::StepComplete {
-                return Err(
-                    "`method` is a fixed parameter: it can be set only before fmi2ExitInitializationMode"
-                        .into(),
-                );
-            }
-            if Method::from_code(value).is_none() {
-                return Err(format!(
-                    "`method` must be 0 (explicit Euler) or 1 (RK4), not {value}"
-                ));
-            }
-        }
-        if let Some(&last) = values.last() {
-            self.data.method = last;
-        }
-        Ok(())
-    }
-
     /// `fmi2DoStep`: integrates [t, t + h]. Returns `fmi2Warning` when an
     /// input was saturated for the first time. On a non-finite state the
     /// instance enters [`Mode::Error`] and keeps the values of time `t`.
-    pub fn do_step<P: Plant>(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
+    pub(crate) fn do_step<P: Plant>(&mut self, t: f64, h: f64) -> Result<fmi2Status, String> {
         let d = self.desc;
         let now = self.data.time;
         if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
@@ -448,70 +406,186 @@ impl Instance {
             }
         }
     }
+}
 
-    /// `fmi2Reset`: back to `Instantiated` with every value at its default.
-    pub fn reset(&mut self) {
+impl Fmi2Instance for Instance {
+    type Snapshot = Snapshot;
+
+    fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    fn set_mode(&mut self, mode: Mode) {
+        self.mode = mode;
+    }
+
+    fn log_error(&self, message: &str) {
+        if self.categories[1] {
+            self.log(fmi2Status::fmi2Error, CATEGORIES[1], message);
+        }
+    }
+
+    fn categories(&mut self) -> &mut [bool; 2] {
+        &mut self.categories
+    }
+
+    fn time(&self) -> f64 {
+        self.data.time
+    }
+
+    fn set_start_time(&mut self, t: f64) {
+        self.data.time = t;
+    }
+
+    /// Back to `Instantiated` with every value at its default.
+    fn reset(&mut self) {
         self.mode = Mode::Instantiated;
         self.data = Data::initial(self.desc);
     }
 
-    /// Is `state` one this instance handed out and has not freed?
-    pub fn owns(&self, state: *mut Snapshot) -> bool {
-        !state.is_null() && self.saved.contains(&state)
-    }
-
-    /// Stores `data` into `*slot`: in place if `*slot` is one of ours, else
-    /// as a new state. A foreign non-null `*slot` is an error.
-    pub fn store(&mut self, slot: &mut *mut Snapshot, data: Snapshot) -> Result<(), String> {
-        if slot.is_null() {
-            let p = Box::into_raw(Box::new(data));
-            self.saved.push(p);
-            *slot = p;
-            Ok(())
-        } else if self.owns(*slot) {
-            // SAFETY: `*slot` is in `saved`: it came from Box::into_raw above
-            // and has not been freed.
-            unsafe { **slot = data };
-            Ok(())
-        } else {
-            Err("the FMU state pointer is not one this instance created (or it was freed)".into())
+    /// `fmi2SetReal`: all values are checked before any is stored.
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        let mut idx = Vec::with_capacity(vrs.len());
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let i = self.variable(vr, false)?;
+            self.check_set(i, value)?;
+            idx.push(i);
         }
-    }
-
-    /// A saved state, if it is ours.
-    pub fn saved_state(&self, state: *mut Snapshot) -> Result<&Snapshot, String> {
-        if self.owns(state) {
-            // SAFETY: owned states are live boxes (see `store`).
-            Ok(unsafe { &*state })
-        } else {
-            Err("the FMU state pointer is not one this instance created (or it was freed)".into())
+        let before_init_end = matches!(self.mode, Mode::Instantiated | Mode::InitializationMode);
+        for (i, &value) in idx.into_iter().zip(values) {
+            self.data.reals[i] = value;
+            if let Role::Start(s) = self.desc.variables[i].role {
+                if before_init_end {
+                    self.data.reals[self.desc.vr_states() + s] = value;
+                }
+            }
         }
-    }
-
-    /// Frees a saved state.
-    pub fn free_state(&mut self, state: *mut Snapshot) -> Result<(), String> {
-        let Some(pos) = self.saved.iter().position(|&p| p == state) else {
-            return Err(
-                "the FMU state pointer is not one this instance created (or it was freed)".into(),
-            );
-        };
-        let p = self.saved.swap_remove(pos);
-        // SAFETY: `p` came from Box::into_raw in `store` and is removed from
-        // `saved` before being dropped, so it is dropped once.
-        drop(unsafe { Box::from_raw(p) });
         Ok(())
     }
-}
 
-impl Drop for Instance {
-    fn drop(&mut self) {
-        for p in self.saved.drain(..) {
-            // SAFETY: see `free_state`; each pointer is in `saved` once.
-            drop(unsafe { Box::from_raw(p) });
+    /// `fmi2GetInteger`: the `method` parameter.
+    fn get_integer(&self, vrs: &[u32], out: &mut [i32]) -> Result<(), String> {
+        for &vr in vrs {
+            self.variable(vr, true)?;
         }
+        out.fill(self.data.method);
+        Ok(())
+    }
+
+    /// `fmi2SetInteger`: the `method` parameter, before initialization ends.
+    fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), String> {
+        for (&vr, &value) in vrs.iter().zip(values) {
+            self.variable(vr, true)?;
+            if self.mode == Mode::StepComplete {
+                return Err(
+                    "`method` is a fixed parameter: it can be set only before fmi2ExitInitializationMode"
+                        .into(),
+                );
+            }
+            if Method::from_code(value).is_none() {
+                return Err(format!(
+                    "`method` must be 0 (explicit Euler) or 1 (RK4), not {value}"
+                ));
+            }
+        }
+        if let Some(&last) = values.last() {
+            self.data.method = last;
+        }
+        Ok(())
+    }
+
+    fn states(&self) -> &SavedStates<Snapshot> {
+        &self.saved
+    }
+
+    fn states_mut(&mut self) -> &mut SavedStates<Snapshot> {
+        &mut self.saved
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            mode: self.mode,
+            data: self.data.clone(),
+        }
+    }
+
+    /// `clone_from` reuses the state's buffers.
+    fn snapshot_into(&self, state: &mut Snapshot) {
+        state.mode = self.mode;
+        state.data.clone_from(&self.data);
+    }
+
+    fn restore(&mut self, state: &Snapshot) -> Result<(), String> {
+        self.data.clone_from(&state.data);
+        self.mode = state.mode;
+        Ok(())
+    }
+
+    fn serialize(&self, state: &Snapshot) -> Vec<u8> {
+        serialize(self.desc, state)
+    }
+
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, String> {
+        deserialize(self.desc, bytes)
     }
 }
 
+impl<P: Plant> Fmi2Model for PlantFmu<P> {
+    type Instance = Instance;
+
+    /// Checks the FMU type (Co-Simulation, or Model Exchange with the GUID
+    /// of a description that declares it), the GUID and the table.
+    fn instantiate(
+        name: CString,
+        fmu_type: c_int,
+        guid: Option<&str>,
+        _resource_location: Option<&str>,
+        callbacks: fmi2CallbackFunctions,
+    ) -> Result<Instance, String> {
+        let desc = description::<P>();
+        let model_exchange = fmu_type == fmi2Type::fmi2ModelExchange as c_int;
+        if fmu_type != fmi2Type::fmi2CoSimulation as c_int && !model_exchange {
+            return Err(format!(
+                "fmuType = {fmu_type} is neither Model Exchange (0) nor Co-Simulation (1)"
+            ));
+        }
+        match guid {
+            // Model Exchange: the GUID of a description that declares it.
+            Some(g) if model_exchange && super::me::is_me_guid::<P>(g) => {}
+            Some(g) if model_exchange && g == desc.guid => {
+                return Err(format!(
+                    "{} was instantiated for Model Exchange with the GUID of its Co-Simulation-only description",
+                    desc.id
+                ));
+            }
+            Some(g) if !model_exchange && super::me::is_both_guid::<P>(g) => {}
+            Some(g) if g == desc.guid && !model_exchange => {}
+            Some(g) => {
+                return Err(format!(
+                    "GUID {g} does not match {} {} (a stale modelDescription.xml?)",
+                    desc.id, desc.guid
+                ));
+            }
+            None => return Err("fmuGUID is null".into()),
+        }
+        if !desc.problems.is_empty() {
+            return Err(desc.problems.join("; "));
+        }
+        let mut inst = Instance::new(desc, name, callbacks);
+        inst.model_exchange = model_exchange;
+        Ok(inst)
+    }
+
+    /// Also the `der(<state>)` variables of the ME description.
+    fn get_real(inst: &mut Instance, vrs: &[u32], out: &mut [f64]) -> Result<fmi2Status, String> {
+        super::me::get_real::<P>(inst, vrs, out)?;
+        Ok(fmi2Status::fmi2OK)
+    }
+
+    fn do_step(inst: &mut Instance, t: f64, h: f64) -> Result<fmi2Status, String> {
+        inst.do_step::<P>(t, h)
+    }
+}
 /// Serialized FMU state: `MAGIC`, version (u32), GUID (u32 length + bytes),
 /// mode (u32), time (f64), method (i32), reals (u32 count + f64s);
 /// little-endian throughout. (Version 1 also carried the saturation-warning
@@ -523,10 +597,7 @@ pub(crate) const SERIAL_VERSION: u32 = 2;
 pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
     let data = &snap.data;
     let mut b = Vec::with_capacity(64 + 8 * data.reals.len());
-    b.extend_from_slice(MAGIC);
-    b.extend_from_slice(&SERIAL_VERSION.to_le_bytes());
-    b.extend_from_slice(&(desc.guid.len() as u32).to_le_bytes());
-    b.extend_from_slice(desc.guid.as_bytes());
+    write_header(&mut b, MAGIC, SERIAL_VERSION, &desc.guid);
     b.extend_from_slice(&snap.mode.code().to_le_bytes());
     b.extend_from_slice(&data.time.to_le_bytes());
     b.extend_from_slice(&data.method.to_le_bytes());
@@ -537,6 +608,15 @@ pub(crate) fn serialize(desc: &Description, snap: &Snapshot) -> Vec<u8> {
     b
 }
 
+/// Writes the head of a serialized FMU state: `magic`, `version` (u32),
+/// the GUID (u32 length + bytes); little-endian.
+pub(crate) fn write_header(b: &mut Vec<u8>, magic: &[u8; 8], version: u32, guid: &str) {
+    b.extend_from_slice(magic);
+    b.extend_from_slice(&version.to_le_bytes());
+    b.extend_from_slice(&(guid.len() as u32).to_le_bytes());
+    b.extend_from_slice(guid.as_bytes());
+}
+
 /// Reads a serialized FMU state front to back; every read names what it
 /// reads when the bytes run out (shared with the run-time-sized export).
 pub(crate) struct Reader<'a> {
@@ -545,8 +625,33 @@ pub(crate) struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    pub(crate) fn new(bytes: &'a [u8]) -> Self {
-        Reader { bytes, at: 0 }
+    /// A reader of `bytes` past their [`write_header`] head, which must
+    /// carry `magic`, `version` and `guid` (`this`: the model, as the
+    /// error names it).
+    pub(crate) fn open(
+        bytes: &'a [u8],
+        (magic, version, guid): (&[u8; 8], u32, &str),
+        this: &str,
+    ) -> Result<Self, String> {
+        let mut r = Reader { bytes, at: 0 };
+        if r.take(8, "the magic number")? != magic {
+            return Err("not a serialized qimpc FMU state (bad magic number)".into());
+        }
+        let theirs = r.u32("the version")?;
+        if theirs != version {
+            return Err(format!(
+                "serialized FMU state has version {theirs}; this FMU reads version {version}"
+            ));
+        }
+        let n = r.u32("the GUID length")? as usize;
+        let theirs = r.take(n, "the GUID")?;
+        if theirs != guid.as_bytes() {
+            return Err(format!(
+                "serialized FMU state belongs to another model (GUID {}, this is {this})",
+                String::from_utf8_lossy(theirs)
+            ));
+        }
+        Ok(r)
     }
     pub(crate) fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
@@ -593,26 +698,8 @@ fn check_value(v: &super::table::ModelVariable, value: f64) -> Result<(), String
 }
 
 pub(crate) fn deserialize(desc: &Description, bytes: &[u8]) -> Result<Snapshot, String> {
-    let mut r = Reader::new(bytes);
-    if r.take(8, "the magic number")? != MAGIC {
-        return Err("not a serialized qimpc FMU state (bad magic number)".into());
-    }
-    let version = r.u32("the version")?;
-    if version != SERIAL_VERSION {
-        return Err(format!(
-            "serialized FMU state has version {version}; this FMU reads version {SERIAL_VERSION}"
-        ));
-    }
-    let n = r.u32("the GUID length")? as usize;
-    let guid = r.take(n, "the GUID")?;
-    if guid != desc.guid.as_bytes() {
-        return Err(format!(
-            "serialized FMU state belongs to another model (GUID {}, this is {} {})",
-            String::from_utf8_lossy(guid),
-            desc.id,
-            desc.guid
-        ));
-    }
+    let this = format!("{} {}", desc.id, desc.guid);
+    let mut r = Reader::open(bytes, (MAGIC, SERIAL_VERSION, &desc.guid), &this)?;
     let mode = r.u32("the mode")?;
     let time = r.f64("the time")?;
     let method = r.u32("the method")? as i32;

@@ -9,7 +9,7 @@
 //! 3.0's mandatory independent variable `time` is added after them. All
 //! variables are scalars, so every call moves one value per reference.
 //! `fmi3DoStep` never returns early and never asks for event handling.
-//! The same FMU is also a Model Exchange FMU ([`me`]: the plant's states
+//! The same FMU is also a Model Exchange FMU (its `me` module: the plant's states
 //! are the continuous states, `der(<state>)` their derivatives, added after
 //! `time`). Event mode in Co-Simulation (`eventModeUsed`), intermediate
 //! update, Scheduled Execution, clocks and the other types are refused
@@ -26,9 +26,10 @@ use std::sync::Mutex;
 use crate::abi::{fmi2CallbackFunctions, fmi2Component, fmi2FMUstate, fmi2Status};
 use crate::abi3::*;
 
-use super::ffi::{c_str, guard, registry, slice, slice_mut, with};
+use super::ffi::{c_str, guard, register, slice, slice_mut, with};
 use super::instance::{ANY, Instance, Mode, READABLE, WRITABLE};
-use super::{Plant, description};
+use super::model::{Fmi2Instance, PlantFmu};
+use super::{Description, Plant, description};
 
 pub use me::*;
 pub use xml::model_description3;
@@ -108,7 +109,7 @@ unsafe fn with3<P: Plant>(
     body: impl FnOnce(&mut Instance) -> Result<fmi2Status, String>,
 ) -> fmi3Status {
     // SAFETY: forwarded; `with` checks the registry before dereferencing.
-    status3(unsafe { with::<P>(c as fmi2Component, function, allowed, body) })
+    status3(unsafe { with::<PlantFmu<P>>(c as fmi2Component, function, allowed, body) })
 }
 
 /// `fmi3InstantiateCoSimulation`: checks the token and refuses event mode
@@ -131,64 +132,34 @@ pub unsafe fn fmi3_instantiate_co_simulation<P: Plant>(
     log_message: fmi3LogMessageCallback,
     _intermediate_update: fmi3IntermediateUpdateCallback,
 ) -> fmi3Instance {
-    guard(std::ptr::null_mut(), || {
-        let log = Log3 {
-            callback: log_message,
-            env,
-        };
-        let fail = |message: String| {
-            log.log(
-                3,
-                "logStatusError",
-                &format!("fmi3InstantiateCoSimulation: {message}"),
-            );
-            std::ptr::null_mut()
-        };
-        let desc = description::<P>();
-        let d3 = description3::<P>();
-        // SAFETY: null or NUL-terminated.
-        let Some(name) = (unsafe { c_str(instance_name) }) else {
-            return fail("instanceName is null or not UTF-8".into());
-        };
-        // SAFETY: null or NUL-terminated.
-        match unsafe { c_str(token) } {
-            Some(t) if t == d3.token => {}
-            Some(t) => {
-                return fail(format!(
-                    "instantiationToken {t} does not match {} {} (a stale modelDescription.xml?)",
-                    desc.id, d3.token
-                ));
-            }
-            None => return fail("instantiationToken is null".into()),
-        }
-        if event_mode_used {
-            return fail(format!(
-                "{} has no event mode (hasEventMode=\"false\")",
-                desc.id
-            ));
-        }
-        if n_required > 0 {
-            return fail(format!(
-                "{} has no intermediate update ({n_required} required intermediate variables)",
-                desc.id
-            ));
-        }
-        if !desc.problems.is_empty() {
-            return fail(desc.problems.join("; "));
-        }
-        let callbacks = fmi2CallbackFunctions {
-            logger: None,
-            allocate_memory: None,
-            free_memory: None,
-            step_finished: None,
-            component_environment: std::ptr::null_mut(),
-        };
-        let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
-        inst.log3 = Some(log);
-        let inst = Box::into_raw(Box::new(inst));
-        registry().insert(inst as usize, TypeId::of::<P>());
-        inst.cast()
-    })
+    let log = Log3 {
+        callback: log_message,
+        env,
+    };
+    // SAFETY: forwarded; null or NUL-terminated.
+    unsafe {
+        instantiate3::<P>(
+            "fmi3InstantiateCoSimulation",
+            instance_name,
+            token,
+            log,
+            |desc| {
+                if event_mode_used {
+                    return Err(format!(
+                        "{} has no event mode (hasEventMode=\"false\")",
+                        desc.id
+                    ));
+                }
+                if n_required > 0 {
+                    return Err(format!(
+                        "{} has no intermediate update ({n_required} required intermediate variables)",
+                        desc.id
+                    ));
+                }
+                Ok(None)
+            },
+        )
+    }
 }
 
 /// `fmi3InstantiateModelExchange`: checks the token.
@@ -201,52 +172,78 @@ pub unsafe fn fmi3_instantiate_model_exchange<P: Plant>(
     env: fmi3InstanceEnvironment,
     log_message: fmi3LogMessageCallback,
 ) -> fmi3Instance {
+    let log = Log3 {
+        callback: log_message,
+        env,
+    };
+    // SAFETY: forwarded; null or NUL-terminated.
+    unsafe {
+        instantiate3::<P>(
+            "fmi3InstantiateModelExchange",
+            instance_name,
+            token,
+            log,
+            |_| Ok(Some(MeMode::Event)),
+        )
+    }
+}
+
+/// The instantiation both interfaces share: the instance name, the token,
+/// the interface's own checks (`check`, which also gives the Model
+/// Exchange mode if any) and the table; a refusal is logged as
+/// `function: ...` through `log`.
+///
+/// # Safety
+/// Strings null or NUL-terminated.
+unsafe fn instantiate3<P: Plant>(
+    function: &str,
+    instance_name: fmi3String,
+    token: fmi3String,
+    log: Log3,
+    check: impl FnOnce(&Description) -> Result<Option<MeMode>, String>,
+) -> fmi3Instance {
     guard(std::ptr::null_mut(), || {
-        let log = Log3 {
-            callback: log_message,
-            env,
-        };
-        let fail = |message: String| {
-            log.log(
-                3,
-                "logStatusError",
-                &format!("fmi3InstantiateModelExchange: {message}"),
-            );
-            std::ptr::null_mut()
-        };
         let desc = description::<P>();
         let d3 = description3::<P>();
-        // SAFETY: null or NUL-terminated.
-        let Some(name) = (unsafe { c_str(instance_name) }) else {
-            return fail("instanceName is null or not UTF-8".into());
-        };
-        // SAFETY: null or NUL-terminated.
-        match unsafe { c_str(token) } {
-            Some(t) if t == d3.token => {}
-            Some(t) => {
-                return fail(format!(
-                    "instantiationToken {t} does not match {} {}",
-                    desc.id, d3.token
-                ));
+        let made = (|| {
+            // SAFETY: null or NUL-terminated.
+            let Some(name) = (unsafe { c_str(instance_name) }) else {
+                return Err("instanceName is null or not UTF-8".to_string());
+            };
+            // SAFETY: null or NUL-terminated.
+            match unsafe { c_str(token) } {
+                Some(t) if t == d3.token => {}
+                Some(t) => {
+                    return Err(format!(
+                        "instantiationToken {t} does not match {} {} (a stale modelDescription.xml?)",
+                        desc.id, d3.token
+                    ));
+                }
+                None => return Err("instantiationToken is null".into()),
             }
-            None => return fail("instantiationToken is null".into()),
+            let me3 = check(desc)?;
+            if !desc.problems.is_empty() {
+                return Err(desc.problems.join("; "));
+            }
+            let callbacks = fmi2CallbackFunctions {
+                logger: None,
+                allocate_memory: None,
+                free_memory: None,
+                step_finished: None,
+                component_environment: std::ptr::null_mut(),
+            };
+            let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
+            inst.log3 = Some(log);
+            inst.me3 = me3;
+            Ok(inst)
+        })();
+        match made {
+            Ok(inst) => register::<PlantFmu<P>>(inst).cast(),
+            Err(message) => {
+                log.log(3, "logStatusError", &format!("{function}: {message}"));
+                std::ptr::null_mut()
+            }
         }
-        if !desc.problems.is_empty() {
-            return fail(desc.problems.join("; "));
-        }
-        let callbacks = fmi2CallbackFunctions {
-            logger: None,
-            allocate_memory: None,
-            free_memory: None,
-            step_finished: None,
-            component_environment: std::ptr::null_mut(),
-        };
-        let mut inst = Instance::new(desc, CString::new(name).unwrap_or_default(), callbacks);
-        inst.log3 = Some(log);
-        inst.me3 = Some(MeMode::Event);
-        let inst = Box::into_raw(Box::new(inst));
-        registry().insert(inst as usize, TypeId::of::<P>());
-        inst.cast()
     })
 }
 
@@ -281,7 +278,7 @@ pub unsafe fn fmi3_instantiate_scheduled_execution<P: Plant>(
 /// `c` is any pointer; it is dereferenced only if registered.
 pub unsafe fn fmi3_free_instance<P: Plant>(c: fmi3Instance) {
     // SAFETY: the FMI 2.0 body checks the registry.
-    unsafe { super::fmi2_free_instance::<P>(c as fmi2Component) }
+    unsafe { super::fmi2_free_instance::<PlantFmu<P>>(c as fmi2Component) }
 }
 
 /// `fmi3SetDebugLogging`.
@@ -296,7 +293,7 @@ pub unsafe fn fmi3_set_debug_logging<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: the FMI 2.0 body validates every pointer.
     status3(unsafe {
-        super::fmi2_set_debug_logging::<P>(c as fmi2Component, on as i32, n, categories)
+        super::fmi2_set_debug_logging::<PlantFmu<P>>(c as fmi2Component, on as i32, n, categories)
     })
 }
 
@@ -394,6 +391,28 @@ fn scalars(function: &str, nvr: usize, n_values: usize) -> Result<(), String> {
     }
 }
 
+/// Runs `body` with the checked value references of a getter or setter of
+/// scalars (`nValues == nvr`).
+///
+/// # Safety
+/// `c` is any pointer; `vr` valid for `nvr`.
+unsafe fn with_refs<P: Plant>(
+    c: fmi3Instance,
+    function: &str,
+    allowed: &[Mode],
+    (vr, nvr, n_values): (*const fmi3ValueReference, usize, usize),
+    body: impl FnOnce(&mut Instance, &[u32]) -> Result<(), String>,
+) -> fmi3Status {
+    // SAFETY: see `with3`; the slice is checked for null and length.
+    unsafe {
+        with3::<P>(c, function, allowed, |inst| {
+            scalars(function, nvr, n_values)?;
+            body(inst, slice(vr, nvr, "vr")?)?;
+            Ok(OK)
+        })
+    }
+}
+
 /// `fmi3GetFloat64` (`time` included).
 ///
 /// # Safety
@@ -405,11 +424,10 @@ pub unsafe fn fmi3_get_float64<P: Plant>(
     values: *mut fmi3Float64,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`; the slices are checked for null and length.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3GetFloat64", READABLE, |inst| {
-            scalars("fmi3GetFloat64", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
+        with_refs::<P>(c, "fmi3GetFloat64", READABLE, refs, |inst, vrs| {
             let out = slice_mut(values, n_values, "values")?;
             let t = time_vr::<P>();
             let nx = inst.desc.nx as u32;
@@ -420,7 +438,7 @@ pub unsafe fn fmi3_get_float64<P: Plant>(
                 } else if r > t && r - t <= nx {
                     if dx.is_empty() {
                         dx = vec![0.0; nx as usize];
-                        me::derivatives_of::<P>(inst, &mut dx);
+                        inst.derivatives::<P>(&mut dx);
                     }
                     *o = dx[(r - t - 1) as usize];
                 } else {
@@ -429,7 +447,7 @@ pub unsafe fn fmi3_get_float64<P: Plant>(
                     *o = one[0];
                 }
             }
-            Ok(OK)
+            Ok(())
         })
     }
 }
@@ -445,11 +463,10 @@ pub unsafe fn fmi3_set_float64<P: Plant>(
     values: *const fmi3Float64,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`; the slices are checked for null and length.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3SetFloat64", WRITABLE, |inst| {
-            scalars("fmi3SetFloat64", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
+        with_refs::<P>(c, "fmi3SetFloat64", WRITABLE, refs, |inst, vrs| {
             let vals = slice(values, n_values, "values")?;
             let t = time_vr::<P>();
             if let Some(r) = vrs
@@ -460,8 +477,7 @@ pub unsafe fn fmi3_set_float64<P: Plant>(
                     "value reference {r} is `time` or a derivative: it cannot be set"
                 ));
             }
-            inst.set_real(vrs, vals)?;
-            Ok(OK)
+            inst.set_real(vrs, vals)
         })
     }
 }
@@ -477,14 +493,11 @@ pub unsafe fn fmi3_get_int32<P: Plant>(
     values: *mut fmi3Int32,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3GetInt32", READABLE, |inst| {
-            scalars("fmi3GetInt32", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
-            let out = slice_mut(values, n_values, "values")?;
-            inst.get_integer(vrs, out)?;
-            Ok(OK)
+        with_refs::<P>(c, "fmi3GetInt32", READABLE, refs, |inst, vrs| {
+            inst.get_integer(vrs, slice_mut(values, n_values, "values")?)
         })
     }
 }
@@ -500,14 +513,11 @@ pub unsafe fn fmi3_set_int32<P: Plant>(
     values: *const fmi3Int32,
     n_values: usize,
 ) -> fmi3Status {
-    // SAFETY: see `with3`.
+    let refs = (vr, nvr, n_values);
+    // SAFETY: see `with_refs`; the slice is checked for null and length.
     unsafe {
-        with3::<P>(c, "fmi3SetInt32", WRITABLE, |inst| {
-            scalars("fmi3SetInt32", nvr, n_values)?;
-            let vrs = slice(vr, nvr, "vr")?;
-            let vals = slice(values, n_values, "values")?;
-            inst.set_integer(vrs, vals)?;
-            Ok(OK)
+        with_refs::<P>(c, "fmi3SetInt32", WRITABLE, refs, |inst, vrs| {
+            inst.set_integer(vrs, slice(values, n_values, "values")?)
         })
     }
 }
@@ -563,7 +573,7 @@ pub unsafe fn fmi3_get_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: the FMI 2.0 body validates the pointers; the states are the same.
     status3(unsafe {
-        super::fmi2_get_fmu_state::<P>(c as fmi2Component, state as *mut fmi2FMUstate)
+        super::fmi2_get_fmu_state::<PlantFmu<P>>(c as fmi2Component, state as *mut fmi2FMUstate)
     })
 }
 
@@ -573,7 +583,9 @@ pub unsafe fn fmi3_get_fmu_state<P: Plant>(
 /// `state` any pointer; used only if this instance made it.
 pub unsafe fn fmi3_set_fmu_state<P: Plant>(c: fmi3Instance, state: fmi3FMUState) -> fmi3Status {
     // SAFETY: as above.
-    status3(unsafe { super::fmi2_set_fmu_state::<P>(c as fmi2Component, state as fmi2FMUstate) })
+    status3(unsafe {
+        super::fmi2_set_fmu_state::<PlantFmu<P>>(c as fmi2Component, state as fmi2FMUstate)
+    })
 }
 
 /// `fmi3FreeFMUState`.
@@ -586,7 +598,7 @@ pub unsafe fn fmi3_free_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_free_fmu_state::<P>(c as fmi2Component, state as *mut fmi2FMUstate)
+        super::fmi2_free_fmu_state::<PlantFmu<P>>(c as fmi2Component, state as *mut fmi2FMUstate)
     })
 }
 
@@ -601,7 +613,11 @@ pub unsafe fn fmi3_serialized_fmu_state_size<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_serialized_fmu_state_size::<P>(c as fmi2Component, state as fmi2FMUstate, size)
+        super::fmi2_serialized_fmu_state_size::<PlantFmu<P>>(
+            c as fmi2Component,
+            state as fmi2FMUstate,
+            size,
+        )
     })
 }
 
@@ -617,7 +633,7 @@ pub unsafe fn fmi3_serialize_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_serialize_fmu_state::<P>(
+        super::fmi2_serialize_fmu_state::<PlantFmu<P>>(
             c as fmi2Component,
             state as fmi2FMUstate,
             bytes as *mut crate::abi::fmi2Byte,
@@ -638,7 +654,7 @@ pub unsafe fn fmi3_deserialize_fmu_state<P: Plant>(
 ) -> fmi3Status {
     // SAFETY: as above.
     status3(unsafe {
-        super::fmi2_de_serialize_fmu_state::<P>(
+        super::fmi2_de_serialize_fmu_state::<PlantFmu<P>>(
             c as fmi2Component,
             bytes as *const crate::abi::fmi2Byte,
             size,

@@ -14,7 +14,7 @@ pub mod receding;
 pub mod runner;
 
 pub use online::{OnlineSettings, online};
-pub use receding::{RecedingSettings, receding};
+pub use receding::{RecedingSettings, RecedingStep, Solved, receding};
 
 use std::borrow::Cow;
 use std::sync::Arc;

@@ -31,7 +31,9 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use super::{Outcome, Problem, StepRecord, check_finite, diff, model_err, plant_err, sync};
+use super::{
+    LoopError, Outcome, Problem, StepRecord, check_finite, diff, model_err, plant_err, sync,
+};
 use crate::model::{Model, ModelError};
 use crate::optim::Optimizer;
 use crate::policy::Policy;
@@ -224,6 +226,132 @@ pub fn horizon_gradient<M: Model, Pi: Policy + ?Sized>(
     Ok((j, grad))
 }
 
+/// The receding loop's state between control steps: the parameters
+/// (theta, and theta_tail with a control horizon), the control applied
+/// last and the control step k. [`RecedingStep::solve`] runs one control
+/// step's optimisation from a measured state; [`RecedingStep::advance`]
+/// moves on once its control was applied. [`receding()`] is a loop over
+/// them, and so is the `receding` controller FMU (one solve per
+/// communication point): both run the same code.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecedingStep {
+    /// (theta, theta_tail) or theta: [`RecedingSettings::parameter_sets`]
+    /// blocks of the policy's parameters.
+    pub params: Vec<f64>,
+    /// u_{k-1} (u_{-1}: [`Problem::u_start`]).
+    pub u_prev: Vec<f64>,
+    /// The control step k.
+    pub k: usize,
+}
+
+/// What [`RecedingStep::solve`] found at one control step.
+#[derive(Debug)]
+pub struct Solved<S> {
+    /// The control to apply: pi(x_k; theta).
+    pub u: Vec<f64>,
+    /// J of the iterate kept (NaN without iterations).
+    pub loss: f64,
+    /// Its gradient in theta (zeros without iterations).
+    pub grad: Vec<f64>,
+    /// The prediction model at x_k, as the step found it: restore it and
+    /// step it with `u` to keep the model in lockstep with the plant.
+    pub snapshot: S,
+}
+
+impl RecedingStep {
+    /// Control step 0 with parameters `theta` (theta_tail starts as theta).
+    pub fn new(theta: &[f64], problem: &Problem, settings: &RecedingSettings) -> Self {
+        Self {
+            params: theta.repeat(settings.parameter_sets()),
+            u_prev: problem.u_start.clone(),
+            k: 0,
+        }
+    }
+
+    /// theta: the parameters the plant's control comes from.
+    pub fn theta(&self, settings: &RecedingSettings) -> &[f64] {
+        &self.params[..self.params.len() / settings.parameter_sets()]
+    }
+
+    /// Optimises the parameters at control step k from the measured `x`
+    /// (`iterations` optimiser steps on J, warm-started from the current
+    /// parameters; the optimiser reset first with
+    /// [`RecedingSettings::reset_optimizer`]) and returns the control. The
+    /// prediction model is left in the returned snapshot's state.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve<M: Model, Pi: Policy + ?Sized>(
+        &mut self,
+        model: &mut M,
+        policy: &mut Pi,
+        opt: &mut dyn Optimizer,
+        problem: &Problem,
+        settings: &RecedingSettings,
+        x: &[f64],
+    ) -> Result<Solved<M::Snapshot>, LoopError> {
+        let k = self.k;
+        let p = self.params.len() / settings.parameter_sets();
+        if settings.reset_optimizer {
+            opt.reset();
+        }
+        let (mut loss, mut grad) = (f64::NAN, vec![0.0; p]);
+        let iterations = if k == 0 && settings.warmup_iterations > 0 {
+            settings.warmup_iterations
+        } else {
+            settings.iterations
+        };
+        model.begin_step(k, x, &self.u_prev).map_err(model_err(k))?;
+        sync(model, x).map_err(model_err(k))?;
+        let snapshot = model.save().map_err(model_err(k))?;
+        let params = &mut self.params;
+        if iterations > 0 {
+            // With a tail, theta steps along its head gradient, not J's:
+            // the iterate kept is the best by J over the whole horizon
+            // (the K + 1 iterates 0..=K, one evaluation each).
+            let keep_best = settings.parameter_sets() == 2;
+            let mut best: Option<(f64, Vec<f64>)> = None;
+            for i in 0..=iterations {
+                let last = i == iterations;
+                if last && !keep_best {
+                    break;
+                }
+                model.restore(&snapshot).map_err(model_err(k))?;
+                let (j, mut g) =
+                    horizon_gradient(model, policy, k, x, &self.u_prev, params, problem, settings)
+                        .map_err(model_err(k))?;
+                check_finite(k, "gradient entry", &g)?;
+                let improved = best.as_ref().is_none_or(|(jb, _)| j < *jb);
+                if keep_best && improved {
+                    best = Some((j, params.clone()));
+                }
+                if !last {
+                    opt.step(params, &g);
+                    check_finite(k, "parameter", params)?;
+                }
+                g.truncate(p);
+                if !keep_best || improved {
+                    (loss, grad) = (j, g);
+                }
+            }
+            if let Some((_, kept)) = best {
+                *params = kept;
+            }
+        }
+        let u = policy.act(x, &params[..p]);
+        Ok(Solved {
+            u,
+            loss,
+            grad,
+            snapshot,
+        })
+    }
+
+    /// The control `u` was applied: on to control step k + 1.
+    pub fn advance(&mut self, u: &[f64]) {
+        self.u_prev = u.to_vec();
+        self.k += 1;
+    }
+}
+
 /// Runs `receding` mode from the plant's current state with parameters
 /// `theta`. `opt` must be built for [`RecedingSettings::parameter_sets`]
 /// times `theta.len()` parameters (theta_tail starts as theta). `on_step`
@@ -242,66 +370,19 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
     let mut out = Outcome::capture(theta, |out| {
         out.x0 = plant.state().map_err(plant_err(0))?;
         let mut x = out.x0.clone();
-        let mut u_prev = problem.u_start.clone();
-        // (theta, theta_tail) or theta; theta_tail starts as theta_0.
-        let p = out.theta.len();
-        let mut params: Vec<f64> = out.theta.repeat(settings.parameter_sets());
+        let mut state = RecedingStep::new(&out.theta, problem, settings);
         for k in 0..problem.steps {
             let t_start = Instant::now();
-            if settings.reset_optimizer {
-                opt.reset();
-            }
-            let (mut loss, mut grad) = (f64::NAN, vec![0.0; p]);
-            let iterations = if k == 0 && settings.warmup_iterations > 0 {
-                settings.warmup_iterations
-            } else {
-                settings.iterations
-            };
-            model.begin_step(k, &x, &u_prev).map_err(model_err(k))?;
-            sync(model, &x).map_err(model_err(k))?;
-            let snapshot = model.save().map_err(model_err(k))?;
-            if iterations > 0 {
-                // With a tail, theta steps along its head gradient, not J's:
-                // the iterate kept is the best by J over the whole horizon
-                // (the K + 1 iterates 0..=K, one evaluation each).
-                let keep_best = settings.parameter_sets() == 2;
-                let mut best: Option<(f64, Vec<f64>)> = None;
-                for i in 0..=iterations {
-                    let last = i == iterations;
-                    if last && !keep_best {
-                        break;
-                    }
-                    model.restore(&snapshot).map_err(model_err(k))?;
-                    let (j, mut g) =
-                        horizon_gradient(model, policy, k, &x, &u_prev, &params, problem, settings)
-                            .map_err(model_err(k))?;
-                    check_finite(k, "gradient entry", &g)?;
-                    let improved = best.as_ref().is_none_or(|(jb, _)| j < *jb);
-                    if keep_best && improved {
-                        best = Some((j, params.clone()));
-                    }
-                    if !last {
-                        opt.step(&mut params, &g);
-                        check_finite(k, "parameter", &params)?;
-                    }
-                    g.truncate(p);
-                    if !keep_best || improved {
-                        (loss, grad) = (j, g);
-                    }
-                }
-                if let Some((_, kept)) = best {
-                    params = kept;
-                }
-                out.theta.copy_from_slice(&params[..p]);
-            }
-            let u = policy.act(&x, &out.theta);
+            let solved = state.solve(model, policy, opt, problem, settings, &x)?;
+            out.theta.copy_from_slice(state.theta(settings));
+            let u = solved.u;
             let x_next = plant.step(&u).map_err(plant_err(k))?;
             // Keep the model in lockstep with the plant (then the next sync is free).
-            model.restore(&snapshot).map_err(model_err(k))?;
+            model.restore(&solved.snapshot).map_err(model_err(k))?;
             model.step(&u).map_err(model_err(k))?;
             let stage_cost = problem
                 .cost_at(k + 1)
-                .stage(&x_next, &u, &diff(&u, &u_prev));
+                .stage(&x_next, &u, &diff(&u, &state.u_prev));
             out.records.push(StepRecord {
                 step: k,
                 time: problem.t0 + k as f64 * problem.dt,
@@ -309,14 +390,14 @@ pub fn receding<P: Model, M: Model, Pi: Policy + ?Sized>(
                 u: u.clone(),
                 x_next: x_next.clone(),
                 stage_cost,
-                training_loss: loss,
-                grad,
+                training_loss: solved.loss,
+                grad: solved.grad,
                 params_after: out.theta.clone(),
                 wall_seconds: super::seconds(t_start),
             });
             on_step(k);
             x = x_next;
-            u_prev = u;
+            state.advance(&u);
         }
         Ok(())
     });

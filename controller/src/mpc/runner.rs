@@ -413,6 +413,19 @@ impl Optimizer for Frozen {
         0
     }
     fn reset(&mut self) {}
+    fn save_state(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn restore_state(&mut self, state: &[f64]) -> Result<(), String> {
+        if state.is_empty() {
+            Ok(())
+        } else {
+            Err(format!(
+                "optimiser state: {} values, a frozen run keeps none",
+                state.len()
+            ))
+        }
+    }
 }
 
 /// The classical NMPC baseline in the same closed loop and records.

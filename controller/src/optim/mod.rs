@@ -37,6 +37,51 @@ pub trait Optimizer: Send {
     fn steps(&self) -> u64;
     /// Forgets the accumulated moments and the step count.
     fn reset(&mut self);
+    /// Everything the next steps depend on besides the hyper-parameters,
+    /// as plain numbers: the step count (the schedule's position) first,
+    /// then the moments (an FMU state carries it).
+    fn save_state(&self) -> Vec<f64>;
+    /// Restores what [`Optimizer::save_state`] gave; the error says what
+    /// does not fit.
+    fn restore_state(&mut self, state: &[f64]) -> Result<(), String>;
+}
+
+/// `[k, moments...]` of an optimiser with step count `k`.
+pub(crate) fn pack_state(k: u64, moments: &[&[f64]]) -> Vec<f64> {
+    let mut v = Vec::with_capacity(1 + moments.iter().map(|m| m.len()).sum::<usize>());
+    v.push(k as f64);
+    moments.iter().for_each(|m| v.extend_from_slice(m));
+    v
+}
+
+/// Reads what [`pack_state`] wrote back into `k` and `moments` (each of its
+/// current length).
+pub(crate) fn unpack_state(
+    state: &[f64],
+    k: &mut u64,
+    moments: &mut [&mut Vec<f64>],
+) -> Result<(), String> {
+    let want = 1 + moments.iter().map(|m| m.len()).sum::<usize>();
+    if state.len() != want {
+        return Err(format!(
+            "optimiser state: {} values, this optimiser keeps {want}",
+            state.len()
+        ));
+    }
+    let steps = state[0];
+    if !(steps >= 0.0 && steps.fract() == 0.0 && steps < 2f64.powi(53)) {
+        return Err(format!(
+            "optimiser state: step count {steps} is not a count"
+        ));
+    }
+    let mut at = 1;
+    for m in moments.iter_mut() {
+        let n = m.len();
+        m.copy_from_slice(&state[at..at + n]);
+        at += n;
+    }
+    *k = steps as u64;
+    Ok(())
 }
 
 /// Which update rule, with its hyper-parameters.

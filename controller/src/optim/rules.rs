@@ -1,6 +1,6 @@
 //! The three update rules.
 
-use super::{Clip, Optimizer, Schedule};
+use super::{Clip, Optimizer, Schedule, pack_state, unpack_state};
 
 /// Clips a copy of the gradient.
 fn clipped(clip: &Clip, grad: &[f64]) -> Vec<f64> {
@@ -49,6 +49,12 @@ impl Optimizer for Sgd {
     fn reset(&mut self) {
         self.velocity.iter_mut().for_each(|a| *a = 0.0);
         self.k = 0;
+    }
+    fn save_state(&self) -> Vec<f64> {
+        pack_state(self.k, &[&self.velocity])
+    }
+    fn restore_state(&mut self, state: &[f64]) -> Result<(), String> {
+        unpack_state(state, &mut self.k, &mut [&mut self.velocity])
     }
 }
 
@@ -104,6 +110,12 @@ impl Optimizer for Adam {
         self.v.iter_mut().for_each(|a| *a = 0.0);
         self.k = 0;
     }
+    fn save_state(&self) -> Vec<f64> {
+        pack_state(self.k, &[&self.m, &self.v])
+    }
+    fn restore_state(&mut self, state: &[f64]) -> Result<(), String> {
+        unpack_state(state, &mut self.k, &mut [&mut self.m, &mut self.v])
+    }
 }
 
 /// RMSprop, as PennyLane's `RMSPropOptimizer`:
@@ -148,6 +160,12 @@ impl Optimizer for RmsProp {
     fn reset(&mut self) {
         self.acc.iter_mut().for_each(|a| *a = 0.0);
         self.k = 0;
+    }
+    fn save_state(&self) -> Vec<f64> {
+        pack_state(self.k, &[&self.acc])
+    }
+    fn restore_state(&mut self, state: &[f64]) -> Result<(), String> {
+        unpack_state(state, &mut self.k, &mut [&mut self.acc])
     }
 }
 
@@ -251,6 +269,53 @@ mod tests {
         opt.step(&mut x, &[2.0]);
         let want = -0.01 * 2.0 / (0.1f64 * 4.0 + 1e-8).sqrt();
         assert!((x[0] - want).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_restored_state_continues_bit_for_bit() {
+        let sched = Schedule::Exponential {
+            lr: 0.1,
+            decay: 0.9,
+            floor: 0.0,
+        };
+        for rule in [
+            Rule::Sgd { momentum: 0.7 },
+            Rule::default(),
+            Rule::Rmsprop {
+                decay: 0.9,
+                eps: 1e-8,
+            },
+        ] {
+            let cfg = OptimizerConfig {
+                rule: rule.clone(),
+                schedule: sched.clone(),
+                clip: Clip::None,
+            };
+            let mut a = cfg.build(2);
+            let mut x = vec![0.5, -0.25];
+            for _ in 0..3 {
+                let g = quadratic_grad(&x);
+                a.step(&mut x, &g);
+            }
+            let saved = a.save_state();
+            assert_eq!(saved[0], 3.0, "{rule:?}: the step count first");
+            let mut b = cfg.build(2);
+            b.restore_state(&saved).unwrap();
+            assert_eq!(b.steps(), 3);
+            let (mut xa, mut xb) = (x.clone(), x.clone());
+            for _ in 0..4 {
+                let (ga, gb) = (quadratic_grad(&xa), quadratic_grad(&xb));
+                a.step(&mut xa, &ga);
+                b.step(&mut xb, &gb);
+            }
+            assert_eq!(xa, xb, "{rule:?}");
+            assert_eq!(a.save_state(), b.save_state());
+            let err = b.restore_state(&saved[1..]).unwrap_err();
+            assert!(err.contains("values, this optimiser keeps"), "{err}");
+            let mut bad = saved.clone();
+            bad[0] = 1.5;
+            assert!(b.restore_state(&bad).unwrap_err().contains("step count"));
+        }
     }
 
     #[test]

@@ -8,11 +8,13 @@
 //!   pure function (exact expectations, whatever shots the policy was
 //!   trained with), computed when read after an input or theta changed or
 //!   in `fmi2DoStep` if they changed since; direct feedthrough, declared in ModelStructure.
-//! - kind `receding` (QI-MPC itself inside the FMU) is declared in the spec
-//!   format but not implemented: such resources are refused at
-//!   instantiation, saying so.
+//! - kind `receding`: QI-MPC itself inside the FMU ([`receding`]): the
+//!   prediction model FMU and the run's experiment in `resources/`, the
+//!   receding optimisation from the measured inputs when the outputs are
+//!   read, committed by `fmi2DoStep`; direct feedthrough declared.
 #![deny(missing_docs)]
 
+pub mod receding;
 pub mod spec;
 pub mod table;
 
@@ -23,39 +25,59 @@ use fmu::export::slave::{Slave, SlaveLog, SlaveTable};
 use qimpc::policy_file::PolicyFile;
 use qimpc::vqc::VqcPolicy;
 
+use receding::Receding;
 use spec::{ControllerSpec, Kind, POLICY_FILE};
 
-/// One controller instance's model: the table and the policy.
+/// One controller instance's model: the table and the controller.
 pub struct Controller {
     table: SlaveTable,
     nx: usize,
     nu: usize,
-    policy: VqcPolicy,
+    law: Law,
+}
+
+/// What computes the outputs.
+enum Law {
+    /// u = pi(x; theta).
+    Policy(VqcPolicy),
+    /// The receding optimisation.
+    Receding(Box<Receding>),
 }
 
 impl Controller {
     /// The controller in the resources folder `dir`.
     pub fn from_resources(dir: &Path) -> Result<Self, String> {
         let spec = ControllerSpec::load(dir)?;
-        if spec.kind != Kind::Policy {
-            return Err(format!(
-                "{}: the {:?} kind is not implemented by this controller library",
-                dir.join(spec::SPEC_FILE).display(),
-                spec.kind
-            ));
-        }
         let policy = PolicyFile::load(&dir.join(POLICY_FILE)).map_err(|e| e.to_string())?;
-        let table = table::table(&spec, &policy);
-        // Exact expectations: the output is a pure function of the inputs.
-        let mut cfg = policy.vqc.clone();
-        cfg.shots = 0;
-        let pi = VqcPolicy::new(cfg).map_err(|e| format!("{POLICY_FILE}: {e}"))?;
+        let (law, x_start) = match spec.kind {
+            Kind::Policy => {
+                // Exact expectations: the output is a pure function of the inputs.
+                let mut cfg = policy.vqc.clone();
+                cfg.shots = 0;
+                let pi = VqcPolicy::new(cfg).map_err(|e| format!("{POLICY_FILE}: {e}"))?;
+                (Law::Policy(pi), None)
+            }
+            Kind::Receding => {
+                let r = Receding::load(dir, &policy)?;
+                let x0 = r.initial_state().to_vec();
+                (Law::Receding(Box::new(r)), Some(x0))
+            }
+        };
+        let table = table::table(&spec, &policy, x_start.as_deref());
         Ok(Self {
             nx: policy.states.len(),
             nu: policy.controls.len(),
             table,
-            policy: pi,
+            law,
         })
+    }
+
+    /// The receding controller, if this is one (for tests and benches).
+    pub fn receding(&self) -> Option<&Receding> {
+        match &self.law {
+            Law::Receding(r) => Some(r),
+            Law::Policy(_) => None,
+        }
     }
 }
 
@@ -78,24 +100,58 @@ impl Slave for Controller {
     ) -> Result<fmi2Status, String> {
         let (x, rest) = values.split_at_mut(self.nx);
         let (u, theta) = rest.split_at_mut(self.nu);
-        let out = self.policy.try_act(x, theta).map_err(|e| e.to_string())?;
-        u.copy_from_slice(&out);
+        match &mut self.law {
+            Law::Policy(pi) => {
+                let out = pi.try_act(x, theta).map_err(|e| e.to_string())?;
+                u.copy_from_slice(&out);
+            }
+            Law::Receding(r) => u.copy_from_slice(r.control(x, theta)?),
+        }
         Ok(fmi2Status::fmi2OK)
     }
 
     fn do_step(
         &mut self,
         _t: f64,
-        _h: f64,
-        _values: &mut [f64],
+        h: f64,
+        values: &mut [f64],
         _log: &SlaveLog,
     ) -> Result<fmi2Status, String> {
+        if let Law::Receding(r) = &mut self.law {
+            let (x, rest) = values.split_at(self.nx);
+            r.commit(x, &rest[self.nu..], h)?;
+        }
         Ok(fmi2Status::fmi2OK)
     }
 
     fn step_changes_outputs(&self) -> bool {
-        // u = pi(x; theta): time-invariant, no internal state.
-        false
+        // u = pi(x; theta): time-invariant, no internal state; the
+        // receding controller's outputs follow its committed state.
+        matches!(self.law, Law::Receding(_))
+    }
+
+    fn save_state(&self) -> Vec<f64> {
+        match &self.law {
+            Law::Policy(_) => Vec::new(),
+            Law::Receding(r) => r.save(),
+        }
+    }
+
+    fn restore_state(&mut self, state: &[f64]) -> Result<(), String> {
+        match &mut self.law {
+            Law::Policy(_) if state.is_empty() => Ok(()),
+            Law::Policy(_) => Err(format!(
+                "{} internal values, the policy controller keeps none",
+                state.len()
+            )),
+            Law::Receding(r) => r.restore(state),
+        }
+    }
+
+    fn reset(&mut self) {
+        if let Law::Receding(r) = &mut self.law {
+            r.reset();
+        }
     }
 }
 

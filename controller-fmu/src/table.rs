@@ -13,14 +13,19 @@ pub fn theta_name(j: usize) -> String {
     format!("theta[{j}]")
 }
 
-/// The table of the controller `spec` running `policy`.
-pub fn table(spec: &ControllerSpec, policy: &PolicyFile) -> SlaveTable {
+/// The table of the controller `spec` running `policy`; the inputs start
+/// at `x_start` when given (else 0).
+pub fn table(spec: &ControllerSpec, policy: &PolicyFile, x_start: Option<&[f64]>) -> SlaveTable {
     let mut variables = Vec::new();
-    for s in &policy.states {
-        variables.push(SlaveVariable::input(
+    for (i, s) in policy.states.iter().enumerate() {
+        let mut v = SlaveVariable::input(
             s,
             &format!("measured {s} (an output of {})", policy.plant.model_name),
-        ));
+        );
+        if let Some(x) = x_start.and_then(|x| x.get(i)) {
+            v.start = Some(*x);
+        }
+        variables.push(v);
     }
     // The outputs depend on the states the circuit encodes (the receding
     // kind's prediction starts from every state).
@@ -42,15 +47,20 @@ pub fn table(spec: &ControllerSpec, policy: &PolicyFile) -> SlaveTable {
             &format!("control {name} (an input of {})", policy.plant.model_name),
         ));
     }
-    let what = match spec.kind {
-        Kind::Policy => "circuit parameter",
-        Kind::Receding => "initial circuit parameter (warm start of the first step)",
+    // The receding kind's theta is theta_0, where the optimisation starts:
+    // fixed once the loop runs.
+    let (what, variability) = match spec.kind {
+        Kind::Policy => ("circuit parameter", Variability::Tunable),
+        Kind::Receding => (
+            "initial circuit parameter (the first step's warm start)",
+            Variability::Fixed,
+        ),
     };
     for (j, &v) in policy.parameters.iter().enumerate() {
         variables.push(SlaveVariable::parameter(
             &theta_name(j),
             v,
-            Variability::Tunable,
+            variability,
             &format!("{what} {j}"),
         ));
     }

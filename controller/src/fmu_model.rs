@@ -302,6 +302,36 @@ impl FmuModel {
         self.inst.as_mut()
     }
 
+    /// `snapshot` as bytes (the FMU's serialized state and the step
+    /// count), for a state that leaves the process (an FMU state of a
+    /// controller FMU that drives this model).
+    pub fn serialize(&mut self, snapshot: &FmuSnapshot) -> Result<Vec<u8>, ModelError> {
+        let t = self.time();
+        let mut bytes = snapshot.steps.to_le_bytes().to_vec();
+        let state = self
+            .inst
+            .serialize_state(&snapshot.state)
+            .map_err(|e| failed(t, e))?;
+        bytes.extend_from_slice(&state);
+        Ok(bytes)
+    }
+
+    /// The snapshot [`FmuModel::serialize`] wrote into `bytes`.
+    pub fn deserialize(&mut self, bytes: &[u8]) -> Result<FmuSnapshot, ModelError> {
+        let t = self.time();
+        let (steps, state) = bytes.split_first_chunk::<8>().ok_or_else(|| {
+            ModelError::Failed("a serialized model state of under 8 bytes".into())
+        })?;
+        let state = self
+            .inst
+            .deserialize_state(state)
+            .map_err(|e| failed(t, e))?;
+        Ok(FmuSnapshot {
+            state,
+            steps: u64::from_le_bytes(*steps),
+        })
+    }
+
     fn read_state(&mut self) -> Result<Vec<f64>, ModelError> {
         let t = self.time();
         self.inst

@@ -24,6 +24,11 @@ impl<M> Interruptible<M> {
         Self { inner, flag }
     }
 
+    /// The wrapped model.
+    pub fn inner_mut(&mut self) -> &mut M {
+        &mut self.inner
+    }
+
     fn check(&self) -> Result<(), ModelError> {
         if self.flag.load(Ordering::Relaxed) {
             Err(ModelError::Failed(INTERRUPTED.into()))

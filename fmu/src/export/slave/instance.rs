@@ -202,9 +202,10 @@ impl<S: Slave> SlaveInstance<S> {
         if !self.slave.step_changes_outputs() {
             return Ok(worst(first, status));
         }
+        // Recomputed when next read (or at the next step), from the inputs
+        // the master sets by then.
         self.stale = true;
-        let after = self.refresh()?;
-        Ok(worst(worst(first, status), after))
+        Ok(worst(first, status))
     }
 
     pub fn reset(&mut self) {

@@ -11,8 +11,8 @@
 //! (direct feedthrough, declared per output in
 //! [`SlaveVariable::dependencies`]): they are recomputed by
 //! [`Slave::update_outputs`] when read after an input or a parameter
-//! changed, at the start of every `fmi2DoStep` if stale, and after it
-//! unless [`Slave::step_changes_outputs`] says a step cannot change them.
+//! changed, at the start of every `fmi2DoStep` if stale, and when read after
+//! a step unless [`Slave::step_changes_outputs`] says a step cannot change them.
 //!
 //! The GUID is a hash of the description, which the library writes from
 //! the resources (`qimpc_slave_description`, read by the packager), so an

@@ -73,8 +73,8 @@ impl Controller {
     }
 
     /// The receding controller, if this is one (for tests and benches).
-    pub fn receding(&self) -> Option<&Receding> {
-        match &self.law {
+    pub fn receding(&mut self) -> Option<&mut Receding> {
+        match &mut self.law {
             Law::Receding(r) => Some(r),
             Law::Policy(_) => None,
         }

@@ -22,7 +22,7 @@ use std::sync::atomic::AtomicBool;
 
 use fmu::desc::Value;
 use fmu::host::Fmu;
-use qimpc::experiment::{Experiment, Mode};
+use qimpc::experiment::Experiment;
 use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::model::Model;
 use qimpc::mpc::runner::Plan;
@@ -85,52 +85,12 @@ pub struct Receding {
     x0: Vec<f64>,
     /// The model failed to go back to its initial state in `fmi2Reset`.
     broken: Option<String>,
+    /// Optimisations run so far (for tests: a solve kept is not repeated).
+    solves: u64,
 }
 
 fn fail(what: &Path) -> impl Fn(String) -> String + '_ {
     move |e| format!("{}: {e}", what.display())
-}
-
-/// The experiment's features this controller cannot carry, said in full.
-fn refuse_unsupported(e: &Experiment, origin: &str) -> Result<(), String> {
-    if e.mode != Mode::Receding {
-        return Err(format!(
-            "{origin}: mode is not `receding`: the receding controller runs the receding loop"
-        ));
-    }
-    if e.estimation.enabled {
-        return Err(format!(
-            "{origin}: [estimation] is enabled: the receding controller does not carry the \
-             disturbance estimator's state (turn estimation off)"
-        ));
-    }
-    if e.disturbance.table().is_given() {
-        return Err(format!(
-            "{origin}: [disturbance]: the receding controller cannot set the plant's disturbances \
-             on its prediction model (leave the disturbance table out)"
-        ));
-    }
-    if e.reference.file.is_some() {
-        return Err(format!(
-            "{origin}: [reference] file: the controller carries inline tables only (give the \
-             reference as `time` and `values`)"
-        ));
-    }
-    let p = e.mode_policy();
-    if p.shots != 0 {
-        return Err(format!(
-            "{origin}: policy.shots = {}: the receding controller computes exact expectations \
-             (shots = 0)",
-            p.shots
-        ));
-    }
-    if p.gradient == qimpc::circuit::GradientMethod::Spsa {
-        return Err(format!(
-            "{origin}: policy.gradient = spsa: its random directions are not part of an FMU \
-             state; use adjoint or parameter-shift"
-        ));
-    }
-    Ok(())
 }
 
 impl Receding {
@@ -144,7 +104,7 @@ impl Receding {
             )
         })?;
         let experiment = Experiment::parse(&text, &origin).map_err(|e| e.to_string())?;
-        refuse_unsupported(&experiment, &origin)?;
+        qimpc::mpc::receding::fmu_can_carry(&experiment).map_err(|e| format!("{origin}: {e}"))?;
         let model_path = dir.join(MODEL_FILE);
         let fmu = Fmu::open(&model_path).map_err(|e| fail(&model_path)(e.to_string()))?;
         let md = fmu.description();
@@ -221,6 +181,7 @@ impl Receding {
             pending: None,
             x0,
             broken: None,
+            solves: 0,
         };
         this.committed.model = this.serialize_model()?;
         this.initial = this.committed.clone();
@@ -240,6 +201,11 @@ impl Receding {
     /// The control step k of the committed state.
     pub fn step_index(&self) -> usize {
         self.committed.step.k
+    }
+
+    /// The optimisations run so far.
+    pub fn solves(&self) -> u64 {
+        self.solves
     }
 
     /// J over the horizon of the solve kept, if any.
@@ -298,6 +264,7 @@ impl Receding {
                 )
             })
             .map_err(|e| e.to_string())?;
+            self.solves += 1;
             self.pending = Some(Pending {
                 x: x.to_vec(),
                 params: step.params,

@@ -29,6 +29,12 @@ pub fn rejected(status: fmi2Status, log: &Log, needle: &str) -> String {
 /// touching it, and a live instance refuses null arrays and absurd
 /// lengths naming them, then still steps. `id` names the FMU in messages.
 pub fn assert_bad_pointers_rejected(f: &Fmi2, id: &str) {
+    assert_bad_pointers_rejected_stepping(f, id, 0.05);
+}
+
+/// As [`assert_bad_pointers_rejected`], the last step of size `h` (an FMU
+/// that steps only at its own communication step).
+pub fn assert_bad_pointers_rejected_stepping(f: &Fmi2, id: &str, h: f64) {
     let log = Log::new();
     let c = f.instantiate(id, &log);
     f.init(c);
@@ -157,7 +163,7 @@ pub fn assert_bad_pointers_rejected(f: &Fmi2, id: &str) {
             "implausibly large",
         );
         // Still alive and well.
-        assert_eq!(f.step(c, 0.0, 0.05), fmi2OK);
+        assert_eq!(f.step(c, 0.0, h), fmi2OK);
         f.free(c);
     }
 }

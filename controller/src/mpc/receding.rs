@@ -352,6 +352,56 @@ impl RecedingStep {
     }
 }
 
+/// Whether the receding controller FMU (`export-controller --kind
+/// receding`) can run experiment `e` as the run does: the receding mode,
+/// exact expectations, a deterministic gradient, no disturbance table or
+/// estimator (their state does not travel in an FMU state) and a reference
+/// given inline. The error says what to change.
+pub fn fmu_can_carry(e: &crate::experiment::Experiment) -> Result<(), String> {
+    use crate::experiment::{GradientMethod, Mode};
+    if e.mode != Mode::Receding {
+        return Err(
+            "mode is not `receding`: the receding controller runs the receding loop".into(),
+        );
+    }
+    if e.estimation.enabled {
+        return Err(
+            "[estimation] is enabled: the receding controller does not carry the \
+                    disturbance estimator's state (turn estimation off)"
+                .into(),
+        );
+    }
+    if e.disturbance.table().is_given() {
+        return Err(
+            "[disturbance]: the receding controller does not set the plant's \
+                    disturbances on its prediction model (leave the table out)"
+                .into(),
+        );
+    }
+    if e.reference.file.is_some() {
+        return Err(
+            "[reference] file: the controller carries inline tables only (give the \
+                    reference as `time` and `values`)"
+                .into(),
+        );
+    }
+    let p = e.mode_policy();
+    if p.shots != 0 {
+        return Err(format!(
+            "policy.shots = {}: the receding controller computes exact expectations (shots = 0)",
+            p.shots
+        ));
+    }
+    if p.gradient == GradientMethod::Spsa {
+        return Err(
+            "policy.gradient = spsa: its random directions do not travel in an FMU \
+                    state; use adjoint or parameter-shift"
+                .into(),
+        );
+    }
+    Ok(())
+}
+
 /// Runs `receding` mode from the plant's current state with parameters
 /// `theta`. `opt` must be built for [`RecedingSettings::parameter_sets`]
 /// times `theta.len()` parameters (theta_tail starts as theta). `on_step`

@@ -29,7 +29,8 @@ const LIBRARY: &str = "libqimpc_controller.so";
 pub enum KindArg {
     /// The frozen policy u = pi(x; theta), with direct feedthrough.
     Policy,
-    /// QI-MPC itself inside the FMU (not implemented yet: refused).
+    /// QI-MPC itself inside the FMU: the receding optimisation at every
+    /// step on the prediction model (--plant, carried in the FMU).
     Receding,
 }
 
@@ -56,8 +57,15 @@ pub struct Args {
     pub kind: KindArg,
     /// The plant FMU the policy drives: its state and control names are
     /// checked against the policy's and its DefaultExperiment is copied.
+    /// Required by --kind receding, whose prediction model it becomes (a
+    /// copy travels in the FMU's resources).
     #[arg(long, value_name = "FMU")]
     pub plant: Option<PathBuf>,
+    /// --kind receding: the experiment TOML whose receding settings (horizon,
+    /// iterations, optimiser, cost, reference, constraints) the controller
+    /// runs (default: the .toml of the same name beside --plant, as a run).
+    #[arg(long, value_name = "TOML")]
+    pub config: Option<PathBuf>,
     /// The controller library (default: libqimpc_controller.so beside qimpc-cosim).
     #[arg(long, value_name = "SO")]
     pub library: Option<PathBuf>,
@@ -92,11 +100,11 @@ fn library(arg: Option<&Path>) -> anyhow::Result<PathBuf> {
 
 /// Runs `export-controller`.
 pub fn run(a: Args) -> anyhow::Result<ExitCode> {
-    if a.kind == KindArg::Receding {
-        bail!(
-            "--kind receding (QI-MPC itself inside the FMU) is not implemented yet; \
-             --kind policy exports the frozen policy"
-        );
+    if a.kind == KindArg::Receding && a.plant.is_none() {
+        bail!("--kind receding needs --plant: the prediction model the controller carries");
+    }
+    if a.kind == KindArg::Policy && a.config.is_some() {
+        bail!("--config: only --kind receding reads an experiment");
     }
     let policy = PolicyFile::load(&a.policy)?;
     let lib = library(a.library.as_deref())?;
@@ -152,7 +160,21 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
             step = e.step_size.unwrap_or(step);
         }
     }
-    let spec = spec::ControllerSpec::new(spec::Kind::Policy, &model_name, stop, step);
+    let kind = match a.kind {
+        KindArg::Policy => spec::Kind::Policy,
+        KindArg::Receding => {
+            let plant = a.plant.as_deref().expect("checked above");
+            let (stop_r, step_r) = super::export_receding::resources(
+                &a.policy,
+                plant,
+                a.config.as_deref(),
+                &mut resources,
+            )?;
+            (stop, step) = (stop_r, step_r);
+            spec::Kind::Receding
+        }
+    };
+    let spec = spec::ControllerSpec::new(kind, &model_name, stop, step);
     let policy_text =
         std::fs::read(&a.policy).with_context(|| format!("--policy {}", a.policy.display()))?;
     resources.push((spec::POLICY_FILE.to_string(), policy_text));

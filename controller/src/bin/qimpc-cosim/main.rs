@@ -8,6 +8,7 @@ mod circuit;
 mod cosim;
 mod evaluate;
 mod export_controller;
+mod export_receding;
 mod export_system;
 mod info;
 mod report;

@@ -15,8 +15,11 @@
 #![deny(missing_docs)]
 
 pub mod receding;
-pub mod spec;
 pub mod table;
+
+/// The controller spec (`resources/controller.json`), shared with the
+/// exporting side.
+pub use qimpc::export::spec;
 
 use std::path::Path;
 

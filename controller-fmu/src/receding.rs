@@ -35,10 +35,7 @@ use qimpc::run::interrupt::Interruptible;
 use qimpc::run::plant;
 use qimpc::vqc::VqcPolicy;
 
-/// The run's resolved experiment in `resources/`.
-pub const EXPERIMENT_FILE: &str = "experiment.toml";
-/// The prediction model FMU in `resources/`.
-pub const MODEL_FILE: &str = "model.fmu";
+use crate::spec::{EXPERIMENT_FILE, MODEL_FILE, POLICY_FILE};
 
 /// The prediction model as a run builds it.
 type Prediction = ScenarioModel<Interruptible<FmuModel>>;
@@ -113,7 +110,7 @@ impl Receding {
         let mut plan = Plan::new(experiment, info).map_err(|e| format!("{origin}: {e}"))?;
         policy
             .check_plant(
-                &dir.join(crate::spec::POLICY_FILE).display().to_string(),
+                &dir.join(POLICY_FILE).display().to_string(),
                 &plant_ref(md),
                 &plan.info.states,
                 &plan.info.controls,

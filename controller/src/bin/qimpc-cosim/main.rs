@@ -8,7 +8,6 @@ mod circuit;
 mod cosim;
 mod evaluate;
 mod export_controller;
-mod export_receding;
 mod export_system;
 mod info;
 mod report;

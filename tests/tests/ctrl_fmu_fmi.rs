@@ -312,10 +312,7 @@ fn bad_input_to_the_export_and_cosim_commands_names_the_fault() {
         ],
         2,
     );
-    assert!(
-        err.contains("--kind receding") && err.contains("not implemented"),
-        "{err}"
-    );
+    assert!(err.contains("--kind receding needs --plant"), "{err}");
     let err = run_code(
         &[
             "export-controller",

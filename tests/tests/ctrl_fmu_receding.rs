@@ -6,7 +6,9 @@
 //!   --init-policy p.json` with the same settings to 1e-9, every state and
 //!   control at every step (room with state constraints, tracking with an
 //!   inline reference: the experiment travels in the FMU);
-//!   `fmpy validate` finds no problem;
+//!   `fmpy validate` finds no problem; `cosim --scheme jacobi` equals
+//!   fmpy's `simulate_ssp` on the same archive to 1e-9 (fmpy's master, its
+//!   one-step delay);
 //! - the hostile calls and the state machine of the plant libraries;
 //! - a solve is kept until the inputs change and new inputs re-solve from
 //!   the committed state; FMU states (get / step / set / step, serialize
@@ -203,7 +205,48 @@ fn check_loop(id: &str, extra: &str) {
     // The loop does something (so that equal trajectories mean something).
     assert!(moved > 1e-3, "{id}: nothing moved ({moved})");
     eprintln!("{id}: cosim (receding controller) vs receding run: max |diff| = {worst:e}");
+
+    // fmpy's master on the same archive: our Jacobi scheme, one-step delay.
+    let jac = d.join("jacobi.csv");
+    let (stop_text, h_text) = (format!("{:?}", STEPS as f64 * h), format!("{h:?}"));
+    run_ok(&[
+        "cosim",
+        s(&ssp),
+        "--scheme",
+        "jacobi",
+        "--stop-time",
+        &stop_text,
+        "--step-size",
+        &h_text,
+        "--output-file",
+        s(&jac),
+    ]);
+    let (ours_h, ours) = read_csv(&std::fs::read_to_string(&jac).unwrap());
+    let (theirs_h, theirs) = read_csv(&python(FMPY_SSP, &[s(&ssp), &stop_text, &h_text]));
+    assert_eq!(ours_h, theirs_h, "{id}: columns");
+    assert_eq!(ours.len(), theirs.len(), "{id}: rows");
+    let mut worst = 0.0f64;
+    for (a, b) in ours.iter().zip(&theirs) {
+        for (x, y) in a.iter().zip(b) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    assert!(
+        worst <= 1e-9,
+        "{id}: cosim --scheme jacobi vs fmpy: {worst:e}"
+    );
+    assert_ne!(ours, rows, "{id}: the two schemes differ");
+    eprintln!("{id}: cosim --scheme jacobi vs fmpy simulate_ssp: max |diff| = {worst:e}");
 }
+
+const FMPY_SSP: &str = r#"
+import sys
+from fmpy.ssp.simulation import simulate_ssp
+r = simulate_ssp(sys.argv[1], stop_time=float(sys.argv[2]), step_size=float(sys.argv[3]))
+print(",".join(r.dtype.names))
+for row in r:
+    print(",".join(repr(float(v)) for v in row))
+"#;
 
 #[test]
 fn room_in_the_loop_is_the_receding_run() {

@@ -118,8 +118,8 @@ fn bench(c: &mut Criterion) {
     let info = plant::plant_info(fmu.description(), &experiment).unwrap();
     let mut plan = Plan::new(experiment, info).unwrap();
     plan.start_from(policy.clone());
-    let names = |v: &[String]| v.iter().map(String::as_str).collect::<Vec<_>>().clone();
-    let (s, u) = (plan.info.states.clone(), plan.info.controls.clone());
+    let s: Vec<&str> = plan.info.states.iter().map(String::as_str).collect();
+    let u: Vec<&str> = plan.info.controls.iter().map(String::as_str).collect();
     let options = |name: &str| FmuModelOptions {
         step_size: Some(plan.problem.dt),
         start_time: Some(0.0),
@@ -127,7 +127,7 @@ fn bench(c: &mut Criterion) {
         ..FmuModelOptions::default()
     };
     let new_model =
-        |name: &str| FmuModel::new(&fmu, &names(&s), &names(&u), options(name)).unwrap();
+        |name: &str| FmuModel::new(&fmu, &s, &u, options(name)).unwrap();
     let settings = plan.experiment.receding.clone();
     let mut group = c.benchmark_group("receding_step/room");
     group

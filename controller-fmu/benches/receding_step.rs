@@ -126,8 +126,7 @@ fn bench(c: &mut Criterion) {
         instance_name: Some(name.into()),
         ..FmuModelOptions::default()
     };
-    let new_model =
-        |name: &str| FmuModel::new(&fmu, &s, &u, options(name)).unwrap();
+    let new_model = |name: &str| FmuModel::new(&fmu, &s, &u, options(name)).unwrap();
     let settings = plan.experiment.receding.clone();
     let mut group = c.benchmark_group("receding_step/room");
     group

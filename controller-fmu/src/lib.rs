@@ -42,7 +42,7 @@ pub struct Controller {
 /// What computes the outputs.
 enum Law {
     /// u = pi(x; theta).
-    Policy(VqcPolicy),
+    Policy(Box<VqcPolicy>),
     /// The receding optimisation.
     Receding(Box<Receding>),
 }
@@ -58,7 +58,7 @@ impl Controller {
                 let mut cfg = policy.vqc.clone();
                 cfg.shots = 0;
                 let pi = VqcPolicy::new(cfg).map_err(|e| format!("{POLICY_FILE}: {e}"))?;
-                (Law::Policy(pi), None)
+                (Law::Policy(Box::new(pi)), None)
             }
             Kind::Receding => {
                 let r = Receding::load(dir, &policy)?;

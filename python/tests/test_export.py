@@ -75,3 +75,28 @@ def test_export_refuses_bad_input_naming_it(trained, fmus, controller_library, t
     with pytest.raises(ValueError, match="no-such.so: no such file"):
         policy.export_controller(tmp_path / "x.fmu", library=tmp_path / "no-such.so")
     assert not (tmp_path / "x.fmu").exists()
+
+
+def test_receding_export_equals_the_cli(trained, fmus, cosim, controller_library):
+    d, policy = trained
+    plant = fmus / "room.fmu"
+    cfg = d / "room.toml"
+    text = (fmus / "room.toml").read_text()
+    cfg.write_text(text[: text.index("[receding]")]
+                   + "[receding]\nhorizon = 3\niterations = 2\nwarmup_iterations = 0\n")
+    (d / "rpy").mkdir()
+    (d / "rcli").mkdir()
+    py_fmu = policy.export_controller(d / "rpy" / "room_mpc.fmu", plant=plant, kind="receding",
+                                      config=cfg, library=controller_library)
+    cli_fmu = d / "rcli" / "room_mpc.fmu"
+    p = run_cli(cosim, "export-controller", "--kind", "receding", "--policy", d / "p.json",
+                "--plant", plant, "--config", cfg, "--library", controller_library,
+                "-o", cli_fmu, "--quiet")
+    assert p.returncode == 0, p.stderr
+    with zipfile.ZipFile(py_fmu) as a, zipfile.ZipFile(cli_fmu) as b:
+        for name in ("modelDescription.xml", "resources/policy.json", "resources/controller.json",
+                     "resources/experiment.toml", "resources/model.fmu"):
+            assert a.read(name) == b.read(name), name
+        assert b"horizon = 3" in a.read("resources/experiment.toml")
+    with pytest.raises(ValueError, match="needs --plant"):
+        policy.export_controller(d / "x.fmu", kind="receding", library=controller_library)

@@ -124,8 +124,7 @@ pub fn export_controller(e: &ControllerExport<'_>, output: &Path) -> Result<Stri
     match (e.kind, e.plant) {
         (Kind::Receding, None) => {
             return Err(ExportError::Input(
-                "--kind receding needs --plant: the prediction model the controller carries"
-                    .into(),
+                "--kind receding needs --plant: the prediction model the controller carries".into(),
             ));
         }
         (Kind::Policy, _) if e.config.is_some() => {

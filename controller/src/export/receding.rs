@@ -63,9 +63,10 @@ pub(super) fn resources(
         |c| c.display().to_string(),
     );
     let experiment = Experiment::parse(&toml, &origin).map_err(|err| input(err.to_string()))?;
-    crate::mpc::receding::fmu_can_carry(&experiment).map_err(|err| input(format!("{origin}: {err}")))?;
-    let bytes = std::fs::read(plant)
-        .map_err(|err| input(format!("--plant {}: {err}", plant.display())))?;
+    crate::mpc::receding::fmu_can_carry(&experiment)
+        .map_err(|err| input(format!("{origin}: {err}")))?;
+    let bytes =
+        std::fs::read(plant).map_err(|err| input(format!("--plant {}: {err}", plant.display())))?;
     out.push((EXPERIMENT_FILE.into(), toml.into_bytes()));
     out.push((MODEL_FILE.into(), bytes));
     let fmu = fmu::host::Fmu::open(plant)?;

@@ -156,32 +156,31 @@ impl Receding {
             .mode_optimizer()
             .build(theta.len() * settings.parameter_sets());
         let pi = plan.policy(0).map_err(|e| format!("{origin}: {e}"))?;
-        let step = RecedingStep::new(&theta, &plan.problem, &settings);
         let base = model.save().map_err(|e| fail(&model_path)(e.to_string()))?;
-        let mut this = Self {
+        let m = model.inner_mut().inner_mut();
+        let bytes = m
+            .save()
+            .and_then(|snap| m.serialize(&snap))
+            .map_err(|e| fail(&model_path)(e.to_string()))?;
+        let committed = Committed {
+            step: RecedingStep::new(&theta, &plan.problem, &settings),
+            opt: opt.save_state(),
+            model: bytes,
+        };
+        let this = Self {
             problem: plan.problem.clone(),
             settings,
             policy: pi,
-            committed: Committed {
-                step,
-                opt: opt.save_state(),
-                model: Vec::new(),
-            },
+            initial: committed.clone(),
+            committed,
             opt,
             model,
             base,
-            initial: Committed {
-                step: RecedingStep::new(&theta, &plan.problem, &plan.experiment.receding),
-                opt: Vec::new(),
-                model: Vec::new(),
-            },
             pending: None,
             x0,
             broken: None,
             solves: 0,
         };
-        this.committed.model = this.serialize_model()?;
-        this.initial = this.committed.clone();
         Ok(this)
     }
 

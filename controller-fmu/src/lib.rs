@@ -104,10 +104,7 @@ impl Slave for Controller {
         let (x, rest) = values.split_at_mut(self.nx);
         let (u, theta) = rest.split_at_mut(self.nu);
         match &mut self.law {
-            Law::Policy(pi) => {
-                let out = pi.try_act(x, theta).map_err(|e| e.to_string())?;
-                u.copy_from_slice(&out);
-            }
+            Law::Policy(pi) => pi.act_into(x, theta, u).map_err(|e| e.to_string())?,
             Law::Receding(r) => u.copy_from_slice(r.control(x, theta)?),
         }
         Ok(fmi2Status::fmi2OK)

@@ -88,6 +88,7 @@ class Policy:
         plant: Optional[_Path] = None,
         kind: str = "policy",
         library: Optional[_Path] = None,
+        config: Optional[_Path] = None,
     ) -> "pathlib.Path":
         """Writes the controller as an FMI 2.0 CS FMU; returns the path."""
     @property

@@ -117,13 +117,15 @@ impl Policy {
     }
 
     /// Writes the controller FMU `path` (an FMI 2.0 Co-Simulation FMU), as
-    /// `qimpc-cosim export-controller`: `kind` "policy" (the frozen policy;
-    /// "receding" is not implemented yet); `plant` checks the names against
+    /// `qimpc-cosim export-controller`: `kind` "policy" (the frozen policy)
+    /// or "receding" (QI-MPC inside the FMU: needs `plant`, its prediction
+    /// model; `config` the experiment TOML, default the one beside the
+    /// plant); `plant` checks the names against
     /// a plant FMU and copies its DefaultExperiment; `library` is the
     /// controller library (default: $QIMPC_CONTROLLER_LIBRARY, else
     /// libqimpc_controller.so beside this package or beside `qimpc-cosim`
     /// on PATH). Returns the path written.
-    #[pyo3(signature = (path, plant=None, kind="policy", library=None))]
+    #[pyo3(signature = (path, plant=None, kind="policy", library=None, config=None))]
     fn export_controller(
         &self,
         py: Python<'_>,
@@ -131,6 +133,7 @@ impl Policy {
         plant: Option<PathBuf>,
         kind: &str,
         library: Option<PathBuf>,
+        config: Option<PathBuf>,
     ) -> PyResult<PathBuf> {
         let kind = match kind {
             "policy" => Kind::Policy,
@@ -162,6 +165,7 @@ impl Policy {
             origin: &origin,
             kind,
             plant: plant.as_deref(),
+            config: config.as_deref(),
             library: library.as_deref(),
             search: &search,
         };

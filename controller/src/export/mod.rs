@@ -9,6 +9,7 @@
 //! outputs the controls with their bounds, its tunable parameters
 //! theta[0..].
 
+mod receding;
 pub mod spec;
 
 use std::path::{Path, PathBuf};
@@ -54,8 +55,12 @@ pub struct ControllerExport<'a> {
     /// The controller kind.
     pub kind: Kind,
     /// The plant the policy drives: its names are checked against the
-    /// policy's and its `DefaultExperiment` is copied.
+    /// policy's and its `DefaultExperiment` is copied. Required by
+    /// [`Kind::Receding`], whose prediction model it becomes.
     pub plant: Option<&'a Path>,
+    /// [`Kind::Receding`]: the experiment TOML of the receding loop
+    /// (`None`: the `.toml` beside the plant, as a run).
+    pub config: Option<&'a Path>,
     /// The controller library; `None`: [`find_library`] in `search`.
     pub library: Option<&'a Path>,
     /// The folders to look for the library in when not given.
@@ -116,27 +121,38 @@ pub fn model_name(output: &Path) -> Result<String, ExportError> {
 /// Writes the controller FMU `output` (atomically; its folder is created)
 /// and returns its `modelDescription.xml`.
 pub fn export_controller(e: &ControllerExport<'_>, output: &Path) -> Result<String, ExportError> {
-    if e.kind == Kind::Receding {
-        return Err(ExportError::Input(
-            "--kind receding (QI-MPC itself inside the FMU) is not implemented yet; \
-             --kind policy exports the frozen policy"
-                .into(),
-        ));
+    match (e.kind, e.plant) {
+        (Kind::Receding, None) => {
+            return Err(ExportError::Input(
+                "--kind receding needs --plant: the prediction model the controller carries".into(),
+            ));
+        }
+        (Kind::Policy, _) if e.config.is_some() => {
+            return Err(ExportError::Input(
+                "--config: only --kind receding reads an experiment".into(),
+            ));
+        }
+        _ => {}
     }
     let library = find_library(e.library, e.search)?;
     let model_name = model_name(output)?;
-    let (stop, step) = match e.plant {
+    let (mut stop, mut step) = match e.plant {
         Some(plant) => check_plant(e, plant)?,
         None => (DEFAULT_STOP, DEFAULT_STEP),
     };
+    let mut extra = Vec::new();
+    if let (Kind::Receding, Some(plant)) = (e.kind, e.plant) {
+        (stop, step) = receding::resources(e, plant, &mut extra)?;
+    }
     let spec = ControllerSpec::new(e.kind, &model_name, stop, step);
-    let resources = vec![
+    let mut resources = vec![
         (
             spec::POLICY_FILE.to_string(),
             e.policy.to_json().into_bytes(),
         ),
         (spec::SPEC_FILE.to_string(), spec.to_json().into_bytes()),
     ];
+    resources.append(&mut extra);
     if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .map_err(|err| ExportError::Input(format!("-o {}: {err}", output.display())))?;

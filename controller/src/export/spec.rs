@@ -1,5 +1,6 @@
 //! `resources/controller.json`: which controller an FMU holds, beside the
-//! policy (`resources/policy.json`).
+//! policy (`resources/policy.json`) and, for the receding kind, the
+//! experiment and the prediction model.
 
 use std::path::Path;
 
@@ -13,6 +14,10 @@ pub const VERSION: u64 = 1;
 pub const POLICY_FILE: &str = "policy.json";
 /// The spec's file name in `resources/`.
 pub const SPEC_FILE: &str = "controller.json";
+/// Kind `receding`: the run's resolved experiment in `resources/`.
+pub const EXPERIMENT_FILE: &str = "experiment.toml";
+/// Kind `receding`: the prediction model FMU in `resources/`.
+pub const MODEL_FILE: &str = "model.fmu";
 
 /// The two kinds of controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -20,8 +25,9 @@ pub const SPEC_FILE: &str = "controller.json";
 pub enum Kind {
     /// The frozen policy u = pi(x; theta).
     Policy,
-    /// The receding-horizon optimisation of theta at every step (not
-    /// implemented: refused by the library).
+    /// The receding-horizon optimisation of theta at every step, on the
+    /// prediction model ([`MODEL_FILE`]) with the run's experiment
+    /// ([`EXPERIMENT_FILE`]).
     Receding,
 }
 

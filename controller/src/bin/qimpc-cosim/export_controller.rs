@@ -13,7 +13,8 @@ use qimpc::policy_file::PolicyFile;
 pub enum KindArg {
     /// The frozen policy u = pi(x; theta), with direct feedthrough.
     Policy,
-    /// QI-MPC itself inside the FMU (not implemented yet: refused).
+    /// QI-MPC itself inside the FMU: the receding optimisation at every
+    /// step on the prediction model (--plant, carried in the FMU).
     Receding,
 }
 
@@ -32,6 +33,13 @@ impl From<KindArg> for Kind {
 Examples:
   qimpc-cosim export-controller --policy results/room/receding/policy.json -o room_qimpc.fmu
   qimpc-cosim export-controller --policy p.json --plant models/room.fmu -o room_qimpc.fmu
+  qimpc-cosim export-controller --kind receding --policy p.json --plant models/room.fmu \
+      --config models/room.toml -o room_mpc.fmu
+
+--kind receding runs the receding loop of `qimpc-cosim --mode receding --init-policy \
+p.json` (the config's horizon, iterations, optimiser, cost, reference and constraints, \
+exact expectations) inside the FMU on a copy of --plant, from the measured states at \
+every step, warm-started.
 
 The controller library is looked up beside qimpc-cosim (target/release or \
 target/debug); build it with `cargo build --release -p qimpc_controller`, or \
@@ -49,8 +57,15 @@ pub struct Args {
     pub kind: KindArg,
     /// The plant FMU the policy drives: its state and control names are
     /// checked against the policy's and its DefaultExperiment is copied.
+    /// Required by --kind receding, whose prediction model it becomes (a
+    /// copy travels in the FMU's resources).
     #[arg(long, value_name = "FMU")]
     pub plant: Option<PathBuf>,
+    /// --kind receding: the experiment TOML of the receding loop (horizon,
+    /// iterations, optimiser, cost, reference, constraints) [default: the
+    /// .toml of the same name beside --plant, as a run].
+    #[arg(long, value_name = "TOML")]
+    pub config: Option<PathBuf>,
     /// The controller library (default: $QIMPC_CONTROLLER_LIBRARY, else
     /// libqimpc_controller.so beside qimpc-cosim).
     #[arg(long, value_name = "SO")]
@@ -77,6 +92,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         origin: &origin,
         kind: a.kind.into(),
         plant: a.plant.as_deref(),
+        config: a.config.as_deref(),
         library: a.library.as_deref(),
         search: &search,
     };

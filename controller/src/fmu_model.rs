@@ -399,12 +399,12 @@ impl Model for FmuModel {
         // times, each making progress).
         let end = t + self.h;
         let mut now = t;
+        // The first call steps by h itself, as every fixed-step master does
+        // ((t + h) - t is not h in floating point); after an early return,
+        // what is left of the step.
+        let mut h = self.h;
         for _ in 0..=MAX_EARLY_RETURNS {
-            match self
-                .inst
-                .do_step(now, end - now)
-                .map_err(|e| failed(now, e))?
-            {
+            match self.inst.do_step(now, h).map_err(|e| failed(now, e))? {
                 StepOutcome::Done => {
                     self.steps += 1;
                     return self.read_state();
@@ -419,11 +419,11 @@ impl Model for FmuModel {
                         )));
                     }
                     now = last_successful_time;
+                    h = end - now;
                 }
                 StepOutcome::Discarded => {
                     return Err(ModelError::Failed(format!(
-                        "at t = {now}: the FMU discarded the step (h = {})",
-                        end - now
+                        "at t = {now}: the FMU discarded the step (h = {h})"
                     )));
                 }
                 StepOutcome::Terminated {

@@ -6,7 +6,8 @@
 //! the policy evaluation alone (`VqcPolicy::try_act`), the baseline the
 //! FMI layer adds to.
 
-use std::ffi::CString;
+mod common;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -49,45 +50,7 @@ fn bench(c: &mut Criterion) {
     policy.save(&res.join(POLICY_FILE)).unwrap();
     let spec = ControllerSpec::new(Kind::Policy, "room_qimpc", 20.0, 0.1);
     std::fs::write(res.join(SPEC_FILE), spec.to_json()).unwrap();
-    let (_, guid) = e::slave_description::<Controller>(&res).unwrap();
-    let callbacks = fmi2CallbackFunctions {
-        logger: None,
-        allocate_memory: None,
-        free_memory: None,
-        step_finished: None,
-        component_environment: std::ptr::null_mut(),
-    };
-    let name = CString::new("bench").unwrap();
-    let guid = CString::new(guid).unwrap();
-    let uri = CString::new(format!("file://{}", res.display())).unwrap();
-    // SAFETY: valid strings and callbacks, as a host passes them.
-    let comp = unsafe {
-        e::instantiate::<Controller>(
-            name.as_ptr(),
-            fmi2Type::fmi2CoSimulation as i32,
-            guid.as_ptr(),
-            uri.as_ptr(),
-            &callbacks,
-            FMI2_FALSE,
-            FMI2_FALSE,
-        )
-    };
-    assert!(!comp.is_null());
-    // SAFETY: a live instance; the calls of a master.
-    unsafe {
-        assert_eq!(
-            e::setup_experiment::<Controller>(comp, 0, 0.0, 0.0, 0, 0.0),
-            fmi2Status::fmi2OK
-        );
-        assert_eq!(
-            e::enter_initialization_mode::<Controller>(comp),
-            fmi2Status::fmi2OK
-        );
-        assert_eq!(
-            e::exit_initialization_mode::<Controller>(comp),
-            fmi2Status::fmi2OK
-        );
-    }
+    let comp = common::initialised(&res);
     let inputs = [0u32, 1, 2];
     let outputs = [3u32, 4, 5];
     let mut u = [0.0; 3];

@@ -14,7 +14,8 @@
 //! `target/fmus/models/room.fmu` (built by the integration tests or `cargo
 //! xtask fmus`), or the path in `QIMPC_ROOM_FMU`.
 
-use std::ffi::CString;
+mod common;
+
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -169,50 +170,12 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    let (_, guid) = e::slave_description::<Controller>(&res).unwrap();
-    let callbacks = fmi2CallbackFunctions {
-        logger: None,
-        allocate_memory: None,
-        free_memory: None,
-        step_finished: None,
-        component_environment: std::ptr::null_mut(),
-    };
-    let name = CString::new("bench").unwrap();
-    let guid = CString::new(guid).unwrap();
-    let uri = CString::new(format!("file://{}", res.display())).unwrap();
     let (inputs, outputs) = ([0u32, 1, 2], [3u32, 4, 5]);
     let h = plan.problem.dt;
     group.bench_function("receding_controller (set x, get u, fmi2DoStep)", |b| {
         b.iter_custom(|steps| {
             let mut plant = new_model("plant");
-            // SAFETY: valid strings and callbacks, as a host passes them.
-            let comp = unsafe {
-                e::instantiate::<Controller>(
-                    name.as_ptr(),
-                    fmi2Type::fmi2CoSimulation as i32,
-                    guid.as_ptr(),
-                    uri.as_ptr(),
-                    &callbacks,
-                    FMI2_FALSE,
-                    FMI2_FALSE,
-                )
-            };
-            assert!(!comp.is_null());
-            // SAFETY: a live instance; the calls of a master.
-            unsafe {
-                assert_eq!(
-                    e::setup_experiment::<Controller>(comp, 0, 0.0, 0.0, 0, 0.0),
-                    fmi2Status::fmi2OK
-                );
-                assert_eq!(
-                    e::enter_initialization_mode::<Controller>(comp),
-                    fmi2Status::fmi2OK
-                );
-                assert_eq!(
-                    e::exit_initialization_mode::<Controller>(comp),
-                    fmi2Status::fmi2OK
-                );
-            }
+            let comp = common::initialised(&res);
             let mut u = [0.0; 3];
             let mut t = 0.0;
             let start = Instant::now();

@@ -25,6 +25,7 @@ pub mod check;
 pub mod fuzz;
 pub mod hostile;
 pub mod raw;
+pub mod ssp_check;
 
 // The build-and-package step of `cargo xtask fmus`, shared verbatim.
 #[allow(dead_code)] // `task` serves only the xtask binary

@@ -15,67 +15,15 @@ mod e2e_support;
 use std::path::{Path, PathBuf};
 
 use e2e_support::*;
+use qimpc_integration::ssp_check::*;
 use qimpc_integration::{controller_library, python};
 
 const STEPS: usize = 10;
 
 /// Trains plant `id` online for 4 steps and returns its policy.json.
 fn train(dir: &Path, id: &str) -> PathBuf {
-    let out = dir.join("train");
-    let fmu = plant(id);
-    run_code(
-        &[
-            "--fmu",
-            s(&fmu),
-            "--mode",
-            "online",
-            "--seeds",
-            "1",
-            "--steps",
-            "4",
-            "--out",
-            s(&out),
-        ],
-        0,
-    );
-    out.join("policy.json")
+    train_online(dir, id, 4).join("policy.json")
 }
-
-/// A CSV of `cosim` (or of the fmpy script): header and rows of f64.
-fn read_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .expect("a header")
-        .split(',')
-        .map(|h| h.trim_matches('"').to_string())
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect())
-        .collect();
-    (header, rows)
-}
-
-fn col(header: &[String], name: &str) -> usize {
-    header
-        .iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
-}
-
-fn step_size(fmu: &Path) -> f64 {
-    let md = fmu::desc::ModelDescription::read(fmu).unwrap();
-    md.default_experiment.and_then(|e| e.step_size).unwrap()
-}
-
-const FMPY_SSP: &str = r#"
-import sys
-from fmpy.ssp.simulation import simulate_ssp
-r = simulate_ssp(sys.argv[1], stop_time=float(sys.argv[2]), step_size=float(sys.argv[3]))
-print(",".join(r.dtype.names))
-for row in r:
-    print(",".join(repr(float(v)) for v in row))
-"#;
 
 fn check_plant(id: &str) {
     let dir = tempdir();
@@ -133,17 +81,7 @@ fn check_plant(id: &str) {
     );
     let t = Trajectory::read(&eval);
     let feed = d.join("feed.csv");
-    run_ok(&[
-        "cosim",
-        s(&ssp),
-        "--stop-time",
-        &stop_text,
-        "--step-size",
-        &h_text,
-        "--output-file",
-        s(&feed),
-    ]);
-    let (header, rows) = read_csv(&std::fs::read_to_string(&feed).unwrap());
+    let (header, rows) = cosim_csv(&ssp, "feedthrough", &stop_text, &h_text, &feed);
     assert_eq!(rows.len(), STEPS + 1, "{id}: rows t_0..t_N");
     let pf: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&policy).unwrap()).unwrap();
@@ -176,42 +114,20 @@ fn check_plant(id: &str) {
 
     // Jacobi against fmpy's SSP simulator.
     let jac = d.join("jacobi.csv");
-    run_ok(&[
-        "cosim",
-        s(&ssp),
-        "--scheme",
-        "jacobi",
-        "--stop-time",
-        &stop_text,
-        "--step-size",
-        &h_text,
-        "--output-file",
-        s(&jac),
-    ]);
-    let (ours_h, ours) = read_csv(&std::fs::read_to_string(&jac).unwrap());
-    let (theirs_h, theirs) = read_csv(&python(FMPY_SSP, &[s(&ssp), &stop_text, &h_text]));
-    assert_eq!(ours_h, theirs_h, "{id}: columns");
-    assert_eq!(ours.len(), theirs.len(), "{id}: rows");
-    assert!(ours.len() >= STEPS, "{id}: {} rows", ours.len());
-    let mut worst = 0.0f64;
-    for (k, (a, b)) in ours.iter().zip(&theirs).enumerate() {
-        for (j, (x, y)) in a.iter().zip(b).enumerate() {
-            let diff = (x - y).abs();
-            worst = worst.max(diff);
-            assert!(
-                diff <= 1e-12,
-                "{id}: {} at row {k}: ours {x} fmpy {y}",
-                ours_h[j]
-            );
-        }
-    }
-    eprintln!("{id}: cosim --scheme jacobi vs fmpy simulate_ssp: max |diff| = {worst:e}");
+    let ours = cosim_csv(&ssp, "jacobi", &stop_text, &h_text, &jac);
+    assert!(ours.1.len() >= STEPS, "{id}: {} rows", ours.1.len());
+    assert_equals_fmpy(
+        id,
+        &ours,
+        &fmpy_simulate_ssp(s(&ssp), &stop_text, &h_text),
+        1e-12,
+    );
+    let (_, ours) = ours;
     // The two schemes differ (fmpy's one-step delay): the comparison above
     // is not of two copies of the same loop.
-    let (_, feed_rows) = read_csv(&std::fs::read_to_string(&feed).unwrap());
     let c = col(&header, &format!("plant.{}", names("states")[0]));
     assert!(
-        (1..STEPS).any(|k| feed_rows[k][c] != ours[k - 1][c]),
+        (1..STEPS).any(|k| rows[k][c] != ours[k - 1][c]),
         "{id}: the jacobi and feedthrough loops coincide"
     );
 }

@@ -26,6 +26,7 @@ use fmu::abi::{fmi2Status::*, *};
 use qimpc_controller::Controller;
 use qimpc_integration::hostile::{assert_bad_pointers_rejected_stepping, rejected};
 use qimpc_integration::raw::{Fmi2, Log};
+use qimpc_integration::ssp_check::*;
 use qimpc_integration::{controller_library, python};
 
 /// Control steps of the loops compared.
@@ -47,26 +48,9 @@ fn config(dir: &Path, id: &str, extra: &str) -> PathBuf {
     path
 }
 
-/// Trains plant `id` online for 2 steps: its policy.json.
+/// Trains plant `id` online for 2 steps and returns its policy.json.
 fn train(dir: &Path, id: &str) -> PathBuf {
-    let out = dir.join("train");
-    let fmu = plant(id);
-    run_code(
-        &[
-            "--fmu",
-            s(&fmu),
-            "--mode",
-            "online",
-            "--seeds",
-            "1",
-            "--steps",
-            "2",
-            "--out",
-            s(&out),
-        ],
-        0,
-    );
-    out.join("policy.json")
+    train_online(dir, id, 2).join("policy.json")
 }
 
 /// Exports the receding controller of `policy` on plant `id` with `cfg`.
@@ -89,25 +73,6 @@ fn export(dir: &Path, id: &str, policy: &Path, cfg: &Path) -> PathBuf {
         s(&ctrl),
     ]);
     ctrl
-}
-
-fn read_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .expect("a header")
-        .split(',')
-        .map(|h| h.trim_matches('"').to_string())
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect())
-        .collect();
-    (header, rows)
-}
-
-fn step_size(fmu: &Path) -> f64 {
-    let md = fmu::desc::ModelDescription::read(fmu).unwrap();
-    md.default_experiment.and_then(|e| e.step_size).unwrap()
 }
 
 /// The loop of plant + receding controller against the receding run.
@@ -159,17 +124,8 @@ fn check_loop(id: &str, extra: &str) {
     ]);
     let h = step_size(&plant_fmu);
     let feed = d.join("feed.csv");
-    run_ok(&[
-        "cosim",
-        s(&ssp),
-        "--stop-time",
-        &format!("{:?}", STEPS as f64 * h),
-        "--step-size",
-        &format!("{h:?}"),
-        "--output-file",
-        s(&feed),
-    ]);
-    let (header, rows) = read_csv(&std::fs::read_to_string(&feed).unwrap());
+    let (stop_text, h_text) = (format!("{:?}", STEPS as f64 * h), format!("{h:?}"));
+    let (header, rows) = cosim_csv(&ssp, "feedthrough", &stop_text, &h_text, &feed);
     assert_eq!(rows.len(), STEPS + 1, "{id}: rows t_0..t_N");
     let pf: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&policy).unwrap()).unwrap();
@@ -185,10 +141,7 @@ fn check_loop(id: &str, extra: &str) {
     for (names, steps) in [(names("states"), STEPS + 1), (names("controls"), STEPS)] {
         for name in &names {
             let ours = t.values(name);
-            let c = header
-                .iter()
-                .position(|h| *h == format!("plant.{name}"))
-                .unwrap_or_else(|| panic!("no plant.{name} in {header:?}"));
+            let c = col(&header, &format!("plant.{name}"));
             for k in 0..steps {
                 let e = ours[k].unwrap_or_else(|| panic!("{id}: {name} at step {k} missing"));
                 let diff = (rows[k][c] - e).abs();
@@ -208,45 +161,16 @@ fn check_loop(id: &str, extra: &str) {
 
     // fmpy's master on the same archive: our Jacobi scheme, one-step delay.
     let jac = d.join("jacobi.csv");
-    let (stop_text, h_text) = (format!("{:?}", STEPS as f64 * h), format!("{h:?}"));
-    run_ok(&[
-        "cosim",
-        s(&ssp),
-        "--scheme",
-        "jacobi",
-        "--stop-time",
-        &stop_text,
-        "--step-size",
-        &h_text,
-        "--output-file",
-        s(&jac),
-    ]);
-    let (ours_h, ours) = read_csv(&std::fs::read_to_string(&jac).unwrap());
-    let (theirs_h, theirs) = read_csv(&python(FMPY_SSP, &[s(&ssp), &stop_text, &h_text]));
-    assert_eq!(ours_h, theirs_h, "{id}: columns");
-    assert_eq!(ours.len(), theirs.len(), "{id}: rows");
-    let mut worst = 0.0f64;
-    for (a, b) in ours.iter().zip(&theirs) {
-        for (x, y) in a.iter().zip(b) {
-            worst = worst.max((x - y).abs());
-        }
-    }
-    assert!(
-        worst <= 1e-9,
-        "{id}: cosim --scheme jacobi vs fmpy: {worst:e}"
+    let ours = cosim_csv(&ssp, "jacobi", &stop_text, &h_text, &jac);
+    assert_equals_fmpy(
+        id,
+        &ours,
+        &fmpy_simulate_ssp(s(&ssp), &stop_text, &h_text),
+        1e-9,
     );
+    let (_, ours) = ours;
     assert_ne!(ours, rows, "{id}: the two schemes differ");
-    eprintln!("{id}: cosim --scheme jacobi vs fmpy simulate_ssp: max |diff| = {worst:e}");
 }
-
-const FMPY_SSP: &str = r#"
-import sys
-from fmpy.ssp.simulation import simulate_ssp
-r = simulate_ssp(sys.argv[1], stop_time=float(sys.argv[2]), step_size=float(sys.argv[3]))
-print(",".join(r.dtype.names))
-for row in r:
-    print(",".join(repr(float(v)) for v in row))
-"#;
 
 #[test]
 fn room_in_the_loop_is_the_receding_run() {

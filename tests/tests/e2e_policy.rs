@@ -34,24 +34,7 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 
 /// Trains the room online for 4 steps (one seed) into `dir/train`.
 fn train(dir: &Path) -> PathBuf {
-    let out = dir.join("train");
-    let fmu = room();
-    run_code(
-        &[
-            "--fmu",
-            s(&fmu),
-            "--mode",
-            "online",
-            "--seeds",
-            "1",
-            "--steps",
-            "4",
-            "--out",
-            s(&out),
-        ],
-        0,
-    );
-    out
+    train_online(dir, "room", 4)
 }
 
 /// The columns seed..stage_cost of trajectory.csv (not training_loss,

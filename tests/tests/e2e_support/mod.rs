@@ -163,3 +163,51 @@ pub fn tempdir() -> tempfile::TempDir {
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
+
+/// Runs `qimpc-cosim cosim ssp --scheme scheme --stop-time stop
+/// --step-size h --output-file out` and reads the CSV back: the header and
+/// the rows of f64.
+pub fn cosim_csv(
+    ssp: &Path,
+    scheme: &str,
+    stop: &str,
+    h: &str,
+    out: &Path,
+) -> (Vec<String>, Vec<Vec<f64>>) {
+    run_ok(&[
+        "cosim",
+        s(ssp),
+        "--scheme",
+        scheme,
+        "--stop-time",
+        stop,
+        "--step-size",
+        h,
+        "--output-file",
+        s(out),
+    ]);
+    qimpc_integration::ssp_check::read_csv(&std::fs::read_to_string(out).unwrap())
+}
+
+/// Trains plant `id` online for `steps` steps (one seed) into `dir/train`;
+/// returns that run folder (its `policy.json` is the trained policy).
+pub fn train_online(dir: &Path, id: &str, steps: usize) -> PathBuf {
+    let out = dir.join("train");
+    let fmu = plant(id);
+    run_code(
+        &[
+            "--fmu",
+            s(&fmu),
+            "--mode",
+            "online",
+            "--seeds",
+            "1",
+            "--steps",
+            &steps.to_string(),
+            "--out",
+            s(&out),
+        ],
+        0,
+    );
+    out
+}

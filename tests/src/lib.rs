@@ -165,3 +165,14 @@ pub fn fmpy_python() -> PathBuf {
          or set QIMPC_PYTHON to a python that has fmpy"
     );
 }
+
+/// Asserts `fmpy validate` finds no problem in the FMU `fmu` (`what`
+/// names it in the failure).
+pub fn assert_fmpy_validates(fmu: &Path, what: &str) {
+    let out = python(
+        "import sys; sys.argv = ['fmpy', 'validate', sys.argv[1]]; \
+         from fmpy.cli import main; main()",
+        &[fmu.to_str().expect("a UTF-8 path")],
+    );
+    assert_eq!(out.trim(), "No problems found.", "{what}: {out}");
+}

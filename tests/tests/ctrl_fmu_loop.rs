@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use e2e_support::*;
 use qimpc_integration::ssp_check::*;
-use qimpc_integration::{controller_library, python};
+use qimpc_integration::{assert_fmpy_validates, controller_library};
 
 const STEPS: usize = 10;
 
@@ -43,22 +43,8 @@ fn check_plant(id: &str) {
         "-o",
         s(&ctrl),
     ]);
-    let out = python(
-        "import sys; sys.argv = ['fmpy', 'validate', sys.argv[1]]; \
-         from fmpy.cli import main; main()",
-        &[s(&ctrl)],
-    );
-    assert_eq!(out.trim(), "No problems found.", "{id}: {out}");
-    let ssp = d.join(format!("{id}_loop.ssp"));
-    run_ok(&[
-        "export-system",
-        "--plant",
-        s(&plant_fmu),
-        "--controller",
-        s(&ctrl),
-        "-o",
-        s(&ssp),
-    ]);
+    assert_fmpy_validates(&ctrl, id);
+    let ssp = loop_archive(d, id, &plant_fmu, &ctrl);
     let h = step_size(&plant_fmu);
     let stop = STEPS as f64 * h;
     let (h_text, stop_text) = (format!("{h:?}"), format!("{stop:?}"));
@@ -83,33 +69,8 @@ fn check_plant(id: &str) {
     let feed = d.join("feed.csv");
     let (header, rows) = cosim_csv(&ssp, "feedthrough", &stop_text, &h_text, &feed);
     assert_eq!(rows.len(), STEPS + 1, "{id}: rows t_0..t_N");
-    let pf: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&policy).unwrap()).unwrap();
-    let names = |key: &str| -> Vec<String> {
-        pf[key]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_str().unwrap().to_string())
-            .collect()
-    };
-    let mut worst = 0.0f64;
-    for (names, steps) in [(names("states"), STEPS + 1), (names("controls"), STEPS)] {
-        for name in &names {
-            let ours = t.values(name);
-            let c = col(&header, &format!("plant.{name}"));
-            for k in 0..steps {
-                let e = ours[k].unwrap_or_else(|| panic!("{id}: {name} at step {k} missing"));
-                let diff = (rows[k][c] - e).abs();
-                worst = worst.max(diff);
-                assert!(
-                    diff <= 1e-12,
-                    "{id}: {name} at step {k}: cosim {} evaluate {e}",
-                    rows[k][c]
-                );
-            }
-        }
-    }
+    let (worst, _) =
+        assert_loop_equals(id, (&header, &rows), &t, &policy, STEPS, 1e-12, "evaluate");
     eprintln!("{id}: cosim (feedthrough) vs evaluate: max |diff| = {worst:e}");
 
     // Jacobi against fmpy's SSP simulator.
@@ -125,7 +86,10 @@ fn check_plant(id: &str) {
     let (_, ours) = ours;
     // The two schemes differ (fmpy's one-step delay): the comparison above
     // is not of two copies of the same loop.
-    let c = col(&header, &format!("plant.{}", names("states")[0]));
+    let c = col(
+        &header,
+        &format!("plant.{}", policy_names(&policy, "states")[0]),
+    );
     assert!(
         (1..STEPS).any(|k| rows[k][c] != ours[k - 1][c]),
         "{id}: the jacobi and feedthrough loops coincide"

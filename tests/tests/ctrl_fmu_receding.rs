@@ -27,7 +27,7 @@ use qimpc_controller::Controller;
 use qimpc_integration::hostile::{assert_bad_pointers_rejected_stepping, rejected};
 use qimpc_integration::raw::{Fmi2, Log};
 use qimpc_integration::ssp_check::*;
-use qimpc_integration::{controller_library, python};
+use qimpc_integration::{assert_fmpy_validates, controller_library};
 
 /// Control steps of the loops compared.
 const STEPS: usize = 6;
@@ -83,12 +83,7 @@ fn check_loop(id: &str, extra: &str) {
     let cfg = config(d, id, extra);
     let plant_fmu = plant(id);
     let ctrl = export(d, id, &policy, &cfg);
-    let out = python(
-        "import sys; sys.argv = ['fmpy', 'validate', sys.argv[1]]; \
-         from fmpy.cli import main; main()",
-        &[s(&ctrl)],
-    );
-    assert_eq!(out.trim(), "No problems found.", "{id}: {out}");
+    assert_fmpy_validates(&ctrl, id);
 
     let run = d.join("run");
     run_code(
@@ -112,49 +107,13 @@ fn check_loop(id: &str, extra: &str) {
     );
     let t = Trajectory::read(&run);
 
-    let ssp = d.join(format!("{id}_loop.ssp"));
-    run_ok(&[
-        "export-system",
-        "--plant",
-        s(&plant_fmu),
-        "--controller",
-        s(&ctrl),
-        "-o",
-        s(&ssp),
-    ]);
+    let ssp = loop_archive(d, id, &plant_fmu, &ctrl);
     let h = step_size(&plant_fmu);
     let feed = d.join("feed.csv");
     let (stop_text, h_text) = (format!("{:?}", STEPS as f64 * h), format!("{h:?}"));
     let (header, rows) = cosim_csv(&ssp, "feedthrough", &stop_text, &h_text, &feed);
     assert_eq!(rows.len(), STEPS + 1, "{id}: rows t_0..t_N");
-    let pf: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&policy).unwrap()).unwrap();
-    let names = |key: &str| -> Vec<String> {
-        pf[key]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_str().unwrap().to_string())
-            .collect()
-    };
-    let (mut worst, mut moved) = (0.0f64, 0.0f64);
-    for (names, steps) in [(names("states"), STEPS + 1), (names("controls"), STEPS)] {
-        for name in &names {
-            let ours = t.values(name);
-            let c = col(&header, &format!("plant.{name}"));
-            for k in 0..steps {
-                let e = ours[k].unwrap_or_else(|| panic!("{id}: {name} at step {k} missing"));
-                let diff = (rows[k][c] - e).abs();
-                worst = worst.max(diff);
-                moved = moved.max((rows[k][c] - rows[0][c]).abs());
-                assert!(
-                    diff <= 1e-9,
-                    "{id}: {name} at step {k}: cosim {} run {e}",
-                    rows[k][c]
-                );
-            }
-        }
-    }
+    let (worst, moved) = assert_loop_equals(id, (&header, &rows), &t, &policy, STEPS, 1e-9, "run");
     // The loop does something (so that equal trajectories mean something).
     assert!(moved > 1e-3, "{id}: nothing moved ({moved})");
     eprintln!("{id}: cosim (receding controller) vs receding run: max |diff| = {worst:e}");

@@ -18,7 +18,7 @@ mod fmus;
 use std::path::{Path, PathBuf};
 
 use e2e_support::{Trajectory, run_ok, s, tempdir};
-use qimpc_integration::{python, workspace_root};
+use qimpc_integration::{assert_fmpy_validates, workspace_root};
 
 fn build(dir: &Path) -> PathBuf {
     let fmu = example_fmu::build(&workspace_root(), &dir.join("build"), dir)
@@ -45,12 +45,7 @@ fn results_in(dir: &Path) -> Option<PathBuf> {
 fn fmpy_validate_finds_no_problems_in_the_example_fmu() {
     let dir = tempdir();
     let fmu = build(dir.path());
-    let out = python(
-        "import sys; sys.argv = ['fmpy', 'validate', sys.argv[1]]; \
-         from fmpy.cli import main; main()",
-        &[s(&fmu)],
-    );
-    assert_eq!(out.trim(), "No problems found.", "{out}");
+    assert_fmpy_validates(&fmu, "examples/tank");
 }
 
 #[test]

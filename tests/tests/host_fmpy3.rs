@@ -14,7 +14,7 @@ use std::process::Command;
 use fmu::desc::{Causality, ModelDescription};
 use fmu::host::{Fmu, SimulateOptions};
 use host_support::{Entry, write_zip};
-use qimpc_integration::{PLANTS, fmpy_python, fmu_file, fmus3, python};
+use qimpc_integration::{PLANTS, assert_fmpy_validates, fmpy_python, fmu_file, fmus3, python};
 
 const SO: &str = env!("ARRAY_TANK3_SO");
 const XML: &str = include_str!("../fixtures/fmi3_cs/modelDescription.xml");
@@ -268,12 +268,7 @@ fn fmpy_validates_the_fmi3_plants_and_the_fixture() {
         .collect();
     fmus.push(fixture(dir.path()));
     for fmu in fmus {
-        let out = python(
-            "import sys; sys.argv = ['fmpy', 'validate', sys.argv[1]]; \
-             from fmpy.cli import main; main()",
-            &[fmu.to_str().unwrap()],
-        );
-        assert_eq!(out.trim(), "No problems found.", "{}: {out}", fmu.display());
+        assert_fmpy_validates(&fmu, &fmu.display().to_string());
     }
 }
 

@@ -5,7 +5,7 @@
 use building::{Building, solar_gain, start_temperature};
 use fmu::export::{Method, Plant};
 use qimpc_integration::check::{self, Spec};
-use qimpc_integration::{BUILDINGS, fmu_file, python};
+use qimpc_integration::{BUILDINGS, assert_fmpy_validates, fmu_file};
 
 fn assert_table<const N: usize>() {
     let mut names = Vec::new();
@@ -111,12 +111,7 @@ fn eleven_watts_less_the_solar_gain_hold_every_zone_at_22_degc() {
 fn fmpy_validate_finds_no_problems_and_fmpy_agrees_with_the_rust_integration() {
     for id in BUILDINGS {
         let fmu = fmu_file(id);
-        let out = python(
-            "import sys; sys.argv = ['fmpy', 'validate', sys.argv[1]]; \
-             from fmpy.cli import main; main()",
-            &[fmu.to_str().unwrap()],
-        );
-        assert_eq!(out.trim(), "No problems found.", "{id}: {out}");
+        assert_fmpy_validates(&fmu, id);
     }
     check::assert_fmpy_agrees::<Building<3>>(Method::Euler, 30);
     check::assert_fmpy_agrees::<Building<24>>(Method::Rk4, 30);

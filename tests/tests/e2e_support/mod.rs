@@ -211,3 +211,69 @@ pub fn train_online(dir: &Path, id: &str, steps: usize) -> PathBuf {
     );
     out
 }
+
+/// `export-system --plant plant --controller ctrl -o dir/<id>_loop.ssp`;
+/// returns the archive.
+pub fn loop_archive(dir: &Path, id: &str, plant: &Path, ctrl: &Path) -> PathBuf {
+    let ssp = dir.join(format!("{id}_loop.ssp"));
+    run_ok(&[
+        "export-system",
+        "--plant",
+        s(plant),
+        "--controller",
+        s(ctrl),
+        "-o",
+        s(&ssp),
+    ]);
+    ssp
+}
+
+/// The names under `key` (`states`, `controls`) of the policy file `policy`.
+pub fn policy_names(policy: &Path, key: &str) -> Vec<String> {
+    let pf: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(policy).unwrap()).unwrap();
+    pf[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("{}: no `{key}`", policy.display()))
+        .iter()
+        .map(|v| v.as_str().unwrap().to_string())
+        .collect()
+}
+
+/// Asserts the `plant.<name>` columns of a `cosim` CSV (`header`, `rows`)
+/// equal trajectory `t` to `tol` in every state of `policy` at steps
+/// 0..=n and every control at steps 0..n (`what` names `t` in failures);
+/// returns the largest difference and the largest move of a column from
+/// its first row.
+pub fn assert_loop_equals(
+    id: &str,
+    (header, rows): (&[String], &[Vec<f64>]),
+    t: &Trajectory,
+    policy: &Path,
+    n: usize,
+    tol: f64,
+    what: &str,
+) -> (f64, f64) {
+    let (mut worst, mut moved) = (0.0f64, 0.0f64);
+    for (names, steps) in [
+        (policy_names(policy, "states"), n + 1),
+        (policy_names(policy, "controls"), n),
+    ] {
+        for name in &names {
+            let ours = t.values(name);
+            let c = qimpc_integration::ssp_check::col(header, &format!("plant.{name}"));
+            for k in 0..steps {
+                let e = ours[k].unwrap_or_else(|| panic!("{id}: {name} at step {k} missing"));
+                let diff = (rows[k][c] - e).abs();
+                worst = worst.max(diff);
+                moved = moved.max((rows[k][c] - rows[0][c]).abs());
+                assert!(
+                    diff <= tol,
+                    "{id}: {name} at step {k}: cosim {} {what} {e}",
+                    rows[k][c]
+                );
+            }
+        }
+    }
+    (worst, moved)
+}

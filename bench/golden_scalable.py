@@ -5,14 +5,14 @@ readouts z and their Jacobians in the parameters and in the normalised
 inputs, as PennyLane 0.45.1 (default.qubit, backprop, exact) computes them.
 controller/tests/golden_scalable.rs reproduces them to 1e-10 / 1e-9.
 
-- `amplitude` (controller/src/circuit/amplitude.rs, the paper's Lemma 6):
+- `amplitude` (controller/sim/src/circuit/amplitude.rs, the paper's Lemma 6):
   qml.StatePrep of a_{2i} = cos(phi_i)/sqrt(K), a_{2i+1} = sin(phi_i)/sqrt(K),
   phi_i = pi/4 (x_i + 1), zeros past K, on n = ceil(log2 K) + 1 wires; L
   layers of qml.Rot on every wire and the entangler; z_c = (p(c, 0) -
   p(c, 1)) / (p(c, 0) + p(c, 1)) from qml.probs, which the script checks
   equals the quotient of the Pauli Z word sums
   sum_S (-1)^|S & c| <Z^S Z_v> / sum_S (-1)^|S & c| <Z^S> from qml.expval.
-- `blocks` (controller/src/circuit/blocks.rs): zones in blocks of k, each
+- `blocks` (controller/sim/src/circuit/blocks.rs): zones in blocks of k, each
   block the section 1 circuit of docs/algorithm.md on k + 2h wires encoding
   zones b k - h .. b k + k + h - 1 (0 past the ends), <Z> on the wires of
   the zones it owns; per-block or shared parameters.

@@ -22,14 +22,12 @@
 //! - [`run`]: the main job as one API (settings resolved over the config,
 //!   prepare, execute) that the CLI and the Python package call; size
 //!   limits, stopping a run on a signal.
-//! - [`sim`]: the state-vector simulator (2^n amplitudes, qubit 0 = most
-//!   significant bit) and its gate kernels.
-//! - [`circuit`]: the variational circuit, its gradients and its drawing.
-//! - [`shots`]: shot counts from Hoeffding's bound.
+//! - [`sim`], [`circuit`], [`shots`]: the `qimpc-sim` crate re-exported (the
+//!   state-vector simulator, the variational circuits with their gradients
+//!   and drawing, shot counts from Hoeffding's bound).
 //! - [`vqc`]: the VQC policy (normalisation, action maps, chain rule).
 #![deny(missing_docs)]
 
-pub mod circuit;
 pub mod classical;
 pub mod cost;
 pub mod experiment;
@@ -44,6 +42,7 @@ pub mod problem;
 pub mod report;
 pub mod run;
 pub mod sensitivity;
-pub mod shots;
-pub mod sim;
 pub mod vqc;
+
+pub use qimpc_sim as sim;
+pub use qimpc_sim::{circuit, shots};

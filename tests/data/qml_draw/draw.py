@@ -1,5 +1,5 @@
 """Writes qml.draw's drawings of the project's circuits into this folder,
-the expectations of the wrapping tests in controller/src/circuit/draw.rs:
+the expectations of the wrapping tests in controller/sim/src/circuit/draw.rs:
 
     python3 -m venv /tmp/pl && /tmp/pl/bin/pip install pennylane==0.45.1
     /tmp/pl/bin/python tests/data/qml_draw/draw.py

@@ -1,4 +1,15 @@
-//! A state-vector simulator for n qubits.
+//! qimpc-sim: a state-vector simulator for n qubits and the variational
+//! circuits qimpc trains, usable on its own (no FMI, no MPC).
+//!
+//! - the crate root: states of 2^n amplitudes and their checks;
+//! - [`kernels`], [`layer`], [`permute`]: gate kernels and layers;
+//! - [`sample`]: seeded shot sampling; [`shots`]: shot counts from
+//!   Hoeffding's bound; [`threads`]: how a large state is split;
+//! - [`circuit`]: the variational circuits, their gradients and drawing.
+//!
+//! The `qimpc` crate re-exports this crate as `qimpc::sim` (and its
+//! [`circuit`] and [`shots`] as `qimpc::circuit`, `qimpc::shots`).
+//!
 //!
 //! The state is a slice of 2^n [`Complex64`] amplitudes in PennyLane's wire
 //! order: qubit 0 is the most significant bit of a basis-state index, so
@@ -13,7 +24,7 @@
 //! fit in memory with an error instead of aborting.
 //!
 //! ```
-//! use qimpc::sim::{alloc_state, kernels};
+//! use qimpc_sim::{alloc_state, kernels};
 //! let mut psi = alloc_state(2).unwrap(); // |00>
 //! kernels::apply_h(&mut psi, 2, 0);
 //! kernels::apply_cnot(&mut psi, 2, 0, 1); // Bell state
@@ -22,10 +33,14 @@
 //! assert!(z[0].abs() < 1e-15 && z[1].abs() < 1e-15);
 //! ```
 
+#![deny(missing_docs)]
+
+pub mod circuit;
 pub mod kernels;
 pub mod layer;
 pub mod permute;
 pub mod sample;
+pub mod shots;
 #[cfg(target_arch = "x86_64")]
 mod simd;
 pub mod threads;

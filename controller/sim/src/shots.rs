@@ -22,7 +22,7 @@ pub enum ShotsError {
 ///
 /// ```
 /// // eps = 0.1, delta = 0.05: 2 ln 40 / 0.01 = 737.8 -> 738 shots
-/// assert_eq!(qimpc::shots::hoeffding_shots(0.1, 0.05).unwrap(), 738);
+/// assert_eq!(qimpc_sim::shots::hoeffding_shots(0.1, 0.05).unwrap(), 738);
 /// ```
 pub fn hoeffding_shots(epsilon: f64, delta: f64) -> Result<u64, ShotsError> {
     if !(epsilon > 0.0 && epsilon <= 2.0) {

@@ -10,7 +10,7 @@
 //! `qml.draw`'s `max_length` does.
 
 use super::{Axis, Circuit, Encoding, Entangler, Gate, Op, Slot};
-use crate::sim::kernels::EntanglerPerm;
+use crate::kernels::EntanglerPerm;
 
 enum Item {
     One(usize, String),
@@ -274,27 +274,27 @@ mod tests {
         let cases = [
             (
                 drawn(6, 4, &room, &[0, 1, 2], 100),
-                include_str!("../../../tests/data/qml_draw/room_100.txt"),
+                include_str!("../../../../tests/data/qml_draw/room_100.txt"),
             ),
             (
                 drawn(6, 4, &room, &[0, 1, 2], 40),
-                include_str!("../../../tests/data/qml_draw/room_40.txt"),
+                include_str!("../../../../tests/data/qml_draw/room_40.txt"),
             ),
             (
                 drawn(10, 1, &[0.3, -0.2], &[0, 1], 100),
-                include_str!("../../../tests/data/qml_draw/tracking_100.txt"),
+                include_str!("../../../../tests/data/qml_draw/tracking_100.txt"),
             ),
             (
                 drawn(10, 1, &[0.3, -0.2], &[0, 1], 40),
-                include_str!("../../../tests/data/qml_draw/tracking_40.txt"),
+                include_str!("../../../../tests/data/qml_draw/tracking_40.txt"),
             ),
             (
                 drawn(11, 1, &[0.1], &[0], 100),
-                include_str!("../../../tests/data/qml_draw/n11_100.txt"),
+                include_str!("../../../../tests/data/qml_draw/n11_100.txt"),
             ),
             (
                 drawn(11, 1, &[0.1], &[0], 40),
-                include_str!("../../../tests/data/qml_draw/n11_40.txt"),
+                include_str!("../../../../tests/data/qml_draw/n11_40.txt"),
             ),
         ];
         for (i, (ours, theirs)) in cases.iter().enumerate() {

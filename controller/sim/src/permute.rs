@@ -179,7 +179,7 @@ fn gather(dst: &mut [Complex64], src: &[Complex64], within: &[usize], x: usize) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::kernels::apply_entangler;
+    use crate::kernels::apply_entangler;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 

@@ -21,7 +21,7 @@ use super::{
     Circuit, CircuitError, CircuitSpec, Encoding, Entangler, GradientMethod, SpsaSettings,
     Workspace, check_len,
 };
-use crate::sim::sample::ShotRng;
+use crate::sample::ShotRng;
 
 /// The description of a block-local ansatz.
 #[derive(Debug, Clone, PartialEq)]

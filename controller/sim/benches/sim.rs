@@ -10,18 +10,18 @@
 //! angles) is skipped above n = 14, where one gradient takes seconds, and
 //! the Jacobian above n = 20.
 //!
-//! `cargo bench -p qimpc --bench sim` (filter: `-- n24/`).
+//! `cargo bench -p qimpc-sim --bench sim` (filter: `-- n24/`).
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod};
-use qimpc::sim::kernels::{self, EntanglerPerm};
-use qimpc::sim::permute::apply_entangler_in_place;
-use qimpc::sim::sample::ShotRng;
-use qimpc::sim::threads::{self, PAR_MIN_QUBITS};
-use qimpc::sim::{self, Complex64};
+use qimpc_sim::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod};
+use qimpc_sim::kernels::{self, EntanglerPerm};
+use qimpc_sim::permute::apply_entangler_in_place;
+use qimpc_sim::sample::ShotRng;
+use qimpc_sim::threads::{self, PAR_MIN_QUBITS};
+use qimpc_sim::{self as sim, Complex64};
 use rand::SeedableRng;
 
 const SIZES: [usize; 9] = [2, 4, 6, 10, 14, 18, 20, 22, 24];

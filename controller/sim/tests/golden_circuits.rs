@@ -5,8 +5,8 @@
 mod common;
 
 use common::{golden_dir, max_diff};
-use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod};
-use qimpc::sim::sample::ShotRng;
+use qimpc_sim::circuit::{Circuit, CircuitSpec, Encoding, Entangler, GradientMethod};
+use qimpc_sim::sample::ShotRng;
 use rand::SeedableRng;
 use serde::Deserialize;
 

@@ -19,7 +19,7 @@
 //! the hot path).
 //!
 //! ```
-//! use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler};
+//! use qimpc_sim::circuit::{Circuit, CircuitSpec, Encoding, Entangler};
 //! let spec = CircuitSpec {
 //!     n_qubits: 2, layers: 1, encoding: Encoding::HadamardRy,
 //!     entangler: Entangler::Ring, reupload: false, n_inputs: 2,
@@ -41,9 +41,9 @@ use std::f64::consts::PI;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
-use crate::sim::kernels::{self, EntanglerPerm, Mat2};
-use crate::sim::sample::{ShotRng, sample_expval_parity};
-use crate::sim::{self, SimError, permute};
+use crate::kernels::{self, EntanglerPerm, Mat2};
+use crate::sample::{ShotRng, sample_expval_parity};
+use crate::{SimError, permute};
 
 pub use grad::{GradientMethod, Jacobian, SpsaSettings};
 
@@ -275,11 +275,8 @@ fn invalid(field: &'static str, reason: impl Into<String>) -> CircuitError {
     }
 }
 
-pub(crate) fn check_len(
-    what: &'static str,
-    expected: usize,
-    got: usize,
-) -> Result<(), CircuitError> {
+/// `Ok` when `got == expected`, else [`CircuitError::Shape`] naming `what`.
+pub fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), CircuitError> {
     if expected == got {
         Ok(())
     } else {
@@ -309,10 +306,13 @@ impl CircuitSpec {
         if n == 0 {
             return Err(invalid("n_qubits", "must be at least 1"));
         }
-        if n > sim::MAX_QUBITS {
+        if n > crate::MAX_QUBITS {
             return Err(invalid(
                 "n_qubits",
-                format!("{n} is more than the {} qubits supported", sim::MAX_QUBITS),
+                format!(
+                    "{n} is more than the {} qubits supported",
+                    crate::MAX_QUBITS
+                ),
             ));
         }
         if self.layers == 0 {
@@ -368,7 +368,7 @@ impl Circuit {
         let n = spec.n_qubits;
         // a forward pass holds one state vector (a gradient allocates the
         // second on first use, and says so if it does not fit)
-        sim::check_fits(n, 1)?;
+        crate::check_fits(n, 1)?;
         let mut slots = Vec::new();
         let mut blocks = Vec::new();
         let mut ops = Vec::new();
@@ -505,10 +505,10 @@ impl Circuit {
         // adjoint sweep; without the memory, undo instead
         let keep = self.spec.layers.saturating_sub(2);
         let low_memory = keep > 0
-            && (sim::check_fits(n, 2 + keep).is_err()
-                || sim::state_bytes(n) * keep as u128 > 4 << 30);
+            && (crate::check_fits(n, 2 + keep).is_err()
+                || crate::state_bytes(n) * keep as u128 > 4 << 30);
         Ok(Workspace {
-            psi: sim::alloc_zeroed(n)?,
+            psi: crate::alloc_zeroed(n)?,
             lam: Vec::new(),
             small: vec![Complex64::new(0.0, 0.0); kernels::product_scratch_len(n)],
             saved: Vec::new(),
@@ -542,12 +542,12 @@ impl Circuit {
     pub(crate) fn gradient_buffers(&self, ws: &mut Workspace) -> Result<(), CircuitError> {
         let n = self.n_qubits();
         if ws.lam.len() != ws.psi.len() {
-            ws.lam = sim::alloc_zeroed(n)?;
+            ws.lam = crate::alloc_zeroed(n)?;
         }
         let keep = self.spec.layers.saturating_sub(2);
         if !ws.low_memory && ws.stored.len() != keep {
             ws.stored = (0..keep)
-                .map(|_| sim::alloc_zeroed(n))
+                .map(|_| crate::alloc_zeroed(n))
                 .collect::<Result<_, _>>()?;
         }
         Ok(())
@@ -706,7 +706,7 @@ impl Circuit {
         ws.base_mats.clone_from(&ws.mats);
         let keep = self.layers.len() - 1;
         let n = self.n_qubits();
-        if ws.low_memory || sim::state_bytes(n) * keep as u128 > 1 << 30 {
+        if ws.low_memory || crate::state_bytes(n) * keep as u128 > 1 << 30 {
             ws.entering.clear();
             return;
         }

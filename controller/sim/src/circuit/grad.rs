@@ -34,9 +34,9 @@ use num_complex::Complex64;
 use rand::Rng;
 
 use super::{Axis, Circuit, CircuitError, Gate, Op, Slot, Workspace, check_len, gate_matrix};
-use crate::sim::kernels::{self, Mat2, mat_dagger, mat_mul};
-use crate::sim::permute;
-use crate::sim::sample::ShotRng;
+use crate::kernels::{self, Mat2, mat_dagger, mat_mul};
+use crate::permute;
+use crate::sample::ShotRng;
 
 /// 1 / delta, and 0 for an unperturbed slot (as PennyLane's `spsa_grad`).
 fn inverse(delta: f64) -> f64 {

@@ -925,7 +925,7 @@ mod tests {
         let mut v: Vec<Complex64> = (0..1 << n)
             .map(|_| c(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5))
             .collect();
-        let nr = crate::sim::norm_sqr(&v).sqrt();
+        let nr = crate::norm_sqr(&v).sqrt();
         v.iter_mut().for_each(|a| *a /= nr);
         v
     }
@@ -951,7 +951,7 @@ mod tests {
                     kernel(&mut fast, n, target, theta);
                     apply_dense_reference(&mut slow, n, target, &m);
                     assert!(close(&fast, &slow, 1e-14));
-                    assert!((crate::sim::norm_sqr(&fast) - 1.0).abs() < 1e-13);
+                    assert!((crate::norm_sqr(&fast) - 1.0).abs() < 1e-13);
                 }
                 let (mut fast, mut slow) = (base.clone(), base.clone());
                 apply_rot(&mut fast, n, target, theta, 0.7 * theta, -0.4);
@@ -1093,7 +1093,7 @@ mod tests {
                 let mut lam = vec![ZERO; 1 << n];
                 apply_weighted_parity(&s, &mut lam, n, &masks, &w);
                 let e: f64 = w.iter().zip(&via).map(|(a, b)| a * b).sum();
-                assert!((crate::sim::inner(&s, &lam).re - e).abs() < 1e-12);
+                assert!((crate::inner(&s, &lam).re - e).abs() < 1e-12);
                 let mut lam2 = vec![ZERO; 1 << n];
                 let zm: Vec<usize> = wires.iter().map(|&w| 1 << (n - 1 - w)).collect();
                 apply_weighted_parity(&after, &mut lam, n, &zm, &w);

@@ -33,7 +33,7 @@ use std::f64::consts::PI;
 use num_complex::Complex64;
 
 use super::{Circuit, CircuitError, CircuitSpec, Encoding, Entangler, check_finite, check_len};
-use crate::sim::{self, kernels};
+use crate::kernels;
 
 /// A gate of the ansatz.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,7 +93,7 @@ impl AmplitudeCircuit {
             return Err(invalid("layers", "must be at least 1".into()));
         }
         let n = qubits_for(values, readouts);
-        if n > sim::MAX_QUBITS {
+        if n > crate::MAX_QUBITS {
             return Err(invalid(
                 "n_inputs",
                 format!("{values} values need {n} qubits"),
@@ -105,7 +105,7 @@ impl AmplitudeCircuit {
                 format!("{layers} layers are more than 2^24 parameters"),
             ));
         }
-        sim::check_fits(n, 3)?;
+        crate::check_fits(n, 3)?;
         let mut gates = Vec::new();
         for l in 0..layers {
             for q in 0..n {

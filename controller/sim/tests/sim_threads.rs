@@ -3,9 +3,9 @@
 //! as the one-pass-per-gate reference kernels; and the low-memory sweep
 //! agreeing with the default one.
 
-use qimpc::circuit::{Circuit, CircuitSpec, Encoding, Entangler};
-use qimpc::sim::kernels;
-use qimpc::sim::threads::{self, PAR_MIN_QUBITS};
+use qimpc_sim::circuit::{Circuit, CircuitSpec, Encoding, Entangler};
+use qimpc_sim::kernels;
+use qimpc_sim::threads::{self, PAR_MIN_QUBITS};
 
 fn case(entangler: Entangler, layers: usize) -> (Circuit, Vec<f64>, Vec<f64>) {
     let spec = CircuitSpec {
@@ -62,7 +62,7 @@ fn the_state_equals_one_pass_per_gate() {
     let fast = c.state(&x, &p).unwrap();
     // the same circuit gate by gate with the reference kernels
     let n = PAR_MIN_QUBITS;
-    let mut psi = qimpc::sim::alloc_state(n).unwrap();
+    let mut psi = qimpc_sim::alloc_state(n).unwrap();
     let pi = std::f64::consts::PI;
     for l in 0..2 {
         for q in 0..n {

@@ -10,6 +10,7 @@
 //! - [`check`]: plant checks generic over the plant type (tables against
 //!   plants.md, fmpy against the Rust integration, convergence orders);
 //! - [`fmpy_python`] and [`python`]: run fmpy;
+//! - [`markdown`]: links and heading anchors, for the documentation tests;
 //! - [`fuzz`]: the fuzzing harness (seeded mutation of archives,
 //!   descriptions, configs and flags, each case a `qimpc-cosim` process).
 //!
@@ -24,6 +25,7 @@ use std::sync::OnceLock;
 pub mod check;
 pub mod fuzz;
 pub mod hostile;
+pub mod markdown;
 pub mod raw;
 pub mod ssp_check;
 

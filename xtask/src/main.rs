@@ -8,6 +8,7 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 
 mod demo;
+mod docs;
 mod example_fmu;
 mod fmus;
 mod fuzz;
@@ -31,6 +32,7 @@ Examples:
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv; cargo test, then pytest)
   cargo xtask test -p qimpc         # part of it
+  cargo xtask docs                  # regenerate the reference pages, build the book (target/book)
   cargo xtask fuzz --minutes 10     # the fuzzing harness, longer than in the tests"
 )]
 struct Cli {
@@ -122,32 +124,39 @@ enum Task {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Regenerate the book's reference pages (docs/reference/cli.md from the
+    /// clap definitions, docs/reference/python.md from the Python package's
+    /// docstrings) and build the book (mdBook, pinned, installed into
+    /// target/tools the first time) into target/book.
+    Docs,
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result =
-        match cli.task {
-            Task::Test { args } => test(&args),
-            Task::Fmus { fmi: 3, .. } => ensure_build_tools()
-                .and_then(|()| fmus::task3(&root()).map_err(|e| anyhow::anyhow!(e))),
-            Task::Fmus { interface, .. } if interface == "me" => ensure_build_tools()
-                .and_then(|()| fmus::task_me(&root()).map_err(|e| anyhow::anyhow!(e))),
-            Task::Fmus { .. } => ensure_build_tools()
-                .and_then(|()| fmus::task(&root()).map_err(|e| anyhow::anyhow!(e))),
-            Task::Demo { args } => demo::task(&root(), &args),
-            Task::Report { args } => demo::report(&root(), &args),
-            Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
-            Task::ExampleFmu => ensure_build_tools()
-                .and_then(|()| example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e))),
-            Task::Scenarios { args } => scenarios::task(&root(), &args),
-            Task::Scale { args } => scale::task(&root(), &args),
-            Task::Fuzz {
-                minutes,
-                seed,
-                args,
-            } => fuzz::task(&root(), minutes, seed, &args),
-        };
+    let result = match cli.task {
+        Task::Test { args } => test(&args),
+        Task::Docs => ensure_venv(&PY_REQUIREMENTS).and_then(|python| docs::task(&root(), &python)),
+        Task::Fmus { fmi: 3, .. } => {
+            ensure_build_tools().and_then(|()| fmus::task3(&root()).map_err(|e| anyhow::anyhow!(e)))
+        }
+        Task::Fmus { interface, .. } if interface == "me" => ensure_build_tools()
+            .and_then(|()| fmus::task_me(&root()).map_err(|e| anyhow::anyhow!(e))),
+        Task::Fmus { .. } => {
+            ensure_build_tools().and_then(|()| fmus::task(&root()).map_err(|e| anyhow::anyhow!(e)))
+        }
+        Task::Demo { args } => demo::task(&root(), &args),
+        Task::Report { args } => demo::report(&root(), &args),
+        Task::Install { root: dir } => install::task(&root(), dir.as_deref()),
+        Task::ExampleFmu => ensure_build_tools()
+            .and_then(|()| example_fmu::task(&root()).map_err(|e| anyhow::anyhow!(e))),
+        Task::Scenarios { args } => scenarios::task(&root(), &args),
+        Task::Scale { args } => scale::task(&root(), &args),
+        Task::Fuzz {
+            minutes,
+            seed,
+            args,
+        } => fuzz::task(&root(), minutes, seed, &args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
@@ -277,6 +286,10 @@ fn test(args: &[String]) -> anyhow::Result<()> {
         println!("\npytest python/tests: not run (a part of the suite was selected)");
         None
     };
+    // The book, for the whole suite only: a page missing from SUMMARY.md or
+    // a book that does not build fails the run (links and the generated
+    // pages are checked by tests).
+    let book = args.is_empty().then(|| docs::build(&root()));
     println!("\nsummary: {}", totals.line());
     if !status.success() {
         bail!("cargo test --workspace failed with {status}");
@@ -284,27 +297,44 @@ fn test(args: &[String]) -> anyhow::Result<()> {
     if let Some(result) = pytest {
         result?;
     }
+    if let Some(result) = book {
+        result?;
+    }
     Ok(())
+}
+
+/// `python`'s venv and a `PATH` with that venv's `bin` first.
+fn venv_path(python: &Path) -> anyhow::Result<(PathBuf, std::ffi::OsString)> {
+    let venv = python
+        .parent()
+        .and_then(Path::parent)
+        .context("venv of python")?
+        .to_path_buf();
+    let bin = venv.join("bin");
+    let path = std::env::join_paths(std::iter::once(bin).chain(std::env::split_paths(
+        &std::env::var_os("PATH").unwrap_or_default(),
+    )))?;
+    Ok((venv, path))
+}
+
+/// Builds the Python package into `python`'s venv (`maturin develop`, one
+/// debug build).
+fn maturin_develop(root: &Path, python: &Path) -> anyhow::Result<()> {
+    let (venv, path) = venv_path(python)?;
+    println!("\nbuilding the Python package (maturin develop)");
+    run(Command::new(venv.join("bin").join("maturin"))
+        .current_dir(root.join("python"))
+        .env("VIRTUAL_ENV", &venv)
+        .env("PATH", &path)
+        .args(["develop", "--quiet"]))
 }
 
 /// Builds the Python package into the venv (`maturin develop`, one debug
 /// build) and runs pytest on python/tests, adding its counts to `totals`.
 fn pytest(python: &Path, totals: &mut TestTotals) -> anyhow::Result<()> {
     let root = root();
-    let venv = python
-        .parent()
-        .and_then(Path::parent)
-        .context("venv of python")?;
-    let bin = venv.join("bin");
-    let path = std::env::join_paths(std::iter::once(bin.clone()).chain(std::env::split_paths(
-        &std::env::var_os("PATH").unwrap_or_default(),
-    )))?;
-    println!("\nbuilding the Python package (maturin develop)");
-    run(Command::new(bin.join("maturin"))
-        .current_dir(root.join("python"))
-        .env("VIRTUAL_ENV", venv)
-        .env("PATH", &path)
-        .args(["develop", "--quiet"]))?;
+    let (_, path) = venv_path(python)?;
+    maturin_develop(&root, python)?;
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| root.join("target"));

@@ -1,4 +1,4 @@
-//! `qimpc-cosim`: quantum-inspired MPC over FMI 2.0 co-simulation.
+//! `qimpc-cosim`: quantum-inspired MPC over FMI co-simulation.
 //!
 //! The binary only glues: it parses the command line, runs the subcommand
 //! from the `qimpc` and `fmu` libraries, prints any error once as an
@@ -10,6 +10,7 @@ mod evaluate;
 mod export_controller;
 mod export_system;
 mod info;
+mod reference;
 mod report;
 mod run;
 mod scenarios;
@@ -19,7 +20,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-/// Quantum-inspired model predictive control over FMI 2.0 co-simulation.
+/// Quantum-inspired model predictive control over FMI co-simulation (FMI 2.0 and 3.0, Co-Simulation and Model Exchange FMUs).
 ///
 /// Without a subcommand, trains a variational-quantum-circuit policy in a
 /// closed loop with the plant FMU given by --fmu and writes trajectories,
@@ -58,6 +59,9 @@ enum Command {
     Simulate(simulate::Args),
     /// Run every experiment in every mode and write the comparison report.
     Report(report::Args),
+    /// Print this command-line reference as Markdown (the book's docs/reference/cli.md).
+    #[command(hide = true)]
+    Reference,
 }
 
 /// Exit codes: 0 success, 1 the run itself failed (an FMU error, a solver
@@ -78,6 +82,7 @@ fn main() -> ExitCode {
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Simulate(a)) => simulate::run(a),
         Some(Command::Report(a)) => report::run(a),
+        Some(Command::Reference) => reference::run(),
         None => run::run(cli.run),
     };
     match result {

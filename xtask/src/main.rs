@@ -135,7 +135,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Test { args } => test(&args),
-        Task::Docs => ensure_venv(&PY_REQUIREMENTS).and_then(|python| docs::task(&root(), &python)),
+        Task::Docs => ensure_venv(PY_REQUIREMENTS).and_then(|python| docs::task(&root(), &python)),
         Task::Fmus { fmi: 3, .. } => {
             ensure_build_tools().and_then(|()| fmus::task3(&root()).map_err(|e| anyhow::anyhow!(e)))
         }

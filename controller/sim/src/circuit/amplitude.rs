@@ -26,7 +26,7 @@
 //! O = sum_c cot_c (Pi_c (x) (Z_v - z_c)) / <Pi_c> (the derivative of the
 //! quotient, fixed at the forward pass) gives d/dtheta, and its state at
 //! the start, lambda_0 = V^dagger O V psi_0, gives d/dxh through the real
-//! amplitudes of psi_0 (df/da_b = 2 Re lambda_0[b]).
+//! amplitudes of psi_0 (`df/da_b = 2 Re lambda_0[b]`).
 
 use std::f64::consts::PI;
 

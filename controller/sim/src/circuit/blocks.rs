@@ -5,7 +5,7 @@
 //! Block b owns zones b k .. b k + k - 1 (the last block fewer when k does
 //! not divide K). Its circuit encodes the zones b k - h .. b k + k + h - 1
 //! on qubits 0..k+2h-1 (a zone past either end of the row is encoded as
-//! xh = 0, the target) and reads out <Z> on the qubits h.. of the zones it
+//! xh = 0, the target) and reads out `<Z>` on the qubits h.. of the zones it
 //! owns: each control sees its own block and h neighbours on either side.
 //! Parameters are per block (`shared = false`: 3 (k + 2h) L per block,
 //! concatenated in block order) or one set for every block (`shared =

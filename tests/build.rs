@@ -7,7 +7,9 @@
 //!   - `FOREIGN_TANK_BAD_PLATFORM_SO`: one whose `fmi2GetTypesPlatform` is wrong;
 //! - the Model Exchange bouncing ball of `fixtures/me_fmu/`:
 //!   - `BOUNCING_BALL_SO`: the FMU,
-//!   - `BOUNCING_BALL_FOREVER_SO`: one whose event iteration never settles;
+//!   - `BOUNCING_BALL_FOREVER_SO`: one whose event iteration never settles,
+//!   - `BOUNCING_BALL_NAN_SO`: one whose derivative turns NaN at t = 0.25,
+//!   - `BOUNCING_BALL_CHATTER_SO`: one whose bounces never stop (Zeno);
 //! - the FMI 3.0 fixture of `fixtures/fmi3_cs/` as `ARRAY_TANK3_SO`.
 
 use std::path::PathBuf;
@@ -52,6 +54,16 @@ fn main() {
                 "BOUNCING_BALL_FOREVER_SO",
                 "bouncing_ball_forever.so",
                 &["-DEVENTS_FOREVER"],
+            ),
+            (
+                "BOUNCING_BALL_NAN_SO",
+                "bouncing_ball_nan.so",
+                &["-DNAN_DERIVATIVE"],
+            ),
+            (
+                "BOUNCING_BALL_CHATTER_SO",
+                "bouncing_ball_chatter.so",
+                &["-DCHATTER"],
             ),
         ],
     );

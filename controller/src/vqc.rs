@@ -338,8 +338,17 @@ impl VqcConfig {
                 format!("has {} entries for {k} encoded states", self.scale.len()),
             );
         }
-        if let Some(s) = self.scale.iter().find(|s| !s.is_finite() || **s == 0.0) {
-            return bad("scale", format!("{s} is not a finite non-zero number"));
+        // A subnormal scale has no finite reciprocal: every state would
+        // normalise to an infinite angle.
+        if let Some((i, s)) = self.scale.iter().enumerate().find(|(_, s)| !s.is_normal()) {
+            return bad(
+                "scale",
+                format!(
+                    "scale[{i}] = {s:e} is not a finite non-zero number whose reciprocal is \
+                     finite (|scale| >= {:e})",
+                    f64::MIN_POSITIVE
+                ),
+            );
         }
         if m == 0 {
             return bad("u_min", "at least one control is needed".into());
@@ -389,6 +398,16 @@ fn map_circuit_field(e: CircuitError) -> VqcError {
             reason,
         },
         e => VqcError::Circuit(e),
+    }
+}
+
+/// `v` with an overflow to +-infinity held at +-`f64::MAX` (NaN stays NaN,
+/// for the circuit to refuse by name).
+fn saturate(v: f64) -> f64 {
+    if v.is_infinite() {
+        f64::MAX.copysign(v)
+    } else {
+        v
     }
 }
 
@@ -469,6 +488,8 @@ pub struct VqcPolicy {
     xh: Vec<f64>,
     z: Vec<f64>,
     dxh: Vec<f64>,
+    /// The error of the last trait call that could not be evaluated.
+    last_error: Option<VqcError>,
 }
 
 impl VqcPolicy {
@@ -515,6 +536,7 @@ impl VqcPolicy {
             xh: vec![0.0; k],
             z: vec![0.0; m],
             dxh: vec![0.0; k],
+            last_error: None,
             cfg,
         })
     }
@@ -579,7 +601,9 @@ impl VqcPolicy {
             .zip(xh.iter_mut())
             .enumerate()
         {
-            *h = (x[s] - self.offset[i]) / self.scale[i];
+            // Saturated: a finite state far from the offset (or a small
+            // scale) overflows to an infinite angle, which no rotation takes.
+            *h = saturate((x[s] - self.offset[i]) / self.scale[i]);
         }
         Ok(())
     }
@@ -808,9 +832,26 @@ impl VqcPolicy {
     }
 }
 
-/// The trait methods panic with the error message on a wrong length of x,
-/// theta or w or on non-finite values (programming errors of the caller);
-/// use [`VqcPolicy::try_act`] and [`VqcPolicy::try_vjp`] to get the error.
+/// The trait methods never panic: where [`VqcPolicy::try_act`] or
+/// [`VqcPolicy::try_vjp`] fails (a wrong length of x, theta or w, a NaN),
+/// they return the controls of the readouts z = 0 (inside the bounds) and
+/// a zero gradient, and keep the error for [`VqcPolicy::take_error`]. The
+/// loops check states and parameters for finiteness before they get here.
+impl VqcPolicy {
+    /// The error of the last trait call ([`Policy::act`], [`Policy::vjp`])
+    /// that fell back to the neutral controls, if any (cleared).
+    pub fn take_error(&mut self) -> Option<VqcError> {
+        self.last_error.take()
+    }
+
+    /// The controls of readouts z = 0, inside [u_min, u_max].
+    fn neutral_controls(&self) -> Vec<f64> {
+        (0..self.cfg.n_controls())
+            .map(|c| map_one(&self.cfg, c, 0.0).0)
+            .collect()
+    }
+}
+
 impl Policy for VqcPolicy {
     fn n_params(&self) -> usize {
         self.cfg.n_params()
@@ -821,13 +862,21 @@ impl Policy for VqcPolicy {
     }
 
     fn act(&mut self, x: &[f64], theta: &[f64]) -> Vec<f64> {
-        self.try_act(x, theta)
-            .unwrap_or_else(|e| panic!("VqcPolicy::act: {e}"))
+        self.try_act(x, theta).unwrap_or_else(|e| {
+            self.last_error = Some(e);
+            self.neutral_controls()
+        })
     }
 
     fn vjp(&mut self, x: &[f64], theta: &[f64], w: &[f64]) -> PolicyVjp {
-        self.try_vjp(x, theta, w)
-            .unwrap_or_else(|e| panic!("VqcPolicy::vjp: {e}"))
+        self.try_vjp(x, theta, w).unwrap_or_else(|e| {
+            self.last_error = Some(e);
+            PolicyVjp {
+                u: self.neutral_controls(),
+                dtheta: vec![0.0; self.cfg.n_params()],
+                dx: vec![0.0; x.len()],
+            }
+        })
     }
 
     fn executions(&self) -> u64 {

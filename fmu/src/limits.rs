@@ -8,9 +8,10 @@
 //! | XML element nesting of a description | [`MAX_XML_DEPTH`] = 256 |
 //! | total unpacked size of an FMU | [`DEFAULT_MAX_UNPACKED_SIZE`] = 1 GiB |
 //! | a state from `fmi2SerializedFMUstateSize` | [`MAX_SERIALIZED_STATE_SIZE`] = 256 MiB |
-//! | a CSV input table | [`MAX_TABLE_SIZE`] = 256 MiB, lines of at most [`MAX_TABLE_LINE`] = 1 MiB |
+//! | a CSV input table | [`MAX_TABLE_SIZE`] = 256 MiB, lines of at most [`MAX_TABLE_LINE`] = 1 MiB, at most [`MAX_TABLE_COLUMNS`] = 65 536 columns |
 //! | values of FMI 3.0 variables (array elements), one and all | [`MAX_ARRAY_VALUES`] = 1 048 576 |
 //! | rows of a `simulate` run | [`DEFAULT_MAX_ROWS`] = 1 000 000 (raise it with `SimulateOptions::max_rows`, `--max-rows`) |
+//! | values (rows x columns) of a `simulate` run | [`max_values`]: [`DEFAULT_MAX_VALUES`] = 2^25, raised with the row limit |
 
 use std::io::{self, Read};
 use std::path::Path;
@@ -42,9 +43,26 @@ pub const MAX_TABLE_SIZE: u64 = 256 << 20;
 /// The longest line of a CSV input table (1 MiB).
 pub const MAX_TABLE_LINE: u64 = 1 << 20;
 
+/// The most columns of a CSV input table, the time included (65 536).
+pub const MAX_TABLE_COLUMNS: usize = 1 << 16;
+
 /// The default limit on the rows a `simulate` run records (1 000 000: about
 /// 32 bytes per value, so 10 columns take some 300 MiB).
 pub const DEFAULT_MAX_ROWS: u64 = 1_000_000;
+
+/// The most values (rows x columns, the time included) a `simulate` run
+/// records at the default row limit (2^25, about 1 GiB at 32 bytes a
+/// value): a million-element output array fits in a few rows, not in a
+/// thousand.
+pub const DEFAULT_MAX_VALUES: u64 = 1 << 25;
+
+/// The value limit of a run whose row limit is `max_rows`: the default
+/// [`DEFAULT_MAX_VALUES`], raised in proportion when the row limit is
+/// raised above [`DEFAULT_MAX_ROWS`].
+pub fn max_values(max_rows: u64) -> u64 {
+    let scaled = DEFAULT_MAX_VALUES as f64 * (max_rows as f64 / DEFAULT_MAX_ROWS as f64);
+    (scaled.min(u64::MAX as f64) as u64).max(DEFAULT_MAX_VALUES)
+}
 
 /// The most continuous states or event indicators a Model Exchange FMU may
 /// declare (the host allocates arrays of these lengths).

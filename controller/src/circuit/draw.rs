@@ -19,7 +19,12 @@ enum Item {
 
 fn fmt_angle(a: f64, decimals: Option<usize>) -> String {
     match decimals {
-        Some(d) => format!("{a:.d$}"),
+        // Rust's formatter takes at most u16::MAX decimals (and panics on
+        // more); an f64 has 17 significant digits.
+        Some(d) => {
+            let d = d.min(17);
+            format!("{a:.d$}")
+        }
         None => String::new(),
     }
 }

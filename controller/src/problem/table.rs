@@ -72,10 +72,16 @@ impl TimeTable {
         if names.is_empty() {
             return Err(bad("no columns besides the time".into()));
         }
-        for (i, name) in names.iter().enumerate() {
-            if names[..i].contains(name) {
-                return Err(bad(format!("column \"{name}\" appears twice")));
-            }
+        if names.len() >= fmu::limits::MAX_TABLE_COLUMNS {
+            return Err(bad(format!(
+                "{} columns besides the time, more than the limit of {}",
+                names.len(),
+                fmu::limits::MAX_TABLE_COLUMNS - 1
+            )));
+        }
+        let mut seen = std::collections::HashSet::with_capacity(names.len());
+        if let Some(name) = names.iter().find(|n| !seen.insert(n.as_str())) {
+            return Err(bad(format!("column \"{name}\" appears twice")));
         }
         for (i, t) in time.iter().enumerate() {
             if !t.is_finite() {

@@ -46,6 +46,8 @@ pub struct Fmu {
     resource_uri: CString,
     dir: tempfile::TempDir,
     source: PathBuf,
+    /// `source` as text (named by [`super::in_call`]).
+    label: String,
     /// Unique in the process, never reused (unlike an address): ties
     /// [`Refs`] to this FMU.
     id: u64,
@@ -84,6 +86,8 @@ impl Fmu {
                 reason: "neither a .fmu archive nor a folder".into(),
             });
         }
+        // What crashed earlier runs left behind (see [`super::sweep`]).
+        super::sweep::sweep_once();
         let dir = tempfile::Builder::new()
             .prefix(&format!("qimpc-fmu-{}-", std::process::id()))
             .tempdir()
@@ -159,6 +163,7 @@ impl Fmu {
             resource_uri,
             dir,
             source: source.to_path_buf(),
+            label: source.display().to_string(),
             id: NEXT_FMU_ID.fetch_add(1, Ordering::Relaxed),
         }))
     }
@@ -176,6 +181,11 @@ impl Fmu {
     /// The private directory the FMU was unpacked into.
     pub fn dir(&self) -> &Path {
         self.dir.path()
+    }
+
+    /// The archive or folder as text, for messages.
+    pub(crate) fn label(&self) -> &str {
+        &self.label
     }
 
     /// The archive or folder this FMU was opened from.

@@ -9,6 +9,7 @@ use crate::desc::{Causality, Initial, Value, VarType, Variability, Variable};
 
 use super::Error;
 use super::archive::Fmu;
+use super::in_call::{self, InCall};
 use super::logger::{LogEnv, qimpc_fmu_logger};
 
 /// An FMI function pointer declared in [`crate::abi`] to return
@@ -172,10 +173,12 @@ impl Drop for Inner {
         // and friends), not in initialization mode: from there, or after an
         // error, the instance is only freed.
         if raw.phase == Phase::Stepping {
+            let _call = in_call::enter(self.fmu.label(), "fmi2Terminate");
             // SAFETY: a live component in a phase where fmi2Terminate is allowed.
             let _ = fmi_call!(fns.terminate; raw.comp);
         }
         if raw.phase != Phase::Fatal {
+            let _call = in_call::enter(self.fmu.label(), "fmi2FreeInstance");
             // SAFETY: the component is live, freed once, and no FmuState of it
             // is left (they hold this Inner alive).
             unsafe { (fns.free_instance)(raw.comp) };
@@ -261,6 +264,7 @@ impl Instance {
             component_environment: &*log as *const LogEnv as *mut c_void,
         });
         let fns = &fmu.library().fns;
+        let call = in_call::enter(fmu.label(), "fmi2Instantiate");
         // SAFETY: all strings are NUL-terminated and outlive the call; the
         // callback struct and its environment are boxed and kept alive until
         // after fmi2FreeInstance (they live in Inner).
@@ -275,6 +279,7 @@ impl Instance {
                 options.logging_on as fmi2Boolean,
             )
         };
+        drop(call);
         if comp.is_null() {
             let err = Error::Instantiate {
                 instance: name.to_string(),
@@ -330,7 +335,7 @@ impl Instance {
         f: impl FnOnce(fmi2Component) -> c_int,
     ) -> Result<(), Error> {
         let mut raw = self.inner.lock();
-        self.usable(&raw, function, allowed_after_error)?;
+        let _call = self.usable(&raw, function, allowed_after_error)?;
         let s = f(raw.comp);
         self.check(&mut raw, function, s)?;
         if let Some(p) = next {
@@ -370,17 +375,19 @@ impl Instance {
         &self.inner.fmu.library().fns
     }
 
-    /// Refuses calls on an instance that failed.
+    /// Refuses calls on an instance that failed; else marks the thread as
+    /// inside `function` of this FMU until the marker is dropped (see
+    /// [`super::in_call`]).
     fn usable(
         &self,
         raw: &Raw,
         function: &'static str,
         allowed_after_error: bool,
-    ) -> Result<(), Error> {
+    ) -> Result<InCall, Error> {
         let after = match raw.phase {
             Phase::Fatal => "fmi2Fatal",
             Phase::Failed if !allowed_after_error => "fmi2Error",
-            _ => return Ok(()),
+            _ => return Ok(in_call::enter(self.inner.fmu.label(), function)),
         };
         Err(Error::Unusable {
             instance: self.inner.name.clone(),
@@ -440,7 +447,7 @@ impl Instance {
             .collect();
         let ptrs: Vec<fmi2String> = cats.iter().map(|c| c.as_ptr()).collect();
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetDebugLogging", false)?;
+        let _call = self.usable(&raw, "fmi2SetDebugLogging", false)?;
         // SAFETY: live component; `ptrs` holds `len` valid C strings.
         let s = fmi_call!(self.fns().set_debug_logging; raw.comp, on as fmi2Boolean, ptrs.len(), ptrs.as_ptr());
         self.check(&mut raw, "fmi2SetDebugLogging", s)
@@ -454,7 +461,7 @@ impl Instance {
         stop_time: Option<f64>,
     ) -> Result<(), Error> {
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetupExperiment", false)?;
+        let _call = self.usable(&raw, "fmi2SetupExperiment", false)?;
         // SAFETY: live component, plain values.
         let s = fmi_call!(
             self.fns().setup_experiment;
@@ -476,7 +483,7 @@ impl Instance {
         next: Phase,
     ) -> Result<(), Error> {
         let mut raw = self.inner.lock();
-        self.usable(&raw, function, allowed_after_error)?;
+        let _call = self.usable(&raw, function, allowed_after_error)?;
         // SAFETY: live component.
         let s = fmi_call!(f; raw.comp);
         self.check(&mut raw, function, s)?;
@@ -582,7 +589,7 @@ impl Instance {
         let vr = [v.value_reference];
         let fns = self.fns();
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2Set*", false)?;
+        let _call = self.usable(&raw, "fmi2Set*", false)?;
         let (function, s) = match value {
             Value::Real(x) => {
                 // SAFETY: live component, one value reference and one value
@@ -632,7 +639,7 @@ impl Instance {
         let (ty, vr) = (v.ty, [v.value_reference]);
         let fns = self.fns();
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2Get*", true)?;
+        let _call = self.usable(&raw, "fmi2Get*", true)?;
         match ty {
             VarType::Real => {
                 let mut x = 0.0;
@@ -679,7 +686,7 @@ impl Instance {
         debug_assert_eq!(vrs.len(), values.len());
         let f = self.fns().set_real;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetReal", false)?;
+        let _call = self.usable(&raw, "fmi2SetReal", false)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetReal", s)
@@ -690,7 +697,7 @@ impl Instance {
         debug_assert_eq!(vrs.len(), values.len());
         let f = self.fns().set_integer;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetInteger", false)?;
+        let _call = self.usable(&raw, "fmi2SetInteger", false)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetInteger", s)
@@ -705,7 +712,7 @@ impl Instance {
         debug_assert_eq!(vrs.len(), values.len());
         let f = self.fns().set_boolean;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetBoolean", false)?;
+        let _call = self.usable(&raw, "fmi2SetBoolean", false)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, vrs.as_ptr(), vrs.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetBoolean", s)
@@ -723,7 +730,7 @@ impl Instance {
         }
         let f = self.fns().set_real;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetReal", false)?;
+        let _call = self.usable(&raw, "fmi2SetReal", false)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), values.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetReal", s)
@@ -741,7 +748,7 @@ impl Instance {
         }
         let f = self.fns().get_real;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2GetReal", true)?;
+        let _call = self.usable(&raw, "fmi2GetReal", true)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), out.len(), out.as_mut_ptr());
         self.check(&mut raw, "fmi2GetReal", s)
@@ -759,7 +766,7 @@ impl Instance {
         }
         let f = self.fns().set_integer;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetInteger", false)?;
+        let _call = self.usable(&raw, "fmi2SetInteger", false)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), values.len(), values.as_ptr());
         self.check(&mut raw, "fmi2SetInteger", s)
@@ -777,7 +784,7 @@ impl Instance {
         }
         let f = self.fns().get_integer;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2GetInteger", true)?;
+        let _call = self.usable(&raw, "fmi2GetInteger", true)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), out.len(), out.as_mut_ptr());
         self.check(&mut raw, "fmi2GetInteger", s)
@@ -796,7 +803,7 @@ impl Instance {
         let buf: Vec<fmi2Boolean> = values.iter().map(|&b| b as fmi2Boolean).collect();
         let f = self.fns().set_boolean;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetBoolean", false)?;
+        let _call = self.usable(&raw, "fmi2SetBoolean", false)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), buf.len(), buf.as_ptr());
         self.check(&mut raw, "fmi2SetBoolean", s)
@@ -815,7 +822,7 @@ impl Instance {
         let mut buf = vec![0 as fmi2Boolean; out.len()];
         let f = self.fns().get_boolean;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2GetBoolean", true)?;
+        let _call = self.usable(&raw, "fmi2GetBoolean", true)?;
         // SAFETY: live component; both arrays have `len` elements.
         let s = fmi_call!(f; raw.comp, refs.vrs.as_ptr(), buf.len(), buf.as_mut_ptr());
         self.check(&mut raw, "fmi2GetBoolean", s)?;
@@ -835,7 +842,7 @@ impl Instance {
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<StepOutcome, Error> {
         let fns = self.fns();
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2DoStep", false)?;
+        let _call = self.usable(&raw, "fmi2DoStep", false)?;
         // SAFETY: live component, plain values.
         let raw_status = fmi_call!(fns.do_step; raw.comp, t, h, FMI2_FALSE);
         let s = self.status(&mut raw, "fmi2DoStep", raw_status)?;
@@ -883,7 +890,7 @@ impl Instance {
         )?;
         let f = self.fns().get_fmu_state;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2GetFMUstate", false)?;
+        let _call = self.usable(&raw, "fmi2GetFMUstate", false)?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: live component; a NULL state asks the FMU for a new one.
         let s = fmi_call!(f; raw.comp, &mut ptr);
@@ -903,7 +910,7 @@ impl Instance {
         }
         let f = self.fns().get_fmu_state;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2GetFMUstate", false)?;
+        let _call = self.usable(&raw, "fmi2GetFMUstate", false)?;
         // SAFETY: live component and one of its states.
         let s = fmi_call!(f; raw.comp, &mut state.ptr);
         self.check(&mut raw, "fmi2GetFMUstate", s)?;
@@ -920,7 +927,7 @@ impl Instance {
         }
         let f = self.fns().set_fmu_state;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SetFMUstate", true)?;
+        let _call = self.usable(&raw, "fmi2SetFMUstate", true)?;
         // SAFETY: live component and one of its states.
         let s = fmi_call!(f; raw.comp, state.ptr);
         self.check(&mut raw, "fmi2SetFMUstate", s)?;
@@ -940,7 +947,7 @@ impl Instance {
         }
         let fns = self.fns();
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2SerializeFMUstate", false)?;
+        let _call = self.usable(&raw, "fmi2SerializeFMUstate", false)?;
         let mut size = 0usize;
         // SAFETY: live component and one of its states; one output slot.
         let s = fmi_call!(fns.serialized_fmu_state_size; raw.comp, state.ptr, &mut size);
@@ -964,7 +971,7 @@ impl Instance {
         )?;
         let f = self.fns().de_serialize_fmu_state;
         let mut raw = self.inner.lock();
-        self.usable(&raw, "fmi2DeSerializeFMUstate", false)?;
+        let _call = self.usable(&raw, "fmi2DeSerializeFMUstate", false)?;
         let mut ptr: fmi2FMUstate = std::ptr::null_mut();
         // SAFETY: live component; the bytes outlive the call.
         let s = fmi_call!(f; raw.comp, bytes.as_ptr() as *const fmi2Byte, bytes.len(), &mut ptr);

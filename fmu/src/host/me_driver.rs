@@ -98,6 +98,74 @@ pub(crate) fn isclose(a: f64, b: f64) -> bool {
     a == b || (a.is_finite() && b.is_finite() && (a - b).abs() <= 1e-9 * a.abs().max(b.abs()))
 }
 
+/// `continuous state i ("h")`: the 0-based index of a continuous state and,
+/// where the description's derivatives tell it, its name (the i-th
+/// variable with a `derivative` attribute names the state it is the
+/// derivative of).
+pub(crate) fn state_label(md: &ModelDescription, i: usize) -> String {
+    let name = md
+        .variables
+        .iter()
+        .filter_map(|v| v.derivative)
+        .nth(i)
+        .and_then(|j| md.variables.get((j as usize).checked_sub(1)?));
+    match name {
+        Some(v) => format!("continuous state {i} (\"{}\")", v.name),
+        None => format!("continuous state {i}"),
+    }
+}
+
+/// Chattering: the last [`CHATTER_EVENTS`] events of a run all fell within
+/// a thousandth of the output interval (ever faster events, Zeno, or events
+/// that do not advance time). Refused as such, rather than running into the
+/// row or per-step event limit much later.
+pub(crate) struct ChatterGuard {
+    times: std::collections::VecDeque<f64>,
+    span: f64,
+}
+
+/// The events [`ChatterGuard`] looks at (1000).
+pub(crate) const CHATTER_EVENTS: usize = 1000;
+
+impl ChatterGuard {
+    /// A guard for output (communication) interval `interval`.
+    pub fn new(interval: f64) -> Self {
+        Self {
+            times: std::collections::VecDeque::with_capacity(CHATTER_EVENTS),
+            span: interval * 1e-3,
+        }
+    }
+
+    /// Notes an event at `time`: an [`Error::Events`] if the event
+    /// indicators chatter.
+    pub fn event(&mut self, time: f64, log: impl FnOnce() -> Vec<String>) -> Result<(), Error> {
+        if self.times.len() == CHATTER_EVENTS {
+            self.times.pop_front();
+        }
+        self.times.push_back(time);
+        let first = self.times[0];
+        if self.times.len() < CHATTER_EVENTS || time - first > self.span {
+            return Ok(());
+        }
+        let how = if isclose(first, time) {
+            format!("all at t = {time} (zero-length event intervals)")
+        } else {
+            format!(
+                "between t = {first} and {time}, less than a thousandth of the output interval {}",
+                self.span * 1e3
+            )
+        };
+        Err(Error::Events {
+            time,
+            message: format!(
+                "the event indicators chatter: {CHATTER_EVENTS} events {how}; the model does not \
+                 leave the switching surface (Zeno behaviour or an indicator that keeps changing sign)"
+            ),
+            log: log(),
+        })
+    }
+}
+
 /// A Model Exchange instance `M` driven as a co-simulation.
 pub struct MeDriver<M: ModelExchange> {
     me: M,
@@ -310,6 +378,22 @@ impl<M: ModelExchange> MeDriver<M> {
             for (xi, di) in x.iter_mut().zip(&dx) {
                 *xi += dt * di;
             }
+            // As the error-controlled solvers do: a non-finite derivative
+            // or state ends the run rather than reaching the results.
+            if let Some(i) = (0..x.len()).find(|&i| !(dx[i].is_finite() && x[i].is_finite())) {
+                let what = if dx[i].is_finite() {
+                    format!("became {} (from the derivative {})", x[i], dx[i])
+                } else {
+                    format!("has the derivative {}", dx[i])
+                };
+                return Err(Error::Solver {
+                    time: t,
+                    message: format!(
+                        "{} {what}",
+                        state_label(self.me.description(), i)
+                    ),
+                });
+            }
             self.me.set_continuous_states(&x)?;
             self.me.get_event_indicators(&mut znew)?;
             let crossed = self
@@ -449,7 +533,10 @@ impl<M: ModelExchange> MeDriver<M> {
         if let Some((i, v)) = y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::Solver {
                 time: t,
-                message: format!("continuous state {i} became {v}"),
+                message: format!(
+                    "{} became {v}",
+                    state_label(self.me.description(), i)
+                ),
             });
         }
         drop(problem);
@@ -593,6 +680,7 @@ impl<M: ModelExchange> CoSimulation for MeDriver<M> {
         }
         let t_end = t + h;
         let mut events = 0u32;
+        let mut chatter = ChatterGuard::new(h);
         while !(self.time >= t_end || isclose(self.time, t_end)) {
             let mut target = t_end;
             let mut time_event = false;
@@ -620,6 +708,7 @@ impl<M: ModelExchange> CoSimulation for MeDriver<M> {
                         log: self.me.last_log(),
                     });
                 }
+                chatter.event(self.time, || self.me.last_log())?;
                 self.handle_event()?;
                 if self.terminated {
                     return Ok(StepOutcome::Terminated {

@@ -36,6 +36,7 @@
 mod archive;
 mod cosim;
 pub mod fmi3;
+mod in_call;
 mod instance;
 mod library;
 mod logger;
@@ -44,6 +45,7 @@ mod me_driver;
 mod me_instance;
 mod simulate;
 mod simulate_me;
+pub mod sweep;
 mod table;
 
 use std::path::PathBuf;
@@ -252,6 +254,22 @@ pub enum Error {
         /// The estimated row count.
         estimate: f64,
         /// The limit ([`SimulateOptions::max_rows`]).
+        limit: u64,
+    },
+    /// A run would record more values (rows x columns) than the limit.
+    #[error(
+        "{model}: {columns} columns (the time and {} variables or array elements) x about {rows:.3e} rows are {:.3e} values, more than the limit of {limit} values (record fewer variables, or raise the row limit)",
+        columns - 1,
+        *columns as f64 * rows
+    )]
+    TooManyValues {
+        /// The FMU's modelName.
+        model: String,
+        /// The recorded columns, the time included.
+        columns: usize,
+        /// The estimated (or reached) row count.
+        rows: f64,
+        /// The limit ([`crate::limits::max_values`]).
         limit: u64,
     },
     /// The FMU reported a serialized state larger than the host allocates.

@@ -177,6 +177,12 @@ impl Inputs {
                 )));
             }
         }
+        // Names to columns (read_csv refuses a name given twice; a table
+        // built in code keeps its first).
+        let mut column_of = std::collections::HashMap::with_capacity(table.names.len());
+        for (j, n) in table.names.iter().enumerate() {
+            column_of.entry(n.as_str()).or_insert(j);
+        }
         let mut continuous = InputGroup {
             ty: VarType::Real,
             vrs: vec![],
@@ -188,7 +194,7 @@ impl Inputs {
             if v.causality != Causality::Input && v.variability != Variability::Tunable {
                 continue;
             }
-            let Some(col) = table.names.iter().position(|n| *n == v.name) else {
+            let Some(&col) = column_of.get(v.name.as_str()) else {
                 if v.causality == Causality::Input {
                     warnings.push(format!("missing input for variable \"{}\"", v.name));
                 }
@@ -437,6 +443,10 @@ pub(super) struct Recorder {
     names: Vec<String>,
     rows: Vec<(f64, Vec<Value>)>,
     limit: u64,
+    /// The most values (rows x columns, the time included).
+    value_limit: u64,
+    /// The FMU's modelName, for the value limit's error.
+    model: String,
     interval: f64,
     start: f64,
     stop: f64,
@@ -455,6 +465,14 @@ impl Recorder {
         row.extend(rbuf.iter().map(|&x| Value::Real(x)));
         row.extend(ibuf.iter().map(|&x| Value::Integer(x)));
         row.extend(bbuf.iter().map(|&x| Value::Boolean(x)));
+        if (self.rows.len() as u64 + 1).saturating_mul(row.len() as u64 + 1) > self.value_limit {
+            return Err(Error::TooManyValues {
+                model: self.model.clone(),
+                columns: row.len() + 1,
+                rows: self.rows.len() as f64 + 1.0,
+                limit: self.value_limit,
+            });
+        }
         if self.rows.len() as u64 >= self.limit {
             // Input events, repeated steps and events can add rows beyond
             // the estimate.
@@ -620,6 +638,16 @@ impl Plan {
         let mut names = reals.names().to_vec();
         names.extend(ints.names().iter().cloned());
         names.extend(bools.names().iter().cloned());
+        let value_limit = crate::limits::max_values(limit);
+        let columns = names.len() + 1;
+        if estimate * columns as f64 > value_limit as f64 {
+            return Err(Error::TooManyValues {
+                model: md.model_name.clone(),
+                columns,
+                rows: estimate,
+                limit: value_limit,
+            });
+        }
         Ok(Self {
             start,
             stop,
@@ -634,6 +662,8 @@ impl Plan {
                 names,
                 rows: vec![],
                 limit,
+                value_limit,
+                model: md.model_name.clone(),
                 interval,
                 start,
                 stop,

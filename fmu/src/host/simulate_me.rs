@@ -12,7 +12,7 @@
 
 use super::simulate::Plan;
 use super::{CoSimulation, Error, MeDriver, ModelExchange, SimulateOptions, SimulationResult};
-use crate::host::me_driver::isclose;
+use crate::host::me_driver::{ChatterGuard, isclose};
 
 /// Simulates a Model Exchange instance driven by `driver` (instantiated, not
 /// initialized) as `fmpy.simulate_fmu` does for Model Exchange.
@@ -43,6 +43,7 @@ pub fn simulate_me<M: ModelExchange>(
 
     let mut n_steps: u64 = 0;
     let mut events: u32 = 0;
+    let mut chatter = ChatterGuard::new(interval);
     loop {
         recorder.sample(driver, time)?;
         if time > stop || isclose(time, stop) {
@@ -94,6 +95,9 @@ pub fn simulate_me<M: ModelExchange>(
                     ),
                     log: driver.last_log(),
                 });
+            }
+            if a.state_event || step_event {
+                chatter.event(time, || driver.last_log())?;
             }
             recorder.sample(driver, time)?;
             driver.enter_event_mode()?;

@@ -53,9 +53,10 @@ impl<R: std::io::Read> std::io::Read for Capped<R> {
     }
 }
 
-/// Reads an input table. Every field must be a number. The file may hold
-/// at most [`crate::limits::MAX_TABLE_SIZE`] bytes, in lines of at most
-/// [`crate::limits::MAX_TABLE_LINE`].
+/// Reads an input table. Every field must be a number, no column named
+/// twice. The file may hold at most [`crate::limits::MAX_TABLE_SIZE`]
+/// bytes, in lines of at most [`crate::limits::MAX_TABLE_LINE`], and at
+/// most [`crate::limits::MAX_TABLE_COLUMNS`] columns.
 pub fn read_csv(path: &Path) -> Result<InputTable, Error> {
     let file = std::fs::File::open(path).map_err(|e| bad(path, e.to_string()))?;
     if file.metadata().is_ok_and(|m| m.is_dir()) {
@@ -79,6 +80,20 @@ pub fn read_csv(path: &Path) -> Result<InputTable, Error> {
         .collect();
     if header.is_empty() || header[0].is_empty() {
         return Err(bad(path, "the first column must be the time".into()));
+    }
+    if header.len() > crate::limits::MAX_TABLE_COLUMNS {
+        return Err(bad(
+            path,
+            format!(
+                "the header has {} columns, more than the limit of {}",
+                header.len(),
+                crate::limits::MAX_TABLE_COLUMNS
+            ),
+        ));
+    }
+    let mut seen = std::collections::HashSet::with_capacity(header.len());
+    if let Some(name) = header.iter().find(|n| !seen.insert(n.as_str())) {
+        return Err(bad(path, format!("column \"{name}\" appears twice")));
     }
     let mut table = InputTable {
         names: header[1..].to_vec(),

@@ -111,9 +111,10 @@ struct Flags {
     /// qml.draw does and wrapped like it at 100 columns.
     #[arg(long)]
     draw: bool,
-    /// Decimals of the angles in the drawing.
-    #[arg(long, default_value_t = 2)]
-    decimals: usize,
+    /// Decimals of the angles in the drawing (0 to 17: an f64 has no more
+    /// significant digits).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=17))]
+    decimals: u8,
     /// The policy design: `amplitude` (the zones of --x as amplitudes on
     /// ceil(log2 N) + 1 qubits) or `blocks` (blocks of --block zones with
     /// --halo neighbours per side); --qubits and --readout are then not used.
@@ -187,9 +188,13 @@ struct CaseFile {
     jacobian_x: Option<Vec<Vec<f64>>>,
 }
 
+/// The largest `--case` file read (16 MiB, as a policy file; the golden
+/// cases take 64 KiB).
+const MAX_CASE_BYTES: u64 = qimpc::policy_file::MAX_POLICY_BYTES;
+
 fn load_case(path: &PathBuf, id: Option<&str>) -> anyhow::Result<CaseFile> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = fmu::limits::read_to_string_limited(path, MAX_CASE_BYTES)
+        .with_context(|| format!("--case: cannot read {}", path.display()))?;
     let mut value: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
     if let Some(cases) = value.get_mut("cases") {
@@ -298,7 +303,7 @@ fn run_design(args: &Flags) -> anyhow::Result<ExitCode> {
             .collect(),
     };
     if args.draw {
-        print!("{}", policy.draw(&x, &params, Some(args.decimals))?);
+        print!("{}", policy.draw(&x, &params, Some(usize::from(args.decimals)))?);
         return Ok(ExitCode::SUCCESS);
     }
     let mut out = json!({
@@ -409,7 +414,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .collect(),
     };
     if args.draw {
-        print!("{}", circuit.draw(&x, &params, Some(args.decimals))?);
+        print!("{}", circuit.draw(&x, &params, Some(usize::from(args.decimals)))?);
         return Ok(ExitCode::SUCCESS);
     }
     let shots = match (args.epsilon, args.delta) {

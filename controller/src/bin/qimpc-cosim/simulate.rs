@@ -229,6 +229,12 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
                  DefaultExperiment); raise the limit with --max-rows N"
             )
         }
+        Err(e @ Error::TooManyValues { .. }) => {
+            anyhow::bail!(
+                "{}: {e}: pick them with --output-variables, or raise --max-rows",
+                fmu_path.display()
+            )
+        }
         Err(Error::BadValue { name, message }) if name == "relative tolerance" => {
             anyhow::bail!("--relative-tolerance: {message}")
         }

@@ -401,11 +401,16 @@ fn map_circuit_field(e: CircuitError) -> VqcError {
     }
 }
 
-/// `v` with an overflow to +-infinity held at +-`f64::MAX` (NaN stays NaN,
-/// for the circuit to refuse by name).
+/// The largest normalised state |xh| fed to the circuit (1e100): far past
+/// any meaningful angle, and its squares and products with the encodings'
+/// constants stay finite.
+const MAX_XH: f64 = 1e100;
+
+/// `v` held inside [-[`MAX_XH`], [`MAX_XH`]] (NaN stays NaN, for the
+/// circuit to refuse by name).
 fn saturate(v: f64) -> f64 {
-    if v.is_infinite() {
-        f64::MAX.copysign(v)
+    if v.abs() > MAX_XH {
+        MAX_XH.copysign(v)
     } else {
         v
     }
@@ -602,7 +607,8 @@ impl VqcPolicy {
             .enumerate()
         {
             // Saturated: a finite state far from the offset (or a small
-            // scale) overflows to an infinite angle, which no rotation takes.
+            // scale) would overflow to an infinite angle, which no rotation
+            // takes.
             *h = saturate((x[s] - self.offset[i]) / self.scale[i]);
         }
         Ok(())

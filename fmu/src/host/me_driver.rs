@@ -388,10 +388,7 @@ impl<M: ModelExchange> MeDriver<M> {
                 };
                 return Err(Error::Solver {
                     time: t,
-                    message: format!(
-                        "{} {what}",
-                        state_label(self.me.description(), i)
-                    ),
+                    message: format!("{} {what}", state_label(self.me.description(), i)),
                 });
             }
             self.me.set_continuous_states(&x)?;
@@ -533,10 +530,7 @@ impl<M: ModelExchange> MeDriver<M> {
         if let Some((i, v)) = y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::Solver {
                 time: t,
-                message: format!(
-                    "{} became {v}",
-                    state_label(self.me.description(), i)
-                ),
+                message: format!("{} became {v}", state_label(self.me.description(), i)),
             });
         }
         drop(problem);

@@ -303,7 +303,10 @@ fn run_design(args: &Flags) -> anyhow::Result<ExitCode> {
             .collect(),
     };
     if args.draw {
-        print!("{}", policy.draw(&x, &params, Some(usize::from(args.decimals)))?);
+        print!(
+            "{}",
+            policy.draw(&x, &params, Some(usize::from(args.decimals)))?
+        );
         return Ok(ExitCode::SUCCESS);
     }
     let mut out = json!({
@@ -414,7 +417,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .collect(),
     };
     if args.draw {
-        print!("{}", circuit.draw(&x, &params, Some(usize::from(args.decimals)))?);
+        print!(
+            "{}",
+            circuit.draw(&x, &params, Some(usize::from(args.decimals)))?
+        );
         return Ok(ExitCode::SUCCESS);
     }
     let shots = match (args.epsilon, args.delta) {

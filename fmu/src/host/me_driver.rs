@@ -115,10 +115,11 @@ pub(crate) fn state_label(md: &ModelDescription, i: usize) -> String {
     }
 }
 
-/// Chattering: the last [`CHATTER_EVENTS`] events of a run all fell within
-/// a thousandth of the output interval (ever faster events, Zeno, or events
-/// that do not advance time). Refused as such, rather than running into the
-/// row or per-step event limit much later.
+/// Chattering: the last [`CHATTER_EVENTS`] state or step events of a run
+/// all fell within one output interval (an indicator that keeps changing
+/// sign about a switching surface, Zeno behaviour, events that do not
+/// advance time). Refused as such, rather than running into the per-step
+/// event limit or the row limit much later.
 pub(crate) struct ChatterGuard {
     times: std::collections::VecDeque<f64>,
     span: f64,
@@ -132,7 +133,7 @@ impl ChatterGuard {
     pub fn new(interval: f64) -> Self {
         Self {
             times: std::collections::VecDeque::with_capacity(CHATTER_EVENTS),
-            span: interval * 1e-3,
+            span: interval,
         }
     }
 
@@ -151,15 +152,17 @@ impl ChatterGuard {
             format!("all at t = {time} (zero-length event intervals)")
         } else {
             format!(
-                "between t = {first} and {time}, less than a thousandth of the output interval {}",
-                self.span * 1e3
+                "between t = {first} and {time}, within one output interval ({})",
+                self.span
             )
         };
         Err(Error::Events {
             time,
             message: format!(
-                "the event indicators chatter: {CHATTER_EVENTS} events {how}; the model does not \
-                 leave the switching surface (Zeno behaviour or an indicator that keeps changing sign)"
+                "the event indicators chatter: {CHATTER_EVENTS} state events {how}: the model \
+                 switches back and forth about a switching surface (Zeno behaviour, or an \
+                 indicator that keeps changing sign); a model that switches this fast by design \
+                 needs a smaller output interval"
             ),
             log: log(),
         })

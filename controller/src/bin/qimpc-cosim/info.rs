@@ -212,6 +212,9 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
 
 /// Runs `info`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // info unpacks nothing, but sweeps what crashed runs left, as every
+    // command that opens an FMU does (fmu::host::sweep).
+    fmu::host::sweep::sweep_unpack_folders();
     let md = ModelDescription::read(&args.fmu).with_context(|| {
         format!(
             "cannot read the model description of {}",

@@ -277,3 +277,97 @@ fn a_crash_leaves_an_unpack_folder_that_the_next_run_sweeps() {
     assert_eq!(code(&out), 0, "{}", stderr(&out));
     assert_eq!(unpack_folders(&tmp), Vec::<PathBuf>::new());
 }
+
+/// The rows of a result CSV (after the header).
+fn rows(csv: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(csv).unwrap();
+    text.lines().skip(1).map(str::to_string).collect()
+}
+
+#[test]
+fn isolated_runs_equal_in_process_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = foreign_fmu(dir.path());
+    let (a, b) = (dir.path().join("a.csv"), dir.path().join("b.csv"));
+    let f = fmu.to_str().unwrap();
+    let flags = ["--start-values", "k=0.3", "--stop-time", "1"];
+    for (csv, isolate) in [(&a, false), (&b, true)] {
+        let mut args = vec!["simulate", f, "--output-file", csv.to_str().unwrap()];
+        args.extend(flags);
+        if isolate {
+            args.push("--isolate");
+        }
+        let out = cli_in(dir.path(), &args);
+        assert_eq!(code(&out), 0, "{}", stderr(&out));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    // Errors of the FMU come back as they are in process.
+    let out = cli_in(
+        dir.path(),
+        &["simulate", f, "--isolate", "--start-values", "nope=1"],
+    );
+    assert_eq!(code(&out), 2);
+    assert!(
+        stderr(&out).contains("has no variable \"nope\""),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn isolated_crashes_name_the_fmu_the_call_and_the_signal_and_keep_the_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = foreign_fmu(dir.path());
+    let f = fmu.to_str().unwrap();
+    let good = dir.path().join("good.csv");
+    let out = cli_in(
+        dir.path(),
+        &["simulate", f, "--output-file", good.to_str().unwrap()],
+    );
+    assert_eq!(code(&out), 0, "{}", stderr(&out));
+    let cases = [
+        ("8", "killed by SIGSEGV, signal 11"),
+        ("9", "killed by SIGABRT, signal 6"),
+        ("10", "killed by SIG"),
+        ("7", "its process exited with status 1"),
+    ];
+    for (mode, how) in cases {
+        let csv = dir.path().join(format!("crash{mode}.csv"));
+        let mode_flag = format!("fail_mode={mode}");
+        let out = cli_in(
+            dir.path(),
+            &[
+                "simulate",
+                f,
+                "--isolate",
+                "--start-values",
+                &mode_flag,
+                "fail_time=0.5",
+                "--output-file",
+                csv.to_str().unwrap(),
+            ],
+        );
+        let err = stderr(&out);
+        assert_eq!(code(&out), 1, "{mode}: {err}");
+        assert!(
+            err.contains(&format!(
+                "error: simulating {f}: {f} crashed inside fmi2DoStep: {how}"
+            )),
+            "{mode}: {err}"
+        );
+        // The rows up to t = 0.5, the step that crashed, as the full run has them.
+        let kept = rows(&csv);
+        assert_eq!(kept.len(), 6, "{mode}: {kept:?}");
+        assert_eq!(kept[..], rows(&good)[..6], "{mode}");
+        assert!(
+            err.contains("the 6 rows recorded before the failure are in"),
+            "{err}"
+        );
+    }
+    let out = cli_in(
+        dir.path(),
+        &["simulate", f, "--isolate", "--interface", "me"],
+    );
+    assert_eq!(code(&out), 2);
+    assert!(stderr(&out).contains("--isolate: runs FMI 2.0 Co-Simulation FMUs only"));
+}

@@ -164,7 +164,7 @@ impl Fmu {
             dir,
             source: source.to_path_buf(),
             label: source.display().to_string(),
-            id: NEXT_FMU_ID.fetch_add(1, Ordering::Relaxed),
+            id: next_id(),
         }))
     }
 
@@ -322,30 +322,46 @@ impl Fmu {
         if self.is_fmi3() {
             return super::fmi3::refs(&self.description, self.id, names, types, requested);
         }
-        let mut vrs = Vec::with_capacity(names.len());
-        for name in names {
-            let name = name.as_ref();
-            let v = self
-                .description
-                .variable(name)
-                .ok_or_else(|| Error::UnknownVariable(name.to_string()))?;
-            if !types.contains(&v.ty) {
-                return Err(Error::TypeMismatch {
-                    name: name.to_string(),
-                    actual: v.ty.name(),
-                    requested,
-                });
-            }
-            vrs.push(v.value_reference);
-        }
-        Ok(Refs {
-            vrs,
-            names: names.iter().map(|n| n.as_ref().to_string()).collect(),
-            fmu: self.id,
-            _t: PhantomData,
-            elements: None,
-        })
+        refs_in(&self.description, self.id, names, types, requested)
     }
+}
+
+/// A fresh FMU identity (for [`Refs`]), never reused in the process.
+pub(crate) fn next_id() -> u64 {
+    NEXT_FMU_ID.fetch_add(1, Ordering::Relaxed)
+}
+
+/// FMI 2.0 [`Refs`] of `names` in `md`, tied to identity `id`: each name
+/// must be a variable of one of `types`.
+pub(crate) fn refs_in<T, S: AsRef<str>>(
+    md: &ModelDescription,
+    id: u64,
+    names: &[S],
+    types: &[VarType],
+    requested: &'static str,
+) -> Result<Refs<T>, Error> {
+    let mut vrs = Vec::with_capacity(names.len());
+    for name in names {
+        let name = name.as_ref();
+        let v = md
+            .variable(name)
+            .ok_or_else(|| Error::UnknownVariable(name.to_string()))?;
+        if !types.contains(&v.ty) {
+            return Err(Error::TypeMismatch {
+                name: name.to_string(),
+                actual: v.ty.name(),
+                requested,
+            });
+        }
+        vrs.push(v.value_reference);
+    }
+    Ok(Refs {
+        vrs,
+        names: names.iter().map(|n| n.as_ref().to_string()).collect(),
+        fmu: id,
+        _t: PhantomData,
+        elements: None,
+    })
 }
 
 /// The platforms an FMU (archive or folder) has binaries for, as fmpy's

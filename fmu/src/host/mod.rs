@@ -38,6 +38,7 @@ mod cosim;
 pub mod fmi3;
 mod in_call;
 mod instance;
+pub mod isolate;
 mod library;
 mod logger;
 mod me_api;
@@ -56,7 +57,10 @@ pub use instance::{FmuState, Instance, InstanceOptions, Refs, StepOutcome};
 pub use me_api::{EventInfo, ModelExchange};
 pub use me_driver::{Advance, MeDriver, Solver, SolverOptions};
 pub use me_instance::MeInstance;
-pub use simulate::{InputTable, SimulateOptions, SimulationResult, simulate, simulate_cs};
+pub use simulate::{
+    InputTable, Interrupted, SimulateOptions, SimulationResult, simulate, simulate_cs,
+    simulate_cs_partial,
+};
 pub use simulate_me::simulate_me;
 pub use table::{read_csv, write_csv};
 
@@ -310,6 +314,19 @@ pub enum Error {
         /// The FMU's last log lines.
         log: Vec<String>,
     },
+    /// The process of an isolated FMU ([`isolate`]) ended inside a call.
+    #[error("{fmu} crashed inside {function}: {how}")]
+    Crashed {
+        /// The FMU (its archive or folder).
+        fmu: String,
+        /// The FMI call the host was making.
+        function: &'static str,
+        /// How the process ended ("killed by SIGSEGV, signal 11").
+        how: String,
+    },
+    /// Another error of an isolated FMU's process, as its text.
+    #[error("{0}")]
+    Isolated(String),
     /// The integrator of a Model Exchange FMU failed.
     #[error("the integrator failed in the step from t = {time}: {message}")]
     Solver {

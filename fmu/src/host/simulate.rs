@@ -679,6 +679,25 @@ pub fn simulate_cs(
     inst: &mut dyn CoSimulation,
     options: &SimulateOptions,
 ) -> Result<SimulationResult, Error> {
+    simulate_cs_partial(inst, options).map_err(|i| i.error)
+}
+
+/// A run that failed: the error and, when it failed after the run started,
+/// the rows recorded before it.
+#[derive(Debug)]
+pub struct Interrupted {
+    /// What ended the run.
+    pub error: Error,
+    /// The rows up to the failure (`None`: the run did not start).
+    pub partial: Option<SimulationResult>,
+}
+
+/// [`simulate_cs`], keeping the rows recorded before a failure (for an FMU
+/// that crashes mid-run in [`super::isolate`]).
+pub fn simulate_cs_partial(
+    inst: &mut dyn CoSimulation,
+    options: &SimulateOptions,
+) -> Result<SimulationResult, Box<Interrupted>> {
     let Plan {
         start,
         stop,
@@ -687,14 +706,45 @@ pub fn simulate_cs(
         inputs,
         mut warnings,
         mut recorder,
-    } = Plan::new(inst, options, false)?;
+    } = Plan::new(inst, options, false).map_err(|error| {
+        Box::new(Interrupted {
+            error,
+            partial: None,
+        })
+    })?;
+    let times = (start, stop, interval, tolerance);
+    match run_cs(
+        inst,
+        options,
+        times,
+        inputs.as_ref(),
+        &mut warnings,
+        &mut recorder,
+    ) {
+        Ok(()) => Ok(recorder.finish(warnings)),
+        Err(error) => Err(Box::new(Interrupted {
+            error,
+            partial: Some(recorder.finish(warnings)),
+        })),
+    }
+}
+
+/// The steps of [`simulate_cs_partial`], recording into `recorder`.
+fn run_cs(
+    inst: &mut dyn CoSimulation,
+    options: &SimulateOptions,
+    (start, stop, interval, tolerance): (f64, f64, f64, Option<f64>),
+    inputs: Option<&Inputs>,
+    warnings: &mut Vec<String>,
+    recorder: &mut Recorder,
+) -> Result<(), Error> {
     let mut time = start;
     inst.setup_experiment(tolerance, time, Some(stop))?;
     for (name, text) in &options.start_values {
         inst.set_value_str(name, text)?;
     }
     inst.enter_initialization_mode()?;
-    if let Some(inp) = &inputs {
+    if let Some(inp) = inputs {
         inp.apply(inst, time, false)?;
     }
     inst.exit_initialization_mode()?;
@@ -709,9 +759,7 @@ pub fn simulate_cs(
         }
         let next_regular = start + (n_steps + 1) as f64 * interval;
         let mut next = next_regular;
-        let next_event = inputs
-            .as_ref()
-            .map_or(f64::INFINITY, |i| i.next_event(time));
+        let next_event = inputs.map_or(f64::INFINITY, |i| i.next_event(time));
         if variable_step && next > next_event && !isclose(next, next_event) {
             next = next_event;
         }
@@ -723,7 +771,7 @@ pub fn simulate_cs(
             }
         }
         let h = next - time;
-        if let Some(inp) = &inputs {
+        if let Some(inp) = inputs {
             inp.apply(inst, time, true)?;
         }
         match inst.do_step(time, h)? {
@@ -763,7 +811,7 @@ pub fn simulate_cs(
         }
     }
     inst.terminate()?;
-    Ok(recorder.finish(warnings))
+    Ok(())
 }
 
 #[cfg(test)]

@@ -58,6 +58,9 @@ enum Command {
     Simulate(simulate::Args),
     /// Run every experiment in every mode and write the comparison report.
     Report(report::Args),
+    /// The child process of `simulate --isolate` (not for direct use).
+    #[command(hide = true, name = simulate::ISOLATED_SUBCOMMAND)]
+    IsolatedFmu(simulate::IsolatedArgs),
 }
 
 /// Exit codes: 0 success, 1 the run itself failed (an FMU error, a solver
@@ -78,6 +81,7 @@ fn main() -> ExitCode {
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Simulate(a)) => simulate::run(a),
         Some(Command::Report(a)) => report::run(a),
+        Some(Command::IsolatedFmu(a)) => simulate::serve_isolated(a),
         None => run::run(cli.run),
     };
     match result {

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use fmu::host::{Error, Fmu, SimulateOptions, read_csv, write_csv};
+use fmu::desc::ModelDescription;
+use fmu::host::{Error, Fmu, SimulateOptions, SimulationResult, read_csv, write_csv};
 
 /// Flags of `simulate`.
 #[derive(Debug, clap::Args)]
@@ -66,6 +67,42 @@ pub struct Args {
     /// ones use --relative-tolerance [default 1e-5].
     #[arg(long, value_name = "NAME", default_value = "bdf", value_parser = fmu::host::Solver::NAMES)]
     pub solver: String,
+    /// Run the FMU in a child process (for untrusted FMUs): a crash in the
+    /// FMU (a signal, an abort, exit()) becomes an error naming the FMU, the
+    /// call and the signal, and the rows recorded before it are written.
+    /// FMI 2.0 Co-Simulation only; slower per step (a pipe round trip per
+    /// call).
+    #[arg(long)]
+    pub isolate: bool,
+}
+
+/// The hidden subcommand the host re-executes itself with for `--isolate`.
+pub const ISOLATED_SUBCOMMAND: &str = "__isolated-fmu";
+
+/// Flags of the hidden `__isolated-fmu` subcommand: the child process of
+/// `simulate --isolate`, speaking the host's pipe protocol on its standard
+/// input and output.
+#[derive(Debug, clap::Args)]
+pub struct IsolatedArgs {
+    /// The FMU (archive or folder).
+    fmu: PathBuf,
+    /// The instance name.
+    name: String,
+    /// Ask the FMU for debug logging.
+    #[arg(long)]
+    logging: bool,
+}
+
+/// Runs the child of `simulate --isolate`.
+pub fn serve_isolated(args: IsolatedArgs) -> anyhow::Result<ExitCode> {
+    install_logger(args.logging);
+    match fmu::host::isolate::serve(&args.fmu, &args.name, args.logging) {
+        Ok(()) => Ok(ExitCode::SUCCESS),
+        Err(e) => {
+            eprintln!("error: the isolated {}: {e}", args.fmu.display());
+            Ok(ExitCode::from(1))
+        }
+    }
 }
 
 fn parse_start_value(s: &str) -> Result<(String, String), String> {
@@ -143,8 +180,7 @@ fn near_names<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Vec<
 }
 
 /// The error for an unknown variable, with the near names.
-fn unknown_variable(fmu: &Fmu, name: &str, path: &Path, flag: &str) -> anyhow::Error {
-    let md = fmu.description();
+fn unknown_variable(md: &ModelDescription, name: &str, path: &Path, flag: &str) -> anyhow::Error {
     let near = near_names(name, md.variables.iter().map(|v| v.name.as_str()));
     let hint = match near.as_slice() {
         [] => String::new(),
@@ -178,8 +214,30 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
         .as_deref()
         .map(|p| read_csv(p).context("cannot read the --input-file table"))
         .transpose()?;
-    let fmu =
-        Fmu::open(&fmu_path).with_context(|| format!("cannot open {}", fmu_path.display()))?;
+    // Isolated, the FMU's library is loaded in the child only.
+    let (fmu, md) = if args.isolate {
+        let md = ModelDescription::read(&fmu_path)
+            .with_context(|| format!("cannot open {}", fmu_path.display()))?;
+        if md.is_fmi3() || !md.has_co_simulation || args.interface.as_deref() == Some("me") {
+            anyhow::bail!(
+                "--isolate: runs FMI 2.0 Co-Simulation FMUs only; {} is {}",
+                fmu_path.display(),
+                if md.is_fmi3() {
+                    "an FMI 3.0 FMU"
+                } else if md.has_co_simulation {
+                    "asked for with --interface me"
+                } else {
+                    "Model Exchange only"
+                }
+            );
+        }
+        (None, md)
+    } else {
+        let fmu =
+            Fmu::open(&fmu_path).with_context(|| format!("cannot open {}", fmu_path.display()))?;
+        let md = fmu.description().clone();
+        (Some(fmu), md)
+    };
     let options = SimulateOptions {
         start_time: args.start_time,
         stop_time: args.stop_time,
@@ -196,16 +254,32 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
             .and_then(fmu::host::Interface::parse),
         solver: fmu::host::Solver::parse(&args.solver).unwrap_or_default(),
     };
-    let result = match fmu::host::simulate(&fmu, &options) {
+    let (outcome, mut partial) = match &fmu {
+        Some(fmu) => (fmu::host::simulate(fmu, &options), None),
+        None => isolated(&fmu_path, &md, &options)?,
+    };
+    let result = match outcome {
         Ok(r) => r,
         // A failing FMU is a failed run (1), not bad input (2).
         Err(
             e @ (Error::Call { .. }
             | Error::Instantiate { .. }
             | Error::Events { .. }
-            | Error::Solver { .. }),
+            | Error::Solver { .. }
+            | Error::Crashed { .. }
+            | Error::Isolated(_)),
         ) => {
             eprintln!("error: simulating {}: {e}", fmu_path.display());
+            if let Some(p) = partial.take() {
+                write_result(args.output_file.as_deref(), &p)?;
+                if let Some(out) = &args.output_file {
+                    eprintln!(
+                        "note: the {} rows recorded before the failure are in {}",
+                        p.rows.len(),
+                        out.display()
+                    );
+                }
+            }
             return Ok(ExitCode::from(1));
         }
         Err(Error::UnknownVariable(name)) => {
@@ -221,7 +295,7 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
             } else {
                 "--input-file column"
             };
-            return Err(unknown_variable(&fmu, &name, &fmu_path, flag));
+            return Err(unknown_variable(&md, &name, &fmu_path, flag));
         }
         Err(e @ Error::TooManyRows { .. }) => {
             anyhow::bail!(
@@ -270,17 +344,53 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
     for w in &result.warnings {
         eprintln!("warning: {w}");
     }
-    match &args.output_file {
+    write_result(args.output_file.as_deref(), &result)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes `result` as CSV to `path` (atomically: a full disk leaves the old
+/// file, or none, not a cut CSV), or to standard output.
+fn write_result(path: Option<&Path>, result: &SimulationResult) -> anyhow::Result<()> {
+    match path {
         Some(path) => {
-            // Atomic: a full disk leaves the old file (or none), not a cut CSV.
             let mut bytes = Vec::new();
-            write_csv(&mut bytes, &result)?;
+            write_csv(&mut bytes, result)?;
             qimpc::report::write_atomic(path, &bytes)
                 .with_context(|| format!("cannot write {}", path.display()))?;
         }
-        None => write_csv(std::io::stdout().lock(), &result)?,
+        None => write_csv(std::io::stdout().lock(), result)?,
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
+}
+
+/// `simulate --isolate`: the run against the FMU in a child process (this
+/// binary's [`ISOLATED_SUBCOMMAND`]); on a failure after the start, the
+/// rows recorded before it.
+#[allow(clippy::type_complexity)]
+fn isolated(
+    fmu_path: &Path,
+    md: &ModelDescription,
+    options: &SimulateOptions,
+) -> anyhow::Result<(Result<SimulationResult, Error>, Option<SimulationResult>)> {
+    let exe = std::env::current_exe().context("--isolate: cannot find this program")?;
+    let spawned = fmu::host::isolate::IsolatedInstance::spawn(
+        &exe,
+        &[ISOLATED_SUBCOMMAND],
+        fmu_path,
+        &md.co_simulation.model_identifier,
+        &fmu::host::InstanceOptions {
+            logging_on: options.logging_on,
+            visible: false,
+        },
+    );
+    let mut inst = match spawned {
+        Ok(i) => i,
+        Err(e) => return Ok((Err(e), None)),
+    };
+    Ok(match fmu::host::simulate_cs_partial(&mut inst, options) {
+        Ok(r) => (Ok(r), None),
+        Err(i) => (Err(i.error), i.partial),
+    })
 }
 
 #[cfg(test)]

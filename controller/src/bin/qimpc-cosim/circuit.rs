@@ -1,6 +1,6 @@
 //! `qimpc-cosim circuit`: evaluate (or draw) one variational circuit.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -192,7 +192,7 @@ struct CaseFile {
 /// cases take 64 KiB).
 const MAX_CASE_BYTES: u64 = qimpc::policy_file::MAX_POLICY_BYTES;
 
-fn load_case(path: &PathBuf, id: Option<&str>) -> anyhow::Result<CaseFile> {
+fn load_case(path: &Path, id: Option<&str>) -> anyhow::Result<CaseFile> {
     let text = fmu::limits::read_to_string_limited(path, MAX_CASE_BYTES)
         .with_context(|| format!("--case: cannot read {}", path.display()))?;
     let mut value: serde_json::Value =

@@ -46,6 +46,8 @@ pub struct Fmu {
     resource_uri: CString,
     dir: tempfile::TempDir,
     source: PathBuf,
+    /// `source` as text (named by [`super::in_call`]).
+    label: String,
     /// Unique in the process, never reused (unlike an address): ties
     /// [`Refs`] to this FMU.
     id: u64,
@@ -84,6 +86,8 @@ impl Fmu {
                 reason: "neither a .fmu archive nor a folder".into(),
             });
         }
+        // What crashed earlier runs left behind (see [`super::sweep`]).
+        super::sweep::sweep_once();
         let dir = tempfile::Builder::new()
             .prefix(&format!("qimpc-fmu-{}-", std::process::id()))
             .tempdir()
@@ -159,7 +163,8 @@ impl Fmu {
             resource_uri,
             dir,
             source: source.to_path_buf(),
-            id: NEXT_FMU_ID.fetch_add(1, Ordering::Relaxed),
+            label: source.display().to_string(),
+            id: next_id(),
         }))
     }
 
@@ -176,6 +181,11 @@ impl Fmu {
     /// The private directory the FMU was unpacked into.
     pub fn dir(&self) -> &Path {
         self.dir.path()
+    }
+
+    /// The archive or folder as text, for messages.
+    pub(crate) fn label(&self) -> &str {
+        &self.label
     }
 
     /// The archive or folder this FMU was opened from.
@@ -312,30 +322,46 @@ impl Fmu {
         if self.is_fmi3() {
             return super::fmi3::refs(&self.description, self.id, names, types, requested);
         }
-        let mut vrs = Vec::with_capacity(names.len());
-        for name in names {
-            let name = name.as_ref();
-            let v = self
-                .description
-                .variable(name)
-                .ok_or_else(|| Error::UnknownVariable(name.to_string()))?;
-            if !types.contains(&v.ty) {
-                return Err(Error::TypeMismatch {
-                    name: name.to_string(),
-                    actual: v.ty.name(),
-                    requested,
-                });
-            }
-            vrs.push(v.value_reference);
-        }
-        Ok(Refs {
-            vrs,
-            names: names.iter().map(|n| n.as_ref().to_string()).collect(),
-            fmu: self.id,
-            _t: PhantomData,
-            elements: None,
-        })
+        refs_in(&self.description, self.id, names, types, requested)
     }
+}
+
+/// A fresh FMU identity (for [`Refs`]), never reused in the process.
+pub(crate) fn next_id() -> u64 {
+    NEXT_FMU_ID.fetch_add(1, Ordering::Relaxed)
+}
+
+/// FMI 2.0 [`Refs`] of `names` in `md`, tied to identity `id`: each name
+/// must be a variable of one of `types`.
+pub(crate) fn refs_in<T, S: AsRef<str>>(
+    md: &ModelDescription,
+    id: u64,
+    names: &[S],
+    types: &[VarType],
+    requested: &'static str,
+) -> Result<Refs<T>, Error> {
+    let mut vrs = Vec::with_capacity(names.len());
+    for name in names {
+        let name = name.as_ref();
+        let v = md
+            .variable(name)
+            .ok_or_else(|| Error::UnknownVariable(name.to_string()))?;
+        if !types.contains(&v.ty) {
+            return Err(Error::TypeMismatch {
+                name: name.to_string(),
+                actual: v.ty.name(),
+                requested,
+            });
+        }
+        vrs.push(v.value_reference);
+    }
+    Ok(Refs {
+        vrs,
+        names: names.iter().map(|n| n.as_ref().to_string()).collect(),
+        fmu: id,
+        _t: PhantomData,
+        elements: None,
+    })
 }
 
 /// The platforms an FMU (archive or folder) has binaries for, as fmpy's

@@ -36,7 +36,9 @@
 mod archive;
 mod cosim;
 pub mod fmi3;
+mod in_call;
 mod instance;
+pub mod isolate;
 mod library;
 mod logger;
 mod me_api;
@@ -44,6 +46,7 @@ mod me_driver;
 mod me_instance;
 mod simulate;
 mod simulate_me;
+pub mod sweep;
 mod table;
 
 use std::path::PathBuf;
@@ -54,7 +57,10 @@ pub use instance::{FmuState, Instance, InstanceOptions, Refs, StepOutcome};
 pub use me_api::{EventInfo, ModelExchange};
 pub use me_driver::{Advance, MeDriver, Solver, SolverOptions};
 pub use me_instance::MeInstance;
-pub use simulate::{InputTable, SimulateOptions, SimulationResult, simulate, simulate_cs};
+pub use simulate::{
+    InputTable, Interrupted, SimulateOptions, SimulationResult, simulate, simulate_cs,
+    simulate_cs_partial,
+};
 pub use simulate_me::simulate_me;
 pub use table::{read_csv, write_csv};
 
@@ -254,6 +260,22 @@ pub enum Error {
         /// The limit ([`SimulateOptions::max_rows`]).
         limit: u64,
     },
+    /// A run would record more values (rows x columns) than the limit.
+    #[error(
+        "{model}: {columns} columns (the time and {} variables or array elements) x about {rows:.3e} rows are {:.3e} values, more than the limit of {limit} values (record fewer variables, or raise the row limit)",
+        columns - 1,
+        *columns as f64 * rows
+    )]
+    TooManyValues {
+        /// The FMU's modelName.
+        model: String,
+        /// The recorded columns, the time included.
+        columns: usize,
+        /// The estimated (or reached) row count.
+        rows: f64,
+        /// The limit ([`crate::limits::max_values`]).
+        limit: u64,
+    },
     /// The FMU reported a serialized state larger than the host allocates.
     #[error(
         "fmi2SerializedFMUstateSize reported {size} bytes, more than the limit of {}",
@@ -292,6 +314,19 @@ pub enum Error {
         /// The FMU's last log lines.
         log: Vec<String>,
     },
+    /// The process of an isolated FMU ([`isolate`]) ended inside a call.
+    #[error("{fmu} crashed inside {function}: {how}")]
+    Crashed {
+        /// The FMU (its archive or folder).
+        fmu: String,
+        /// The FMI call the host was making.
+        function: &'static str,
+        /// How the process ended ("killed by SIGSEGV, signal 11").
+        how: String,
+    },
+    /// Another error of an isolated FMU's process, as its text.
+    #[error("{0}")]
+    Isolated(String),
     /// The integrator of a Model Exchange FMU failed.
     #[error("the integrator failed in the step from t = {time}: {message}")]
     Solver {

@@ -177,6 +177,12 @@ impl Inputs {
                 )));
             }
         }
+        // Names to columns (read_csv refuses a name given twice; a table
+        // built in code keeps its first).
+        let mut column_of = std::collections::HashMap::with_capacity(table.names.len());
+        for (j, n) in table.names.iter().enumerate() {
+            column_of.entry(n.as_str()).or_insert(j);
+        }
         let mut continuous = InputGroup {
             ty: VarType::Real,
             vrs: vec![],
@@ -188,7 +194,7 @@ impl Inputs {
             if v.causality != Causality::Input && v.variability != Variability::Tunable {
                 continue;
             }
-            let Some(col) = table.names.iter().position(|n| *n == v.name) else {
+            let Some(&col) = column_of.get(v.name.as_str()) else {
                 if v.causality == Causality::Input {
                     warnings.push(format!("missing input for variable \"{}\"", v.name));
                 }
@@ -437,6 +443,10 @@ pub(super) struct Recorder {
     names: Vec<String>,
     rows: Vec<(f64, Vec<Value>)>,
     limit: u64,
+    /// The most values (rows x columns, the time included).
+    value_limit: u64,
+    /// The FMU's modelName, for the value limit's error.
+    model: String,
     interval: f64,
     start: f64,
     stop: f64,
@@ -455,6 +465,14 @@ impl Recorder {
         row.extend(rbuf.iter().map(|&x| Value::Real(x)));
         row.extend(ibuf.iter().map(|&x| Value::Integer(x)));
         row.extend(bbuf.iter().map(|&x| Value::Boolean(x)));
+        if (self.rows.len() as u64 + 1).saturating_mul(row.len() as u64 + 1) > self.value_limit {
+            return Err(Error::TooManyValues {
+                model: self.model.clone(),
+                columns: row.len() + 1,
+                rows: self.rows.len() as f64 + 1.0,
+                limit: self.value_limit,
+            });
+        }
         if self.rows.len() as u64 >= self.limit {
             // Input events, repeated steps and events can add rows beyond
             // the estimate.
@@ -620,6 +638,16 @@ impl Plan {
         let mut names = reals.names().to_vec();
         names.extend(ints.names().iter().cloned());
         names.extend(bools.names().iter().cloned());
+        let value_limit = crate::limits::max_values(limit);
+        let columns = names.len() + 1;
+        if estimate * columns as f64 > value_limit as f64 {
+            return Err(Error::TooManyValues {
+                model: md.model_name.clone(),
+                columns,
+                rows: estimate,
+                limit: value_limit,
+            });
+        }
         Ok(Self {
             start,
             stop,
@@ -634,6 +662,8 @@ impl Plan {
                 names,
                 rows: vec![],
                 limit,
+                value_limit,
+                model: md.model_name.clone(),
                 interval,
                 start,
                 stop,
@@ -649,6 +679,25 @@ pub fn simulate_cs(
     inst: &mut dyn CoSimulation,
     options: &SimulateOptions,
 ) -> Result<SimulationResult, Error> {
+    simulate_cs_partial(inst, options).map_err(|i| i.error)
+}
+
+/// A run that failed: the error and, when it failed after the run started,
+/// the rows recorded before it.
+#[derive(Debug)]
+pub struct Interrupted {
+    /// What ended the run.
+    pub error: Error,
+    /// The rows up to the failure (`None`: the run did not start).
+    pub partial: Option<SimulationResult>,
+}
+
+/// [`simulate_cs`], keeping the rows recorded before a failure (for an FMU
+/// that crashes mid-run in [`super::isolate`]).
+pub fn simulate_cs_partial(
+    inst: &mut dyn CoSimulation,
+    options: &SimulateOptions,
+) -> Result<SimulationResult, Box<Interrupted>> {
     let Plan {
         start,
         stop,
@@ -657,14 +706,45 @@ pub fn simulate_cs(
         inputs,
         mut warnings,
         mut recorder,
-    } = Plan::new(inst, options, false)?;
+    } = Plan::new(inst, options, false).map_err(|error| {
+        Box::new(Interrupted {
+            error,
+            partial: None,
+        })
+    })?;
+    let times = (start, stop, interval, tolerance);
+    match run_cs(
+        inst,
+        options,
+        times,
+        inputs.as_ref(),
+        &mut warnings,
+        &mut recorder,
+    ) {
+        Ok(()) => Ok(recorder.finish(warnings)),
+        Err(error) => Err(Box::new(Interrupted {
+            error,
+            partial: Some(recorder.finish(warnings)),
+        })),
+    }
+}
+
+/// The steps of [`simulate_cs_partial`], recording into `recorder`.
+fn run_cs(
+    inst: &mut dyn CoSimulation,
+    options: &SimulateOptions,
+    (start, stop, interval, tolerance): (f64, f64, f64, Option<f64>),
+    inputs: Option<&Inputs>,
+    warnings: &mut Vec<String>,
+    recorder: &mut Recorder,
+) -> Result<(), Error> {
     let mut time = start;
     inst.setup_experiment(tolerance, time, Some(stop))?;
     for (name, text) in &options.start_values {
         inst.set_value_str(name, text)?;
     }
     inst.enter_initialization_mode()?;
-    if let Some(inp) = &inputs {
+    if let Some(inp) = inputs {
         inp.apply(inst, time, false)?;
     }
     inst.exit_initialization_mode()?;
@@ -679,9 +759,7 @@ pub fn simulate_cs(
         }
         let next_regular = start + (n_steps + 1) as f64 * interval;
         let mut next = next_regular;
-        let next_event = inputs
-            .as_ref()
-            .map_or(f64::INFINITY, |i| i.next_event(time));
+        let next_event = inputs.map_or(f64::INFINITY, |i| i.next_event(time));
         if variable_step && next > next_event && !isclose(next, next_event) {
             next = next_event;
         }
@@ -693,7 +771,7 @@ pub fn simulate_cs(
             }
         }
         let h = next - time;
-        if let Some(inp) = &inputs {
+        if let Some(inp) = inputs {
             inp.apply(inst, time, true)?;
         }
         match inst.do_step(time, h)? {
@@ -733,7 +811,7 @@ pub fn simulate_cs(
         }
     }
     inst.terminate()?;
-    Ok(recorder.finish(warnings))
+    Ok(())
 }
 
 #[cfg(test)]

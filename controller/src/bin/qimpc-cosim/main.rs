@@ -62,6 +62,9 @@ enum Command {
     /// Print this command-line reference as Markdown (the book's docs/reference/cli.md).
     #[command(hide = true)]
     Reference,
+    /// The child process of `simulate --isolate` (not for direct use).
+    #[command(hide = true, name = simulate::ISOLATED_SUBCOMMAND)]
+    IsolatedFmu(simulate::IsolatedArgs),
 }
 
 /// Exit codes: 0 success, 1 the run itself failed (an FMU error, a solver
@@ -83,6 +86,7 @@ fn main() -> ExitCode {
         Some(Command::Simulate(a)) => simulate::run(a),
         Some(Command::Report(a)) => report::run(a),
         Some(Command::Reference) => reference::run(),
+        Some(Command::IsolatedFmu(a)) => simulate::serve_isolated(a),
         None => run::run(cli.run),
     };
     match result {

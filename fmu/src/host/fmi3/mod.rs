@@ -1,5 +1,5 @@
 //! FMI 3.0 in the host: the library with its `fmi3*` entry points
-//! ([`library`]), a safe Co-Simulation instance ([`Instance3`]) with the
+//! (`library`), a safe Co-Simulation instance ([`Instance3`]) with the
 //! method shapes of the FMI 2.0 [`Instance`](super::Instance), and the
 //! value-reference handles of array elements.
 //!

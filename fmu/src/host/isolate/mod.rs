@@ -1,7 +1,7 @@
 //! Untrusted FMUs out of process (`simulate --isolate`): the FMU is loaded
 //! in a child process ([`serve`], run by a hidden subcommand of the host's
 //! own binary) that the host drives over a pipe with the small binary
-//! protocol of [`wire`]. A crash of the FMU (a signal, an abort, a stack
+//! protocol of `wire`. A crash of the FMU (a signal, an abort, a stack
 //! overflow, an `exit()`) ends the child only; the host turns it into
 //! [`Error::Crashed`], naming the FMU, the call and the signal, and keeps
 //! what it recorded so far.

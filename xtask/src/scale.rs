@@ -504,107 +504,177 @@ fn write_results(out: &Path, rows: &[Row], seeds: usize) -> anyhow::Result<()> {
     Ok(())
 }
 
-type Panel<'a> = (&'a str, bool, fn(&Row, f64) -> f64);
+/// The plotting style of every figure of the project (shared with the
+/// controller's run and report figures: the same file, not a copy).
+#[path = "../../controller/src/report/style.rs"]
+#[allow(dead_code)]
+mod style;
 
+/// One panel of `scale.svg`.
+struct ScalePanel {
+    /// Caption.
+    title: &'static str,
+    /// Y axis label, with the unit.
+    y: &'static str,
+    /// Log-scale y axis.
+    log: bool,
+    /// The value of a row, given the classical J_cl at its N.
+    value: fn(&Row, f64) -> f64,
+    /// Series the panel leaves out.
+    skip: fn(&str) -> bool,
+    /// A reference level, dashed (the classical NMPC's ratio, 1).
+    reference: Option<f64>,
+}
+
+/// Panel size and legend top of `scale.svg` (px).
+const SCALE_PANEL: (u32, u32) = (520, 400);
+
+const SCALE_PANELS: [ScalePanel; 6] = [
+    ScalePanel {
+        title: "J_cl / classical J_cl (receding)",
+        y: "J_cl ratio (1)",
+        log: false,
+        value: |r, c| r.j_mean / c,
+        // online (2.5-4.5x) would flatten the panel; the table has its ratios
+        skip: |name| name == "classical" || name == "online",
+        reference: Some(1.0),
+    },
+    ScalePanel {
+        title: "time per control step",
+        y: "ms (log scale)",
+        log: true,
+        value: |r, _| r.step_ms,
+        skip: |_| false,
+        reference: None,
+    },
+    ScalePanel {
+        title: "circuit executions per control step",
+        y: "executions (log scale)",
+        log: true,
+        value: |r, _| r.executions_per_step,
+        skip: |name| name == "classical",
+        reference: None,
+    },
+    ScalePanel {
+        title: "peak RSS of the run",
+        y: "MiB",
+        log: false,
+        value: |r, _| r.peak_mib,
+        skip: |_| false,
+        reference: None,
+    },
+    ScalePanel {
+        title: "policy circuit forward + VJP",
+        y: "ms (log scale)",
+        log: true,
+        value: |r, _| r.vjp_s.map_or(f64::NAN, |v| 1e3 * v),
+        skip: |name| name == "classical",
+        reference: None,
+    },
+    ScalePanel {
+        title: "peak RSS of the circuit alone",
+        y: "MiB (log scale)",
+        log: true,
+        value: |r, _| r.circuit_mib.unwrap_or(f64::NAN),
+        skip: |name| name == "classical",
+        reference: None,
+    },
+];
+
+/// Writes `scale.svg` to `path`.
 fn figure(path: &Path, rows: &[Row]) -> Result<(), Box<dyn std::error::Error>> {
-    let root = SVGBackend::new(path, (1500, 900)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let panels: [Panel; 6] = [
-        ("J_cl / classical (receding)", false, |r, c| r.j_mean / c),
-        ("ms per control step (log)", true, |r, _| r.step_ms),
-        ("circuit executions per control step (log)", true, |r, _| {
-            r.executions_per_step
-        }),
-        ("peak RSS of the run, MiB", false, |r, _| r.peak_mib),
-        ("policy circuit forward + VJP, ms (log)", true, |r, _| {
-            r.vjp_s.map_or(f64::NAN, |v| 1e3 * v)
-        }),
-        ("peak RSS of the circuit alone, MiB (log)", true, |r, _| {
-            r.circuit_mib.unwrap_or(f64::NAN)
-        }),
-    ];
-    let series = |r: &Row| r.run.trim_end_matches(" (not run)").to_string();
+    std::fs::write(path, scale_svg(rows)?)?;
+    Ok(())
+}
+
+/// The series of `scale.svg`: one per run name, in order of appearance
+/// (a row "not run" belongs to its design's series).
+fn series_names(rows: &[Row]) -> Vec<String> {
     let mut names: Vec<String> = Vec::new();
     for r in rows {
-        if !names.contains(&series(r)) {
-            names.push(series(r));
+        let n = r.run.trim_end_matches(" (not run)").to_string();
+        if !names.contains(&n) {
+            names.push(n);
         }
     }
-    let colours = [BLACK, RED, BLUE, GREEN, MAGENTA, CYAN];
-    for (area, (title, log, f)) in root.split_evenly((2, 3)).iter().zip(panels) {
-        let pts = |name: &str| -> Vec<(f64, f64)> {
-            rows.iter()
-                .filter(|r| series(r) == name)
-                .map(|r| (r.zones as f64, f(r, classical_of(rows, r.zones))))
-                .filter(|p| p.1.is_finite())
-                .collect()
-        };
-        // classical has no circuit; online (2.5-4.5x) would flatten the
-        // ratio panel, the table has its ratios
-        let skip = |name: &str| {
-            (name == "classical"
-                && !title.starts_with("peak RSS of the run")
-                && !title.starts_with("ms"))
-                || (name == "online" && title.starts_with("J_cl"))
-        };
-        let all: Vec<f64> = names
-            .iter()
-            .filter(|n| !skip(n))
-            .flat_map(|n| pts(n))
-            .map(|p| p.1)
-            .collect();
-        let (lo, hi) = all
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-        let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
-        let mut builder = ChartBuilder::on(area);
-        let chart = builder
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(30)
-            .y_label_area_size(60);
-        let x = 0.0..26.0;
-        if log {
-            let mut c = chart.build_cartesian_2d(x, (lo * 0.8..hi * 1.25).log_scale())?;
-            c.configure_mesh().x_desc("zones N").draw()?;
-            for (i, name) in names.iter().enumerate().filter(|(_, n)| !skip(n)) {
-                let col = colours[i % colours.len()];
-                c.draw_series(LineSeries::new(pts(name), col.stroke_width(2)))?
-                    .label(name.as_str())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col));
-                c.draw_series(
-                    pts(name)
-                        .into_iter()
-                        .map(|p| Circle::new(p, 3, col.filled())),
-                )?;
+    names
+}
+
+/// The text of `scale.svg`: the panels of [`SCALE_PANELS`] against N in
+/// the style of the run figures, one legend at the right, outside the data.
+fn scale_svg(rows: &[Row]) -> Result<String, Box<dyn std::error::Error>> {
+    let names = series_names(rows);
+    let mut entries: Vec<style::LegendEntry> = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| style::LegendEntry::new(n.clone(), style::Swatch::LineDot(style::color(i))))
+        .collect();
+    let dash = style::Swatch::Line(style::TARGET_COLOR, 2, Some(style::TARGET_DASH));
+    entries.push(style::LegendEntry::new("classical NMPC (ratio 1)", dash));
+    let lw = style::legend_width(&entries);
+    let (pw, ph) = SCALE_PANEL;
+    let size = (3 * pw + lw, 50 + 2 * ph);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(
+            "Scale: the building<N> family, receding QI-MPC per policy design, online and classical NMPC",
+            (style::FONT, style::TITLE_PX),
+        )?;
+        let (grid, legend) = root.split_horizontally(3 * pw);
+        for (area, panel) in grid.split_evenly((2, 3)).iter().zip(&SCALE_PANELS) {
+            let y_of = |v: f64| match (panel.log, v > 0.0) {
+                (false, _) => v,
+                (true, true) => v.log10(),
+                (true, false) => f64::NAN,
+            };
+            let pts = |name: &str| -> Vec<(f64, f64)> {
+                rows.iter()
+                    .filter(|r| r.run.trim_end_matches(" (not run)") == name)
+                    .map(|r| {
+                        (
+                            r.zones as f64,
+                            y_of((panel.value)(r, classical_of(rows, r.zones))),
+                        )
+                    })
+                    .filter(|p| style::is_bounded(p.1))
+                    .collect()
+            };
+            let shown: Vec<(usize, Vec<(f64, f64)>)> = names
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| !(panel.skip)(n))
+                .map(|(i, n)| (i, pts(n)))
+                .collect();
+            let (lo, hi) = style::axis_range(
+                shown
+                    .iter()
+                    .flat_map(|(_, p)| p.iter().map(|q| q.1))
+                    .chain(panel.reference.map(y_of)),
+                0.08,
+            );
+            let mut chart = style::chart(area, panel.title, 0.0..26.0, lo..hi)?;
+            style::mesh(&mut chart, "zones N", panel.y, panel.log)?;
+            for (i, p) in &shown {
+                let col = style::color(*i);
+                chart.draw_series(LineSeries::new(p.clone(), col.stroke_width(2)))?;
+                chart.draw_series(p.iter().map(|q| Circle::new(*q, 4, col.filled())))?;
             }
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
-        } else {
-            let pad = 0.05 * (hi - lo).max(1e-3);
-            let mut c = chart.build_cartesian_2d(x, lo - pad..hi + pad)?;
-            c.configure_mesh().x_desc("zones N").draw()?;
-            for (i, name) in names.iter().enumerate().filter(|(_, n)| !skip(n)) {
-                let col = colours[i % colours.len()];
-                c.draw_series(LineSeries::new(pts(name), col.stroke_width(2)))?
-                    .label(name.as_str())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col));
-                c.draw_series(
-                    pts(name)
-                        .into_iter()
-                        .map(|p| Circle::new(p, 3, col.filled())),
-                )?;
+            if let Some(v) = panel.reference.map(y_of) {
+                let (d, g) = style::TARGET_DASH;
+                chart.draw_series(DashedLineSeries::new(
+                    [(0.0, v), (26.0, v)],
+                    d,
+                    g,
+                    style::TARGET_COLOR.stroke_width(2),
+                ))?;
             }
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
         }
+        style::draw_legend(&legend, &entries, 60)?;
+        root.present()?;
     }
-    root.present()?;
-    Ok(())
+    Ok(svg)
 }
 
 #[cfg(test)]
@@ -620,5 +690,54 @@ mod tests {
             "id = \"b\"\n[policy]\ndesign = \"amplitude\"\nlayers = 6\nmap = \"scale\"\n[cost]\nlayers = 9\n"
         );
         assert!(with_policy("id = 1\n", "x").is_err());
+    }
+
+    fn row(zones: usize, run: &str, j: f64, ms: f64) -> Row {
+        Row {
+            zones,
+            run: run.into(),
+            qubits: "3".into(),
+            params: 36,
+            j_mean: j,
+            j_std: 0.0,
+            seeds: 1,
+            failed: 0,
+            step_ms: ms,
+            executions_per_step: 230.0,
+            peak_mib: 12.0,
+            wall_s: 1.0,
+            vjp_s: Some(1e-4),
+            circuit_mib: Some(8.0),
+        }
+    }
+
+    #[test]
+    fn scale_svg_has_the_panels_and_one_legend_outside_the_data() {
+        let rows = [
+            row(3, "classical", 10.0, 0.5),
+            row(3, "receding amplitude", 11.0, 20.0),
+            row(8, "classical", 20.0, 0.9),
+            row(8, "receding amplitude", 21.0, 60.0),
+            row(24, "receding blocks (not run)", f64::NAN, f64::NAN),
+        ];
+        let svg = scale_svg(&rows).unwrap();
+        for text in ["time per control step", "zones N", "ms (log scale)", "MiB"] {
+            assert!(svg.contains(text), "{text} missing");
+        }
+        // Each series once in the legend, at the right of the three panels.
+        let grid_w = 3.0 * SCALE_PANEL.0 as f64;
+        for name in ["classical", "receding amplitude", "receding blocks"] {
+            let tag = format!(">\n{name}\n</text>");
+            assert_eq!(svg.matches(&tag).count(), 1, "{name}: {svg}");
+            let at = svg.find(&tag).unwrap();
+            let open = svg[..at].rfind("<text").unwrap();
+            let x: f64 = svg[open..at]
+                .split("x=\"")
+                .nth(1)
+                .and_then(|v| v.split('"').next())
+                .and_then(|v| v.parse().ok())
+                .unwrap();
+            assert!(x > grid_w, "{name} at x = {x}, inside the panels");
+        }
     }
 }

@@ -20,6 +20,7 @@
 pub mod folder;
 pub mod plot;
 mod provenance;
+pub mod style;
 mod summary;
 
 pub use provenance::{FmuIdentity, GIT_HASH, HoeffdingShots, Provenance, VERSION, now, sha256};

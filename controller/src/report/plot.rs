@@ -1,7 +1,8 @@
 //! SVG figures in the paper's style, for the main run and for the
 //! `report` subcommand alike: a grid of panels over time, each curve the
-//! mean over seeds with a +-1 std band, dashed reference lines (targets,
-//! control bounds), a shaded comfort band, and a legend beside each panel.
+//! mean over seeds (with a +-1 std band when there are several), targets
+//! and references dashed over the traces, control bounds dotted, a shaded
+//! comfort band, and a legend outside the data.
 //!
 //! A caller describes a [`Figure`] (its [`Panel`]s of [`Curve`]s, each
 //! curve one series per seed) and [`render`]s it; [`run_figures`] is the
@@ -9,37 +10,79 @@
 //! ([`unit_groups`]), so one panel never mixes metres with radians, and
 //! the tracked states (with a cost weight) come first, apart from the
 //! others.
+//!
+//! The time axis: a closed loop settles in the first few percent of its
+//! run, and a control engineer reads two things off it, the transient
+//! (rise, overshoot, settling, how the controls saturate) and the steady
+//! state (offset, drift, late disturbances). So each panel is a pair on
+//! one y scale: the transient, zoomed ([`transient_window`]: twice the 5%
+//! settling time), and the whole run with the zoomed window shaded. A
+//! log time axis would show the transient too but squeezes the steady
+//! state, cannot show t = 0 and is not how step responses are read.
+//!
+//! Axes are always finite: bounds and values of magnitude 1e300 or more
+//! (`DBL_MAX` is "unbounded" to some exporters) are left out, and a bound
+//! far from the data is named in the legend rather than squashing the
+//! data ([`style::axis_range`]).
 
+use std::ops::Range;
+
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::style::{self, DrawResult, LegendEntry, Swatch};
 use super::{RunMeta, SeedRun};
 
 /// One variable: one series per seed, sample k at time k dt.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Curve {
     /// Legend text.
     pub label: String,
     /// One series per seed (NaN and missing samples are skipped).
     pub series: Vec<Vec<f64>>,
+    /// A time-varying reference: drawn dashed in the target colour, over
+    /// the traces.
+    pub reference: bool,
 }
 
-/// What a dashed reference line marks.
+impl Curve {
+    /// A trace `label` with one series per seed.
+    pub fn new(label: impl Into<String>, series: Vec<Vec<f64>>) -> Curve {
+        Curve {
+            label: label.into(),
+            series,
+            reference: false,
+        }
+    }
+
+    /// A time-varying reference `label` (one series).
+    pub fn reference(label: impl Into<String>, series: Vec<f64>) -> Curve {
+        Curve {
+            label: label.into(),
+            series: vec![series],
+            reference: true,
+        }
+    }
+}
+
+/// What a reference line marks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RefKind {
-    /// A target x*.
+    /// A target x* (dashed).
     Target,
-    /// A control bound u_min or u_max.
+    /// A control bound u_min or u_max (dotted).
     Bound,
 }
 
-/// A dashed horizontal line.
+/// A horizontal reference line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RefLine {
     /// Its height.
     pub value: f64,
     /// What it marks.
     pub kind: RefKind,
-    /// The curve it belongs to (drawn in its colour); None: all of them.
+    /// The curve it belongs to (a target in a dark shade of its colour);
+    /// None: all of them (black).
     pub curve: Option<usize>,
 }
 
@@ -52,14 +95,14 @@ pub struct Panel {
     pub y_label: String,
     /// The curves.
     pub curves: Vec<Curve>,
-    /// Dashed lines.
+    /// Reference lines.
     pub refs: Vec<RefLine>,
     /// A shaded band (low, high), e.g. the comfort band.
     pub band: Option<(f64, f64)>,
     /// Piecewise constant samples: sample k holds over [t_k, t_k+1)
     /// (controls).
     pub hold: bool,
-    /// Draw the legend beside the panel.
+    /// Draw the legend beside the panel (with [`Legend::PerPanel`]).
     pub legend: bool,
     /// Log-scale y axis (costs spanning decades); non-positive samples
     /// are skipped and the band is the geometric mean times/over its
@@ -89,7 +132,7 @@ impl Panel {
     }
 
     /// A panel of controls in `unit`, held over each step, their bounds
-    /// `u_min[j]`, `u_max[j]` dotted.
+    /// `u_min[j]`, `u_max[j]` dotted (unbounded ones left out).
     pub fn controls(
         title: String,
         unit: &str,
@@ -97,7 +140,11 @@ impl Panel {
         u_min: &[f64],
         u_max: &[f64],
     ) -> Panel {
-        let some = |v: &[f64]| v.iter().map(|b| Some(*b)).collect::<Vec<_>>();
+        let some = |v: &[f64]| {
+            v.iter()
+                .map(|b| style::is_bounded(*b).then_some(*b))
+                .collect::<Vec<_>>()
+        };
         let mut refs = refs_for(&some(u_min), RefKind::Bound);
         refs.extend(refs_for(&some(u_max), RefKind::Bound));
         Panel {
@@ -120,6 +167,31 @@ pub fn names<S: AsRef<str>>(names: &[S], idx: &[usize]) -> String {
         .join(", ")
 }
 
+/// Where a figure's legend goes: always outside the data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Legend {
+    /// Beside each panel (panels of different variables).
+    #[default]
+    PerPanel,
+    /// One column at the right of the figure, from the panel with the most
+    /// curves (every panel shows the same series, e.g. one per mode, in the
+    /// same colours).
+    Shared,
+}
+
+/// The time axis of a figure.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Zoom {
+    /// The transient window of the figure's state panels
+    /// ([`transient_window`]).
+    #[default]
+    Auto,
+    /// The whole run only.
+    Off,
+    /// The first `t` seconds zoomed, beside the whole run.
+    Window(f64),
+}
+
 /// A grid of panels sharing the time axis.
 #[derive(Debug, Clone)]
 pub struct Figure {
@@ -131,33 +203,13 @@ pub struct Figure {
     pub columns: usize,
     /// The panels.
     pub panels: Vec<Panel>,
-    /// Panels of one row share their y range (side-by-side comparisons).
-    pub share_rows: bool,
-    /// Size of one panel in pixels (legend included).
+    /// Size of one panel in pixels (its legend included).
     pub panel_size: (u32, u32),
+    /// Where the legend goes.
+    pub legend: Legend,
+    /// The time axis.
+    pub zoom: Zoom,
 }
-
-/// Width of the legend column beside a panel (px).
-const LEGEND_W: u32 = 118;
-
-/// Line colours (the tab10 palette: distinct on white, no yellow).
-const COLORS: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
-
-/// The colour of curve `i`.
-fn color(i: usize) -> RGBColor {
-    COLORS[i % COLORS.len()]
-}
-
-const BAND_COLOR: RGBColor = RGBColor(120, 200, 120);
 
 /// Mean and population std at each index over the series that reach it
 /// (non-finite samples skipped; NaN where none is left).
@@ -231,6 +283,132 @@ pub fn refs_for(values: &[Option<f64>], kind: RefKind) -> Vec<RefLine> {
         .collect()
 }
 
+/// `v` to four significant digits (scientific beyond 1e5 or below 1e-3).
+pub fn sig4(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{v:.3e}");
+    }
+    let d = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
+    format!("{v:.d$}")
+}
+
+/// `v` with at most 6 decimals, trailing zeros dropped (2.5, 15).
+pub fn short(v: f64) -> String {
+    let s = format!("{v:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// "3.456" for one value, "3.456 ± 0.1234" (population std) for several,
+/// "-" for none.
+pub fn mean_std_text(v: &[f64]) -> String {
+    match v {
+        [] => "-".into(),
+        [x] => sig4(*x),
+        _ => {
+            let n = v.len() as f64;
+            let m = v.iter().sum::<f64>() / n;
+            let s = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt();
+            format!("{} ± {}", sig4(m), sig4(s))
+        }
+    }
+}
+
+/// "1 seed", "5 seeds".
+pub fn seeds_text(n: usize) -> String {
+    if n == 1 {
+        "1 seed".into()
+    } else {
+        format!("{n} seeds")
+    }
+}
+
+/// The closed-loop cost for a title: `J_cl = 3.456 (1 seed)`, `J_cl =
+/// 3.456 ± 0.1234 (mean ± std, 5 seeds)`; `costs` are the seeds that
+/// completed, `failed` the others (left out of the figure and said).
+pub fn j_cl_text(costs: &[f64], failed: usize) -> String {
+    let n = costs.len();
+    let mut s = match n {
+        0 => "J_cl: no seed completed".to_string(),
+        1 => format!("J_cl = {} (1 seed", mean_std_text(costs)),
+        _ => format!(
+            "J_cl = {} (mean ± std, {}",
+            mean_std_text(costs),
+            seeds_text(n)
+        ),
+    };
+    if n > 0 {
+        if failed > 0 {
+            s.push_str(&format!("; {failed} failed, left out"));
+        }
+        s.push(')');
+    } else if failed > 0 {
+        s.push_str(&format!(" ({} failed)", seeds_text(failed)));
+    }
+    s
+}
+
+/// The least round number >= `x` (> 0): 1, 1.5, 2, 2.5, 3, 4, 5, 6 or 8
+/// times a power of ten.
+fn nice_up(x: f64) -> f64 {
+    let p = 10f64.powf(x.log10().floor());
+    [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0]
+        .into_iter()
+        .map(|m| m * p)
+        .find(|v| *v >= x * (1.0 - 1e-12))
+        .unwrap_or(10.0 * p)
+}
+
+/// The first sample index from which `m` stays within 5% of its excursion
+/// around its final value (the mean of its last tenth); None when it is
+/// too short to tell (fewer than 10 finite samples).
+fn settling_index(m: &[f64]) -> Option<usize> {
+    let finite: Vec<(usize, f64)> = m
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(_, v)| style::is_bounded(*v))
+        .collect();
+    if finite.len() < 10 {
+        return None;
+    }
+    let tail = (finite.len() / 10).max(1);
+    let last = &finite[finite.len() - tail..];
+    let f = last.iter().map(|(_, v)| v).sum::<f64>() / tail as f64;
+    let e = finite
+        .iter()
+        .map(|(_, v)| (v - f).abs())
+        .fold(0.0, f64::max);
+    Some(
+        finite
+            .iter()
+            .rev()
+            .find(|(_, v)| (v - f).abs() > 0.05 * e)
+            .map_or(0, |(k, _)| k + 1),
+    )
+}
+
+/// The time window that shows the transient of `panels`' states (the
+/// panels neither held nor log-scale, their traces' means): twice
+/// the latest 5% settling time, at least 5 steps, rounded up to a round
+/// number of seconds. None when that is over half of `t_end` (the whole run
+/// shows the transient) or nothing settles.
+pub fn transient_window(panels: &[Panel], dt: f64, t_end: f64) -> Option<f64> {
+    let mut latest: Option<usize> = None;
+    for p in panels.iter().filter(|p| !p.hold && !p.log_y) {
+        for c in p.curves.iter().filter(|c| !c.reference) {
+            let m: Vec<f64> = mean_std(&c.series).into_iter().map(|(m, _)| m).collect();
+            let k = settling_index(&m)?;
+            latest = Some(latest.map_or(k, |l| l.max(k)));
+        }
+    }
+    let t = nice_up((2.0 * latest? as f64 * dt).max(5.0 * dt));
+    (t.is_finite() && t > 0.0 && t <= 0.5 * t_end).then_some(t)
+}
+
 /// The units of the plant's variables, for the axis labels.
 #[derive(Debug, Clone, Default)]
 pub struct Units {
@@ -243,21 +421,27 @@ pub struct Units {
 /// The main run's figures as (file name, SVG text): `states.svg` (one panel
 /// per unit: the states, their targets and comfort bands), `controls.svg`
 /// (one panel per unit: the applied controls and their bounds) and
-/// `loss.svg` (stage cost and training loss).
+/// `loss.svg` (stage cost and training loss). J_cl is in every title; the
+/// three share one time axis (the states' transient window).
 pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'static str, String)> {
     // The tracked states (cost weight) and the others apart, then by unit:
     // the vehicle's y (m, to 0) never shares a scale with s (m, to 60).
     let (tracked, free): (Vec<usize>, Vec<usize>) =
         (0..meta.states.len()).partition(|&i| meta.cost.q[i] != 0.0);
-    let state_panels = unit_groups(&units.states, &tracked)
+    let referenced = meta.referenced();
+    let steps = runs
+        .iter()
+        .map(|r| r.outcome.records.len())
+        .max()
+        .unwrap_or(0);
+    let state_panels: Vec<Panel> = unit_groups(&units.states, &tracked)
         .into_iter()
         .chain(unit_groups(&units.states, &free))
         .map(|(unit, idx)| {
             let mut curves: Vec<Curve> = idx
                 .iter()
-                .map(|&i| Curve {
-                    label: meta.states[i].clone(),
-                    series: runs
+                .map(|&i| {
+                    let series = runs
                         .iter()
                         .map(|r| {
                             let o = &r.outcome;
@@ -265,21 +449,16 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
                                 .chain(o.records.iter().map(|s| s.x_next[i]))
                                 .collect()
                         })
-                        .collect(),
+                        .collect();
+                    Curve::new(meta.states[i].clone(), series)
                 })
                 .collect();
-            // A time-varying reference is a curve of its own (no dashed target).
-            let referenced = meta.referenced();
-            let steps = runs
-                .iter()
-                .map(|r| r.outcome.records.len())
-                .max()
-                .unwrap_or(0);
+            // A time-varying reference is a curve of its own (no constant target).
             for &i in idx.iter().filter(|i| referenced.contains(i)) {
-                curves.push(Curve {
-                    label: format!("{} reference", meta.states[i]),
-                    series: vec![(0..=steps).map(|k| meta.target_at(k)[i]).collect()],
-                });
+                curves.push(Curve::reference(
+                    format!("{} reference", meta.states[i]),
+                    (0..=steps).map(|k| meta.target_at(k)[i]).collect(),
+                ));
             }
             let targets: Vec<Option<f64>> = idx
                 .iter()
@@ -307,12 +486,13 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
         .map(|(unit, idx)| {
             let curves = idx
                 .iter()
-                .map(|&j| Curve {
-                    label: meta.controls[j].clone(),
-                    series: runs
-                        .iter()
-                        .map(|r| r.outcome.records.iter().map(|s| s.u[j]).collect())
-                        .collect(),
+                .map(|&j| {
+                    Curve::new(
+                        meta.controls[j].clone(),
+                        runs.iter()
+                            .map(|r| r.outcome.records.iter().map(|s| s.u[j]).collect())
+                            .collect(),
+                    )
                 })
                 .collect();
             let pick = |v: &[f64]| idx.iter().map(|&j| v[j]).collect::<Vec<_>>();
@@ -333,10 +513,7 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
     let loss_panel = |title: &str, label: &str, series: Vec<Vec<f64>>| Panel {
         title: title.into(),
         y_label: format!("{label} (log scale)"),
-        curves: vec![Curve {
-            label: label.into(),
-            series,
-        }],
+        curves: vec![Curve::new(label, series)],
         hold: true,
         legend: true,
         log_y: true,
@@ -354,18 +531,27 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
             per_step(&|s| s.training_loss),
         ),
     ];
+    let completed: Vec<f64> = runs
+        .iter()
+        .filter(|r| r.outcome.error.is_none())
+        .map(|r| r.outcome.closed_loop_cost())
+        .collect();
+    let j_cl = j_cl_text(&completed, runs.len() - completed.len());
+    let t_end = steps.max(1) as f64 * meta.dt;
+    let zoom = transient_window(&state_panels, meta.dt, t_end).map_or(Zoom::Off, Zoom::Window);
+    let lines = if runs.len() > 1 {
+        "; lines: mean, bands: ± 1 std"
+    } else {
+        ""
+    };
     let figure = |what: &str, panels: Vec<Panel>| Figure {
-        title: format!(
-            "{} ({}): {what}, mean ± 1 std over {} seed(s)",
-            meta.id,
-            meta.mode,
-            runs.len()
-        ),
+        title: format!("{} ({}): {what}; {j_cl}{lines}", meta.id, meta.mode),
         dt: meta.dt,
         columns: 1,
         panels,
-        share_rows: false,
-        panel_size: (820, 260),
+        panel_size: (1100, 300),
+        legend: Legend::PerPanel,
+        zoom,
     };
     vec![
         ("states.svg", render(&figure("states", state_panels))),
@@ -374,102 +560,8 @@ pub fn run_figures(meta: &RunMeta, units: &Units, runs: &[SeedRun]) -> Vec<(&'st
     ]
 }
 
-/// The finite (lo, hi) a panel's content spans, if any.
-fn extent(p: &Panel) -> Option<(f64, f64)> {
-    let values = p
-        .curves
-        .iter()
-        .flat_map(|c| stats(c, p.log_y))
-        .filter(|(m, _)| m.is_finite())
-        .flat_map(|(m, s)| [m - s, m + s])
-        .chain(p.refs.iter().map(|r| y_of(r.value, p.log_y)))
-        .chain(
-            p.band
-                .iter()
-                .flat_map(|(a, b)| [y_of(*a, p.log_y), y_of(*b, p.log_y)]),
-        )
-        .filter(|v| v.is_finite());
-    values.fold(None, |acc, v| match acc {
-        None => Some((v, v)),
-        Some((a, b)) => Some((a.min(v), b.max(v))),
-    })
-}
-
-/// The SVG text of `fig`; a drawing error gives an SVG that says so
-/// rather than no file.
-pub fn render(fig: &Figure) -> String {
-    let cols = fig.columns.max(1);
-    let rows = fig.panels.len().div_ceil(cols).max(1);
-    let (pw, ph) = fig.panel_size;
-    let size = (pw * cols as u32, 44 + ph * rows as u32);
-    let mut ranges: Vec<Option<(f64, f64)>> = fig.panels.iter().map(extent).collect();
-    if fig.share_rows {
-        for r in 0..rows {
-            let span = (r * cols..((r + 1) * cols).min(ranges.len()))
-                .filter_map(|i| ranges[i])
-                .reduce(|(a, b), (c, d)| (a.min(c), b.max(d)));
-            for i in r * cols..((r + 1) * cols).min(ranges.len()) {
-                ranges[i] = span;
-            }
-        }
-    }
-    // States x_0..x_T end at T dt; held controls u_0..u_T-1 too.
-    let t_max = fig
-        .panels
-        .iter()
-        .flat_map(|p| p.curves.iter().map(move |c| (p.hold, c)))
-        .flat_map(|(hold, c)| c.series.iter().map(move |s| (hold, s.len())))
-        .map(|(hold, n)| if hold { n } else { n.saturating_sub(1) })
-        .max()
-        .unwrap_or(1)
-        .max(1) as f64
-        * fig.dt;
-    let mut svg = String::new();
-    let result = (|| -> Result<(), Box<dyn std::error::Error>> {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE)?;
-        let root = root.titled(&fig.title, ("sans-serif", 20))?;
-        let areas = root.split_evenly((rows, cols));
-        for (i, (p, area)) in fig.panels.iter().zip(&areas).enumerate() {
-            let (lo, hi) = ranges[i].unwrap_or((0.0, 1.0));
-            draw_panel(p, area, fig.dt, t_max, lo, hi)?;
-        }
-        root.present()?;
-        Ok(())
-    })();
-    if let Err(e) = result {
-        return format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"800\" height=\"40\"><text x=\"10\" y=\"25\">plot failed: {}</text></svg>\n",
-            e.to_string().replace('&', "&amp;").replace('<', "&lt;")
-        );
-    }
-    svg
-}
-
-/// The label of log10-axis tick `v`: 10^v to one significant digit, as a
-/// plain decimal between 1e-3 and 1e4 (0.03, 1, 200), else as 1e-5.
-fn tick_10(v: f64) -> String {
-    let x = 10f64.powf(v);
-    if !(1e-3..1e4).contains(&x) {
-        return format!("{x:.0e}");
-    }
-    let digits = (-x.log10().floor()).max(0.0) as usize;
-    let p = 10f64.powi(x.log10().floor() as i32);
-    format!("{:.*}", digits, (x / p).round() * p)
-}
-
-/// The label of linear-axis tick `v` with `digits` decimals, never `-0`.
-fn tick_linear(v: f64, digits: usize) -> String {
-    let s = format!("{v:.digits$}");
-    if s.trim_start_matches('-')
-        .chars()
-        .all(|c| c == '0' || c == '.')
-    {
-        s.trim_start_matches('-').to_string()
-    } else {
-        s
-    }
-}
+/// Height of the figure title (px).
+const TITLE_H: u32 = 50;
 
 /// A value on the panel's y axis: itself, or log10 of it (NaN if <= 0).
 fn y_of(v: f64, log: bool) -> f64 {
@@ -493,9 +585,12 @@ fn stats(c: &Curve, log: bool) -> Vec<(f64, f64)> {
     mean_std(&logs)
 }
 
-/// (t, mean, std) of a curve on the y axis; with `hold`, each sample as a
-/// step over [t_k, t_k+1).
-fn points(c: &Curve, dt: f64, hold: bool, log: bool) -> Vec<(f64, f64, f64)> {
+/// (t, mean, std) of a curve at one time, on the y axis.
+type Sample = (f64, f64, f64);
+
+/// The samples of a curve; with `hold`, each sample as a step over
+/// [t_k, t_k+1).
+fn points(c: &Curve, dt: f64, hold: bool, log: bool) -> Vec<Sample> {
     let ms = stats(c, log);
     let mut pts = Vec::new();
     for (k, (m, s)) in ms.into_iter().enumerate() {
@@ -511,193 +606,439 @@ fn points(c: &Curve, dt: f64, hold: bool, log: bool) -> Vec<(f64, f64, f64)> {
     pts
 }
 
-fn draw_panel<DB: DrawingBackend>(
-    p: &Panel,
-    area: &DrawingArea<DB, plotters::coord::Shift>,
+/// What a panel's y axis covers and which of its reference lines it draws.
+struct Layout<'a> {
+    /// The y range.
+    y: Range<f64>,
+    /// The reference lines on the axis.
+    refs: Vec<&'a RefLine>,
+    /// The bounds left off it (too far from the data), on the y axis.
+    off_axis: Vec<f64>,
+}
+
+/// `b` is close enough to the data span `data` to share its axis: the
+/// axis with it is at most 10 times the data's span (or magnitude, for
+/// constant data).
+fn near(b: f64, data: Option<(f64, f64)>) -> bool {
+    let Some((lo, hi)) = data else {
+        return true;
+    };
+    let base = if hi > lo { hi - lo } else { lo.abs().max(1.0) };
+    hi.max(b) - lo.min(b) <= 10.0 * base
+}
+
+/// The y axis of `p`: its data (means +- std, references), its targets
+/// and band, and the bounds near the data ([`near`]); unbounded values
+/// never (see [`style::axis_range`]).
+fn layout(p: &Panel) -> Layout<'_> {
+    let log = p.log_y;
+    let data: Vec<f64> = p
+        .curves
+        .iter()
+        .flat_map(|c| stats(c, log))
+        .filter(|(m, _)| m.is_finite())
+        .flat_map(|(m, s)| [m - s, m + s])
+        .collect();
+    let data_span = style::span(data.iter().copied());
+    let mut refs = Vec::new();
+    let mut off_axis = Vec::new();
+    for r in &p.refs {
+        let v = y_of(r.value, log);
+        if !style::is_bounded(v) {
+            continue;
+        }
+        if r.kind == RefKind::Bound && !near(v, data_span) {
+            off_axis.push(v);
+        } else {
+            refs.push(r);
+        }
+    }
+    let band = p
+        .band
+        .iter()
+        .flat_map(|(a, b)| [y_of(*a, log), y_of(*b, log)]);
+    let (lo, hi) = style::axis_range(
+        data.iter()
+            .copied()
+            .chain(refs.iter().map(|r| y_of(r.value, log)))
+            .chain(band),
+        0.06,
+    );
+    Layout {
+        y: lo..hi,
+        refs,
+        off_axis,
+    }
+}
+
+/// A dark shade of `c` (a curve's own target).
+fn dark(c: RGBColor) -> RGBColor {
+    RGBColor(c.0 / 2, c.1 / 2, c.2 / 2)
+}
+
+/// The colour of target line `r`.
+fn target_color(r: &RefLine) -> RGBColor {
+    r.curve
+        .map_or(style::TARGET_COLOR, |i| dark(style::color(i)))
+}
+
+/// The trace swatch of curve `i` of `c`: with its std band when it has
+/// several seeds.
+fn trace_swatch(i: usize, c: &Curve) -> Swatch {
+    if c.series.len() > 1 {
+        Swatch::LineBand(style::color(i))
+    } else {
+        Swatch::Line(style::color(i), 2, None)
+    }
+}
+
+/// The legend of `p`: its traces, references, targets, bounds, band and,
+/// with a zoom, the shaded window.
+fn legend_entries(p: &Panel, zoomed: bool) -> Vec<LegendEntry> {
+    let lay = layout(p);
+    let mut e: Vec<LegendEntry> = p
+        .curves
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !c.reference)
+        .map(|(i, c)| LegendEntry::new(c.label.clone(), trace_swatch(i, c)))
+        .collect();
+    let target = |c: RGBColor| Swatch::Line(c, 2, Some(style::TARGET_DASH));
+    let bound = Swatch::Line(style::BOUND_COLOR, 2, Some(style::BOUND_DASH));
+    for c in p.curves.iter().filter(|c| c.reference) {
+        e.push(LegendEntry::new(
+            c.label.clone(),
+            target(style::TARGET_COLOR),
+        ));
+    }
+    for r in lay.refs.iter().filter(|r| r.kind == RefKind::Target) {
+        let label = match r.curve.and_then(|i| p.curves.get(i)) {
+            Some(c) => format!("{} target", c.label),
+            None => "target".into(),
+        };
+        if !e.iter().any(|x| x.label == label) {
+            e.push(LegendEntry::new(label, target(target_color(r))));
+        }
+    }
+    if lay.refs.iter().any(|r| r.kind == RefKind::Bound) {
+        e.push(LegendEntry::new("bounds", bound));
+    }
+    for v in &lay.off_axis {
+        e.push(LegendEntry::new(
+            format!("bound {} off axis", sig4(*v)),
+            bound,
+        ));
+    }
+    if p.band.is_some() {
+        e.push(LegendEntry::new(
+            "comfort band",
+            Swatch::Fill(style::BAND_COLOR, 0.35),
+        ));
+    }
+    if zoomed {
+        e.push(LegendEntry::new(
+            "zoomed at left",
+            Swatch::Fill(BLACK, 0.08),
+        ));
+    }
+    e
+}
+
+/// The figure's one legend ([`Legend::Shared`]): the traces of the panel
+/// with the most, then every other entry of any panel once.
+fn shared_legend(fig: &Figure, zoomed: bool) -> Vec<LegendEntry> {
+    let traces = |p: &Panel| p.curves.iter().filter(|c| !c.reference).count();
+    let Some(first) = fig.panels.iter().max_by_key(|p| traces(p)) else {
+        return Vec::new();
+    };
+    let mut e: Vec<LegendEntry> = legend_entries(first, zoomed)
+        .into_iter()
+        .take(traces(first))
+        .collect();
+    for p in &fig.panels {
+        for x in legend_entries(p, zoomed).into_iter().skip(traces(p)) {
+            if !e.iter().any(|y| y.label == x.label) {
+                e.push(x);
+            }
+        }
+    }
+    e
+}
+
+/// The time the figure spans: states x_0..x_T end at T dt; held controls
+/// u_0..u_T-1 too (1 s when it has no samples or dt is not usable).
+fn t_end(fig: &Figure) -> f64 {
+    let n = fig
+        .panels
+        .iter()
+        .flat_map(|p| p.curves.iter().map(move |c| (p.hold, c)))
+        .flat_map(|(hold, c)| c.series.iter().map(move |s| (hold, s.len())))
+        .map(|(hold, n)| if hold { n } else { n.saturating_sub(1) })
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let t = n as f64 * fig.dt;
+    if style::is_bounded(t) && t > 0.0 {
+        t
+    } else {
+        1.0
+    }
+}
+
+/// The SVG text of `fig`; a drawing error gives an SVG that says so
+/// rather than no file.
+pub fn render(fig: &Figure) -> String {
+    let cols = fig.columns.max(1);
+    let rows = fig.panels.len().div_ceil(cols).max(1);
+    let (pw, ph) = fig.panel_size;
+    let t_end = t_end(fig);
+    let zoom = match fig.zoom {
+        Zoom::Auto => transient_window(&fig.panels, fig.dt, t_end),
+        Zoom::Off => None,
+        Zoom::Window(t) => (t > 0.0 && t < t_end).then_some(t),
+    };
+    let shared = (fig.legend == Legend::Shared).then(|| shared_legend(fig, zoom.is_some()));
+    let lw = shared.as_deref().map_or(0, style::legend_width);
+    let size = (pw * cols as u32 + lw, TITLE_H + ph * rows as u32);
+    let mut svg = String::new();
+    let result = (|| -> DrawResult {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(&fig.title, (style::FONT, style::TITLE_PX))?;
+        let (grid, legend) = root.split_horizontally(size.0 - lw);
+        let ctx = Ctx {
+            dt: fig.dt,
+            t_end,
+            zoom,
+            legend: shared.is_none(),
+        };
+        for (p, area) in fig.panels.iter().zip(grid.split_evenly((rows, cols))) {
+            draw_panel(p, &area, &ctx)?;
+        }
+        if let Some(entries) = &shared {
+            style::draw_legend(&legend, entries, 40)?;
+        }
+        root.present()?;
+        Ok(())
+    })();
+    match result {
+        Ok(()) => svg,
+        Err(e) => style::failed_svg(&e),
+    }
+}
+
+/// What every panel of a figure shares.
+struct Ctx {
+    /// Sample spacing (s).
     dt: f64,
-    t_max: f64,
-    lo: f64,
-    hi: f64,
-) -> Result<(), Box<dyn std::error::Error>>
+    /// The end of the time axis (s).
+    t_end: f64,
+    /// The zoomed transient window (s).
+    zoom: Option<f64>,
+    /// Each panel draws its own legend.
+    legend: bool,
+}
+
+fn draw_panel<DB: DrawingBackend>(p: &Panel, area: &DrawingArea<DB, Shift>, ctx: &Ctx) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
+    let entries = legend_entries(p, ctx.zoom.is_some());
     let (w, _) = area.dim_in_pixel();
-    let (plot, legend) = if p.legend {
-        area.split_horizontally(w.saturating_sub(LEGEND_W))
+    let lw = if ctx.legend && p.legend {
+        style::legend_width(&entries).min(w / 2)
     } else {
-        area.split_horizontally(w)
+        0
     };
-    let pad = ((hi - lo) * 0.06).max(1e-6 * hi.abs().max(1.0));
-    let log = p.log_y;
-    let y_fmt = |v: &f64| tick_10(*v);
-    let digits = (-((hi - lo + 2.0 * pad) / 6.0).log10().floor()).clamp(0.0, 9.0) as usize;
-    let lin_fmt = |v: &f64| tick_linear(*v, digits);
-    let mut chart = ChartBuilder::on(&plot)
-        .margin(6)
-        .margin_right(14)
-        .caption(&p.title, ("sans-serif", 15))
-        .x_label_area_size(38)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))?;
-    let mut mesh = chart.configure_mesh();
-    mesh.x_desc("time (s)")
-        .y_desc(&p.y_label)
-        .label_style(("sans-serif", 12))
-        .axis_desc_style(("sans-serif", 13))
-        .x_labels(8)
-        .y_labels(6)
-        .light_line_style(BLACK.mix(0.04))
-        .bold_line_style(BLACK.mix(0.12));
-    if log {
-        mesh.y_label_formatter(&y_fmt);
+    let (body, legend) = area.split_horizontally(w - lw);
+    let body = if p.title.is_empty() {
+        body
     } else {
-        mesh.y_label_formatter(&lin_fmt);
-    }
-    mesh.draw()?;
-    if let Some((a, b)) = p.band {
-        chart.draw_series(std::iter::once(Rectangle::new(
-            [(0.0, y_of(a, log)), (t_max, y_of(b, log))],
-            BAND_COLOR.mix(0.18).filled(),
-        )))?;
-    }
-    for r in &p.refs {
-        let style = match r.curve {
-            Some(i) => color(i).mix(0.9).stroke_width(1),
-            None => BLACK.mix(0.7).stroke_width(1),
-        };
-        let (dash, gap) = match r.kind {
-            RefKind::Target => (8, 5),
-            RefKind::Bound => (3, 3),
-        };
-        chart.draw_series(DashedLineSeries::new(
-            [(0.0, y_of(r.value, log)), (t_max, y_of(r.value, log))],
-            dash,
-            gap,
-            style,
-        ))?;
-    }
-    let mut any = false;
-    for (i, c) in p.curves.iter().enumerate() {
-        let pts = points(c, dt, p.hold, p.log_y);
-        if pts.is_empty() {
-            continue;
+        body.titled(&p.title, (style::FONT, style::CAPTION_PX))?
+    };
+    let lay = layout(p);
+    let any = match ctx.zoom {
+        Some(tz) => {
+            let (bw, _) = body.dim_in_pixel();
+            let (left, right) = body.split_horizontally(bw / 2);
+            let first = format!("time (s), first {} s", short(tz));
+            let a = draw_chart(p, &lay, &left, 0.0..tz, ctx.dt, &first, None)?;
+            draw_chart(
+                p,
+                &lay,
+                &right,
+                0.0..ctx.t_end,
+                ctx.dt,
+                "time (s), whole run",
+                Some(tz),
+            )?;
+            a
         }
-        any = true;
-        let col = color(i);
-        if pts.iter().any(|(_, _, s)| *s > 0.0) {
-            chart.draw_series(std::iter::once(Polygon::new(
-                pts.iter()
-                    .map(|(t, m, s)| (*t, m + s))
-                    .chain(pts.iter().rev().map(|(t, m, s)| (*t, m - s)))
-                    .collect::<Vec<_>>(),
-                col.mix(0.2).filled(),
-            )))?;
-        }
-        chart.draw_series(LineSeries::new(
-            pts.iter().map(|(t, m, _)| (*t, *m)),
-            col.stroke_width(2),
-        ))?;
-    }
+        None => draw_chart(p, &lay, &body, 0.0..ctx.t_end, ctx.dt, "time (s)", None)?,
+    };
     if !any {
-        plot.draw(&Text::new(
+        body.draw(&Text::new(
             "no data",
             (w as i32 / 3, 60),
-            ("sans-serif", 14).into_font().color(&BLACK.mix(0.6)),
+            (style::FONT, style::CAPTION_PX)
+                .into_font()
+                .color(&BLACK.mix(0.6)),
         ))?;
     }
-    if p.legend {
-        draw_legend(p, &legend)?;
+    if lw > 0 {
+        style::draw_legend(&legend, &entries, 40)?;
     }
     Ok(())
 }
 
-/// The legend column: one entry per curve, then the references and band.
-fn draw_legend<DB: DrawingBackend>(
+/// One chart of `p` over time `x`, in this order: band, zoom shade, std
+/// bands, traces, then bounds, references and targets over them. With
+/// `shade`, [0, shade] is shaded (the zoomed window). Returns whether any
+/// trace had data.
+fn draw_chart<DB: DrawingBackend>(
     p: &Panel,
-    area: &DrawingArea<DB, plotters::coord::Shift>,
-) -> Result<(), Box<dyn std::error::Error>>
+    lay: &Layout,
+    area: &DrawingArea<DB, Shift>,
+    x: Range<f64>,
+    dt: f64,
+    x_desc: &str,
+    shade: Option<f64>,
+) -> Result<bool, Box<dyn std::error::Error>>
 where
     DB::ErrorType: 'static,
 {
-    let font = ("sans-serif", 12).into_font();
-    let mut y = 34;
-    let mut entry = |sample: &dyn Fn(i32) -> Result<(), Box<dyn std::error::Error>>,
-                     text: &str|
-     -> Result<(), Box<dyn std::error::Error>> {
-        sample(y)?;
-        area.draw(&Text::new(
-            text.to_string(),
-            (30, y - 6),
-            font.clone().color(&BLACK),
+    let log = p.log_y;
+    let mut chart = style::chart(area, "", x, lay.y.clone())?;
+    style::mesh(&mut chart, x_desc, &p.y_label, log)?;
+    let (x, y) = (chart.x_range(), chart.y_range());
+    let cy = |v: f64| v.clamp(y.start, y.end);
+    if let Some((a, b)) = p.band {
+        let (a, b) = (y_of(a, log), y_of(b, log));
+        if style::is_bounded(a) && style::is_bounded(b) {
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x.start, cy(a)), (x.end, cy(b))],
+                style::BAND_COLOR.mix(0.18).filled(),
+            )))?;
+        }
+    }
+    if let Some(tz) = shade {
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(x.start, y.start), (tz.min(x.end), y.end)],
+            BLACK.mix(0.05).filled(),
+        )))?;
+    }
+    let traces: Vec<(usize, &Curve, Vec<Sample>)> = p
+        .curves
+        .iter()
+        .enumerate()
+        .map(|(i, c)| (i, c, points(c, dt, p.hold, log)))
+        .collect();
+    let line = |pts: &[Sample], f: fn(&Sample) -> f64| {
+        let v: Vec<(f64, f64)> = pts.iter().map(|q| (q.0, f(q))).collect();
+        style::clip(&v, &x, &y)
+    };
+    for (i, c, pts) in traces.iter().filter(|t| !t.1.reference) {
+        if c.series.len() > 1 && pts.iter().any(|q| q.2 > 0.0) {
+            let upper = line(pts, |q| q.1 + q.2);
+            let lower = line(pts, |q| q.1 - q.2);
+            chart.draw_series(std::iter::once(Polygon::new(
+                upper
+                    .into_iter()
+                    .chain(lower.into_iter().rev())
+                    .collect::<Vec<_>>(),
+                style::color(*i).mix(0.2).filled(),
+            )))?;
+        }
+    }
+    let mut any = false;
+    for (i, _, pts) in traces.iter().filter(|t| !t.1.reference) {
+        let mean = line(pts, |q| q.1);
+        any |= !pts.is_empty();
+        chart.draw_series(LineSeries::new(mean, style::color(*i).stroke_width(2)))?;
+    }
+    let level = |v: f64| vec![(x.start, v), (x.end, v)];
+    let (bd, bg) = style::BOUND_DASH;
+    for r in lay.refs.iter().filter(|r| r.kind == RefKind::Bound) {
+        chart.draw_series(DashedLineSeries::new(
+            level(y_of(r.value, log)),
+            bd,
+            bg,
+            style::BOUND_COLOR.stroke_width(2),
         ))?;
-        y += 18;
-        Ok(())
-    };
-    for (i, c) in p.curves.iter().enumerate() {
-        entry(
-            &|y| {
-                area.draw(&Rectangle::new(
-                    [(2, y - 5), (24, y + 5)],
-                    color(i).mix(0.2).filled(),
-                ))?;
-                area.draw(&PathElement::new(
-                    vec![(2, y), (24, y)],
-                    color(i).stroke_width(2),
-                ))?;
-                Ok(())
-            },
-            &c.label,
-        )?;
     }
-    let dashed = |y: i32, col: RGBAColor, dash: i32, gap: i32| {
-        let mut x = 2;
-        while x < 24 {
-            area.draw(&PathElement::new(
-                vec![(x, y), ((x + dash).min(24), y)],
-                col.stroke_width(1),
-            ))?;
-            x += dash + gap;
-        }
-        Ok::<(), Box<dyn std::error::Error>>(())
-    };
-    for (kind, name, dash, gap) in [
-        (RefKind::Target, "target", 8, 5),
-        (RefKind::Bound, "bounds", 3, 3),
-    ] {
-        let of_kind: Vec<&RefLine> = p.refs.iter().filter(|r| r.kind == kind).collect();
-        if of_kind.is_empty() {
-            continue;
-        }
-        let col = match of_kind[0].curve {
-            Some(_) if of_kind.iter().all(|r| r.curve.is_some()) => BLACK.mix(0.45),
-            _ => BLACK.mix(0.7),
-        };
-        let text = if of_kind.iter().all(|r| r.curve.is_some()) {
-            format!("{name} (per line)")
-        } else {
-            name.to_string()
-        };
-        entry(&|y| dashed(y, col, dash, gap), &text)?;
+    let (td, tg) = style::TARGET_DASH;
+    for (_, _, pts) in traces.iter().filter(|t| t.1.reference) {
+        chart.draw_series(DashedLineSeries::new(
+            line(pts, |q| q.1),
+            td,
+            tg,
+            style::TARGET_COLOR.stroke_width(2),
+        ))?;
     }
-    if p.band.is_some() {
-        entry(
-            &|y| {
-                area.draw(&Rectangle::new(
-                    [(2, y - 5), (24, y + 5)],
-                    BAND_COLOR.mix(0.35).filled(),
-                ))?;
-                Ok(())
-            },
-            "comfort band",
-        )?;
+    for r in lay.refs.iter().filter(|r| r.kind == RefKind::Target) {
+        chart.draw_series(DashedLineSeries::new(
+            level(y_of(r.value, log)),
+            td,
+            tg,
+            target_color(r).stroke_width(2),
+        ))?;
     }
-    Ok(())
+    Ok(any)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::report::tests::{meta, run};
+
+    /// `f()` on a thread, failing the test (not hanging it) when it takes
+    /// over `secs` seconds.
+    fn within<T: Send + 'static>(secs: u64, f: impl FnOnce() -> T + Send + 'static) -> T {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let _ = tx.send(f());
+        });
+        rx.recv_timeout(std::time::Duration::from_secs(secs))
+            .unwrap_or_else(|_| panic!("plotting did not finish within {secs} s"))
+    }
+
+    /// The `stroke="#RRGGBB"` attribute of `c` in plotters' SVG.
+    fn stroke(c: RGBColor) -> String {
+        format!("stroke=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2)
+    }
+
+    /// x_k = 22 - 4 exp(-k / 5), k = 0..=steps: settles (5%) by k = 15.
+    fn settling(steps: usize) -> Vec<f64> {
+        (0..=steps)
+            .map(|k| 22.0 - 4.0 * (-(k as f64) / 5.0).exp())
+            .collect()
+    }
+
+    /// One seed of `meta()` over `steps` steps of the settling response.
+    fn settling_run(seed: u64, steps: usize, offset: f64) -> SeedRun {
+        let xs: Vec<f64> = settling(steps).iter().map(|x| x + offset).collect();
+        let us: Vec<f64> = (0..steps)
+            .map(|k| if k < 10 { 10.0 } else { 6.0 })
+            .collect();
+        run(seed, &xs, &us)
+    }
+
+    fn units() -> Units {
+        Units {
+            states: vec!["degC".into()],
+            controls: vec!["W".into()],
+        }
+    }
+
+    /// `svg` has a text element reading `text` (plotters writes it on a
+    /// line of its own).
+    pub(crate) fn has_text(svg: &str, text: &str) -> bool {
+        svg.contains(&format!(">\n{text}\n</text>"))
+    }
+
+    fn svg_of<'a>(figs: &'a [(&str, String)], name: &str) -> &'a str {
+        &figs.iter().find(|(n, _)| *n == name).unwrap().1
+    }
 
     #[test]
     fn mean_std_skips_missing_and_nan_samples() {
@@ -722,10 +1063,6 @@ mod tests {
         );
         assert_eq!(with_unit("state", "degC"), "state (degC)");
         assert_eq!(with_unit("state", "1"), "state");
-        let ticks: Vec<String> = [-5.0, -1.5, 0.0, 0.5, 2.3].map(tick_10).into();
-        assert_eq!(ticks, ["1e-5", "0.03", "1", "3", "200"]);
-        assert_eq!(tick_linear(-1e-17, 1), "0.0");
-        assert_eq!(tick_linear(-0.25, 2), "-0.25");
     }
 
     #[test]
@@ -741,6 +1078,202 @@ mod tests {
     }
 
     #[test]
+    fn j_cl_reads_as_one_seed_or_mean_and_std() {
+        assert_eq!(j_cl_text(&[3.45678], 0), "J_cl = 3.457 (1 seed)");
+        assert_eq!(
+            j_cl_text(&[1.0, 3.0], 1),
+            "J_cl = 2.000 ± 1.000 (mean ± std, 2 seeds; 1 failed, left out)"
+        );
+        assert_eq!(
+            j_cl_text(&[], 2),
+            "J_cl: no seed completed (2 seeds failed)"
+        );
+        assert_eq!(sig4(123456.0), "1.235e5");
+        assert_eq!(sig4(0.012345), "0.01235");
+    }
+
+    #[test]
+    fn the_transient_window_covers_the_settling_time() {
+        let panel = |series: Vec<f64>| Panel {
+            curves: vec![Curve::new("x", vec![series])],
+            ..Panel::default()
+        };
+        // 5% settling at k = 15 (1.5 s): twice that.
+        let settles = [panel(settling(200))];
+        assert_eq!(transient_window(&settles, 0.1, 20.0), Some(3.0));
+        // At dt = 0.13: 3.9 s, rounded up to 4 s.
+        assert_eq!(transient_window(&settles, 0.13, 26.0), Some(4.0));
+        // Slow: settled only after half the run, no zoom.
+        assert_eq!(transient_window(&settles, 0.1, 5.0), None);
+        // Never settles (a sine): no zoom.
+        let sine = [panel((0..=200).map(|k| (k as f64 / 7.0).sin()).collect())];
+        assert_eq!(transient_window(&sine, 0.1, 20.0), None);
+        // Held and log panels (controls, losses) do not decide it.
+        let mut held = panel((0..=200).map(|k| (k as f64 / 7.0).sin()).collect());
+        held.hold = true;
+        assert_eq!(
+            transient_window(&[panel(settling(200)), held], 0.1, 20.0),
+            Some(3.0)
+        );
+    }
+
+    #[test]
+    fn one_seed_figures_have_j_cl_units_a_zoom_and_no_std_band() {
+        let figs = run_figures(&meta(), &units(), &[settling_run(0, 80, 0.0)]);
+        let states = svg_of(&figs, "states.svg");
+        let controls = svg_of(&figs, "controls.svg");
+        for svg in [states, controls, svg_of(&figs, "loss.svg")] {
+            assert!(svg.contains("J_cl = ") && svg.contains("(1 seed)"), "{svg}");
+            assert!(!svg.contains("seed(s)") && !svg.contains("1 std"), "{svg}");
+            assert!(!svg.contains("<polygon"), "a std band with one seed");
+            // dt 0.5, settled at k = 15 (7.5 s): the first 15 s beside all 40 s.
+            assert!(svg.contains("time (s), first 15 s"), "{svg}");
+            assert!(!svg.contains("mean"), "{svg}");
+            assert!(svg.contains("time (s), whole run"), "{svg}");
+        }
+        assert!(states.contains("state (degC)") && states.contains("comfort band"));
+        assert!(controls.contains("control (W)") && has_text(controls, "bounds"));
+    }
+
+    #[test]
+    fn several_seeds_draw_std_bands_and_the_mean_j_cl() {
+        let runs = [settling_run(0, 80, 0.0), settling_run(1, 80, 0.5)];
+        let figs = run_figures(&meta(), &units(), &runs);
+        let states = svg_of(&figs, "states.svg");
+        assert!(states.contains("<polygon"), "no std band");
+        assert!(states.contains("(mean ± std, 2 seeds)"), "{states}");
+        assert!(states.contains("bands: ± 1 std"), "{states}");
+    }
+
+    #[test]
+    fn targets_references_and_bounds_are_drawn_over_the_traces() {
+        let x = settling(60);
+        let panels = vec![
+            Panel {
+                // A shared target (black) and a time-varying reference.
+                title: "P0".into(),
+                curves: vec![
+                    Curve::new("T1", vec![x.clone()]),
+                    Curve::reference("T1 reference", x.iter().map(|_| 22.0).collect()),
+                ],
+                refs: refs_for(&[Some(22.0)], RefKind::Target),
+                legend: true,
+                ..Panel::default()
+            },
+            Panel {
+                // Per-curve targets (a dark shade of the curve's colour).
+                title: "P1".into(),
+                curves: vec![
+                    Curve::new("a", vec![x.clone()]),
+                    Curve::new("b", vec![x.iter().map(|v| v - 1.0).collect()]),
+                ],
+                refs: refs_for(&[Some(22.0), Some(21.0)], RefKind::Target),
+                legend: true,
+                ..Panel::default()
+            },
+            Panel::controls(
+                "P2".into(),
+                "W",
+                vec![Curve::new("u", vec![x.clone()])],
+                &[18.0],
+                &[22.0],
+            ),
+        ];
+        let mut fig = Figure {
+            title: "order".into(),
+            dt: 0.1,
+            columns: 1,
+            panels,
+            panel_size: (900, 250),
+            legend: Legend::PerPanel,
+            zoom: Zoom::Off,
+        };
+        let with_legends = render(&fig);
+        for label in ["T1 reference", "target", "a target", "b target", "bounds"] {
+            assert!(has_text(&with_legends, label), "{label} missing");
+        }
+        // Without legends, the SVG of a panel is its caption then its chart
+        // (mesh, traces, then what goes over them).
+        for p in &mut fig.panels {
+            p.legend = false;
+        }
+        let svg = render(&fig);
+        let part = |i: usize| {
+            let from = svg.find(&format!(">\nP{i}\n<")).unwrap();
+            let to = svg.find(&format!(">\nP{}\n<", i + 1)).unwrap_or(svg.len());
+            &svg[from..to]
+        };
+        let last = |text: &str, c: RGBColor| text.rfind(&stroke(c)).unwrap_or(0);
+        let (c0, c1) = (style::color(0), style::color(1));
+        let black = style::TARGET_COLOR;
+        assert!(last(part(0), black) > last(part(0), c0), "target under T1");
+        let p1 = part(1);
+        assert!(p1.find(&stroke(dark(c0))).unwrap() > last(p1, c0).max(last(p1, c1)));
+        assert!(
+            last(part(2), style::BOUND_COLOR) > last(part(2), c0),
+            "bounds under u"
+        );
+    }
+
+    #[test]
+    fn dbl_max_bounds_leave_the_axis_to_the_data_and_plot_in_finite_time() {
+        // The structural part: the axis spans the data, not the bounds.
+        let max = f64::MAX;
+        let x: Vec<f64> = (0..50).map(|k| (k % 7) as f64).collect();
+        let p = Panel::controls(
+            "u".into(),
+            "W",
+            vec![Curve::new("u", vec![x])],
+            &[-max],
+            &[max],
+        );
+        assert!(p.refs.is_empty(), "DBL_MAX is no bound: {:?}", p.refs);
+        let mut far = p.clone();
+        far.refs = refs_for(&[Some(0.0), Some(1e6)], RefKind::Bound);
+        let lay = layout(&far);
+        assert!(lay.y.start > -1.0 && lay.y.end < 7.5, "{:?}", lay.y);
+        assert_eq!(lay.off_axis, [1e6]);
+        assert!(
+            legend_entries(&far, false)
+                .iter()
+                .any(|e| e.label == "bound 1.000e6 off axis")
+        );
+        // A state diverging to 1e305 next to bounded ones, and the real
+        // plot: the main run's figures with DBL_MAX control bounds.
+        let mut huge = p.clone();
+        huge.curves[0].series[0][40] = 1e305;
+        assert!(layout(&huge).y.end < 10.0);
+        let mut m = meta();
+        (m.u_min, m.u_max) = (vec![-max], vec![max]);
+        let figs = within(120, move || {
+            let mut runs = vec![settling_run(0, 80, 0.0)];
+            runs[0].outcome.records[3].u = vec![max];
+            run_figures(&m, &units(), &runs)
+        });
+        let controls = svg_of(&figs, "controls.svg");
+        assert!(
+            !controls.contains("plot failed") && controls.contains("<polyline"),
+            "{controls}"
+        );
+        assert!(
+            !controls.contains("e308"),
+            "an unbounded bound is named: {controls}"
+        );
+        let svg = within(120, move || {
+            render(&Figure {
+                title: "huge".into(),
+                dt: 0.1,
+                columns: 1,
+                panels: vec![p, huge],
+                panel_size: (600, 200),
+                legend: Legend::Shared,
+                zoom: Zoom::Auto,
+            })
+        });
+        assert!(!svg.contains("plot failed"), "{svg}");
+    }
+
+    #[test]
     fn render_draws_titles_labels_and_legend() {
         let fig = Figure {
             title: "toy figure".into(),
@@ -750,10 +1283,7 @@ mod tests {
                 Panel {
                     title: "left".into(),
                     y_label: with_unit("state", "degC"),
-                    curves: vec![Curve {
-                        label: "T1".into(),
-                        series: vec![vec![18.0, 21.0], vec![18.0, 23.0]],
-                    }],
+                    curves: vec![Curve::new("T1", vec![vec![18.0, 21.0], vec![18.0, 23.0]])],
                     refs: refs_for(&[Some(22.0)], RefKind::Target),
                     band: Some((20.0, 24.0)),
                     legend: true,
@@ -764,8 +1294,9 @@ mod tests {
                     ..Panel::default()
                 },
             ],
-            share_rows: true,
             panel_size: (400, 250),
+            legend: Legend::PerPanel,
+            zoom: Zoom::Auto,
         };
         let svg = render(&fig);
         assert!(svg.starts_with("<svg"), "{svg}");

@@ -1,14 +1,14 @@
 //! `qimpc-cosim report`: every experiment in every mode over several seeds,
-//! side by side.
+//! compared in one table and one figure per experiment.
 //!
 //! Writes to `--out` (default `results/report/`):
 //! - `README.md`: one table (J_cl mean +- std over seeds, final error,
 //!   first step within 5%, bound violations, time outside the comfort band,
 //!   wall time per control step) and the settings used;
-//! - `<experiment>.svg`: the modes side by side, one column each (rows:
-//!   the states with a cost weight, then the controls, one row per unit,
-//!   each row on one y scale; mean over seeds with a +-1 std band), drawn
-//!   with [`qimpc::report::plot`];
+//! - `<experiment>.svg`: the modes overlaid, one panel per state and per
+//!   control, one line per mode (mean over seeds, a +-1 std band with
+//!   several), one legend with each mode's J_cl, the transient zoomed
+//!   beside the whole run; drawn with [`qimpc::report::plot`];
 //! - `report.json`: every figure of the table, per seed and aggregated;
 //! - with `--shots M` (default 1000; 0 leaves it out) a second table: the
 //!   online+scale mode of every experiment with exact readouts, with M shots
@@ -33,7 +33,7 @@ use qimpc::fmu_model::{FmuModel, FmuModelOptions};
 use qimpc::mpc::error;
 use qimpc::mpc::runner::{Plan, PlantInfo, run_seeds};
 use qimpc::report::SeedRun;
-use qimpc::report::plot::{self, Curve, Figure, Panel, Units};
+use qimpc::report::plot::{self, Curve, Figure, Legend, Panel, Units, Zoom};
 use serde::Serialize;
 
 /// Flags of `report`.
@@ -41,7 +41,7 @@ use serde::Serialize;
 #[command(after_help = "\
 Each experiment runs with the settings of <models>/<id>.toml, in every mode, \
 seeds 0..K in parallel. Writes <out>/README.md (the table and the plots), \
-<out>/<id>.svg (the modes side by side) and <out>/report.json (every figure, \
+<out>/<id>.svg (the modes overlaid, per state and control) and <out>/report.json (every figure, \
 per seed). Exit status: 0 done, 1 some run failed (its data is kept and \
 marked), 2 bad input.
 
@@ -461,71 +461,90 @@ fn run_mode_with(
     ))
 }
 
-/// The experiment's figure: one column per mode; one row per unit of the
-/// states with a cost weight (targets dashed, the comfort band shaded),
-/// then one per unit of the controls (bounds dashed). A row shares one y
-/// scale, so the modes compare at a glance.
-fn side_by_side(setup: &Setup, modes: &[(&str, Vec<Trajectory>)]) -> Figure {
+/// The experiment's figure: one panel per state (those with a cost
+/// weight first, their target dashed, the comfort band shaded) and one per
+/// control (its bounds dotted), one line per mode in one colour throughout
+/// (mean over seeds, +-1 std band with several), one legend for the figure
+/// naming each mode with its J_cl, the transient zoomed beside the whole
+/// run ([`plot::Zoom::Auto`]).
+fn overlaid(setup: &Setup, modes: &[(&str, Vec<Trajectory>)]) -> Figure {
     let exp = &setup.exp;
-    let weighted: Vec<usize> = (0..exp.states.len())
-        .filter(|&i| exp.cost.q[i] != 0.0)
-        .collect();
-    let controls: Vec<usize> = (0..exp.controls.len()).collect();
-    let state_rows = plot::unit_groups(&setup.units.states, &weighted);
-    let control_rows = plot::unit_groups(&setup.units.controls, &controls);
-    let band = comfort_band(exp.id).map(|(_, lo, hi)| (lo, hi));
+    let (tracked, free): (Vec<usize>, Vec<usize>) =
+        (0..exp.states.len()).partition(|&i| exp.cost.q[i] != 0.0);
+    let label = |mode: &str, runs: &[Trajectory]| {
+        let done: Vec<f64> = runs
+            .iter()
+            .filter(|r| r.failure.is_none())
+            .map(|r| r.stage_costs.iter().sum())
+            .collect();
+        let mut s = format!("{mode}: J_cl {}", plot::mean_std_text(&done));
+        let failed = runs.len() - done.len();
+        if failed > 0 {
+            let _ = write!(s, " ({failed} failed)");
+        }
+        s
+    };
+    let unit = |units: &[String], i: usize| units.get(i).cloned().unwrap_or_default();
     let mut panels = Vec::new();
-    for (unit, idx) in &state_rows {
-        let targets: Vec<Option<f64>> = idx.iter().map(|&i| Some(exp.cost.target[i])).collect();
-        for (mode, runs) in modes {
-            let curves = idx
-                .iter()
-                .map(|&i| Curve {
-                    label: exp.states[i].to_string(),
-                    series: runs
-                        .iter()
-                        .map(|r| r.states.iter().map(|x| x[i]).collect())
-                        .collect(),
-                })
-                .collect();
-            let title = format!("{mode}: states {}", plot::names(exp.states, idx));
-            panels.push(Panel::states(title, unit, curves, &targets, band));
-        }
+    for &i in tracked.iter().chain(&free) {
+        let curves = modes
+            .iter()
+            .map(|(mode, runs)| {
+                let series = runs
+                    .iter()
+                    .map(|r| r.states.iter().map(|x| x[i]).collect())
+                    .collect();
+                Curve::new(label(mode, runs), series)
+            })
+            .collect();
+        let target = (exp.cost.q[i] != 0.0).then_some(exp.cost.target[i]);
+        let band = comfort_band(exp.id)
+            .filter(|(idx, _, _)| idx.contains(&i))
+            .map(|(_, lo, hi)| (lo, hi));
+        let u = unit(&setup.units.states, i);
+        let title = match target {
+            Some(t) => format!("{} (target {})", exp.states[i], plot::short(t)),
+            None => format!("{} (no cost weight)", exp.states[i]),
+        };
+        let mut p = Panel::states(title, &u, curves, &[target], band);
+        p.y_label = plot::with_unit(exp.states[i], &u);
+        panels.push(p);
     }
-    for (unit, idx) in &control_rows {
-        let pick = |v: &[f64]| idx.iter().map(|&j| v[j]).collect::<Vec<_>>();
-        for (mode, runs) in modes {
-            let curves = idx
-                .iter()
-                .map(|&j| Curve {
-                    label: exp.controls[j].to_string(),
-                    series: runs
-                        .iter()
-                        .map(|r| r.controls.iter().map(|u| u[j]).collect())
-                        .collect(),
-                })
-                .collect();
-            let title = format!("{mode}: controls {}", plot::names(exp.controls, idx));
-            panels.push(Panel::controls(
-                title,
-                unit,
-                curves,
-                &pick(&exp.u_min),
-                &pick(&exp.u_max),
-            ));
-        }
+    for j in 0..exp.controls.len() {
+        let curves = modes
+            .iter()
+            .map(|(mode, runs)| {
+                let series = runs
+                    .iter()
+                    .map(|r| r.controls.iter().map(|u| u[j]).collect())
+                    .collect();
+                Curve::new(label(mode, runs), series)
+            })
+            .collect();
+        let u = unit(&setup.units.controls, j);
+        let title = format!("{} (control)", exp.controls[j]);
+        let mut p = Panel::controls(title, &u, curves, &[exp.u_min[j]], &[exp.u_max[j]]);
+        p.y_label = plot::with_unit(exp.controls[j], &u);
+        panels.push(p);
     }
-    let seeds = modes.first().map_or(0, |(_, r)| r.len());
+    let seeds = modes.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
+    let lines = if seeds > 1 {
+        "lines: mean, bands: ± 1 std"
+    } else {
+        "one run per mode"
+    };
     Figure {
         title: format!(
-            "{}: the modes side by side, mean ± 1 std over {seeds} seed(s)",
-            exp.id
+            "{}: the modes overlaid, {}; {lines}",
+            exp.id,
+            plot::seeds_text(seeds)
         ),
         dt: exp.dt,
-        columns: modes.len().max(1),
+        columns: 1,
         panels,
-        share_rows: true,
-        panel_size: (460, 250),
+        panel_size: (1150, 260),
+        legend: Legend::Shared,
+        zoom: Zoom::Auto,
     }
 }
 
@@ -754,7 +773,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             rows.push(r);
             per_mode.push((mode.name(), trajectories));
         }
-        let svg = plot::render(&side_by_side(setup, &per_mode));
+        let svg = plot::render(&overlaid(setup, &per_mode));
         write_atomic(&args.out.join(format!("{}.svg", exp.id)), &svg)?;
     }
     let mut shots_rows = Vec::new();
@@ -870,9 +889,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let _ = writeln!(md, "## Plots\n");
     let _ = writeln!(
         md,
-        "One column per mode; rows: the states with a cost weight, then the controls, \
-         one row per unit, each row on one y scale. Lines: mean over seeds; bands: ± 1 \
-         std; dashed: targets; dotted: control bounds; green: the comfort band.\n"
+        "One panel per state (those with a cost weight first) and per control, one line \
+         per mode (the legend gives each mode's J_cl); the transient zoomed at the left, \
+         the whole run at the right (the zoomed window shaded). Lines: mean over seeds; \
+         bands: ± 1 std (with several seeds); dashed: targets; dotted: control bounds; \
+         green: the comfort band.\n"
     );
     for Setup { exp, .. } in &setups {
         let _ = writeln!(md, "### {}\n\n![{}]({}.svg)\n", exp.id, exp.id, exp.id);
@@ -989,5 +1010,42 @@ mod tests {
         let t = table(&[r], 2, 0.05);
         assert!(t.contains("classical (failed: 1/2 seeds)"), "{t}");
         assert!(t.contains("2.7500 ± 1.0000"), "{t}");
+    }
+
+    #[test]
+    fn the_figure_overlays_the_modes_per_state_and_control_with_one_legend() {
+        let (exp, tr) = room_trajectory();
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+        let setup = Setup {
+            config: Config::load(&models.join("room.toml")).unwrap(),
+            info: euler_info(&exp),
+            fmu: None,
+            units: Units {
+                states: vec!["degC".into(); 3],
+                controls: vec!["W".into(); 3],
+            },
+            exp,
+        };
+        let mut other = tr.clone();
+        other.stage_costs = vec![2.0, 1.0];
+        let modes = [("receding", vec![tr]), ("classical", vec![other])];
+        let fig = overlaid(&setup, &modes);
+        // One panel per state, then per control; one curve per mode.
+        assert_eq!(fig.panels.len(), 6);
+        assert!(fig.panels.iter().all(|p| p.curves.len() == 2));
+        assert_eq!(fig.panels[0].title, "T1 (target 22)");
+        assert_eq!(fig.panels[0].y_label, "T1 (degC)");
+        assert_eq!(fig.panels[3].y_label, "P1 (W)");
+        let svg = plot::render(&fig);
+        // The modes once each, in the one legend, with their J_cl.
+        let text = |t: &str| format!(">\n{t}\n</text>");
+        for label in ["receding: J_cl 1.750", "classical: J_cl 3.000"] {
+            assert_eq!(svg.matches(&text(label)).count(), 1, "{label}");
+        }
+        assert!(svg.contains("the modes overlaid, 1 seed"), "{svg}");
+        assert!(!svg.contains("<polygon"), "a std band with one seed");
+        for label in ["target", "bounds", "comfort band"] {
+            assert!(svg.contains(&text(label)), "{label}");
+        }
     }
 }

@@ -186,6 +186,9 @@ pub enum Zoom {
     /// ([`transient_window`]).
     #[default]
     Auto,
+    /// The transient window of the series that settles first
+    /// ([`fastest_transient_window`]).
+    Fastest,
     /// The whole run only.
     Off,
     /// The first `t` seconds zoomed, beside the whole run.
@@ -392,20 +395,54 @@ fn settling_index(m: &[f64]) -> Option<usize> {
 }
 
 /// The time window that shows the transient of `panels`' states (the
-/// panels neither held nor log-scale, their traces' means): twice
+/// panels neither held nor log-scale, and of those the ones with a target
+/// when any has one; their traces' means): twice
 /// the latest 5% settling time, at least 5 steps, rounded up to a round
 /// number of seconds. None when that is over half of `t_end` (the whole run
-/// shows the transient) or nothing settles.
+/// shows the transient) or some curve does not settle.
 pub fn transient_window(panels: &[Panel], dt: f64, t_end: f64) -> Option<f64> {
-    let mut latest: Option<usize> = None;
-    for p in panels.iter().filter(|p| !p.hold && !p.log_y) {
-        for c in p.curves.iter().filter(|c| !c.reference) {
+    window(panels, dt, t_end, false)
+}
+
+/// [`transient_window`] of the series that settles first, the i-th curve
+/// of every panel being series i (a mode of `report`): the zoom shows the
+/// fast transients the whole run cannot; the slower ones read off the
+/// whole run.
+pub fn fastest_transient_window(panels: &[Panel], dt: f64, t_end: f64) -> Option<f64> {
+    window(panels, dt, t_end, true)
+}
+
+/// The zoom window over the curves of `panels` as one series, or
+/// (`per_index`) as series 0, 1, .. by their index in each panel (the
+/// series settling first decides).
+fn window(panels: &[Panel], dt: f64, t_end: f64, per_index: bool) -> Option<f64> {
+    // Per series: the latest settling index, None once a curve of it
+    // does not settle.
+    let mut latest: Vec<Option<usize>> = Vec::new();
+    let states = panels.iter().filter(|p| !p.hold && !p.log_y);
+    // Settling means to a target: the states with one decide (a free
+    // position ramps forever), the others only when none has one.
+    let has_target = |p: &&Panel| {
+        p.refs.iter().any(|r| r.kind == RefKind::Target) || p.curves.iter().any(|c| c.reference)
+    };
+    let targeted: Vec<&Panel> = states.clone().filter(has_target).collect();
+    let chosen = if targeted.is_empty() {
+        states.collect()
+    } else {
+        targeted
+    };
+    for p in chosen {
+        for (i, c) in p.curves.iter().enumerate().filter(|(_, c)| !c.reference) {
+            let g = if per_index { i } else { 0 };
+            if latest.len() <= g {
+                latest.resize(g + 1, Some(0));
+            }
             let m: Vec<f64> = mean_std(&c.series).into_iter().map(|(m, _)| m).collect();
-            let k = settling_index(&m)?;
-            latest = Some(latest.map_or(k, |l| l.max(k)));
+            latest[g] = latest[g].zip(settling_index(&m)).map(|(a, b)| a.max(b));
         }
     }
-    let t = nice_up((2.0 * latest? as f64 * dt).max(5.0 * dt));
+    let k = latest.into_iter().flatten().min()?;
+    let t = nice_up((2.0 * k as f64 * dt).max(5.0 * dt));
     (t.is_finite() && t > 0.0 && t <= 0.5 * t_end).then_some(t)
 }
 
@@ -794,6 +831,7 @@ pub fn render(fig: &Figure) -> String {
     let t_end = t_end(fig);
     let zoom = match fig.zoom {
         Zoom::Auto => transient_window(&fig.panels, fig.dt, t_end),
+        Zoom::Fastest => fastest_transient_window(&fig.panels, fig.dt, t_end),
         Zoom::Off => None,
         Zoom::Window(t) => (t > 0.0 && t < t_end).then_some(t),
     };
@@ -1115,6 +1153,33 @@ mod tests {
             transient_window(&[panel(settling(200)), held], 0.1, 20.0),
             Some(3.0)
         );
+        // A state without a target (a ramp) does not hold the zoom back.
+        let mut targeted = panel(settling(200));
+        targeted.refs = refs_for(&[Some(22.0)], RefKind::Target);
+        let ramp = panel((0..=200).map(|k| k as f64).collect());
+        assert_eq!(
+            transient_window(&[targeted, ramp.clone()], 0.1, 20.0),
+            Some(3.0)
+        );
+        assert_eq!(transient_window(&[ramp], 0.1, 20.0), None);
+        // Two series (modes), one settling, one not: the fastest decides.
+        let both = |first: Vec<f64>| Panel {
+            curves: vec![
+                Curve::new("slow", vec![first]),
+                Curve::new("fast", vec![settling(200)]),
+            ],
+            ..Panel::default()
+        };
+        let modes = [both((0..=200).map(|k| (k as f64 / 7.0).sin()).collect())];
+        assert_eq!(transient_window(&modes, 0.1, 20.0), None);
+        assert_eq!(fastest_transient_window(&modes, 0.1, 20.0), Some(3.0));
+        // A series settles with its latest curve: each settles at k = 30
+        // in one of the panels (6 s), though each settles at 15 in the other.
+        let slow: Vec<f64> = settling(200).iter().flat_map(|x| [*x, *x]).collect();
+        let a = both(slow.clone());
+        let mut b = both(settling(200));
+        b.curves[1].series[0] = slow;
+        assert_eq!(fastest_transient_window(&[a, b], 0.1, 40.0), Some(6.0));
     }
 
     #[test]

@@ -465,8 +465,8 @@ fn run_mode_with(
 /// weight first, their target dashed, the comfort band shaded) and one per
 /// control (its bounds dotted), one line per mode in one colour throughout
 /// (mean over seeds, +-1 std band with several), one legend for the figure
-/// naming each mode with its J_cl, the transient zoomed beside the whole
-/// run ([`plot::Zoom::Auto`]).
+/// naming each mode with its J_cl, the transient of the fastest mode zoomed
+/// beside the whole run ([`plot::Zoom::Fastest`]).
 fn overlaid(setup: &Setup, modes: &[(&str, Vec<Trajectory>)]) -> Figure {
     let exp = &setup.exp;
     let (tracked, free): (Vec<usize>, Vec<usize>) =
@@ -544,7 +544,7 @@ fn overlaid(setup: &Setup, modes: &[(&str, Vec<Trajectory>)]) -> Figure {
         panels,
         panel_size: (1150, 260),
         legend: Legend::Shared,
-        zoom: Zoom::Auto,
+        zoom: Zoom::Fastest,
     }
 }
 

@@ -157,12 +157,42 @@ fn main() -> ExitCode {
     }
 }
 
-/// The workspace root (the parent of this crate's folder).
+/// The workspace the user is in: found from the current directory, so a
+/// moved or copied checkout acts on itself (not on the folder this binary
+/// was compiled in). Exits with an error outside a workspace.
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    static ROOT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    ROOT.get_or_init(|| {
+        let cwd = std::env::current_dir().unwrap_or_else(|_| PathBuf::from("."));
+        workspace_of(&cwd).unwrap_or_else(|e| {
+            eprintln!("error: {e:#}");
+            std::process::exit(1)
+        })
+    })
+    .clone()
+}
+
+/// The root of the cargo workspace that holds `dir`
+/// (`cargo locate-project --workspace --message-format plain`).
+fn workspace_of(dir: &Path) -> anyhow::Result<PathBuf> {
+    let out = Command::new(env!("CARGO"))
+        .current_dir(dir)
+        .args(["locate-project", "--workspace", "--message-format", "plain"])
+        .output()
+        .context("could not start cargo locate-project")?;
+    if !out.status.success() {
+        bail!(
+            "{} is not inside a cargo workspace (cargo locate-project: {}): run cargo xtask from \
+             the qimpc checkout",
+            dir.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let manifest = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+    manifest
         .parent()
-        .expect("xtask lives one level below the workspace root")
-        .to_path_buf()
+        .map(Path::to_path_buf)
+        .with_context(|| format!("cargo locate-project printed `{}`", manifest.display()))
 }
 
 /// Runs a command, failing with its name if it fails.
@@ -277,14 +307,34 @@ fn test(args: &[String]) -> anyhow::Result<()> {
         println!("\npytest python/tests: not run (a part of the suite was selected)");
         None
     };
+    let cargo = (!status.success()).then(|| format!("cargo test --workspace failed with {status}"));
+    let pytest = pytest.and_then(|r| r.err()).map(|e| format!("{e:#}"));
+    verdict(&mut totals, cargo, pytest)
+}
+
+/// Prints the closing `summary:` line (cargo's and pytest's counts) and
+/// fails when any part failed: a failed count, cargo's or pytest's exit
+/// status, or a pytest that ended before its result line (counted as one
+/// failure, so the line never reads all passed).
+fn verdict(
+    totals: &mut TestTotals,
+    cargo: Option<String>,
+    pytest: Option<String>,
+) -> anyhow::Result<()> {
+    if pytest.is_some() && totals.pytest_lines == 0 {
+        totals.failed += 1;
+        println!("\npytest ended without its result line: counted as 1 failed");
+    }
     println!("\nsummary: {}", totals.line());
-    if !status.success() {
-        bail!("cargo test --workspace failed with {status}");
+    let mut failures: Vec<String> = cargo.into_iter().chain(pytest).collect();
+    if failures.is_empty() && totals.failed > 0 {
+        failures.push(format!("{} tests failed", totals.failed));
     }
-    if let Some(result) = pytest {
-        result?;
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        bail!("{}", failures.join("; "))
     }
-    Ok(())
 }
 
 /// Builds the Python package into the venv (`maturin develop`, one debug
@@ -348,6 +398,8 @@ struct TestTotals {
     passed: u64,
     failed: u64,
     ignored: u64,
+    /// pytest closing lines read (0 after a pytest that died before it).
+    pytest_lines: u64,
 }
 
 impl TestTotals {
@@ -378,9 +430,15 @@ impl TestTotals {
         let Some((counts, time)) = line.rsplit_once(" in ") else {
             return;
         };
-        if !time.ends_with('s') {
+        // `40.12s`, or past a minute `130.00s (0:02:10)`.
+        let seconds = time.split_whitespace().next().unwrap_or_default();
+        if seconds
+            .strip_suffix('s')
+            .is_none_or(|n| n.parse::<f64>().is_err())
+        {
             return;
         }
+        self.pytest_lines += 1;
         for part in counts.split(',') {
             let mut words = part.split_whitespace();
             let (Some(n), Some(kind), None) = (words.next(), words.next(), words.next()) else {
@@ -390,7 +448,8 @@ impl TestTotals {
             match kind {
                 "passed" => self.passed += n,
                 "failed" | "error" | "errors" => self.failed += n,
-                "skipped" => self.ignored += n,
+                "skipped" | "deselected" | "xfailed" => self.ignored += n,
+                "xpassed" => self.passed += n,
                 _ => {}
             }
         }
@@ -408,7 +467,52 @@ impl TestTotals {
 
 #[cfg(test)]
 mod tests {
-    use super::{PY_REQUIREMENTS, TestTotals, fmus, root};
+    use super::{PY_REQUIREMENTS, TestTotals, fmus, root, workspace_of};
+
+    /// A checkout copied elsewhere: a workspace manifest and one member.
+    fn copied_checkout() -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("qimpc-xtask-copy-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("member/src")).unwrap();
+        std::fs::write(
+            dir.join("Cargo.toml"),
+            "[workspace]\nmembers = [\"member\"]\nresolver = \"2\"\n",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("member/Cargo.toml"),
+            "[package]\nname = \"member\"\nversion = \"0.1.0\"\nedition = \"2021\"\n",
+        )
+        .unwrap();
+        std::fs::write(dir.join("member/src/lib.rs"), "").unwrap();
+        dir
+    }
+
+    #[test]
+    fn a_copied_checkout_acts_on_itself() {
+        let copy = copied_checkout();
+        let found = workspace_of(&copy.join("member/src")).unwrap();
+        assert_eq!(
+            found.canonicalize().unwrap(),
+            copy.canonicalize().unwrap(),
+            "xtask in a copy must act on the copy"
+        );
+        assert_ne!(
+            found.canonicalize().unwrap(),
+            root().canonicalize().unwrap()
+        );
+        std::fs::remove_dir_all(&copy).unwrap();
+    }
+
+    #[test]
+    fn outside_a_workspace_the_error_says_so() {
+        let dir = std::env::temp_dir().join(format!("qimpc-xtask-none-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // /tmp itself sits in no workspace on a sane machine.
+        let e = format!("{:#}", workspace_of(&dir).unwrap_err());
+        assert!(e.contains("is not inside a cargo workspace"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn ci_installs_the_pinned_requirements() {
@@ -437,9 +541,41 @@ mod tests {
             TestTotals {
                 passed: 19,
                 failed: 2,
-                ignored: 1
+                ignored: 1,
+                pytest_lines: 2,
             }
         );
+    }
+
+    #[test]
+    fn a_pytest_failure_past_a_minute_is_counted_and_fails_the_run() {
+        // pytest adds `(h:mm:ss)` to runs over a minute: the line of the
+        // timed-out interruption test was left out of the count.
+        let mut t = TestTotals::default();
+        t.add("test result: ok. 455 passed; 0 failed; 0 ignored; 0 measured; 0 filtered out");
+        t.add_pytest("1 failed, 27 passed, 2 warnings in 190.53s (0:03:10)");
+        assert_eq!((t.passed, t.failed), (482, 1));
+        assert_eq!(t.line(), "482 passed, 1 failed");
+        let e = super::verdict(&mut t, None, Some("pytest python/tests failed".into()));
+        assert!(e.is_err());
+        // Exit statuses fine but a failed count: still a failure.
+        let mut t = TestTotals {
+            failed: 1,
+            ..TestTotals::default()
+        };
+        assert!(super::verdict(&mut t, None, None).is_err());
+        let mut t = TestTotals {
+            passed: 3,
+            ..TestTotals::default()
+        };
+        assert!(super::verdict(&mut t, None, None).is_ok());
+        // pytest died before its closing line (maturin failed, killed).
+        let mut t = TestTotals {
+            passed: 3,
+            ..TestTotals::default()
+        };
+        let e = super::verdict(&mut t, None, Some("maturin failed".into())).unwrap_err();
+        assert_eq!((t.failed, e.to_string()), (1, "maturin failed".to_string()));
     }
 
     #[test]
@@ -453,7 +589,8 @@ mod tests {
             TestTotals {
                 passed: 5,
                 failed: 1,
-                ignored: 1
+                ignored: 1,
+                pytest_lines: 0,
             }
         );
         assert_eq!(t.line(), "5 passed, 1 failed, 1 skipped");

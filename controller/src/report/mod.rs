@@ -23,7 +23,7 @@ mod provenance;
 mod summary;
 
 pub use provenance::{FmuIdentity, GIT_HASH, HoeffdingShots, Provenance, VERSION, now, sha256};
-pub use summary::{SeedSummary, Stat, Summary, summarize};
+pub use summary::{RunSettings, SeedSummary, Stat, Summary, summarize};
 
 use std::fmt::Write as _;
 use std::io::Write as _;

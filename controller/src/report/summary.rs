@@ -85,9 +85,51 @@ pub struct SeedSummary {
     pub final_params: Vec<f64>,
 }
 
+/// The settings a run of a plant and mode differs by, in one place (the
+/// whole resolved configuration is in the provenance).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSettings {
+    /// The run's folder name under `results/<id>/<mode>/` (none with `--out`).
+    pub run_id: Option<String>,
+    /// Where the results were written.
+    pub out: String,
+    /// `online`, `receding`, `classical` or `evaluate`.
+    pub mode: String,
+    /// The action map (`scale`, `clip`) of the circuit modes.
+    pub map: Option<String>,
+    /// Qubits and layers of the circuit modes.
+    pub qubits: Option<usize>,
+    /// Layers L.
+    pub layers: Option<usize>,
+    /// Shots per circuit execution (0: exact).
+    pub shots: u64,
+    /// Seeds 0..K.
+    pub seeds: usize,
+    /// Control steps.
+    pub steps: usize,
+    /// Communication step (s).
+    pub step_size: f64,
+    /// Prediction horizon of the receding and classical modes.
+    pub horizon: Option<usize>,
+    /// The saved policy the run started from.
+    pub init_policy: Option<String>,
+    /// The experiment TOML read.
+    pub config_file: Option<String>,
+}
+
 /// The whole summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// What this file is: `qimpc-results` ([`super::folder::FORMAT`];
+    /// empty in files from before the tag).
+    #[serde(default)]
+    pub format: String,
+    /// Its layout's version ([`super::folder::FORMAT_VERSION`]).
+    #[serde(default)]
+    pub version: u32,
+    /// The settings the run differs by (the main job records them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settings: Option<RunSettings>,
     /// Plant id.
     pub id: String,
     /// Mode.
@@ -265,6 +307,9 @@ pub fn summarize(meta: &RunMeta, runs: &[SeedRun]) -> Summary {
     let completed_seeds = per_seed.len();
     let per_seed = all;
     Summary {
+        format: super::folder::FORMAT.into(),
+        version: super::folder::FORMAT_VERSION,
+        settings: None,
         id: meta.id.clone(),
         mode: meta.mode.clone(),
         states: meta.states.clone(),

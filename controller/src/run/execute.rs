@@ -93,6 +93,8 @@ pub fn execute(
         model_params,
         provenance,
         out_dir,
+        latest,
+        settings,
         interface,
     } = prepared;
     let lock = folder::Lock::take(&out_dir)?;
@@ -173,6 +175,7 @@ pub fn execute(
     let mut summary = report::summarize(&meta, &runs);
     summary.interrupted = interrupted;
     summary.provenance = Some(Box::new(provenance));
+    summary.settings = Some(settings);
     let policies: Vec<_> = if plan.experiment.mode == Mode::Classical {
         Vec::new()
     } else {
@@ -193,6 +196,11 @@ pub fn execute(
         report::write_policies(dir, &policies, best)
     });
     drop(lock);
+    if let (Ok(()), Some(parent), Some(name)) = (&written, &latest, out_dir.file_name())
+        && let Err(e) = folder::point_latest(parent, &name.to_string_lossy())
+    {
+        log::warn!("cannot point {}/latest at this run: {e}", parent.display());
+    }
     let errors = runs
         .iter()
         .filter_map(|r| {

@@ -23,6 +23,18 @@ pub enum PlantError {
         /// The FMU's inputs and outputs ([`interface`]).
         interface: String,
     },
+    /// No target and no reference (in a mode that needs one); the caller
+    /// adds where a config was looked for.
+    #[error(
+        "no target: give --target name=value,... (or --reference) for some of the states \
+         ({states}); {interface}"
+    )]
+    NoTarget {
+        /// The states, comma separated.
+        states: String,
+        /// The FMU's inputs and outputs ([`interface`]).
+        interface: String,
+    },
     /// Anything else, said in full.
     #[error("{0}")]
     Unfit(String),
@@ -89,11 +101,10 @@ pub fn plant_info(md: &ModelDescription, e: &Experiment) -> Result<PlantInfo, Pl
     let states = pick(&e.states, Causality::Output, "output", "--states")?;
     let controls = pick(&e.controls, Causality::Input, "input", "--controls")?;
     if e.cost.target.is_empty() && !e.reference.is_given() && e.mode != Mode::Classical {
-        return Err(unfit(format!(
-            "no target: give --target name=value,... (or --reference) for some of the states ({}); {}",
-            states.join(", "),
-            interface(md)
-        )));
+        return Err(PlantError::NoTarget {
+            states: states.join(", "),
+            interface: interface(md),
+        });
     }
     if let Some(name) = e.cost.target.keys().find(|n| !states.contains(n)) {
         return Err(PlantError::UnknownTarget {

@@ -47,6 +47,11 @@ pub struct Prepared {
     pub(super) model_params: Vec<(String, Value)>,
     pub(super) provenance: report::Provenance,
     pub(super) out_dir: PathBuf,
+    /// `results/<id>/<mode>/` when the run has a folder of its own there
+    /// (no `--out`): its `latest` link is pointed at the run when it ends.
+    pub(super) latest: Option<PathBuf>,
+    /// The settings the run differs by, for `summary.json`.
+    pub(super) settings: report::RunSettings,
     /// The FMI interface and the Model Exchange integrator.
     pub(super) interface: (Option<fmu::host::Interface>, fmu::host::SolverOptions),
 }
@@ -251,19 +256,30 @@ pub fn prepare(args: &Settings) -> Result<Prepared, RunError> {
         estimate,
         resolved,
     } = plan(args)?;
-    let out_dir = match &args.out {
-        Some(o) => o.clone(),
-        None => PathBuf::from("results")
-            .join(&plan.experiment.id)
-            .join(plan.run_name()),
+    let (out_dir, latest) = match &args.out {
+        Some(o) => {
+            let dir = folder::check_target(o, args.overwrite).map_err(|e| match e {
+                folder::FolderError::IsAFile(p) => RunError::Input(format!(
+                    "--out: {} is a file, not a folder: give a folder (it is created if missing)",
+                    p.display()
+                )),
+                e => RunError::Input(format!("--out: {e}")),
+            })?;
+            (dir, None)
+        }
+        None if args.overwrite => {
+            bail!(
+                "--overwrite goes with --out DIR: without --out every run writes a new folder \
+                 under results/<id>/<mode>/"
+            )
+        }
+        None => {
+            let parent = PathBuf::from("results")
+                .join(&plan.experiment.id)
+                .join(plan.run_name());
+            (folder::new_run_folder(&parent), Some(parent))
+        }
     };
-    let out_dir = folder::check_target(&out_dir).map_err(|e| match e {
-        folder::FolderError::IsAFile(p) => RunError::Input(format!(
-            "--out: {} is a file, not a folder: give a folder (it is created if missing)",
-            p.display()
-        )),
-        e => RunError::from(e),
-    })?;
     // Instantiate once: the FMU's own checks of the parameters (and its
     // start values) before anything is written.
     {
@@ -322,6 +338,7 @@ pub fn prepare(args: &Settings) -> Result<Prepared, RunError> {
         estimate,
         config: resolved,
     };
+    let settings = run_settings(&plan, &out_dir, latest.is_some(), &provenance);
     Ok(Prepared {
         plan,
         loaded,
@@ -331,6 +348,48 @@ pub fn prepare(args: &Settings) -> Result<Prepared, RunError> {
         model_params,
         provenance,
         out_dir,
+        latest,
+        settings,
         interface: args.interface_and_solver(),
     })
+}
+
+/// The settings a run differs by, as `summary.json` lists them.
+fn run_settings(
+    plan: &Plan,
+    out_dir: &Path,
+    own_folder: bool,
+    provenance: &report::Provenance,
+) -> report::RunSettings {
+    use crate::experiment::{ActionMap, Mode};
+    let e = &plan.experiment;
+    let circuit = e.mode != Mode::Classical;
+    let policy = e.mode_policy();
+    report::RunSettings {
+        run_id: own_folder
+            .then(|| {
+                out_dir
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+            })
+            .flatten(),
+        out: out_dir.display().to_string(),
+        mode: plan.run_name().to_string(),
+        map: circuit.then(|| {
+            match policy.map {
+                ActionMap::Scale => "scale",
+                ActionMap::Clip => "clip",
+            }
+            .to_string()
+        }),
+        qubits: circuit.then_some(plan.vqc.n_qubits),
+        layers: circuit.then_some(plan.vqc.layers),
+        shots: provenance.shots,
+        seeds: e.seeds,
+        steps: plan.problem.steps,
+        step_size: plan.problem.dt,
+        horizon: (e.mode != Mode::Online).then_some(e.receding.horizon),
+        init_policy: provenance.init_policy.clone(),
+        config_file: provenance.config_file.clone(),
+    }
 }

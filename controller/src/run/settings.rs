@@ -51,13 +51,14 @@ Examples:
   qimpc-cosim --fmu models/room.fmu
   qimpc-cosim --fmu models/room.fmu --mode online --map clip --seeds 5
   qimpc-cosim --fmu plant.fmu --states x --controls u --target x=2 --bounds u=-1:1 --mode online
-  qimpc-cosim --fmu models/room.fmu --mode online --init-policy results/room/receding/policy.json
+  qimpc-cosim --fmu models/room.fmu --mode online --init-policy results/room/receding/latest/policy.json
 
 Settings come from <fmu stem>.toml beside the FMU (or --config); every flag \
 overrides its setting (docs/configuration.md lists every key). In online \
 mode --layers, --qubits, --map, --shots, --epsilon, --optimizer and --lr set \
 online.policy.* / online.optimizer.* when the config has them. Results go to \
-results/<id>/<mode>/ (or --out), replaced as a whole when the run ends. \
+a new folder results/<id>/<mode>/<run-id>/ (results/<id>/<mode>/latest links \
+to the newest), or --out DIR (refused if it holds anything, unless --overwrite). \
 Exit status: 0 done, 1 the run failed (partial results are written), 2 bad \
 input, 130 interrupted by Ctrl-C (143 by SIGTERM; partial results written).")]
 pub struct Settings {
@@ -147,9 +148,16 @@ pub struct Settings {
     /// Set by `evaluate`: the policy stays frozen.
     #[arg(skip)]
     pub evaluate: bool,
-    /// Output folder (default: results/ID/MODE/ with ID the experiment id).
+    /// Output folder (default: a new folder results/ID/MODE/RUN-ID/ per run,
+    /// RUN-ID the UTC start time and a suffix, with results/ID/MODE/latest
+    /// linked to the newest). A DIR that holds anything is refused unless
+    /// --overwrite.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// With --out: replace the earlier result set in DIR (only a folder a
+    /// run wrote: its summary.json and files; anything else is refused).
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// The controls: Real inputs of the FMU, comma separated [config: controls; default: all].
     #[arg(long, value_delimiter = ',', value_name = "NAMES")]
     pub controls: Vec<String>,
@@ -269,6 +277,8 @@ pub struct Loaded {
     pub text: Option<String>,
     /// The TOML keys that flags set (`seeds`, `cost.target.T1`, ...).
     pub flagged: Vec<String>,
+    /// Where a config was looked for and not found (without `--config`).
+    pub tried: Vec<PathBuf>,
 }
 
 impl Loaded {
@@ -340,11 +350,17 @@ fn check_mode_flags(args: &Settings, mode: Mode) -> Result<(), RunError> {
 
 /// Loads the experiment for `fmu` and applies the flags.
 pub fn resolve(args: &Settings, fmu: &Path) -> Result<Loaded, RunError> {
+    let mut tried = Vec::new();
     let config = match &args.config {
         Some(c) => Some(c.clone()),
         None => {
             let beside = fmu.with_extension("toml");
-            beside.is_file().then_some(beside)
+            if beside.is_file() {
+                Some(beside)
+            } else {
+                tried.push(beside);
+                None
+            }
         }
     };
     let text = config.as_deref().map(Experiment::read).transpose()?;
@@ -549,6 +565,7 @@ pub fn resolve(args: &Settings, fmu: &Path) -> Result<Loaded, RunError> {
         experiment: e,
         config,
         text,
+        tried,
     };
     if let Err(err) = loaded.experiment.validate() {
         // Name the file and line of a bad key from the config.
@@ -677,6 +694,28 @@ pub fn plant_info(md: &ModelDescription, loaded: &Loaded) -> Result<PlantInfo, R
             };
             RunError::Input(format!("{at}: {err}"))
         }
+        PlantError::NoTarget { .. } => match (&loaded.config, loaded.tried.as_slice()) {
+            (None, [first, ..]) => {
+                let tried: Vec<String> = loaded
+                    .tried
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect();
+                RunError::Input(format!(
+                    "{err}; no config was read (looked for {}: not there): give one with \
+                     --config FILE (an FMU without a TOML beside it gets the defaults of a \
+                     foreign FMU; the project's plants have theirs in models/<id>.toml), or put \
+                     it at {}",
+                    tried.join(", "),
+                    first.display()
+                ))
+            }
+            (Some(c), _) => RunError::Input(format!(
+                "{err}; the config {} sets no cost.target",
+                c.display()
+            )),
+            _ => err.into(),
+        },
         PlantError::Unfit(_) => err.into(),
     })
 }

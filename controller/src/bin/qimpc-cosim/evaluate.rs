@@ -4,7 +4,7 @@
 //! It is the main job in online mode started from the policy
 //! (`--init-policy`) with an optimiser that never moves theta: the same
 //! loop, the same files (trajectory.csv, summary.json, plots, policy.json),
-//! in `results/<id>/evaluate/` by default.
+//! in a new `results/<id>/evaluate/<run-id>/` by default.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -15,7 +15,7 @@ use qimpc::experiment::Mode;
 #[derive(Debug, clap::Args)]
 #[command(after_help = "\
 Examples:
-  qimpc-cosim evaluate --policy results/room/receding/policy.json --fmu models/room.fmu
+  qimpc-cosim evaluate --policy results/room/receding/latest/policy.json --fmu models/room.fmu
   qimpc-cosim evaluate --policy p.json --fmu room.fmu --steps 50 --seeds 3 --out eval/
 
 The cost reported (J_cl, errors) is the experiment's: <fmu stem>.toml \
@@ -53,9 +53,14 @@ pub struct Args {
     /// FMU parameters as name=value,... set before initialization.
     #[arg(long, value_delimiter = ',', value_name = "NAME=VALUE")]
     pub param: Vec<String>,
-    /// Output folder (default: results/ID/evaluate/).
+    /// Output folder (default: a new folder results/ID/evaluate/RUN-ID/ per
+    /// run, results/ID/evaluate/latest linked to the newest). A DIR that
+    /// holds anything is refused unless --overwrite.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// With --out: replace the earlier result set in DIR.
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     /// No progress bar, no header line: only the table, warnings off.
     #[arg(long, short)]
     pub quiet: bool,
@@ -74,6 +79,7 @@ pub fn run(a: Args) -> anyhow::Result<ExitCode> {
         shots: a.shots,
         param: a.param,
         out: a.out,
+        overwrite: a.overwrite,
         quiet: a.quiet,
         init_policy: Some(a.policy),
         evaluate: true,

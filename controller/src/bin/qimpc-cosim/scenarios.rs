@@ -117,6 +117,8 @@ pub fn run(
                     mode: Some(*mode),
                     seeds,
                     out: Some(folder.clone()),
+                    // The report's folder is regenerated as a whole.
+                    overwrite: true,
                     estimation: *variant,
                     quiet: true,
                     ..Settings::default()

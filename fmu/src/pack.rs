@@ -12,7 +12,6 @@
 //! ```
 
 use std::ffi::{CStr, c_char};
-use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -284,13 +283,8 @@ fn write_archive(
         path: out.to_path_buf(),
         source,
     };
-    let dir = out.parent().unwrap_or(Path::new("."));
-    let file_name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{file_name}.{}.tmp", std::process::id()));
-    let file = File::create(&tmp).map_err(io)?;
+    // Removed on every error path (a full disk) by the guard's drop.
+    let (staged, file) = crate::output::Staged::create(out).map_err(io)?;
     let zerr = |source| PackError::Zip {
         path: out.to_path_buf(),
         source,
@@ -314,7 +308,7 @@ fn write_archive(
         zip.write_all(bytes).map_err(io)?;
     }
     zip.finish().map_err(zerr)?;
-    crate::output::replace(&tmp, out).map_err(io)?;
+    staged.commit(out).map_err(io)?;
     Ok(())
 }
 

@@ -113,3 +113,86 @@ fn circuit_with_usize_max_layers_is_refused_not_a_panic() {
         "{err}"
     );
 }
+
+/// The entries of `dir`, by name.
+fn entries(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// A full disk, as a process meets it: writes past `blocks` 512-byte
+/// blocks fail (`ulimit -f`, with SIGXFSZ ignored so that a write returns
+/// EFBIG instead of killing the process). Runs `qimpc-cosim args` so.
+fn cosim_on_a_full_disk(args: &[&str], blocks: u32) -> std::process::Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f \"$0\" && exec \"$@\"")
+        .arg(blocks.to_string())
+        .arg(cosim())
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn export_controller_on_a_full_disk_leaves_no_temporary_file() {
+    let dir = e2e_support::tempdir();
+    let policy = e2e_support::train_online(dir.path(), "room", 2).join("policy.json");
+    let lib = qimpc_integration::controller_library();
+    let out = dir.path().join("export");
+    std::fs::create_dir_all(&out).unwrap();
+    let fmu = out.join("room_qimpc.fmu");
+    let args = [
+        "export-controller",
+        "--policy",
+        e2e_support::s(&policy),
+        "--library",
+        e2e_support::s(&lib),
+        "-o",
+        e2e_support::s(&fmu),
+    ];
+    // The description (a few KiB) fits, the library inside the archive not.
+    let done = cosim_on_a_full_disk(&args, 256);
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_ne!(done.status.code(), Some(0), "{err}");
+    assert!(err.contains("error:"), "{err}");
+    assert!(err.contains("room_qimpc.fmu"), "names the output: {err}");
+    assert_eq!(entries(&out), Vec::<String>::new(), "left behind ({err})");
+    // Given room, the same command writes the FMU and nothing beside it.
+    e2e_support::run_ok(&args);
+    assert_eq!(entries(&out), ["room_qimpc.fmu"]);
+}
+
+#[test]
+fn an_ssp_write_that_fails_midway_leaves_no_temporary_file() {
+    let dir = e2e_support::tempdir();
+    let policy = e2e_support::train_online(dir.path(), "room", 2).join("policy.json");
+    let lib = qimpc_integration::controller_library();
+    let ctrl = dir.path().join("room_qimpc.fmu");
+    e2e_support::run_ok(&[
+        "export-controller",
+        "--policy",
+        e2e_support::s(&policy),
+        "--library",
+        e2e_support::s(&lib),
+        "-o",
+        e2e_support::s(&ctrl),
+    ]);
+    let (system, mut fmus) = fmu::ssp::closed_loop(&plant("room"), &ctrl, "loop").unwrap();
+    // The second component's FMU cannot be read: the write fails after the
+    // archive was started (as a full disk fails it part-way).
+    let out = dir.path().join("ssp");
+    std::fs::create_dir_all(&out).unwrap();
+    fmus.last_mut().unwrap().1 = out.join("gone.fmu");
+    let ssp = out.join("loop.ssp");
+    let e = fmu::ssp::write_ssp(&ssp, &system, &fmus)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gone.fmu"), "{e}");
+    assert_eq!(entries(&out), Vec::<String>::new(), "left behind ({e})");
+}

@@ -1,5 +1,7 @@
-//! The main job's command line as a user meets it: where results go (one
-//! folder per plant and mode), what a rejected run leaves (nothing changed,
+//! The main job's command line as a user meets it: where results go (a new
+//! folder per run under results/<id>/<mode>/, `latest` linked to the newest;
+//! `--out` refused when it holds anything unless `--overwrite`, and then only
+//! over earlier results), what a rejected run leaves (nothing changed,
 //! byte for byte), what Ctrl-C leaves (a readable partial result), the
 //! provenance in summary.json, --target changing one state only, the flags
 //! of another mode refused, every size limit refused by name with exit 2,
@@ -95,8 +97,8 @@ fn modes_write_their_own_folders_and_the_summary_records_provenance() {
         ],
         0,
     );
-    let receding = cwd.path().join("results/room/receding");
-    let online = cwd.path().join("results/room/online");
+    let receding = cwd.path().join("results/room/receding/latest");
+    let online = cwd.path().join("results/room/online/latest");
     assert_eq!(Trajectory::read(&receding).rows.len(), 4);
     assert_eq!(Trajectory::read(&online).rows.len(), 4);
     let summary = read_summary(&receding);
@@ -121,6 +123,151 @@ fn modes_write_their_own_folders_and_the_summary_records_provenance() {
         read_summary(&online)["provenance"]["config"]["mode"],
         "online"
     );
+}
+
+/// The run folders under `dir` (every entry but `latest`), sorted.
+fn run_folders(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "latest")
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn two_runs_leave_two_result_sets_and_latest_names_the_second() {
+    let cwd = tempdir();
+    run_small(cwd.path(), None, &[], 0);
+    let modes = cwd.path().join("results/room/receding");
+    let first = run_folders(&modes);
+    assert_eq!(first.len(), 1, "{first:?}");
+    let before = snapshot(&modes.join(&first[0]));
+    run_small(cwd.path(), None, &["--map", "clip"], 0);
+    let both = run_folders(&modes);
+    assert_eq!(
+        both.len(),
+        2,
+        "a second run writes a folder of its own: {both:?}"
+    );
+    assert_eq!(
+        snapshot(&modes.join(&first[0])),
+        before,
+        "the first set is untouched"
+    );
+    let second = both.iter().find(|n| **n != first[0]).unwrap();
+    assert_eq!(
+        std::fs::read_link(modes.join("latest")).unwrap(),
+        Path::new(second)
+    );
+    // What the two runs differ by is in summary.json.
+    let a = read_summary(&modes.join(&first[0]));
+    let b = read_summary(&modes.join("latest"));
+    assert_eq!(a["format"], "qimpc-results");
+    assert_eq!(a["version"], 1);
+    assert_eq!(
+        (&a["settings"]["map"], &b["settings"]["map"]),
+        (&"scale".into(), &"clip".into())
+    );
+    assert_eq!(b["settings"]["run_id"], second.as_str());
+    assert_eq!(b["settings"]["seeds"], 1);
+    assert_eq!(b["settings"]["shots"], 0);
+    assert_eq!(b["settings"]["mode"], "receding");
+}
+
+#[test]
+fn out_holding_results_is_refused_unless_overwrite() {
+    let cwd = tempdir();
+    let out = cwd.path().join("out");
+    run_small(cwd.path(), Some(&out), &[], 0);
+    let before = snapshot(&out);
+    let (_, err) = run_small(cwd.path(), Some(&out), &[], 2);
+    assert!(
+        err.contains(&format!(
+            "error: --out: {} holds the results of an earlier run: give --overwrite",
+            out.display()
+        )),
+        "{err}"
+    );
+    assert_eq!(snapshot(&out), before);
+    run_small(cwd.path(), Some(&out), &["--overwrite", "--map", "clip"], 0);
+    assert_eq!(read_summary(&out)["settings"]["map"], "clip", "replaced");
+    // --overwrite alone, with no --out, is refused by clap.
+    let fmu = room();
+    let (_, err) = run_in(cwd.path(), &["--fmu", s(&fmu), "--overwrite"], 2);
+    assert!(err.contains("--out"), "{err}");
+}
+
+#[test]
+fn a_foreign_folder_with_a_summary_json_is_refused_even_with_overwrite() {
+    let cwd = tempdir();
+    let out = cwd.path().join("project");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("summary.json"), "{\"budget\": 12}").unwrap();
+    std::fs::write(out.join("notes.md"), "mine").unwrap();
+    let before = snapshot(&out);
+    let (_, err) = run_small(cwd.path(), Some(&out), &["--overwrite"], 2);
+    assert!(err.contains("holds no qimpc results"), "{err}");
+    assert_eq!(snapshot(&out), before);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_planted_lock_link_and_a_dangling_out_link_are_refused_by_name() {
+    let cwd = tempdir();
+    let victim = cwd.path().join("victim.txt");
+    std::fs::write(&victim, "precious").unwrap();
+    let lock = cwd.path().join(".out.lock");
+    std::os::unix::fs::symlink(&victim, &lock).unwrap();
+    let out = cwd.path().join("out");
+    let (_, err) = run_small(cwd.path(), Some(&out), &[], 2);
+    assert!(
+        err.contains(&format!("{} is a symbolic link", lock.display())),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "precious");
+    let dangling = cwd.path().join("gone");
+    std::os::unix::fs::symlink(cwd.path().join("nowhere"), &dangling).unwrap();
+    let (_, err) = run_small(cwd.path(), Some(&dangling), &["--overwrite"], 2);
+    assert!(
+        err.contains(&format!(
+            "{} is a symbolic link to nothing",
+            dangling.display()
+        )),
+        "{err}"
+    );
+    assert!(
+        std::fs::symlink_metadata(&dangling)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(!cwd.path().join("nowhere").exists());
+}
+
+#[test]
+fn no_target_says_where_a_config_was_looked_for() {
+    let cwd = tempdir();
+    // The room FMU alone, with no TOML beside it (as models/fmi3/room.fmu).
+    let fmu = cwd.path().join("room.fmu");
+    std::fs::copy(room(), &fmu).unwrap();
+    let (_, err) = run_in(cwd.path(), &["--fmu", s(&fmu), "--mode", "online"], 2);
+    assert!(err.contains("error: no target: give --target"), "{err}");
+    assert!(
+        err.contains(&format!(
+            "no config was read (looked for {}: not there): give one with --config FILE",
+            cwd.path().join("room.toml").display()
+        )),
+        "{err}"
+    );
+    // Given one, the same FMU runs as the room does.
+    let config = plant_dir().join("room.toml");
+    let fmu_args = ["--fmu", s(&fmu), "--config", s(&config), "-q"];
+    let mut args = fmu_args.to_vec();
+    args.extend(SMALL);
+    run_in(cwd.path(), &args, 0);
 }
 
 fn fmu_guid(fmu: &Path) -> String {
@@ -230,7 +377,9 @@ fn a_rejected_run_leaves_the_results_folder_byte_identical() {
         ),
     ];
     for (extra, message) in rejected {
-        let (_, err) = run_small(cwd.path(), Some(&out), extra, 2);
+        let mut extra = extra.to_vec();
+        extra.push("--overwrite");
+        let (_, err) = run_small(cwd.path(), Some(&out), &extra, 2);
         assert!(
             err.contains(&format!("error: {message}")),
             "{extra:?}: {err}"
@@ -599,7 +748,7 @@ fn a_second_writer_is_refused_and_stale_leftovers_are_swept() {
     let cwd = tempdir();
     let fmu = room();
     let out = cwd.path().join("out");
-    let mut args = vec!["--fmu", s(&fmu), "-q", "--out", s(&out)];
+    let mut args = vec!["--fmu", s(&fmu), "-q", "--out", s(&out), "--overwrite"];
     args.extend(SMALL);
     let (first, _stderr) = start_long_run(cwd.path(), &out);
     let first_pid = first.id();

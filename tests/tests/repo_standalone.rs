@@ -1,7 +1,10 @@
 //! The repository stands on its own: no file of it points at the `shared`
 //! folder the project was started from (a user clones the repository
-//! alone), the data and documents that replaced it are there, and every
-//! relative link of its Markdown files names a file that exists.
+//! alone), the data and documents that replaced it are there, every
+//! relative link of its Markdown files names a file that exists, and every
+//! shell command of the README runs as written (or, for the few listed in
+//! [`EXCLUDED`] with their reason, is checked as far as it can be without
+//! running it).
 
 use std::path::{Path, PathBuf};
 
@@ -161,7 +164,7 @@ fn the_readme_commands_name_files_that_exist() {
             if ["examples/", "tests/data/", "docs/", "bench/"]
                 .iter()
                 .any(|p| word.starts_with(p))
-                && !word.contains("/.venv/")
+                && !word.contains(".venv")
             {
                 checked.push(word.to_string());
                 if !root.join(word).exists() {
@@ -190,5 +193,376 @@ fn link_targets_are_read_from_markdown() {
             (1, "../b.md#x".to_string()),
             (2, "https://x.org".to_string())
         ]
+    );
+}
+
+// The README's commands, read as a shell reads them (shared with xtask's
+// test of the `cargo xtask` ones).
+#[path = "../../xtask/src/readme.rs"]
+#[allow(dead_code)]
+mod readme;
+
+// The build steps of `cargo xtask fmus --interface me` and `cargo xtask
+// example-fmu`, shared verbatim.
+#[allow(dead_code)]
+#[path = "../../xtask/src/example_fmu.rs"]
+mod example_fmu;
+#[allow(dead_code)]
+#[path = "../../xtask/src/fmus.rs"]
+mod fmus_task;
+
+/// How a README command is checked when it is not run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Check {
+    /// Resolved with `--print-config` (flags, config, FMU: all but the loop).
+    PrintConfig,
+    /// `--help` of its subcommand (the flags exist).
+    Help,
+}
+
+/// The `qimpc-cosim` commands of the README that are not run, with why
+/// (each a receding QI-MPC run or a report over every plant: minutes in
+/// the debug build the tests use) and how each is checked instead. Every
+/// other `qimpc-cosim` command runs as written.
+const EXCLUDED: [(&str, &str, Check); 5] = [
+    (
+        "qimpc-cosim --fmu models/room.fmu",
+        "receding, 5 seeds x 200 steps with 300 warm-up iterations: minutes in debug; \
+         a 3-step receding run stands in for it (the later commands read its policy.json)",
+        Check::PrintConfig,
+    ),
+    (
+        "qimpc-cosim --fmu models/tank.fmu --states x --controls u --target x=2",
+        "receding on the tank, 200 steps: a minute in debug (its online twin runs)",
+        Check::PrintConfig,
+    ),
+    (
+        "qimpc-cosim --fmu models/me/tracking.fmu --config models/tracking.toml --solver euler --solver-step 0.01",
+        "receding tracking, 10 qubits: 0.14 s per control step in release, 5 seeds",
+        Check::PrintConfig,
+    ),
+    (
+        "qimpc-cosim --fmu models/fmi3/room.fmu --config models/room.toml --interface me --solver euler --solver-step 0.1",
+        "receding room through Model Exchange, 5 seeds x 200 steps",
+        Check::PrintConfig,
+    ),
+    (
+        "qimpc-cosim report",
+        "every plant in every mode, 5 seeds (11 s in release; `cargo xtask report`)",
+        Check::Help,
+    ),
+];
+
+/// A scratch checkout for the README's commands: the configs, examples and
+/// golden data of the repository, the FMUs that `cargo xtask fmus` (all
+/// three kinds) and `cargo xtask example-fmu` write (built by the same
+/// code), `qimpc-cosim` on `PATH` (the binary of this build) and the
+/// controller library where `export-controller` finds it.
+struct Checkout {
+    dir: tempfile::TempDir,
+    path: std::ffi::OsString,
+    library: PathBuf,
+}
+
+impl Checkout {
+    fn new() -> Self {
+        let root = workspace_root();
+        let dir = tempfile::tempdir().unwrap();
+        let w = dir.path();
+        let models = w.join("models");
+        std::fs::create_dir_all(&models).unwrap();
+        for e in std::fs::read_dir(root.join("models")).unwrap().flatten() {
+            if e.path().extension().is_some_and(|x| x == "toml") {
+                std::fs::copy(e.path(), models.join(e.file_name())).unwrap();
+            }
+        }
+        // cargo xtask fmus; --fmi 3; --interface me; example-fmu
+        for id in qimpc_integration::PLANTS {
+            std::fs::copy(
+                qimpc_integration::fmu_file(id),
+                models.join(format!("{id}.fmu")),
+            )
+            .unwrap();
+        }
+        let fmi3 = models.join("fmi3");
+        std::fs::create_dir_all(&fmi3).unwrap();
+        for id in qimpc_integration::PLANTS {
+            let name = format!("{id}.fmu");
+            std::fs::copy(qimpc_integration::fmus3().join(&name), fmi3.join(&name)).unwrap();
+        }
+        fmus_task::package_me(&root, &models.join("me")).unwrap();
+        example_fmu::build(&root, &w.join("tank-build"), &models).unwrap();
+        std::fs::remove_dir_all(w.join("tank-build")).unwrap();
+        std::os::unix::fs::symlink(root.join("examples"), w.join("examples")).unwrap();
+        std::fs::create_dir_all(w.join("tests/data")).unwrap();
+        std::os::unix::fs::symlink(golden_dir(), w.join("tests/data/golden")).unwrap();
+        let bin = w.join(".bin");
+        std::fs::create_dir_all(&bin).unwrap();
+        std::os::unix::fs::symlink(cosim_binary(), bin.join("qimpc-cosim")).unwrap();
+        let path = std::env::join_paths(std::iter::once(bin).chain(std::env::split_paths(
+            &std::env::var_os("PATH").unwrap_or_default(),
+        )))
+        .unwrap();
+        Checkout {
+            dir,
+            path,
+            library: qimpc_integration::controller_library(),
+        }
+    }
+
+    /// Runs `words` in the checkout as a shell would; returns the status
+    /// and the output.
+    fn run(&self, words: &[String]) -> std::process::Output {
+        std::process::Command::new(&words[0])
+            .args(&words[1..])
+            .current_dir(self.dir.path())
+            .env("PATH", &self.path)
+            .env("QIMPC_CONTROLLER_LIBRARY", &self.library)
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run {words:?}: {e}"))
+    }
+}
+
+/// The `qimpc-cosim` that `cargo test` built beside this test.
+fn cosim_binary() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let bin = exe.parent().unwrap().parent().unwrap().join("qimpc-cosim");
+    assert!(
+        bin.is_file(),
+        "{} not found: run the tests with `cargo test --workspace`",
+        bin.display()
+    );
+    bin
+}
+
+/// The workspace's packages with their target names, from `cargo metadata`.
+fn workspace_targets() -> Vec<(String, Vec<(String, String)>)> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .current_dir(workspace_root())
+        .args([
+            "metadata",
+            "--no-deps",
+            "--format-version",
+            "1",
+            "--offline",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let targets = p["targets"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .flat_map(|t| {
+                    let name = t["name"].as_str().unwrap().to_string();
+                    t["kind"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(move |k| (k.as_str().unwrap().to_string(), name.clone()))
+                })
+                .collect();
+            (p["name"].as_str().unwrap().to_string(), targets)
+        })
+        .collect()
+}
+
+/// Checks `cargo build|bench ...` against the workspace without building:
+/// every `-p` names a package, every `--bin`/`--bench` a target of each
+/// package selected (cargo applies the filter to all of them: `-p a --bin
+/// x -p b` builds nothing of `b` that is not a bin `x`).
+fn check_cargo(
+    words: &[String],
+    packages: &[(String, Vec<(String, String)>)],
+) -> Result<(), String> {
+    let mut selected = Vec::new();
+    let mut filters = Vec::new();
+    let mut it = words.iter().skip(2);
+    while let Some(w) = it.next() {
+        match w.as_str() {
+            "-p" | "--package" => selected.push(it.next().cloned().unwrap_or_default()),
+            "--bin" | "--bench" => {
+                let kind = w.trim_start_matches('-').to_string();
+                filters.push((kind, it.next().cloned().unwrap_or_default()));
+            }
+            "--release" | "--lib" => {}
+            other => return Err(format!("flag `{other}` not checked here: add it")),
+        }
+    }
+    for p in &selected {
+        let Some((_, targets)) = packages.iter().find(|(n, _)| n == p) else {
+            return Err(format!("`-p {p}`: no such package in the workspace"));
+        };
+        for (kind, name) in &filters {
+            if !targets.iter().any(|(k, n)| k == kind && n == name) {
+                return Err(format!(
+                    "`--{kind} {name}` is not a target of `{p}`: with it cargo builds nothing of {p}"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether the Python script `path` parses (without running it).
+fn python_parses(path: &Path) -> Result<(), String> {
+    let out = std::process::Command::new("python3")
+        .args([
+            "-c",
+            "import ast, sys; ast.parse(open(sys.argv[1]).read(), sys.argv[1])",
+        ])
+        .arg(path)
+        .output()
+        .map_err(|e| format!("python3: {e}"))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(String::from_utf8_lossy(&out.stderr).into_owned())
+    }
+}
+
+#[test]
+fn every_readme_command_runs_as_written() {
+    let root = workspace_root();
+    let text = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let commands = readme::commands(&text);
+    let checkout = Checkout::new();
+    let packages = workspace_targets();
+    let mut failures = Vec::new();
+    let mut ran = 0;
+    let mut made_venvs: Vec<String> = Vec::new();
+    let mut fail = |c: &readme::ReadmeCommand, why: String| {
+        failures.push(format!("README.md:{}: `{}`: {why}", c.line, c.text))
+    };
+    // The stand-in for the excluded first run: the results later commands read.
+    let stand_in: Vec<String> = "qimpc-cosim --fmu models/room.fmu --seeds 1 --steps 3 \
+                                 --warmup 1 --iterations 1 -q"
+        .split(' ')
+        .map(String::from)
+        .collect();
+    for c in &commands {
+        let w = &c.words;
+        let head = w[0].as_str();
+        let excluded = EXCLUDED.iter().find(|(t, _, _)| *t == c.text);
+        match (head, w.get(1).map(String::as_str)) {
+            ("cargo", Some("xtask")) => {} // parsed by xtask's own test
+            ("cargo", Some("build" | "bench")) => {
+                if let Err(e) = check_cargo(w, &packages) {
+                    fail(c, e);
+                }
+            }
+            ("pip", Some("install")) => {
+                // The network: checked that what it installs from is there.
+                for arg in w.iter().skip(2).filter(|a| a.starts_with("./")) {
+                    if !root.join(arg).join("pyproject.toml").is_file() {
+                        fail(c, format!("{arg} has no pyproject.toml"));
+                    }
+                }
+            }
+            ("python3", Some("-m")) if w.get(2).is_some_and(|m| m == "venv") => {
+                made_venvs.extend(w.get(3).cloned());
+            }
+            (exe, _) if exe.contains(".venv/bin/") => {
+                let venv = exe.split("/bin/").next().unwrap_or_default();
+                if exe.ends_with("/pip") || venv == ".venv" {
+                    // pip (the network) or the test venv, that cargo xtask test makes
+                } else if !made_venvs.iter().any(|v| v == venv) {
+                    fail(
+                        c,
+                        format!("{venv} is used before the README says how to make it"),
+                    );
+                }
+                for script in w.iter().skip(1).filter(|a| a.ends_with(".py")) {
+                    if let Err(e) = python_parses(&root.join(script)) {
+                        fail(c, e);
+                    }
+                }
+            }
+            ("qimpc-cosim", _) => {
+                let out = match excluded {
+                    Some((_, _, Check::PrintConfig)) => {
+                        let mut args = w.clone();
+                        args.push("--print-config".into());
+                        if c.text == EXCLUDED[0].0 {
+                            let done = checkout.run(&stand_in);
+                            if !done.status.success() {
+                                fail(
+                                    c,
+                                    format!(
+                                        "the stand-in run failed: {}",
+                                        String::from_utf8_lossy(&done.stderr)
+                                    ),
+                                );
+                            }
+                        }
+                        checkout.run(&args)
+                    }
+                    Some((_, _, Check::Help)) => {
+                        let mut args = w.clone();
+                        args.push("--help".into());
+                        checkout.run(&args)
+                    }
+                    None => {
+                        ran += 1;
+                        let mut args = w.clone();
+                        if w.len() > 1 && w[1].starts_with("--") && !w.iter().any(|a| a == "-q") {
+                            args.push("-q".into());
+                        }
+                        checkout.run(&args)
+                    }
+                };
+                if !out.status.success() {
+                    let err = String::from_utf8_lossy(&out.stderr);
+                    let tail: Vec<&str> = err.lines().rev().take(6).collect();
+                    fail(
+                        c,
+                        format!(
+                            "{}:\n{}",
+                            out.status,
+                            tail.into_iter().rev().collect::<Vec<_>>().join("\n")
+                        ),
+                    );
+                }
+            }
+            _ => fail(
+                c,
+                "a command this test does not know: run it here or list it".into(),
+            ),
+        }
+    }
+    assert!(ran >= 15, "only {ran} commands ran");
+    for (text, _, _) in EXCLUDED {
+        assert!(
+            commands.iter().any(|c| c.text == text),
+            "EXCLUDED lists `{text}`, which is no longer in the README: drop it"
+        );
+    }
+    // Nothing written beside what a checkout has: results go to results/.
+    let mut top: Vec<String> = std::fs::read_dir(checkout.dir.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    top.sort();
+    assert_eq!(
+        top,
+        [".bin", "examples", "models", "results", "tests"],
+        "README commands wrote into the repository's root"
+    );
+    assert!(
+        failures.is_empty(),
+        "README commands that fail:\n{}",
+        failures.join("\n\n")
     );
 }

@@ -12,6 +12,7 @@ mod example_fmu;
 mod fmus;
 mod fuzz;
 mod install;
+mod readme;
 mod scale;
 mod scenarios;
 
@@ -486,6 +487,30 @@ mod tests {
         .unwrap();
         std::fs::write(dir.join("member/src/lib.rs"), "").unwrap();
         dir
+    }
+
+    /// Every `cargo xtask` command of the README parses (the integration
+    /// test `every_readme_command_runs_as_written` runs the rest; these
+    /// build for minutes, or are the suite itself).
+    #[test]
+    fn the_readme_xtask_commands_parse() {
+        use clap::Parser as _;
+        let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+        let mut checked = 0;
+        for c in super::readme::commands(&readme) {
+            let [cargo, xtask, rest @ ..] = c.words.as_slice() else {
+                continue;
+            };
+            if (cargo.as_str(), xtask.as_str()) != ("cargo", "xtask") {
+                continue;
+            }
+            let args = std::iter::once("cargo xtask").chain(rest.iter().map(String::as_str));
+            if let Err(e) = super::Cli::try_parse_from(args) {
+                panic!("README.md:{}: `{}` does not parse:\n{e}", c.line, c.text);
+            }
+            checked += 1;
+        }
+        assert!(checked >= 8, "only {checked} cargo xtask commands found");
     }
 
     #[test]

@@ -33,16 +33,9 @@ pub fn write_ssp(
             )));
         }
     }
-    let dir = out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let file = File::create(&tmp).map_err(|e| io(&tmp, e))?;
+    // Removed on every error path (a full disk) by the guard's drop.
+    let (staged, file) =
+        crate::output::Staged::create(out).map_err(|e| io(&crate::output::temp_path(out), e))?;
     let mut zip = zip::ZipWriter::new(file);
     let opts = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
@@ -60,7 +53,7 @@ pub fn write_ssp(
         zip.write_all(&bytes).map_err(|e| io(out, e))?;
     }
     zip.finish().map_err(zerr)?;
-    crate::output::replace(&tmp, out).map_err(|e| io(out, e))?;
+    staged.commit(out).map_err(|e| io(out, e))?;
     Ok(())
 }
 

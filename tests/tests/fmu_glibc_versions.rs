@@ -3,7 +3,8 @@
 //! for, a GLIBC version after 2.17. Reads the ELF version tables
 //! (`.gnu.version`, `.gnu.version_r`) of every `binaries/*/*.so` inside the
 //! archives, built by the step that `cargo xtask fmus` and `cargo xtask
-//! example-fmu` ship them with.
+//! example-fmu` ship them with; and the `qimpc-cosim` executable that
+//! `cargo xtask install` installs.
 
 // The build-and-package steps of `cargo xtask fmus` / `example-fmu`.
 #[allow(dead_code)]
@@ -190,6 +191,32 @@ fn example_tank_fmu_needs_at_most_glibc_2_17() {
     let (failures, libraries) = check_fmu(&fmu);
     assert_eq!(libraries, 1, "tank.fmu holds one library");
     assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+}
+
+/// The `qimpc-cosim` that `cargo xtask install` installs (built by the same
+/// step, `fmus::build_cosim`) is as portable as the FMU libraries.
+#[test]
+fn installed_qimpc_cosim_needs_at_most_glibc_2_17() {
+    let exe = fmus::build_cosim(&workspace_root())
+        .unwrap_or_else(|e| panic!("building the portable qimpc-cosim: {e}"));
+    let needs = read_needs(&std::fs::read(&exe).unwrap())
+        .unwrap_or_else(|e| panic!("{}: not a readable ELF file: {e}", exe.display()));
+    assert!(
+        needs.symbols.iter().any(|(_, v)| v == "GLIBC_2.2.5"),
+        "{}: no GLIBC_2.2.5 symbol read: {needs:?}",
+        exe.display()
+    );
+    let bad = needs.too_new();
+    assert!(
+        bad.is_empty(),
+        "{} needs glibc after 2.17: {bad:?}",
+        exe.display()
+    );
+    let out = std::process::Command::new(&exe)
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}: {out:?}", exe.display());
 }
 
 /// The reader finds what the check is for: this test binary is linked by

@@ -2,7 +2,8 @@
 //! into `models/` when they are missing or older than their sources, then
 //! runs `qimpc-cosim --fmu models/room.fmu` (release build) with the
 //! defaults of `models/room.toml`: receding-horizon QI-MPC on the
-//! three-room building, 5 seeds, results in `results/room/<mode>/`.
+//! three-room building, 5 seeds, results in a new
+//! `results/room/<mode>/<run-id>/` (`results/room/<mode>/latest`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -113,7 +114,7 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
     ensure_fmus(root)?;
     cosim(root, &["--fmu", "models/room.fmu"], args)?;
     let mode = flag_value(args, "--mode").unwrap_or_else(|| "receding".into());
-    let out = out_dir(root, args, &format!("results/room/{mode}"));
+    let out = out_dir(root, args, &format!("results/room/{mode}/latest"));
     eprintln!(
         "demo: plots (states.svg, controls.svg, loss.svg), trajectory.csv and summary.json in {}",
         out.display()
@@ -124,8 +125,21 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
 /// The comparison report: `qimpc-cosim report` on the packaged FMUs.
 pub fn report(root: &Path, args: &[String]) -> anyhow::Result<()> {
     ensure_fmus(root)?;
-    cosim(root, &["report"], args)?;
-    let out = out_dir(root, args, "results/report");
+    // A folder per report (results/report/latest the newest), unless --out.
+    let own = flag_value(args, "--out")
+        .is_none()
+        .then(|| crate::runs::new_run_dir(&root.join("results/report")))
+        .transpose()?;
+    let mut first = vec!["report".to_string()];
+    if let Some(dir) = &own {
+        first.extend(["--out".into(), dir.display().to_string()]);
+    }
+    let first: Vec<&str> = first.iter().map(String::as_str).collect();
+    cosim(root, &first, args)?;
+    if let Some(dir) = &own {
+        crate::runs::point_latest(dir)?;
+    }
+    let out = own.unwrap_or_else(|| out_dir(root, args, "results/report"));
     eprintln!(
         "report: README.md (the table), report.json and <id>.svg in {}",
         out.display()

@@ -43,6 +43,15 @@ pub fn build_libraries(root: &Path, packages: &[&str]) -> Result<Vec<PathBuf>, E
     portable::build_cdylibs(root, &target_dir(root), packages)
 }
 
+/// Builds `qimpc-cosim` as the FMU libraries are built (release, glibc
+/// 2.17, `target/fmus`, sharing their dependencies' build with the
+/// controller library) and returns the executable: what `cargo xtask
+/// install` installs.
+#[allow(dead_code)] // for tests/tests/fmu_glibc_versions.rs, which includes this file
+pub fn build_cosim(root: &Path) -> Result<PathBuf, Error> {
+    portable::build_bin(root, &target_dir(root), "qimpc", "qimpc-cosim")
+}
+
 /// Builds the cdylib `examples` of `package` (`[[example]]`s with
 /// `crate-type = ["cdylib"]`) like [`build_libraries`]; returns their shared
 /// libraries (`target/fmus/<target>/release/examples/lib<example>.so`).

@@ -1,11 +1,12 @@
-//! `cargo xtask install`: `cargo install --path controller --locked`, the
-//! controller FMU library (`libqimpc_controller.so`, which
-//! `export-controller` looks for beside the binary) copied next to it,
-//! then says where `qimpc-cosim` went and whether that folder is on `PATH`.
+//! `cargo xtask install`: `qimpc-cosim` and the controller FMU library
+//! (`libqimpc_controller.so`, which `export-controller` looks for beside the
+//! binary), both built portable as the FMU libraries are (glibc 2.17,
+//! cargo-zigbuild, one release build in `target/fmus` whose dependencies
+//! they share), copied into cargo's bin folder; then says where they went
+//! and whether that folder is on `PATH`.
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use anyhow::Context;
 
@@ -40,13 +41,6 @@ pub fn task(workspace: &Path, root: Option<&Path>) -> anyhow::Result<()> {
         .transpose()
         .context("--root")?;
     let root = root.as_deref();
-    let mut cmd = Command::new(env!("CARGO"));
-    cmd.current_dir(workspace)
-        .args(["install", "--locked", "--path", "controller"]);
-    if let Some(r) = root {
-        cmd.arg("--root").arg(r);
-    }
-    crate::run(&mut cmd).context("installing qimpc-cosim")?;
     let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
     let dir = bin_dir(
         root,
@@ -54,26 +48,23 @@ pub fn task(workspace: &Path, root: Option<&Path>) -> anyhow::Result<()> {
         var("CARGO_HOME"),
         var("HOME"),
     )
-    .context("cannot tell where cargo installed qimpc-cosim (no HOME)")?;
-    let exe = dir.join(format!("qimpc-cosim{}", std::env::consts::EXE_SUFFIX));
-    anyhow::ensure!(
-        exe.is_file(),
-        "cargo install succeeded but {} is not there",
-        exe.display()
-    );
-    // export-controller packages this library into every controller FMU:
-    // built as every FMU library is (portable, glibc 2.17).
-    let built = crate::fmus::build_libraries(workspace, &["qimpc_controller"])
+    .context("cannot tell where to install qimpc-cosim (no HOME; give --root DIR)")?;
+    crate::ensure_build_tools()?;
+    eprintln!("install: building qimpc-cosim and the controller library for glibc 2.17");
+    let cosim = crate::fmus::build_cosim(workspace)
+        .map_err(|e| anyhow::anyhow!("building qimpc-cosim: {e}"))?;
+    // export-controller packages this library into every controller FMU.
+    let library = crate::fmus::build_libraries(workspace, &["qimpc_controller"])
         .map_err(|e| anyhow::anyhow!("building the controller library: {e}"))?
         .remove(0);
-    let lib = "libqimpc_controller.so";
-    std::fs::copy(&built, dir.join(lib))
-        .with_context(|| format!("copying {} into {}", built.display(), dir.display()))?;
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let exe = dir.join(format!("qimpc-cosim{}", std::env::consts::EXE_SUFFIX));
+    let lib = dir.join("libqimpc_controller.so");
+    for (from, to) in [(&cosim, &exe), (&library, &lib)] {
+        copy_atomic(from, to)?;
+    }
     eprintln!("install: qimpc-cosim is {}", exe.display());
-    eprintln!(
-        "install: its controller library is {}",
-        dir.join(lib).display()
-    );
+    eprintln!("install: its controller library is {}", lib.display());
     if !on_path(&dir, var("PATH")) {
         eprintln!(
             "install: {} is not on PATH; add it (export PATH=\"{}:$PATH\") or run {}",
@@ -83,6 +74,18 @@ pub fn task(workspace: &Path, root: Option<&Path>) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Copies `from` to `to` through a temporary name beside it (a running
+/// `qimpc-cosim` keeps its old file; a failed copy leaves the old one).
+fn copy_atomic(from: &Path, to: &Path) -> anyhow::Result<()> {
+    let name = to.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = to.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let copied = std::fs::copy(from, &tmp).and_then(|_| std::fs::rename(&tmp, to));
+    if copied.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    copied.with_context(|| format!("copying {} to {}", from.display(), to.display()))
 }
 
 #[cfg(test)]

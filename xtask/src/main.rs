@@ -12,7 +12,9 @@ mod example_fmu;
 mod fmus;
 mod fuzz;
 mod install;
+#[cfg(test)]
 mod readme;
+mod runs;
 mod scale;
 mod scenarios;
 
@@ -28,7 +30,7 @@ Examples:
   cargo xtask fmus                  # models/<id>.fmu for the five plants
   cargo xtask fmus --interface me   # models/me/<id>.fmu, their Model Exchange variants
   cargo xtask fmus --fmi 3          # models/fmi3/<id>.fmu, FMI 3.0 (CS and ME in one FMU)
-  cargo xtask install               # cargo install qimpc-cosim (~/.cargo/bin)
+  cargo xtask install               # qimpc-cosim + controller library, glibc 2.17 (~/.cargo/bin)
   cargo xtask example-fmu           # models/tank.fmu, a foreign FMU written in C
   cargo xtask test                  # the whole test suite (makes .venv; cargo test, then pytest)
   cargo xtask test -p qimpc         # part of it
@@ -57,9 +59,9 @@ enum Task {
     /// Rebuilds models/*.fmu when missing or older than their sources, then
     /// runs receding-horizon QI-MPC on the three-room building with the
     /// settings of models/room.toml (5 seeds, 200 steps; a few seconds in
-    /// release mode) and prints where the results are (default
-    /// results/room/<mode>/: states.svg, controls.svg, loss.svg, trajectory.csv,
-    /// summary.json).
+    /// release mode) and prints where the results are (default a new
+    /// results/room/<mode>/RUN-ID/, results/room/<mode>/latest the newest:
+    /// states.svg, controls.svg, loss.svg, trajectory.csv, summary.json).
     Demo {
         /// Extra flags for qimpc-cosim, e.g. `--seeds 2 --mode online`
         /// (see `qimpc-cosim --help`).
@@ -68,14 +70,17 @@ enum Task {
     },
     /// Package the FMUs if needed and run `qimpc-cosim report`: every plant
     /// in every mode (online+clip, online+scale, receding, classical), 5
-    /// seeds, table and plots in results/report/ (about 10-20 s).
+    /// seeds, table and plots in a new results/report/RUN-ID/
+    /// (results/report/latest the newest; about 10-20 s).
     Report {
         /// Extra flags for `qimpc-cosim report`, e.g. `--horizon 20`.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
-    /// Install the `qimpc-cosim` binary with `cargo install --path controller`
-    /// (into ~/.cargo/bin unless told otherwise) and say where it went.
+    /// Build `qimpc-cosim` and the controller FMU library for glibc 2.17 (as
+    /// the FMU libraries: cargo-zigbuild, into .venv if missing; one release
+    /// build), copy both into ~/.cargo/bin (or --root DIR/bin) and say where
+    /// they went.
     Install {
         /// Install into DIR/bin instead (cargo install --root).
         #[arg(long, value_name = "DIR")]
@@ -86,17 +91,19 @@ enum Task {
     /// qimpc-cosim on).
     ExampleFmu,
     /// Receding vs classical on 15 untuned scenarios (3 per plant) at the
-    /// TOML horizon and at N = 20; table in results/scenarios/README.md.
+    /// TOML horizon and at N = 20; table in a new results/scenarios/RUN-ID/README.md
+    /// (results/scenarios/latest the newest).
     Scenarios {
         /// `--seeds K` for the receding runs (default 2).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
     /// The building<N> family (N = 3, 8, 16, 24): receding with each policy
-    /// design, online and classical against N; results/scale/ (README.md,
-    /// scale.json, scale.svg).
+    /// design, online and classical against N; a new results/scale/runs/RUN-ID/
+    /// (README.md, scale.json, scale.svg; results/scale/runs/latest the newest).
     Scale {
-        /// `--seeds K` (default 5), `--zones 3,8,...` (default all four).
+        /// `--seeds K` (default 5), `--zones 3,8,...` (default all four),
+        /// `--update-docs` (also rewrite the tracked results/scale/ files).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },

@@ -198,6 +198,18 @@ pub fn build_cdylib_examples(
         .collect())
 }
 
+/// Builds the binary `bin` of `package` like [`build_cdylibs`] (release,
+/// glibc [`GLIBC`], into `target_dir`); returns the executable.
+pub fn build_bin(
+    root: &Path,
+    target_dir: &Path,
+    package: &str,
+    bin: &str,
+) -> Result<PathBuf, Error> {
+    run_build(root, target_dir, &["--package", package, "--bin", bin])?;
+    Ok(release_dir(target_dir).join(bin))
+}
+
 /// Runs the portable build of the targets `select`.
 fn run_build(root: &Path, target_dir: &Path, select: &[&str]) -> Result<(), Error> {
     let tools = Toolchain::find(root)?;

@@ -14,10 +14,12 @@
 //! every N, 24 qubits included, so the table shows what the closed loop
 //! would cost.
 //!
-//! Writes `results/scale/README.md` (the table), `results/scale/scale.json`
-//! (every number) and `results/scale/scale.svg` (J_cl / classical, time per
-//! control step, circuit executions per control step and peak RSS against
-//! N); the runs stay in `results/scale/runs/`.
+//! Writes `README.md` (the table), `scale.json` (every number) and
+//! `scale.svg` (J_cl / classical, time per control step, circuit executions
+//! per control step and peak RSS against N) into a new, untracked
+//! `results/scale/runs/<run-id>/` (`results/scale/runs/latest`: the newest),
+//! the runs inside it; the tracked copies in `results/scale/` (the figures
+//! the README quotes) are rewritten only with `--update-docs`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -84,11 +86,17 @@ struct Row {
     circuit_mib: Option<f64>,
 }
 
-/// The task: `--seeds K` (default 5), `--zones 3,8,...` (default all four).
+/// The task: `--seeds K` (default 5), `--zones 3,8,...` (default all four),
+/// `--update-docs` (also rewrite the tracked `results/scale/` files).
 pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
     let (mut seeds, mut zones) = (5usize, ZONES.to_vec());
+    let mut update_docs = false;
     let mut it = args.iter();
     while let Some(flag) = it.next() {
+        if flag == "--update-docs" {
+            update_docs = true;
+            continue;
+        }
         let value = it.next().with_context(|| format!("{flag} needs a value"))?;
         match flag.as_str() {
             "--seeds" => {
@@ -109,12 +117,15 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
                     })
                     .collect::<anyhow::Result<_>>()?
             }
-            _ => bail!("scale takes --seeds K and --zones N,... (got `{flag}`)"),
+            _ => bail!("scale takes --seeds K, --zones N,... and --update-docs (got `{flag}`)"),
         }
     }
     ensure_building_fmus(root)?;
     let bin = demo::build_cosim(root)?;
-    let out = root.join("results/scale");
+    // The tracked results/scale/{README.md,scale.json,scale.svg} document the
+    // figures of the README; a run writes a folder of its own (untracked) and
+    // replaces them only when asked (--update-docs).
+    let out = crate::runs::new_run_dir(&root.join("results/scale/runs"))?;
     let runs = out.join("runs");
     std::fs::create_dir_all(&runs)?;
     let mut rows = Vec::new();
@@ -178,7 +189,17 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
             }
         }
     }
-    write_results(&out, &rows, seeds)
+    write_results(&out, &rows, seeds)?;
+    crate::runs::point_latest(&out)?;
+    eprintln!(
+        "scale: README.md, scale.json, scale.svg in {}",
+        out.display()
+    );
+    if update_docs {
+        write_results(&root.join("results/scale"), &rows, seeds)?;
+        eprintln!("scale: results/scale/ (tracked) rewritten (--update-docs)");
+    }
+    Ok(())
 }
 
 /// Packages the four building FMUs into `models/` when any is missing.

@@ -7,8 +7,9 @@
 //! reads J_cl (mean over the seeds) from `summary.json`. At N = 20 the
 //! receding mode gets the same optimiser steps per horizon step as at the
 //! TOML horizon (`iterations` and `warmup_iterations` scaled by 20 / N).
-//! The table goes to stdout and `results/scenarios/README.md`; the runs'
-//! results stay in `results/scenarios/<scenario>/<mode>-N<horizon>/`.
+//! The table goes to stdout and `results/scenarios/<run-id>/README.md`
+//! (`results/scenarios/latest`: the newest); the runs' results stay in
+//! `results/scenarios/<run-id>/<scenario>/<mode>-N<horizon>/`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -117,7 +118,8 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
     };
     demo::ensure_fmus(root)?;
     let bin = demo::build_cosim(root)?;
-    let out = root.join("results/scenarios");
+    // A folder per invocation: earlier tables stay (results/scenarios/latest: the newest).
+    let out = crate::runs::new_run_dir(&root.join("results/scenarios"))?;
     let mut table = String::from(
         "| plant | scenario | N | receding J_cl | classical J_cl | ratio | receding N=20 | classical N=20 | ratio N=20 | N=20 vs N |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",
@@ -214,6 +216,7 @@ pub fn task(root: &Path, args: &[String]) -> anyhow::Result<()> {
         format!("# Scenarios: receding vs classical\n\n{table}{summary}"),
     )
     .with_context(|| format!("cannot write {}", readme.display()))?;
+    crate::runs::point_latest(&out)?;
     println!("table in {}", readme.display());
     Ok(())
 }

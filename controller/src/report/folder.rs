@@ -432,10 +432,13 @@ fn swap_in(tmp: &Path, out: &Path) -> io::Result<()> {
             CString::new(p.as_os_str().as_bytes()).map_err(|_| io::Error::other("NUL in path"))
         };
         let (a, b) = (c(tmp)?, c(out)?);
+        // The system call itself, not glibc's renameat2 wrapper (glibc 2.28):
+        // the installed binary links against glibc 2.17.
         // SAFETY: both paths are NUL-terminated strings that live across the
         // call; AT_FDCWD makes them relative to the working directory.
         let r = unsafe {
-            libc::renameat2(
+            libc::syscall(
+                libc::SYS_renameat2,
                 libc::AT_FDCWD,
                 a.as_ptr(),
                 libc::AT_FDCWD,

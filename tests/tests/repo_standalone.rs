@@ -209,7 +209,7 @@ mod readme;
 mod example_fmu;
 #[allow(dead_code)]
 #[path = "../../xtask/src/fmus.rs"]
-mod fmus_task;
+mod fmus;
 
 /// How a README command is checked when it is not run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -290,7 +290,7 @@ impl Checkout {
             let name = format!("{id}.fmu");
             std::fs::copy(qimpc_integration::fmus3().join(&name), fmi3.join(&name)).unwrap();
         }
-        fmus_task::package_me(&root, &models.join("me")).unwrap();
+        fmus::package_me(&root, &models.join("me")).unwrap();
         example_fmu::build(&root, &w.join("tank-build"), &models).unwrap();
         std::fs::remove_dir_all(w.join("tank-build")).unwrap();
         std::os::unix::fs::symlink(root.join("examples"), w.join("examples")).unwrap();

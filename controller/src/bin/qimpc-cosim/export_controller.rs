@@ -31,7 +31,7 @@ impl From<KindArg> for Kind {
 #[derive(Debug, clap::Args)]
 #[command(after_help = "\
 Examples:
-  qimpc-cosim export-controller --policy results/room/receding/policy.json -o room_qimpc.fmu
+  qimpc-cosim export-controller --policy results/room/receding/latest/policy.json -o results/export/room_qimpc.fmu
   qimpc-cosim export-controller --policy p.json --plant models/room.fmu -o room_qimpc.fmu
   qimpc-cosim export-controller --kind receding --policy p.json --plant models/room.fmu \
       --config models/room.toml -o room_mpc.fmu

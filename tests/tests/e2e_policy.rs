@@ -278,7 +278,11 @@ fn a_policy_that_does_not_fit_is_refused_naming_the_file_and_field() {
         ],
         2,
     );
-    assert!(e.contains("`format` is missing"), "{e}");
+    // summary.json says what it is (format qimpc-results).
+    assert!(
+        e.contains("`format` is \"qimpc-results\", not \"qimpc-policy\""),
+        "{e}"
+    );
     assert!(!Path::new(out).exists(), "bad input writes nothing");
     // Another GUID of the same model: a warning, and the run goes on.
     let q = edited("guid.json", &|d| d["plant"]["guid"] = "{rebuilt}".into());

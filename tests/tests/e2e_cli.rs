@@ -196,3 +196,49 @@ fn an_ssp_write_that_fails_midway_leaves_no_temporary_file() {
     assert!(e.contains("gone.fmu"), "{e}");
     assert_eq!(entries(&out), Vec::<String>::new(), "left behind ({e})");
 }
+
+#[test]
+fn two_reports_leave_two_folders_and_latest_names_the_second() {
+    let dir = e2e_support::tempdir();
+    let scen = dir.path().join("scenarios");
+    std::fs::create_dir(&scen).unwrap();
+    std::fs::write(
+        scen.join("short.toml"),
+        format!(
+            "id = \"tracking\"\nsteps = 2\nmode = \"classical\"\n[scenario]\nfmu = \"{}\"\n\
+             description = \"short\"\n[cost]\ntarget = {{ x1 = 0.5 }}\n[receding]\nhorizon = 2\n",
+            e2e_support::s(&plant("tracking"))
+        ),
+    )
+    .unwrap();
+    let report = || {
+        let out = Command::new(cosim())
+            .args(["report", "--scenarios", "scenarios", "--modes", "classical"])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let reports = dir.path().join("results/report");
+    let sets = || -> Vec<String> {
+        entries(&reports)
+            .into_iter()
+            .filter(|n| n != "latest")
+            .collect()
+    };
+    report();
+    let first = sets();
+    report();
+    let both = sets();
+    assert_eq!((first.len(), both.len()), (1, 2), "{both:?}");
+    for set in &both {
+        assert!(reports.join(set).join("README.md").is_file(), "{set}");
+    }
+    let second = both.iter().find(|s| **s != first[0]).unwrap();
+    let latest = std::fs::read_link(reports.join("latest")).unwrap();
+    assert_eq!(latest, std::path::Path::new(second));
+}

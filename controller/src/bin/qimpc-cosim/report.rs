@@ -1,7 +1,8 @@
 //! `qimpc-cosim report`: every experiment in every mode over several seeds,
 //! side by side.
 //!
-//! Writes to `--out` (default `results/report/`):
+//! Writes to `--out` (default a new `results/report/<run-id>/`, with
+//! `results/report/latest` linked to the newest):
 //! - `README.md`: one table (J_cl mean +- std over seeds, final error,
 //!   first step within 5%, bound violations, time outside the comfort band,
 //!   wall time per control step) and the settings used;
@@ -50,9 +51,11 @@ Examples:
   qimpc-cosim report --experiments room,vehicle --modes receding,classical --seeds 3
   qimpc-cosim report --plants euler --out /tmp/report")]
 pub struct Args {
-    /// Output folder (created if missing; its report files are replaced).
-    #[arg(long, value_name = "DIR", default_value = "results/report")]
-    pub out: PathBuf,
+    /// Output folder [default: a new results/report/RUN-ID/ per report,
+    /// results/report/latest linked to the newest]; a DIR given is created
+    /// if missing and its report files are replaced.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// Number of seeds: runs use seeds 0, 1, ..., K-1.
     #[arg(long, value_name = "K", default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub seeds: u64,
@@ -645,8 +648,31 @@ struct ReportJson<'a> {
     shots_rows: &'a [ShotsRow],
 }
 
-/// Runs `report`.
-pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+/// Runs `report` into `--out`, else into a new `results/report/<run-id>/`
+/// that `results/report/latest` then points at.
+pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
+    use qimpc::report::folder;
+    let parent = std::path::Path::new("results").join("report");
+    let (out, own) = match args.out.take() {
+        Some(dir) => (dir, false),
+        None => (folder::new_run_folder(&parent), true),
+    };
+    let code = run_into(args, &out)?;
+    if own
+        && out.is_dir()
+        && let Some(name) = out.file_name()
+        && let Err(e) = folder::point_latest(&parent, &name.to_string_lossy())
+    {
+        eprintln!(
+            "warning: cannot point {}/latest at this report: {e}",
+            parent.display()
+        );
+    }
+    Ok(code)
+}
+
+/// Runs `report`, writing into `out`.
+fn run_into(args: Args, out: &std::path::Path) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &args.scenarios {
         // The scenarios keep their own seeds unless --seeds is given.
         let seeds_given = std::env::args().any(|a| a == "--seeds" || a.starts_with("--seeds="));
@@ -662,7 +688,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
         }
         let seeds = seeds_given.then_some(args.seeds as usize);
-        return crate::scenarios::run(dir, &modes, seeds, &args.out);
+        return crate::scenarios::run(dir, &modes, seeds, out);
     }
     let start = Instant::now();
     if !(args.within > 0.0 && args.within < 1.0) {
@@ -724,8 +750,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     modes.sort();
     modes.dedup();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
 
     let mut rows = Vec::new();
     let mut any_failed = false;
@@ -755,7 +780,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             per_mode.push((mode.name(), trajectories));
         }
         let svg = plot::render(&side_by_side(setup, &per_mode));
-        write_atomic(&args.out.join(format!("{}.svg", exp.id)), &svg)?;
+        write_atomic(&out.join(format!("{}.svg", exp.id)), &svg)?;
     }
     let mut shots_rows = Vec::new();
     for setup in (args.shots > 0).then_some(&setups).into_iter().flatten() {
@@ -810,7 +835,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         shots_rows: &shots_rows,
     };
     write_atomic(
-        &args.out.join("report.json"),
+        &out.join("report.json"),
         &(serde_json::to_string_pretty(&json)? + "\n"),
     )?;
 
@@ -878,15 +903,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let _ = writeln!(md, "### {}\n\n![{}]({}.svg)\n", exp.id, exp.id, exp.id);
     }
     let _ = writeln!(md, "All figures, per seed: [`report.json`](report.json).");
-    write_atomic(&args.out.join("README.md"), &md)?;
+    write_atomic(&out.join("README.md"), &md)?;
     println!("{}", table(&rows, args.seeds, args.within));
     if !shots_rows.is_empty() {
         println!("{}", shots_table(&shots_rows, args.seeds));
     }
-    println!(
-        "wrote {} ({total:.1} s)",
-        args.out.join("README.md").display()
-    );
+    println!("wrote {} ({total:.1} s)", out.join("README.md").display());
     Ok(if any_failed {
         ExitCode::from(1)
     } else {
@@ -926,7 +948,7 @@ mod tests {
             exp,
         };
         let args = Args {
-            out: PathBuf::from("unused"),
+            out: None,
             seeds: 1,
             experiments: vec![],
             modes: vec![],

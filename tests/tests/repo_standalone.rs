@@ -224,7 +224,7 @@ enum Check {
 /// (each a receding QI-MPC run or a report over every plant: minutes in
 /// the debug build the tests use) and how each is checked instead. Every
 /// other `qimpc-cosim` command runs as written.
-const EXCLUDED: [(&str, &str, Check); 5] = [
+const EXCLUDED: [(&str, &str, Check); 7] = [
     (
         "qimpc-cosim --fmu models/room.fmu",
         "receding, 5 seeds x 200 steps with 300 warm-up iterations: minutes in debug; \
@@ -245,6 +245,16 @@ const EXCLUDED: [(&str, &str, Check); 5] = [
         "qimpc-cosim --fmu models/fmi3/room.fmu --config models/room.toml --interface me --solver euler --solver-step 0.1",
         "receding room through Model Exchange, 5 seeds x 200 steps",
         Check::PrintConfig,
+    ),
+    (
+        "qimpc-cosim --fmu models/room.fmu --config models/scenarios/room_day.toml",
+        "receding on the day scenario, 2 seeds x 200 steps with 300 warm-up iterations (its classical twin runs)",
+        Check::PrintConfig,
+    ),
+    (
+        "qimpc-cosim report --scenarios models/scenarios/",
+        "every scenario in every mode: minutes in debug (`cargo xtask scenarios` runs them in release)",
+        Check::Help,
     ),
     (
         "qimpc-cosim report",
@@ -275,6 +285,15 @@ impl Checkout {
             if e.path().extension().is_some_and(|x| x == "toml") {
                 std::fs::copy(e.path(), models.join(e.file_name())).unwrap();
             }
+        }
+        // the scenarios of the book's scenario tutorial, with their tables
+        let scenarios = models.join("scenarios");
+        std::fs::create_dir_all(&scenarios).unwrap();
+        for e in std::fs::read_dir(root.join("models/scenarios"))
+            .unwrap()
+            .flatten()
+        {
+            std::fs::copy(e.path(), scenarios.join(e.file_name())).unwrap();
         }
         // cargo xtask fmus; --fmi 3; --interface me; example-fmu
         for id in qimpc_integration::PLANTS {
@@ -433,17 +452,34 @@ fn python_parses(path: &Path) -> Result<(), String> {
 }
 
 #[test]
-fn every_readme_command_runs_as_written() {
+fn every_readme_and_book_command_runs_as_written() {
     let root = workspace_root();
-    let text = std::fs::read_to_string(root.join("README.md")).unwrap();
-    let commands = readme::commands(&text);
+    // The README first (its first run is the stand-in later commands read),
+    // then the book's pages in SUMMARY.md's order; a command written on
+    // several pages runs once.
+    let mut files = vec![PathBuf::from("README.md")];
+    let summary = std::fs::read_to_string(root.join("docs/SUMMARY.md")).unwrap();
+    files.extend(
+        qimpc_integration::markdown::links(&summary)
+            .into_iter()
+            .map(|(_, page)| Path::new("docs").join(page)),
+    );
+    let mut commands: Vec<(String, readme::ReadmeCommand)> = Vec::new();
+    for file in &files {
+        let text = std::fs::read_to_string(root.join(file)).unwrap();
+        for c in readme::commands(&text) {
+            if !commands.iter().any(|(_, d)| d.text == c.text) {
+                commands.push((file.display().to_string(), c));
+            }
+        }
+    }
     let checkout = Checkout::new();
     let packages = workspace_targets();
     let mut failures = Vec::new();
     let mut ran = 0;
     let mut made_venvs: Vec<String> = Vec::new();
-    let mut fail = |c: &readme::ReadmeCommand, why: String| {
-        failures.push(format!("README.md:{}: `{}`: {why}", c.line, c.text))
+    let mut fail = |(file, c): &(String, readme::ReadmeCommand), why: String| {
+        failures.push(format!("{file}:{}: `{}`: {why}", c.line, c.text))
     };
     // The stand-in for the excluded first run: the results later commands read.
     let stand_in: Vec<String> = "qimpc-cosim --fmu models/room.fmu --seeds 1 --steps 3 \
@@ -451,7 +487,8 @@ fn every_readme_command_runs_as_written() {
         .split(' ')
         .map(String::from)
         .collect();
-    for c in &commands {
+    for entry in &commands {
+        let c = &entry.1;
         let w = &c.words;
         let head = w[0].as_str();
         let excluded = EXCLUDED.iter().find(|(t, _, _)| *t == c.text);
@@ -459,14 +496,14 @@ fn every_readme_command_runs_as_written() {
             ("cargo", Some("xtask")) => {} // parsed by xtask's own test
             ("cargo", Some("build" | "bench")) => {
                 if let Err(e) = check_cargo(w, &packages) {
-                    fail(c, e);
+                    fail(entry, e);
                 }
             }
             ("pip", Some("install")) => {
                 // The network: checked that what it installs from is there.
                 for arg in w.iter().skip(2).filter(|a| a.starts_with("./")) {
                     if !root.join(arg).join("pyproject.toml").is_file() {
-                        fail(c, format!("{arg} has no pyproject.toml"));
+                        fail(entry, format!("{arg} has no pyproject.toml"));
                     }
                 }
             }
@@ -479,13 +516,13 @@ fn every_readme_command_runs_as_written() {
                     // pip (the network) or the test venv, that cargo xtask test makes
                 } else if !made_venvs.iter().any(|v| v == venv) {
                     fail(
-                        c,
+                        entry,
                         format!("{venv} is used before the README says how to make it"),
                     );
                 }
                 for script in w.iter().skip(1).filter(|a| a.ends_with(".py")) {
                     if let Err(e) = python_parses(&root.join(script)) {
-                        fail(c, e);
+                        fail(entry, e);
                     }
                 }
             }
@@ -498,7 +535,7 @@ fn every_readme_command_runs_as_written() {
                             let done = checkout.run(&stand_in);
                             if !done.status.success() {
                                 fail(
-                                    c,
+                                    entry,
                                     format!(
                                         "the stand-in run failed: {}",
                                         String::from_utf8_lossy(&done.stderr)
@@ -526,7 +563,7 @@ fn every_readme_command_runs_as_written() {
                     let err = String::from_utf8_lossy(&out.stderr);
                     let tail: Vec<&str> = err.lines().rev().take(6).collect();
                     fail(
-                        c,
+                        entry,
                         format!(
                             "{}:\n{}",
                             out.status,
@@ -536,7 +573,7 @@ fn every_readme_command_runs_as_written() {
                 }
             }
             _ => fail(
-                c,
+                entry,
                 "a command this test does not know: run it here or list it".into(),
             ),
         }
@@ -544,8 +581,8 @@ fn every_readme_command_runs_as_written() {
     assert!(ran >= 15, "only {ran} commands ran");
     for (text, _, _) in EXCLUDED {
         assert!(
-            commands.iter().any(|c| c.text == text),
-            "EXCLUDED lists `{text}`, which is no longer in the README: drop it"
+            commands.iter().any(|(_, c)| c.text == text),
+            "EXCLUDED lists `{text}`, which is in neither the README nor the book: drop it"
         );
     }
     // Nothing written beside what a checkout has: results go to results/.
@@ -558,11 +595,11 @@ fn every_readme_command_runs_as_written() {
     assert_eq!(
         top,
         [".bin", "examples", "models", "results", "tests"],
-        "README commands wrote into the repository's root"
+        "README or book commands wrote into the repository's root"
     );
     assert!(
         failures.is_empty(),
-        "README commands that fail:\n{}",
+        "README and book commands that fail:\n{}",
         failures.join("\n\n")
     );
 }

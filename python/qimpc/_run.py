@@ -10,7 +10,7 @@ from typing import Any, Callable, Dict, List, Optional, Union
 
 import numpy as np
 
-from . import _qimpc
+from . import _keywords, _qimpc
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -59,6 +59,7 @@ class Run:
         self.errors: List[str] = list(raw["errors"])
         self.write_error: Optional[str] = raw["write_error"]
         self._target = raw["target"]
+        self._figure: Dict[str, Any] = dict(raw.get("figure", {}))
 
     @property
     def failed(self) -> bool:
@@ -89,30 +90,14 @@ class Run:
         return pd.DataFrame.from_records(self.trajectory)
 
     def plot(self, states: Optional[List[str]] = None, controls: Optional[List[str]] = None):
-        """States and controls over time, one line per seed (needs
-        matplotlib). Returns the figure."""
-        try:
-            import matplotlib.pyplot as plt
-        except ImportError as e:  # pragma: no cover - depends on the machine
-            raise ImportError("Run.plot needs matplotlib: pip install matplotlib") from e
-        states = self.states if states is None else states
-        controls = self.controls if controls is None else controls
-        fig, (ax_x, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-        t = self.trajectory
-        for seed in np.unique(t["seed"]):
-            rows = t[t["seed"] == seed]
-            for name in states:
-                ax_x.plot(rows["time"], rows[name], label=f"{name} (seed {seed})")
-            for name in controls:
-                ax_u.step(rows["time"], rows[name], where="post", label=f"{name} (seed {seed})")
-        ax_x.set_ylabel("states")
-        ax_u.set_ylabel("controls")
-        ax_u.set_xlabel("time (s)")
-        ax_x.set_title(f"{self.summary['id']} ({self.summary['mode']})")
-        for ax in (ax_x, ax_u):
-            ax.legend(fontsize="small")
-        fig.tight_layout()
-        return fig
+        """The run's figure at the standard of its SVGs (needs matplotlib):
+        one panel per state and per control, the mean over seeds with a
+        +-1 std band (one seed: its trace), targets dashed on top, comfort
+        bands shaded, control bounds dashed, units on the axes, J_cl in the
+        title. Returns the matplotlib figure."""
+        from ._plot import run_figure
+
+        return run_figure(self, states, controls)
 
     def __repr__(self) -> str:
         stats = self.summary.get("stats", {}).get("j_cl")
@@ -181,10 +166,11 @@ def run(
     steps over all seeds) from the calling thread while the run goes on. Ctrl-C stops every seed after its current step, writes the
     results so far and raises KeyboardInterrupt.
 
-    Raises ValueError (bad settings, with the CLI's message) before
-    anything is written, RunFailed (with ``.run``) when the run failed.
+    Raises ValueError (bad settings, with the CLI's message; a misspelt
+    keyword, naming the nearest one) before anything is written, RunFailed
+    (with ``.run``) when the run failed.
     """
-    settings = _qimpc.settings(fmu, mode=mode, seeds=seeds, config=config, **overrides)
+    settings = _settings("run", fmu, mode, seeds, config, overrides)
     raw = _qimpc.run_settings(settings, _progress_bar(progress))
     result = Run(raw)
     if result.out_dir is None:
@@ -200,14 +186,26 @@ def run(
     return result
 
 
+def _settings(where, fmu, mode, seeds, config, overrides):
+    """The Rust settings of the keywords; a misspelt one raises ValueError."""
+    _keywords.check(where, overrides, _keywords.names_of(_qimpc.settings, ("fmu",)))
+    return _qimpc.settings(fmu, mode=mode, seeds=seeds, config=config, **overrides)
+
+
 def resolved_config(
     fmu: PathLike,
     mode: Optional[str] = None,
     seeds: Optional[int] = None,
     config: Optional[PathLike] = None,
+    *,
+    as_toml: bool = False,
     **overrides: Any,
-) -> str:
-    """The fully resolved configuration as TOML (the config, the keywords
-    and what the FMU gives), as ``qimpc-cosim --print-config``."""
-    settings = _qimpc.settings(fmu, mode=mode, seeds=seeds, config=config, **overrides)
-    return _qimpc.resolved_config(settings)
+) -> Union[Dict[str, Any], str]:
+    """The fully resolved configuration (the config, the keywords and what
+    the FMU gives), as ``qimpc-cosim --print-config`` prints it: a dict of
+    its tables (``cfg["mpc"]["horizon"]``), or with ``as_toml=True`` the
+    TOML text (a config file that reproduces the run)."""
+    settings = _settings("resolved_config", fmu, mode, seeds, config, overrides)
+    if as_toml:
+        return _qimpc.resolved_config(settings)
+    return json.loads(_qimpc.resolved_config(settings, json=True))

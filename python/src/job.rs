@@ -1,12 +1,10 @@
 //! `qimpc.run`: the main job ([`qimpc::run`], as `qimpc-cosim --fmu ...`)
 //! with every flag as a keyword. The run goes on a thread of its own with
 //! the GIL released; the calling thread polls for Ctrl-C (and reports
-//! progress) until it ends.
+//! progress) until it ends ([`crate::interrupt`]).
 
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Duration;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::ValueEnum;
 use numpy::PyArray1;
@@ -230,7 +228,7 @@ fn settings(
 
 /// The resolved settings of one run (opaque to Python).
 #[pyclass(module = "qimpc")]
-pub struct SettingsBox(Settings);
+pub struct SettingsBox(pub(crate) Settings);
 
 /// Registers the functions of this module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -241,12 +239,20 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// The fully resolved configuration as TOML (`--print-config`).
+/// The fully resolved configuration (`--print-config`): its TOML text, or
+/// with `json=True` the same table as JSON text (for a dict).
 #[pyfunction]
-fn resolved_config(py: Python<'_>, settings: &SettingsBox) -> PyResult<String> {
+#[pyo3(signature = (settings, json=false))]
+fn resolved_config(py: Python<'_>, settings: &SettingsBox, json: bool) -> PyResult<String> {
     let s = &settings.0;
-    py.detach(|| run::resolved_config(s))
-        .map_err(|e| value_error(&e))
+    let text = py
+        .detach(|| run::resolved_config(s))
+        .map_err(|e| value_error(&e))?;
+    if !json {
+        return Ok(text);
+    }
+    let table: serde_json::Value = toml::from_str(&text).map_err(|e| value_error(&e))?;
+    serde_json::to_string(&table).map_err(|e| value_error(&e))
 }
 
 /// Runs the job; `progress(done, total)` is called from this thread while
@@ -258,63 +264,37 @@ fn resolved_config(py: Python<'_>, settings: &SettingsBox) -> PyResult<String> {
 fn run_settings<'py>(
     py: Python<'py>,
     settings: &SettingsBox,
-    progress: Option<Bound<'py, PyAny>>,
+    mut progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let s = &settings.0;
     crate::logger::set_quiet(s.quiet);
     let prepared = py.detach(|| run::prepare(s)).map_err(|e| value_error(&e))?;
-    let stop = Arc::new(AtomicBool::new(false));
     let counter = Counter {
         done: AtomicU64::new(0),
         total: AtomicU64::new(0),
     };
-    let mut raised: Option<PyErr> = None;
-    let done = std::thread::scope(|scope| {
-        let worker = scope.spawn(|| run::execute(prepared, &counter, stop.clone()));
-        let mut last = u64::MAX;
-        loop {
-            let finished = py.detach(|| {
-                for _ in 0..10 {
-                    if worker.is_finished() {
-                        return true;
-                    }
-                    std::thread::sleep(Duration::from_millis(10));
-                }
-                worker.is_finished()
-            });
-            if raised.is_none()
-                && let Err(e) = py.check_signals()
-            {
-                // Ctrl-C: every seed stops after its current step; the
-                // results so far are published, then the error is raised.
-                stop.store(true, Ordering::SeqCst);
-                raised = Some(e);
+    let mut last = u64::MAX;
+    let ran = crate::interrupt::interruptible(
+        py,
+        |stop| run::execute(prepared, &counter, stop),
+        |finished| {
+            // A callback that raised is not called again.
+            let Some(cb) = progress.take() else {
+                return Ok(());
+            };
+            let d = counter.done.load(Ordering::Relaxed);
+            if d != last || (finished && last == u64::MAX) {
+                last = d;
+                cb.call1((d, counter.total.load(Ordering::Relaxed)))?;
             }
-            if let Some(cb) = &progress {
-                let d = counter.done.load(Ordering::Relaxed);
-                if d != last || (finished && last == u64::MAX) {
-                    last = d;
-                    if let Err(e) = cb.call1((d, counter.total.load(Ordering::Relaxed))) {
-                        stop.store(true, Ordering::SeqCst);
-                        raised.get_or_insert(e);
-                    }
-                }
-            }
-            if finished {
-                break;
-            }
-        }
-        py.detach(|| worker.join())
-    });
-    let done = match done {
-        Ok(r) => r.map_err(|e| value_error(&e))?,
-        Err(_) => {
-            return Err(pyo3::exceptions::PyRuntimeError::new_err(
-                "the run panicked (a bug: please report it)",
-            ));
-        }
-    };
-    if let Some(e) = raised {
+            progress = Some(cb);
+            Ok(())
+        },
+    )?;
+    // Ctrl-C: every seed stopped after its current step and the results so
+    // far were published; then the error is raised.
+    let done = ran.result.map_err(|e| value_error(&e))?;
+    if let Some(e) = ran.raised {
         return Err(e);
     }
     executed(py, done)
@@ -323,6 +303,7 @@ fn run_settings<'py>(
 /// The results of a run as a dict for the Python side.
 fn executed<'py>(py: Python<'py>, done: Executed) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
+    out.set_item("figure", figure(py, &done)?)?;
     let summary = serde_json::to_string(&done.summary).map_err(|e| value_error(&e))?;
     out.set_item("summary", summary)?;
     // trajectory.csv's columns: row k holds x_k, u_k, the stage cost and
@@ -401,4 +382,51 @@ fn executed<'py>(py: Python<'py>, done: Executed) -> PyResult<Bound<'py, PyDict>
     out.set_item("write_error", done.write_error)?;
     out.set_item("interrupted", done.interrupted)?;
     Ok(out)
+}
+
+/// What the figures draw beside the trajectories, as the SVGs do: the
+/// units, each weighted state's target at steps 0..=T (the reference where
+/// one is given), the comfort bands and the control bounds.
+fn figure<'py>(py: Python<'py>, done: &Executed) -> PyResult<Bound<'py, PyDict>> {
+    let meta = &done.meta;
+    let d = PyDict::new(py);
+    let md = done
+        .summary
+        .provenance
+        .as_ref()
+        .and_then(|p| fmu::desc::ModelDescription::read(std::path::Path::new(&p.plant.path)).ok());
+    let units = PyDict::new(py);
+    if let Some(md) = &md {
+        let names: Vec<&String> = meta.states.iter().chain(&meta.controls).collect();
+        for (name, unit) in names.iter().zip(qimpc::run::plant::units(md, &names)) {
+            units.set_item(name, unit)?;
+        }
+    }
+    d.set_item("units", units)?;
+    let steps = done
+        .runs
+        .iter()
+        .map(|r| r.outcome.records.len())
+        .max()
+        .unwrap_or(0);
+    let targets = PyDict::new(py);
+    let along: Vec<Vec<f64>> = (0..=steps).map(|k| meta.target_at(k)).collect();
+    for (i, name) in meta.states.iter().enumerate() {
+        if meta.cost.q.get(i).is_some_and(|q| *q != 0.0) {
+            let series: Vec<f64> = along.iter().map(|t| t[i]).collect();
+            targets.set_item(name, PyArray1::from_vec(py, series))?;
+        }
+    }
+    d.set_item("targets", targets)?;
+    let comfort = PyDict::new(py);
+    for (i, band) in &meta.comfort {
+        comfort.set_item(&meta.states[*i], (band.min, band.max))?;
+    }
+    d.set_item("comfort", comfort)?;
+    let bounds = PyDict::new(py);
+    for (j, name) in meta.controls.iter().enumerate() {
+        bounds.set_item(name, (meta.u_min[j], meta.u_max[j]))?;
+    }
+    d.set_item("bounds", bounds)?;
+    Ok(d)
 }

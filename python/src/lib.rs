@@ -11,9 +11,12 @@
 
 mod arrays;
 mod circuit;
+mod controller;
+mod interrupt;
 mod job;
 mod logger;
 mod policy;
+mod simulate;
 mod system;
 
 use pyo3::prelude::*;
@@ -27,6 +30,8 @@ fn _qimpc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<circuit::Circuit>()?;
     m.add_class::<policy::Policy>()?;
     system::register(m)?;
+    controller::register(m)?;
+    simulate::register(m)?;
     Ok(())
 }
 

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use fmu::desc::Value;
-use fmu::ssp::{CosimOptions, Scheme, SspArchive, cosimulate, write_closed_loop};
+use fmu::ssp::{CosimOptions, Scheme, SspArchive, cosimulate_until, write_closed_loop};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
@@ -26,7 +26,8 @@ fn export_system(
 
 /// Runs the SSP system `ssp`; returns the columns (`time`, then
 /// `component.connector`) as (name, float64 array) pairs. A component that
-/// fails raises `RuntimeError`; bad input `ValueError`.
+/// fails raises `RuntimeError`; bad input `ValueError`; Ctrl-C
+/// `KeyboardInterrupt` (the run ends at its next communication point).
 #[pyfunction]
 #[pyo3(signature = (ssp, scheme="feedthrough", start_time=None, stop_time=None, step_size=None, max_rows=None))]
 fn cosim_columns<'py>(
@@ -54,11 +55,19 @@ fn cosim_columns<'py>(
         step_size,
         max_rows,
     };
-    let result = py.detach(|| {
-        let archive = SspArchive::open(&ssp)?;
-        cosimulate(&archive, &options)
-    });
-    let result = match result {
+    let archive = py
+        .detach(|| SspArchive::open(&ssp))
+        .map_err(|e| value_error(&e))?;
+    // Ctrl-C ends the run at its next communication point.
+    let ran = crate::interrupt::interruptible(
+        py,
+        |stop| cosimulate_until(&archive, &options, &stop),
+        |_| Ok(()),
+    )?;
+    if let Some(e) = ran.raised {
+        return Err(e);
+    }
+    let result = match ran.result {
         Ok(r) => r,
         Err(e @ (fmu::ssp::SspError::Fmu { .. } | fmu::ssp::SspError::Run(_))) => {
             return Err(pyo3::exceptions::PyRuntimeError::new_err(format!(

@@ -138,24 +138,47 @@ def test_policy_saves_loads_and_acts_as_in_the_closed_loop(fmus, tmp_path):
         qimpc.Policy.load(tmp_path / "no-such.json")
 
 
-def test_ctrl_c_stops_the_run_and_keeps_the_results(fmus, tmp_path):
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# "ignored": the child inherits SIGINT ignored, as every command started with
+# `&` from a script does (POSIX: no job control, so background jobs ignore
+# SIGINT); Python then installs no KeyboardInterrupt handler and a SIGINT
+# sent to the child is dropped. That was the flaky timeout of this test: it
+# failed whenever the suite ran from such a shell (CI scripts, `nohup ... &`),
+# and passed when rerun from a terminal. The child installs its handler
+# itself, before the run starts, so every launch of the suite behaves alike.
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_ctrl_c_stops_the_run_and_keeps_the_results(fmus, tmp_path, inherited):
     out, started = tmp_path / "out", tmp_path / "started"
     script = (
-        "import pathlib, qimpc\n"
+        "import pathlib, signal, qimpc\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
         f"mark = pathlib.Path({str(started)!r})\n"
         "def progress(done, total):\n"
         "    if done >= 3: mark.touch()\n"
         f"qimpc.run({str(fmus / 'room.fmu')!r}, seeds=1, steps=2000, warmup=1, out={str(out)!r},\n"
         "          quiet=True, progress=progress)\n"
     )
-    p = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, text=True)
-    # Interrupt once a few steps are done.
-    deadline = time.time() + 120
+    p = subprocess.Popen(
+        [sys.executable, "-c", script],
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_ignore_sigint if inherited == "ignored" else None,
+    )
+    # Interrupt once a few steps are done (the handler is in place by then).
+    deadline = time.time() + 300
     while time.time() < deadline and not started.exists() and p.poll() is None:
         time.sleep(0.02)
     assert started.exists(), "the run did not start"
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
+    try:
+        _, err = p.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        _, err = p.communicate()
+        pytest.fail(f"the run did not stop within 300 s of SIGINT: {err}")
     assert p.returncode != 0
     assert "KeyboardInterrupt" in err, err
     summary = json.loads((out / "summary.json").read_text())

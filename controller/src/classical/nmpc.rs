@@ -146,6 +146,8 @@ pub struct Nmpc {
     guess: Option<Vec<f64>>,
     /// Number of `control` calls so far.
     step: usize,
+    /// The last step's solution u_0..u_{N-1} (N m, stage-major), if any.
+    solution: Option<Vec<f64>>,
     /// References and state constraints (default: none).
     scenario: Arc<Scenario>,
     /// The control step being solved.
@@ -218,6 +220,7 @@ impl Nmpc {
             u_max: u_max.to_vec(),
             guess: None,
             step: 0,
+            solution: None,
             scenario: Arc::default(),
             k0: 0,
         })
@@ -270,7 +273,21 @@ impl Nmpc {
     /// Forgets the warm start and the step count (a new run).
     pub fn reset(&mut self) {
         self.guess = None;
+        self.solution = None;
         self.step = 0;
+    }
+
+    /// The number of [`Nmpc::control`] calls since the start or the last
+    /// [`Nmpc::reset`]: the control step solved next.
+    pub fn steps(&self) -> usize {
+        self.step
+    }
+
+    /// The control sequence u_0..u_{N-1} the last [`Nmpc::control`] found
+    /// (N m values, stage-major; `None` before the first step): its
+    /// predicted inputs, u_0 applied.
+    pub fn solution(&self) -> Option<&[f64]> {
+        self.solution.as_deref()
     }
 
     /// One control step: from the measured state `x` and the previously
@@ -315,6 +332,7 @@ impl Nmpc {
         let mut shifted = u_all[m..].to_vec();
         shifted.extend_from_slice(&u_all[u_all.len() - m..]);
         self.guess = Some(shifted);
+        self.solution = Some(u_all.clone());
         Ok(ControlStep {
             u: u_all[..m].to_vec(),
             iterations,

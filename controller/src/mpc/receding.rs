@@ -345,6 +345,35 @@ impl RecedingStep {
         })
     }
 
+    /// The horizon predicted from `x` with the current parameters: the
+    /// states x_0..x_N and controls u_0..u_{N-1} of the policy rolled out
+    /// on `model` (theta for the first N_c stages, theta_tail after), which
+    /// must be in state `x` (restore [`Solved::snapshot`]) and is left in
+    /// x_N. After [`RecedingStep::solve`] it is the prediction the control
+    /// came from.
+    pub fn predict<M: Model, Pi: Policy + ?Sized>(
+        &self,
+        model: &mut M,
+        policy: &mut Pi,
+        settings: &RecedingSettings,
+        x: &[f64],
+    ) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), ModelError> {
+        let p = self.params.len() / settings.parameter_sets();
+        let mut xs = vec![x.to_vec()];
+        let mut us = Vec::with_capacity(settings.horizon);
+        for k in 0..settings.horizon {
+            let theta = if k < settings.control_stages() {
+                &self.params[..p]
+            } else {
+                &self.params[p..]
+            };
+            let u = policy.act(&xs[k], theta);
+            xs.push(model.step(&u)?);
+            us.push(u);
+        }
+        Ok((xs, us))
+    }
+
     /// The control `u` was applied: on to control step k + 1.
     pub fn advance(&mut self, u: &[f64]) {
         self.u_prev = u.to_vec();

@@ -64,6 +64,23 @@ impl Prepared {
     pub fn out_dir(&self) -> &Path {
         &self.out_dir
     }
+    /// A prediction model instance named `instance`, as a run creates one
+    /// per seed: the model FMU (the plant's unless `--model`) with its
+    /// parameters, the run's step size, start time and interface (for a
+    /// controller stepped from outside, `qimpc.Controller`).
+    pub fn prediction_model(&self, instance: &str) -> Result<FmuModel, crate::model::ModelError> {
+        let s: Vec<&str> = self.plan.info.states.iter().map(String::as_str).collect();
+        let c: Vec<&str> = self.plan.info.controls.iter().map(String::as_str).collect();
+        let options = FmuModelOptions {
+            step_size: Some(self.plan.problem.dt),
+            start_time: Some(self.plan.info.start_time),
+            parameters: self.model_params.clone(),
+            instance_name: Some(instance.into()),
+            interface: self.interface.0,
+            solver: self.interface.1.clone(),
+        };
+        FmuModel::new(&self.model_fmu, &s, &c, options)
+    }
 }
 
 /// The settings resolved over the config and the plant, before the output

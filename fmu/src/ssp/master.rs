@@ -18,6 +18,7 @@
 //!   + k h, k = 0..=N, hold the values of that point.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::{ConnectorKind, SspArchive, SspError};
 use crate::desc::Value;
@@ -145,6 +146,26 @@ impl Part {
 /// Runs the system and returns the values of every connector
 /// (`component.connector`) per row.
 pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult, SspError> {
+    cosimulate_until(ssp, o, &AtomicBool::new(false))
+}
+
+/// The error text of a run ended by [`cosimulate_until`]'s flag.
+pub const INTERRUPTED: &str = "interrupted";
+
+/// [`cosimulate`] that ends with `SspError::Run(INTERRUPTED)` at the first
+/// communication point after `cancel` is set (a front end's Ctrl-C).
+pub fn cosimulate_until(
+    ssp: &SspArchive,
+    o: &CosimOptions,
+    cancel: &AtomicBool,
+) -> Result<SimulationResult, SspError> {
+    let interrupted = || {
+        if cancel.load(Ordering::Relaxed) {
+            Err(SspError::Run(INTERRUPTED.into()))
+        } else {
+            Ok(())
+        }
+    };
     let sys = &ssp.system;
     let experiments: Vec<_> = ssp
         .fmus
@@ -235,6 +256,7 @@ pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult
         Scheme::Jacobi => {
             let mut time = start;
             while time < stop {
+                interrupted()?;
                 for p in &mut parts {
                     p.push_inputs(&vals)?;
                     p.step(time, h)?;
@@ -251,6 +273,7 @@ pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult
             let order = order(&parts, &sys.connections, sys)?;
             let n = steps as usize;
             for k in 0..=n {
+                interrupted()?;
                 let t = start + k as f64 * h;
                 for &i in &order {
                     if parts[i].feedthrough {

@@ -16,7 +16,7 @@ mod ssd;
 
 pub use archive::{SspArchive, write_ssp};
 pub use closed_loop::{closed_loop, missing, write_closed_loop};
-pub use master::{CosimOptions, Scheme, cosimulate, feedthrough};
+pub use master::{CosimOptions, INTERRUPTED, Scheme, cosimulate, cosimulate_until, feedthrough};
 pub use ssd::{parse_ssd, write_ssd};
 
 use std::path::PathBuf;

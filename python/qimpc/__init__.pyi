@@ -6,6 +6,13 @@ import numpy as np
 from ._qimpc import Circuit as Circuit, Policy as Policy, __version__ as __version__
 from ._run import Run as Run, RunFailed as RunFailed
 from ._system import cosim as cosim, export_system as export_system
+from ._controller import Controller as Controller, Prediction as Prediction
+from ._simulate import (
+    ModelDescription as ModelDescription,
+    ScalarVariable as ScalarVariable,
+    info as info,
+    simulate as simulate,
+)
 
 _Path = Union[str, "os.PathLike[str]"]
 
@@ -56,8 +63,11 @@ def resolved_config(
     mode: Optional[str] = None,
     seeds: Optional[int] = None,
     config: Optional[_Path] = None,
+    *,
+    as_toml: bool = False,
     **overrides: Any,
-) -> str: ...
+) -> Union[Dict[str, Any], str]: ...
+def plot(result: Union[Run, np.ndarray], names: Optional[Sequence[str]] = None, **options: Any) -> Any: ...
 def grid(**axes: Sequence[Any]) -> List[Dict[str, Any]]: ...
 def sweep(
     jobs: Union[Mapping[str, Sequence[Any]], Iterable[Mapping[str, Any]]],

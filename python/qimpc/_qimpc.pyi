@@ -115,8 +115,8 @@ def run_settings(
 ) -> Dict[str, Any]:
     """Runs the job; the raw results (qimpc.Run shapes them)."""
 
-def resolved_config(settings: SettingsBox) -> str:
-    """The fully resolved configuration as TOML."""
+def resolved_config(settings: SettingsBox, json: bool = False) -> str:
+    """The fully resolved configuration as TOML (or, json=True, JSON) text."""
 
 def export_system(plant: _Path, controller: _Path, out: _Path) -> "pathlib.Path":
     """Writes the SSP archive of the closed loop; returns `out`."""
@@ -130,3 +130,49 @@ def cosim_columns(
     max_rows: Optional[int] = None,
 ) -> List[Tuple[str, npt.NDArray[np.float64]]]:
     """The columns of the co-simulation of an SSP system (qimpc.cosim shapes them)."""
+
+BUNDLED_CONTROLLER: bool
+"""Whether this build carries the controller library (the wheel does)."""
+
+def simulate_columns(
+    fmu: _Path,
+    start_time: Optional[float] = None,
+    stop_time: Optional[float] = None,
+    output_interval: Optional[float] = None,
+    relative_tolerance: Optional[float] = None,
+    start_values: Sequence[Tuple[str, str]] = (),
+    input: Optional[Tuple[List[str], List[float], List[List[float]]]] = None,
+    output: Optional[List[str]] = None,
+    max_rows: Optional[int] = None,
+    interface: Optional[str] = None,
+    solver: str = "bdf",
+    debug_logging: bool = False,
+) -> List[Tuple[str, Any]]:
+    """The columns of one FMU's simulation (qimpc.simulate shapes them)."""
+
+def info(fmu: _Path) -> Dict[str, Any]:
+    """What an FMU declares, with fmpy's names (qimpc.info wraps it)."""
+
+class _Controller:
+    """The run's controller stepped from outside (qimpc.Controller wraps it)."""
+    def __init__(self, settings: SettingsBox, seed: int = 0) -> None: ...
+    def make_step(self, x: _Vector) -> npt.NDArray[np.float64]: ...
+    @property
+    def predicted(
+        self,
+    ) -> Optional[Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]: ...
+    def reset(self) -> None: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def states(self) -> List[str]: ...
+    @property
+    def controls(self) -> List[str]: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def t0(self) -> float: ...
+    @property
+    def k(self) -> int: ...
+    @property
+    def parameters(self) -> npt.NDArray[np.float64]: ...

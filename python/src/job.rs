@@ -390,11 +390,10 @@ fn executed<'py>(py: Python<'py>, done: Executed) -> PyResult<Bound<'py, PyDict>
 fn figure<'py>(py: Python<'py>, done: &Executed) -> PyResult<Bound<'py, PyDict>> {
     let meta = &done.meta;
     let d = PyDict::new(py);
-    let md = done
-        .summary
-        .provenance
-        .as_ref()
-        .and_then(|p| fmu::desc::ModelDescription::read(std::path::Path::new(&p.plant.path)).ok());
+    let md =
+        done.summary.provenance.as_ref().and_then(|p| {
+            fmu::desc::ModelDescription::read(std::path::Path::new(&p.plant.path)).ok()
+        });
     let units = PyDict::new(py);
     if let Some(md) = &md {
         let names: Vec<&String> = meta.states.iter().chain(&meta.controls).collect();

@@ -14,6 +14,7 @@ mod circuit;
 mod controller;
 mod interrupt;
 mod job;
+mod library;
 mod logger;
 mod policy;
 mod simulate;
@@ -26,6 +27,7 @@ use pyo3::prelude::*;
 fn _qimpc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     logger::install();
     m.add("__version__", qimpc::report::VERSION)?;
+    m.add("BUNDLED_CONTROLLER", library::bundled())?;
     job::register(m)?;
     m.add_class::<circuit::Circuit>()?;
     m.add_class::<policy::Policy>()?;

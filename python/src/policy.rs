@@ -122,9 +122,9 @@ impl Policy {
     /// model; `config` the experiment TOML, default the one beside the
     /// plant); `plant` checks the names against
     /// a plant FMU and copies its DefaultExperiment; `library` is the
-    /// controller library (default: $QIMPC_CONTROLLER_LIBRARY, else
-    /// libqimpc_controller.so beside this package or beside `qimpc-cosim`
-    /// on PATH). Returns the path written.
+    /// controller library (default: $QIMPC_CONTROLLER_LIBRARY, else the one
+    /// the wheel carries, else libqimpc_controller.so beside this package
+    /// or beside `qimpc-cosim` on PATH). Returns the path written.
     #[pyo3(signature = (path, plant=None, kind="policy", library=None, config=None))]
     fn export_controller(
         &self,
@@ -156,6 +156,8 @@ impl Policy {
             search
                 .extend(std::env::split_paths(&paths).filter(|d| d.join("qimpc-cosim").is_file()));
         }
+        // Kept until the export is written: the bundled library's copy.
+        let (library, _bundled) = crate::library::resolve(library, &search)?;
         let origin = self
             .path
             .as_ref()
@@ -166,7 +168,7 @@ impl Policy {
             kind,
             plant: plant.as_deref(),
             config: config.as_deref(),
-            library: library.as_deref(),
+            library: Some(&library),
             search: &search,
         };
         py.detach(|| export_controller(&export, &path))

@@ -37,7 +37,8 @@ fn simulate_columns<'py>(
     solver: &str,
     debug_logging: bool,
 ) -> PyResult<Vec<Column<'py>>> {
-    let bad = |what: &str, msg: String| pyo3::exceptions::PyValueError::new_err(format!("{what}: {msg}"));
+    let bad =
+        |what: &str, msg: String| pyo3::exceptions::PyValueError::new_err(format!("{what}: {msg}"));
     let interface = match interface {
         None => None,
         Some(name) => Some(
@@ -89,7 +90,12 @@ fn simulate_columns<'py>(
         Err(Error::UnknownVariable(name)) => {
             let keyword = if options.start_values.iter().any(|(n, _)| *n == name) {
                 "start_values"
-            } else if options.output_variables.iter().flatten().any(|n| *n == name) {
+            } else if options
+                .output_variables
+                .iter()
+                .flatten()
+                .any(|n| *n == name)
+            {
                 "output"
             } else {
                 "input"
@@ -121,14 +127,10 @@ fn simulate_columns<'py>(
                 cells.map(|v| if let Value::Integer(i) = v { *i } else { 0 }),
             )
             .into_any(),
-            Some(Value::Boolean(_)) => PyArray1::from_iter(
-                py,
-                cells.map(|v| matches!(v, Value::Boolean(true))),
-            )
-            .into_any(),
-            Some(Value::String(_)) => {
-                PyList::new(py, cells.map(|v| v.to_string()))?.into_any()
+            Some(Value::Boolean(_)) => {
+                PyArray1::from_iter(py, cells.map(|v| matches!(v, Value::Boolean(true)))).into_any()
             }
+            Some(Value::String(_)) => PyList::new(py, cells.map(|v| v.to_string()))?.into_any(),
             _ => PyArray1::from_iter(
                 py,
                 cells.map(|v| if let Value::Real(x) = v { *x } else { f64::NAN }),
@@ -143,17 +145,19 @@ fn simulate_columns<'py>(
 /// What `fmu` declares, as a dict with fmpy's attribute names.
 #[pyfunction]
 fn info<'py>(py: Python<'py>, fmu: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let md = py
-        .detach(|| ModelDescription::read(&fmu))
-        .map_err(|e| {
-            pyo3::exceptions::PyValueError::new_err(format!(
-                "cannot read the model description of {}: {}",
-                fmu.display(),
-                value_error(&e)
-            ))
-        })?;
+    let md = py.detach(|| ModelDescription::read(&fmu)).map_err(|e| {
+        pyo3::exceptions::PyValueError::new_err(format!(
+            "cannot read the model description of {}: {}",
+            fmu.display(),
+            value_error(&e)
+        ))
+    })?;
     let platforms = fmu::host::platforms(&fmu).map_err(|e| {
-        pyo3::exceptions::PyValueError::new_err(format!("cannot list {}: {}", fmu.display(), value_error(&e)))
+        pyo3::exceptions::PyValueError::new_err(format!(
+            "cannot list {}: {}",
+            fmu.display(),
+            value_error(&e)
+        ))
     })?;
     let d = PyDict::new(py);
     d.set_item("fmiVersion", &md.fmi_version)?;
@@ -191,7 +195,10 @@ fn info<'py>(py: Python<'py>, fmu: PathBuf) -> PyResult<Bound<'py, PyDict>> {
             cs.provides_directional_derivative,
         )?;
         if md.is_fmi3() {
-            c.set_item("mightReturnEarlyFromDoStep", cs.might_return_early_from_do_step)?;
+            c.set_item(
+                "mightReturnEarlyFromDoStep",
+                cs.might_return_early_from_do_step,
+            )?;
             c.set_item("hasEventMode", cs.has_event_mode)?;
         }
         d.set_item("coSimulation", c)?;

@@ -114,7 +114,7 @@ def test_bad_keywords_name_themselves(fmus, tmp_path):
         qimpc.run(fmu, mode="fast")
     with pytest.raises(ValueError, match="cannot open"):
         qimpc.run(tmp_path / "missing.fmu")
-    with pytest.raises(TypeError, match="horizn"):
+    with pytest.raises(ValueError, match="^run: unknown keyword 'horizn'; did you mean 'horizon'"):
         qimpc.run(fmu, horizn=3)
 
 

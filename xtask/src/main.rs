@@ -185,6 +185,11 @@ const PY_REQUIREMENTS: &[&str] = &[
     "numpy==2.4.6",
     "pytest==9.2.0",
     "ray==2.61.0",
+    // The notebook test (examples/python/qimpc.ipynb run by nbclient in an
+    // ipykernel) and the plot tests (matplotlib).
+    "nbclient==0.11.0",
+    "ipykernel==7.4.0",
+    "matplotlib==3.11.2",
 ];
 
 /// Installs the FMU build tools (cargo-zigbuild, zig) into `.venv` if

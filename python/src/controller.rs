@@ -11,6 +11,7 @@ use qimpc::experiment::Mode;
 use qimpc::fmu_model::FmuModel;
 use qimpc::model::Model;
 use qimpc::mpc::runner::Plan;
+use qimpc::mpc::receding::Horizon;
 use qimpc::mpc::{Problem, RecedingSettings, RecedingStep};
 use qimpc::optim::Optimizer;
 use qimpc::problem::ScenarioModel;
@@ -34,8 +35,6 @@ enum Law {
     Classical { nmpc: Nmpc, u_prev: Vec<f64> },
 }
 
-/// The predicted horizon: states x_0..x_N, controls u_0..u_{N-1}.
-type Horizon = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// A controller stepped from outside: `make_step(x) -> u`.
 #[pyclass(module = "qimpc", name = "_Controller", unsendable)]

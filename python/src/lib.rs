@@ -40,6 +40,11 @@ fn _qimpc(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// `ValueError` with the text of `err` and of its causes (`a: b: c`), as
 /// the CLI prints them.
 pub(crate) fn value_error(err: &dyn std::error::Error) -> PyErr {
+    pyo3::exceptions::PyValueError::new_err(error_text(err))
+}
+
+/// The text of `err` and of its causes (`a: b: c`), each once.
+pub(crate) fn error_text(err: &dyn std::error::Error) -> String {
     let mut text = err.to_string();
     let mut source = err.source();
     while let Some(cause) = source {
@@ -50,5 +55,5 @@ pub(crate) fn value_error(err: &dyn std::error::Error) -> PyErr {
         }
         source = cause.source();
     }
-    pyo3::exceptions::PyValueError::new_err(text)
+    text
 }

@@ -11,7 +11,7 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::value_error;
+use crate::error_text;
 
 /// One result column: its name and values (float64, int32 or bool).
 type Column<'py> = (String, Bound<'py, PyAny>);
@@ -109,7 +109,7 @@ fn simulate_columns<'py>(
             ));
         }
         Err(e) => {
-            return Err(bad(&fmu.display().to_string(), value_error(&e).to_string()));
+            return Err(bad(&fmu.display().to_string(), error_text(&e)));
         }
     };
     for w in &result.warnings {
@@ -149,14 +149,14 @@ fn info<'py>(py: Python<'py>, fmu: PathBuf) -> PyResult<Bound<'py, PyDict>> {
         pyo3::exceptions::PyValueError::new_err(format!(
             "cannot read the model description of {}: {}",
             fmu.display(),
-            value_error(&e)
+            error_text(&e)
         ))
     })?;
     let platforms = fmu::host::platforms(&fmu).map_err(|e| {
         pyo3::exceptions::PyValueError::new_err(format!(
             "cannot list {}: {}",
             fmu.display(),
-            value_error(&e)
+            error_text(&e)
         ))
     })?;
     let d = PyDict::new(py);

@@ -14,8 +14,8 @@ def test_the_notebook_runs(fmus, controller_library, tmp_path, monkeypatch):
     path = ROOT / "examples" / "python" / "qimpc.ipynb"
     nb = nbformat.read(path, as_version=4)
     # The kernel inherits these: where the FMUs and the controller library are.
-    monkeypatch.setenv("QIMPC_FMUS", str(fmus))
-    monkeypatch.setenv("QIMPC_CONTROLLER_LIBRARY", str(controller_library))
+    monkeypatch.setenv("QIMPC_FMUS", str(fmus.resolve()))
+    monkeypatch.setenv("QIMPC_CONTROLLER_LIBRARY", str(controller_library.resolve()))
     monkeypatch.setenv("MPLBACKEND", "Agg")
     client = NotebookClient(nb, timeout=600, kernel_name="python3",
                             resources={"metadata": {"path": str(tmp_path)}})

@@ -244,6 +244,9 @@ pub struct RecedingStep {
     pub k: usize,
 }
 
+/// A predicted horizon: the states x_0..x_N and the controls u_0..u_{N-1}.
+pub type Horizon = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// What [`RecedingStep::solve`] found at one control step.
 #[derive(Debug)]
 pub struct Solved<S> {
@@ -357,7 +360,7 @@ impl RecedingStep {
         policy: &mut Pi,
         settings: &RecedingSettings,
         x: &[f64],
-    ) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), ModelError> {
+    ) -> Result<Horizon, ModelError> {
         let p = self.params.len() / settings.parameter_sets();
         let mut xs = vec![x.to_vec()];
         let mut us = Vec::with_capacity(settings.horizon);

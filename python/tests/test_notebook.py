@@ -24,5 +24,5 @@ def test_the_notebook_runs(fmus, controller_library, tmp_path, monkeypatch):
         o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
     )
     assert "the run's controls: True" in outputs, outputs
-    assert "room.T1" in outputs
+    assert ".T1'" in outputs and ".P1'" in outputs
     assert not any(p.name != "qimpc.ipynb" for p in (ROOT / "examples" / "python").glob("*.fmu"))

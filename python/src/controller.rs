@@ -10,8 +10,8 @@ use qimpc::classical::Nmpc;
 use qimpc::experiment::Mode;
 use qimpc::fmu_model::FmuModel;
 use qimpc::model::Model;
-use qimpc::mpc::runner::Plan;
 use qimpc::mpc::receding::Horizon;
+use qimpc::mpc::runner::Plan;
 use qimpc::mpc::{Problem, RecedingSettings, RecedingStep};
 use qimpc::optim::Optimizer;
 use qimpc::problem::ScenarioModel;
@@ -34,7 +34,6 @@ enum Law {
     /// The classical NMPC; u_{k-1}.
     Classical { nmpc: Nmpc, u_prev: Vec<f64> },
 }
-
 
 /// A controller stepped from outside: `make_step(x) -> u`.
 #[pyclass(module = "qimpc", name = "_Controller", unsendable)]

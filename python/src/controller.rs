@@ -22,7 +22,9 @@ use crate::arrays::Vector;
 use crate::job::SettingsBox;
 use crate::value_error;
 
-/// The control law and its state between steps.
+/// The control law and its state between steps (one per controller:
+/// the size difference of the variants does not matter).
+#[allow(clippy::large_enum_variant)]
 enum Law {
     /// receding (or frozen: no optimiser steps).
     Vqc {
@@ -163,6 +165,9 @@ impl Controller {
     }
 }
 
+/// The predicted states and controls as 2-D arrays.
+type Arrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// Rows of equal length as a 2-D array.
 fn matrix<'py>(py: Python<'py>, rows: &[Vec<f64>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
     if rows.is_empty() {
@@ -222,10 +227,7 @@ impl Controller {
     /// The last step's prediction: (states, controls) as arrays of shape
     /// (N + 1, n) and (N, m); None before the first step.
     #[getter]
-    fn predicted<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<Option<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)>> {
+    fn predicted<'py>(&self, py: Python<'py>) -> PyResult<Option<Arrays<'py>>> {
         let Some((xs, us)) = &self.predicted else {
             return Ok(None);
         };

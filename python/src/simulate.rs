@@ -16,6 +16,9 @@ use crate::error_text;
 /// One result column: its name and values (float64, int32 or bool).
 type Column<'py> = (String, Bound<'py, PyAny>);
 
+/// An input table: the column names, the times, the columns.
+type Table = (Vec<String>, Vec<f64>, Vec<Vec<f64>>);
+
 /// Simulates `fmu`; returns its columns (`time` first).
 #[allow(clippy::too_many_arguments)]
 #[pyfunction]
@@ -30,7 +33,7 @@ fn simulate_columns<'py>(
     output_interval: Option<f64>,
     relative_tolerance: Option<f64>,
     start_values: Vec<(String, String)>,
-    input: Option<(Vec<String>, Vec<f64>, Vec<Vec<f64>>)>,
+    input: Option<Table>,
     output: Option<Vec<String>>,
     max_rows: Option<u64>,
     interface: Option<&str>,

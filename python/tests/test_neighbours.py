@@ -212,3 +212,13 @@ def test_ctrl_c_stops_cosim(trained_loop, tmp_path):
     assert ready.exists(), err
     assert p.returncode != 0 and "KeyboardInterrupt" in err, err
     assert "finished" not in out
+
+
+def test_a_missing_controller_library_is_named_by_its_keyword(fmus, tmp_path, monkeypatch):
+    run = qimpc.run(fmus / "room.fmu", seeds=1, steps=2, warmup=1, iterations=1,
+                    out=tmp_path / "train", quiet=True)
+    with pytest.raises(ValueError, match=r"^library=.*no-such\.so: no such file$"):
+        run.policy.export_controller(tmp_path / "c.fmu", library=tmp_path / "no-such.so")
+    monkeypatch.setenv("QIMPC_CONTROLLER_LIBRARY", str(tmp_path / "gone.so"))
+    with pytest.raises(ValueError, match=r"^QIMPC_CONTROLLER_LIBRARY=.*gone\.so: no such file$"):
+        run.policy.export_controller(tmp_path / "c.fmu")

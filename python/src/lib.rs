@@ -11,9 +11,13 @@
 
 mod arrays;
 mod circuit;
+mod controller;
+mod interrupt;
 mod job;
+mod library;
 mod logger;
 mod policy;
+mod simulate;
 mod system;
 
 use pyo3::prelude::*;
@@ -23,16 +27,24 @@ use pyo3::prelude::*;
 fn _qimpc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     logger::install();
     m.add("__version__", qimpc::report::VERSION)?;
+    m.add("BUNDLED_CONTROLLER", library::bundled())?;
     job::register(m)?;
     m.add_class::<circuit::Circuit>()?;
     m.add_class::<policy::Policy>()?;
     system::register(m)?;
+    controller::register(m)?;
+    simulate::register(m)?;
     Ok(())
 }
 
 /// `ValueError` with the text of `err` and of its causes (`a: b: c`), as
 /// the CLI prints them.
 pub(crate) fn value_error(err: &dyn std::error::Error) -> PyErr {
+    pyo3::exceptions::PyValueError::new_err(error_text(err))
+}
+
+/// The text of `err` and of its causes (`a: b: c`), each once.
+pub(crate) fn error_text(err: &dyn std::error::Error) -> String {
     let mut text = err.to_string();
     let mut source = err.source();
     while let Some(cause) = source {
@@ -43,5 +55,5 @@ pub(crate) fn value_error(err: &dyn std::error::Error) -> PyErr {
         }
         source = cause.source();
     }
-    pyo3::exceptions::PyValueError::new_err(text)
+    text
 }

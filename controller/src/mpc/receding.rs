@@ -244,6 +244,9 @@ pub struct RecedingStep {
     pub k: usize,
 }
 
+/// A predicted horizon: the states x_0..x_N and the controls u_0..u_{N-1}.
+pub type Horizon = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// What [`RecedingStep::solve`] found at one control step.
 #[derive(Debug)]
 pub struct Solved<S> {
@@ -343,6 +346,35 @@ impl RecedingStep {
             grad,
             snapshot,
         })
+    }
+
+    /// The horizon predicted from `x` with the current parameters: the
+    /// states x_0..x_N and controls u_0..u_{N-1} of the policy rolled out
+    /// on `model` (theta for the first N_c stages, theta_tail after), which
+    /// must be in state `x` (restore [`Solved::snapshot`]) and is left in
+    /// x_N. After [`RecedingStep::solve`] it is the prediction the control
+    /// came from.
+    pub fn predict<M: Model, Pi: Policy + ?Sized>(
+        &self,
+        model: &mut M,
+        policy: &mut Pi,
+        settings: &RecedingSettings,
+        x: &[f64],
+    ) -> Result<Horizon, ModelError> {
+        let p = self.params.len() / settings.parameter_sets();
+        let mut xs = vec![x.to_vec()];
+        let mut us = Vec::with_capacity(settings.horizon);
+        for k in 0..settings.horizon {
+            let theta = if k < settings.control_stages() {
+                &self.params[..p]
+            } else {
+                &self.params[p..]
+            };
+            let u = policy.act(&xs[k], theta);
+            xs.push(model.step(&u)?);
+            us.push(u);
+        }
+        Ok((xs, us))
     }
 
     /// The control `u` was applied: on to control step k + 1.

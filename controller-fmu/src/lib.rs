@@ -3,6 +3,9 @@
 //! controller: at `fmi2Instantiate` it reads `resources/controller.json`
 //! ([`spec`]) and `resources/policy.json` and builds its variable table
 //! ([`table`]) from them; `qimpc-cosim export-controller` packages it.
+//! The sizes the resources ask for are checked against a run's limits
+//! first, and the description carries a hash of every resource file
+//! ([`resources`]), so the GUID covers them.
 //!
 //! - kind `policy`: the outputs are u = pi(x; theta) of the inputs x, a
 //!   pure function (exact expectations, whatever shots the policy was
@@ -15,6 +18,7 @@
 #![deny(missing_docs)]
 
 pub mod receding;
+pub mod resources;
 pub mod table;
 
 /// The controller spec (`resources/controller.json`), shared with the
@@ -51,9 +55,12 @@ impl Controller {
     /// The controller in the resources folder `dir`.
     pub fn from_resources(dir: &Path) -> Result<Self, String> {
         let spec = ControllerSpec::load(dir)?;
-        let policy = PolicyFile::load(&dir.join(POLICY_FILE)).map_err(|e| e.to_string())?;
+        let fingerprint = resources::fingerprint(dir, spec.kind)?;
+        let policy_path = dir.join(POLICY_FILE);
+        let policy = PolicyFile::load(&policy_path).map_err(|e| e.to_string())?;
         let (law, x_start) = match spec.kind {
             Kind::Policy => {
+                resources::check_policy(&policy, &policy_path)?;
                 // Exact expectations: the output is a pure function of the inputs.
                 let mut cfg = policy.vqc.clone();
                 cfg.shots = 0;
@@ -66,7 +73,7 @@ impl Controller {
                 (Law::Receding(Box::new(r)), Some(x0))
             }
         };
-        let table = table::table(&spec, &policy, x_start.as_deref());
+        let table = table::table(&spec, &policy, x_start.as_deref(), &fingerprint);
         Ok(Self {
             nx: policy.states.len(),
             nu: policy.controls.len(),

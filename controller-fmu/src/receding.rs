@@ -15,6 +15,15 @@
 //! `fmi2DoStep` commits it: the parameters and the optimiser move on, the
 //! prediction model steps in lockstep with u, k += 1. An FMU state carries
 //! all of it, the solve kept included, as plain numbers.
+//!
+//! Communication steps shorter than the control step (its
+//! `DefaultExperiment` stepSize) are sub-steps: the control solved at the
+//! last control instant is held (new inputs do not re-solve) until a step
+//! lands on the next instant, which commits it. A step that would cross a
+//! control instant without landing on it, or one longer than the control
+//! step, is refused with the step it may take (the solve needs the inputs
+//! at the instant), so `canHandleVariableCommunicationStepSize="true"`
+//! holds for every step that divides the control period.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -84,6 +93,9 @@ pub struct Receding {
     broken: Option<String>,
     /// Optimisations run so far (for tests: a solve kept is not repeated).
     solves: u64,
+    /// Time since the committed control instant (s): 0 at a control
+    /// instant; within a control period the kept solve's control is held.
+    elapsed: f64,
 }
 
 fn fail(what: &Path) -> impl Fn(String) -> String + '_ {
@@ -107,6 +119,9 @@ impl Receding {
         let md = fmu.description();
         let info =
             plant::plant_info(md, &experiment).map_err(|e| fail(&model_path)(e.to_string()))?;
+        // The sizes first, as a run checks them: nothing is built beyond them.
+        let steps = experiment.steps.or(info.steps).unwrap_or(1);
+        crate::resources::check_experiment(&experiment, policy, steps, &origin)?;
         let mut plan = Plan::new(experiment, info).map_err(|e| format!("{origin}: {e}"))?;
         policy
             .check_plant(
@@ -180,6 +195,7 @@ impl Receding {
             x0,
             broken: None,
             solves: 0,
+            elapsed: 0.0,
         };
         Ok(this)
     }
@@ -238,7 +254,9 @@ impl Receding {
         let fresh = |p: &Pending| {
             p.x.len() == x.len() && p.x.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits())
         };
-        if !self.pending.as_ref().is_some_and(fresh) {
+        // Between control instants the control of the last one is held.
+        let held = self.elapsed > 0.0 && self.pending.is_some();
+        if !held && !self.pending.as_ref().is_some_and(fresh) {
             self.pending = None;
             if self.committed.step.k == 0 {
                 // theta_0: the (fixed) parameters of the FMU.
@@ -272,31 +290,59 @@ impl Receding {
         Ok(&self.pending.as_ref().expect("solved above").u)
     }
 
-    /// Commits the solve from `x` (made by [`Receding::control`]): the
-    /// prediction model steps with its control, on to step k + 1.
+    /// Time since the committed control instant (s; 0 at one).
+    pub fn elapsed(&self) -> f64 {
+        self.elapsed
+    }
+
+    /// A communication step of `h` from the inputs `x`: the solve at a
+    /// control instant (made by [`Receding::control`]) is held through
+    /// sub-steps of the control period; the step that lands on the next
+    /// control instant commits it (the prediction model steps with its
+    /// control, on to step k + 1). A step longer than what is left of the
+    /// period (one crossing a control instant without landing on it) is
+    /// refused, nothing changed: the solve needs the inputs at the instant.
     pub fn commit(&mut self, x: &[f64], theta: &[f64], h: f64) -> Result<(), String> {
         let dt = self.problem.dt;
-        if (h - dt).abs() > 1e-9 * dt {
-            return Err(format!(
-                "communicationStepSize {h}: this controller predicts with steps of {dt} s \
-                 (its DefaultExperiment stepSize); step with h = {dt}"
-            ));
+        let tol = 1e-9 * dt;
+        let left = dt - self.elapsed;
+        if h > left + tol {
+            return Err(if self.elapsed == 0.0 {
+                format!(
+                    "communicationStepSize {h} is longer than the control step {dt} s (its \
+                     DefaultExperiment stepSize): the controller solves at every control \
+                     instant from the inputs there; step with h <= {dt}"
+                )
+            } else {
+                format!(
+                    "communicationStepSize {h} crosses the next control instant, {left} s \
+                     ahead, without landing on it: the controller solves at control \
+                     instants (every {dt} s) from the inputs there; step at most {left}"
+                )
+            });
         }
         self.control(x, theta)?;
+        if h < left - tol {
+            // A sub-step: the control is held.
+            self.elapsed += h;
+            return Ok(());
+        }
+        // The solve was made from the inputs at the control instant.
         let p = self.pending.take().expect("solved above");
         let k = self.committed.step.k;
         let u_prev = self.committed.step.u_prev.clone();
         let model = &mut self.model;
         let stepped = (|| {
             model.restore(&self.base)?;
-            model.begin_step(k, x, &u_prev)?;
-            sync(model, x)?;
+            model.begin_step(k, &p.x, &u_prev)?;
+            sync(model, &p.x)?;
             model.step(&p.u)
         })();
         if let Err(e) = stepped {
-            // Back to the committed state: the step can be retried.
+            // Back to the committed state, the solve kept: the step can be retried.
             let bytes = self.committed.model.clone();
             let _ = self.restore_model(&bytes);
+            self.pending = Some(p);
             return Err(format!("control step {k}: prediction model: {e}"));
         }
         let mut step = RecedingStep {
@@ -311,13 +357,14 @@ impl Receding {
             opt: p.opt,
             model: bytes,
         };
+        self.elapsed = 0.0;
         Ok(())
     }
 
     /// Everything as plain numbers: the committed state and the solve kept.
     pub fn save(&self) -> Vec<f64> {
         let c = &self.committed;
-        let mut v = vec![c.step.k as f64];
+        let mut v = vec![c.step.k as f64, self.elapsed];
         put(&mut v, &c.step.u_prev);
         put(&mut v, &c.step.params);
         put(&mut v, &c.opt);
@@ -340,6 +387,13 @@ impl Receding {
     pub fn restore(&mut self, state: &[f64]) -> Result<(), String> {
         let mut r = Reader { s: state, at: 0 };
         let k = r.count()?;
+        let elapsed = r.one()?;
+        if !(elapsed >= 0.0 && elapsed < self.problem.dt) {
+            return Err(format!(
+                "controller state: {elapsed} s into a control period of {} s",
+                self.problem.dt
+            ));
+        }
         let c = &self.initial;
         let u_prev = r.take(Some(c.step.u_prev.len()), "u_prev")?;
         let params = r.take(Some(c.step.params.len()), "parameters")?;
@@ -356,6 +410,11 @@ impl Receding {
             }),
             n => return Err(format!("controller state: solve flag {n}, not 0 or 1")),
         };
+        if elapsed > 0.0 && pending.is_none() {
+            return Err(format!(
+                "controller state: {elapsed} s into a control period without its control"
+            ));
+        }
         if r.at != state.len() {
             return Err(format!(
                 "controller state: {} values, {} read",
@@ -370,6 +429,7 @@ impl Receding {
             model,
         };
         self.pending = pending;
+        self.elapsed = elapsed;
         self.broken = None;
         Ok(())
     }
@@ -383,6 +443,7 @@ impl Receding {
             .map(|e| format!("fmi2Reset: the prediction model did not go back: {e}"));
         self.committed = initial;
         self.pending = None;
+        self.elapsed = 0.0;
     }
 }
 

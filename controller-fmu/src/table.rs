@@ -14,8 +14,15 @@ pub fn theta_name(j: usize) -> String {
 }
 
 /// The table of the controller `spec` running `policy`; the inputs start
-/// at `x_start` when given (else 0).
-pub fn table(spec: &ControllerSpec, policy: &PolicyFile, x_start: Option<&[f64]>) -> SlaveTable {
+/// at `x_start` when given (else 0). `fingerprint` (of the resources, see
+/// [`crate::resources::fingerprint`]) ends the description, so that the
+/// GUID, a hash of the description, covers the resources.
+pub fn table(
+    spec: &ControllerSpec,
+    policy: &PolicyFile,
+    x_start: Option<&[f64]>,
+    fingerprint: &str,
+) -> SlaveTable {
     let mut variables = Vec::new();
     for (i, s) in policy.states.iter().enumerate() {
         let mut v = SlaveVariable::input(
@@ -71,7 +78,7 @@ pub fn table(spec: &ControllerSpec, policy: &PolicyFile, x_start: Option<&[f64]>
     SlaveTable {
         model_name: spec.model_name.clone(),
         description: format!(
-            "{kind} for {} ({} qubits x {} layers, trained {} seed {})",
+            "{kind} for {} ({} qubits x {} layers, trained {} seed {}; resources sha256 {fingerprint})",
             policy.plant.model_name,
             policy.circuit.n_qubits,
             policy.circuit.layers,

@@ -365,6 +365,15 @@ pub fn package_slave(
     })();
     let _ = std::fs::remove_dir_all(&staging);
     let xml = described?;
+    let limit = crate::limits::MAX_DESCRIPTION_SIZE;
+    if xml.len() as u64 > limit {
+        return Err(describe_err(format!(
+            "the modelDescription.xml of these resources would be {}, over the {} every \
+             reader (this project's, fmpy's) refuses: nothing written",
+            crate::limits::bytes_text(xml.len() as u64),
+            crate::limits::bytes_text(limit)
+        )));
+    }
     let id = attribute(&xml, "CoSimulation", "modelIdentifier")
         .ok_or_else(|| describe_err("no CoSimulation modelIdentifier".into()))?;
     if id.is_empty() || id.contains(['/', '\\', '.']) {

@@ -37,10 +37,10 @@ fn fixture(dir: &Path) -> PathBuf {
 const FMPY_SCRIPT: &str = r#"
 import sys, json
 from fmpy import simulate_fmu, read_csv, write_csv
-fmu, inp, out, step, stop, starts, outputs = sys.argv[1:8]
+fmu, inp, out, step, stop, starts, outputs, early = sys.argv[1:9]
 signals = read_csv(inp) if inp != '-' else None
 r = simulate_fmu(fmu, stop_time=float(stop), output_interval=float(step), input=signals,
-                 start_values=json.loads(starts), early_return_allowed=True,
+                 start_values=json.loads(starts), early_return_allowed=early == '1',
                  output=json.loads(outputs))
 write_csv(out, r)
 "#;
@@ -82,8 +82,8 @@ fn read_table(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header.unwrap_or_default(), rows)
 }
 
-/// Simulates with the host and with fmpy; asserts equal tables and returns
-/// the largest difference.
+/// Simulates with the host and with fmpy (both allowing early return when
+/// `early`); asserts equal tables and returns the largest difference.
 fn compare(
     fmu_path: &Path,
     input: Option<&Path>,
@@ -91,6 +91,7 @@ fn compare(
     stop: f64,
     starts: &[(&str, &str)],
     outputs: &[&str],
+    early: bool,
 ) -> f64 {
     let dir = tempfile::tempdir().unwrap();
     let ours = dir.path().join("ours.csv");
@@ -106,6 +107,7 @@ fn compare(
         input: input.map(|p| fmu::host::read_csv(p).unwrap()),
         output_variables: (!outputs.is_empty())
             .then(|| outputs.iter().map(|s| s.to_string()).collect()),
+        early_return: early,
         ..Default::default()
     };
     let result = fmu::host::simulate(&fmu, &options).unwrap();
@@ -129,6 +131,7 @@ fn compare(
         } else {
             format!("[{}]", outs.join(", "))
         })
+        .arg(if early { "1" } else { "0" })
         .output()
         .unwrap();
     assert!(
@@ -163,24 +166,37 @@ fn the_array_fixture_matches_fmpy_with_its_early_return() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = fixture(dir.path());
     let outputs = ["x", "y", "u", "events", "steps", "above"];
-    let d = compare(&fmu, None, 0.1, 2.0, &[], &outputs);
-    eprintln!("array_tank3 (default start): max |host - fmpy| = {d:e}");
-    // The early return shows as a row off the grid, in both.
-    let result = fmu::host::simulate(
-        &Fmu::open(&fmu).unwrap(),
-        &SimulateOptions {
-            stop_time: Some(2.0),
-            output_interval: Some(0.1),
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let times: Vec<f64> = result.rows.iter().map(|r| r.0).collect();
-    assert!(times.iter().any(|&t| (t - 0.58).abs() < 1e-12), "{times:?}");
+    for early in [true, false] {
+        let d = compare(&fmu, None, 0.1, 2.0, &[], &outputs, early);
+        eprintln!("array_tank3 (default start, early return {early}): max |host - fmpy| = {d:e}");
+    }
+    // Asked for, the early return shows as a row off the grid, in both;
+    // by default (fmpy's) there is none.
+    let times = |early_return| -> Vec<f64> {
+        let result = fmu::host::simulate(
+            &Fmu::open(&fmu).unwrap(),
+            &SimulateOptions {
+                stop_time: Some(2.0),
+                output_interval: Some(0.1),
+                early_return,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        result.rows.iter().map(|r| r.0).collect()
+    };
+    let early = times(true);
+    assert!(early.iter().any(|&t| (t - 0.58).abs() < 1e-12), "{early:?}");
     assert_eq!(
-        times.len(),
+        early.len(),
         22,
         "t = 0, 0.1, ..., 2 and the early return at 0.58"
+    );
+    let grid = times(false);
+    assert_eq!(grid.len(), 21, "t = 0, 0.1, ..., 2 only: {grid:?}");
+    assert!(
+        grid.iter()
+            .all(|&t| (t * 10.0 - (t * 10.0).round()).abs() < 1e-9)
     );
     // Arrays set from start values.
     let d = compare(
@@ -190,6 +206,7 @@ fn the_array_fixture_matches_fmpy_with_its_early_return() {
         1.5,
         &[("x_start", "[0.5, 1.0, 1.5]"), ("level", "0.9")],
         &outputs,
+        true,
     );
     eprintln!("array_tank3 (x_start, level): max |host - fmpy| = {d:e}");
     // An input table column for an array input is refused by name.
@@ -239,7 +256,7 @@ fn the_fmi3_plants_match_fmpy_and_their_fmi2_twins() {
         }
         let csv = dir.path().join(format!("{id}-in.csv"));
         std::fs::write(&csv, text).unwrap();
-        let d = compare(&fmi3, Some(&csv), step, stop, &[], &[]);
+        let d = compare(&fmi3, Some(&csv), step, stop, &[], &[], false);
         eprintln!("{id} FMI 3.0: max |host - fmpy| = {d:e}");
 
         // The FMI 2.0 FMU of the same library: the same numbers, exactly.

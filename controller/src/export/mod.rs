@@ -157,7 +157,13 @@ pub fn export_controller(e: &ControllerExport<'_>, output: &Path) -> Result<Stri
         std::fs::create_dir_all(dir)
             .map_err(|err| ExportError::Input(format!("-o {}: {err}", output.display())))?;
     }
-    Ok(fmu::pack::package_slave(&library, &resources, output)?)
+    fmu::pack::package_slave(&library, &resources, output).map_err(|err| match err {
+        // What the library made of these resources: name the policy too.
+        fmu::pack::PackError::Description { .. } => {
+            ExportError::Input(format!("-o {} from {}: {err}", output.display(), e.origin))
+        }
+        other => other.into(),
+    })
 }
 
 /// Checks the policy's states and controls are among `plant`'s outputs

@@ -25,15 +25,15 @@ pub(super) fn resources(
             plant.display()
         )));
     }
-    // The run reads the policy from a file: this one, in a folder of its own.
-    let dir = std::env::temp_dir().join(format!(
-        "qimpc-export-{}-{:?}",
-        std::process::id(),
-        std::thread::current().id()
-    ));
+    // The run reads the policy from a file: this one, in a fresh private
+    // folder (random name, mode 0700, created exclusively: a planted
+    // folder or link is never used), removed when dropped.
     let input = |err: String| ExportError::Input(err);
-    std::fs::create_dir_all(&dir).map_err(|err| input(format!("{}: {err}", dir.display())))?;
-    let policy = dir.join("policy.json");
+    let dir = tempfile::Builder::new()
+        .prefix("qimpc-export-")
+        .tempdir()
+        .map_err(|err| input(format!("{}: {err}", std::env::temp_dir().display())))?;
+    let policy = dir.path().join("policy.json");
     let resolved = e
         .policy
         .save(&policy)
@@ -56,7 +56,7 @@ pub(super) fn resources(
                 )
             })
         });
-    let _ = std::fs::remove_dir_all(&dir);
+    drop(dir);
     let toml = resolved?;
     let origin = e.config.map_or_else(
         || format!("the experiment of {}", plant.display()),

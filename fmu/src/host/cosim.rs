@@ -278,10 +278,11 @@ pub fn instantiate(
         let options3 = super::fmi3::Instance3Options {
             logging_on: options.logging_on,
             visible: options.visible,
-            early_return_allowed: fmu
-                .description()
-                .co_simulation
-                .might_return_early_from_do_step,
+            early_return_allowed: options.early_return
+                && fmu
+                    .description()
+                    .co_simulation
+                    .might_return_early_from_do_step,
         };
         return Ok(match interface {
             Interface::CoSimulation => Box::new(fmu.instantiate3(name, &options3)?),

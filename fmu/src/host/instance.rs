@@ -63,6 +63,10 @@ pub struct InstanceOptions {
     pub logging_on: bool,
     /// `visible`: the FMU may show a user interface.
     pub visible: bool,
+    /// FMI 3.0 Co-Simulation: `earlyReturnAllowed`, where the FMU declares
+    /// `mightReturnEarlyFromDoStep` (default false, as fmpy's
+    /// `early_return_allowed`); ignored for FMI 2.0.
+    pub early_return: bool,
 }
 
 /// Value references of variables of one type, resolved once by name (see

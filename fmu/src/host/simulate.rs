@@ -67,6 +67,10 @@ pub struct SimulateOptions {
     /// The integrator for Model Exchange (its tolerance is
     /// `relative_tolerance`, default 1e-5 as fmpy's).
     pub solver: Solver,
+    /// FMI 3.0 Co-Simulation: let the FMU return early from `fmi3DoStep`
+    /// where it declares it may (a row at the time it stopped). Default
+    /// false, as fmpy's `simulate_fmu`.
+    pub early_return: bool,
 }
 
 /// The recorded trajectories.
@@ -360,6 +364,7 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
     let inst_options = InstanceOptions {
         logging_on: options.logging_on,
         visible: false,
+        early_return: options.early_return,
     };
     match Interface::choose(md, options.interface)? {
         Interface::CoSimulation if fmu.is_fmi3() => {
@@ -368,7 +373,8 @@ pub fn simulate(fmu: &Arc<Fmu>, options: &SimulateOptions) -> Result<SimulationR
                 &super::fmi3::Instance3Options {
                     logging_on: options.logging_on,
                     visible: false,
-                    early_return_allowed: md.co_simulation.might_return_early_from_do_step,
+                    early_return_allowed: options.early_return
+                        && md.co_simulation.might_return_early_from_do_step,
                 },
             )?;
             simulate_cs(&mut inst, options)

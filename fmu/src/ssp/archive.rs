@@ -1,6 +1,7 @@
 //! The `.ssp` archive: `SystemStructure.ssd` and the components' FMUs
 //! under `resources/`.
 
+use std::collections::{HashMap, HashSet};
 use std::fs::File;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -25,8 +26,9 @@ pub fn write_ssp(
         path: out.to_path_buf(),
         message: e.to_string(),
     };
+    let given: HashSet<&str> = fmus.iter().map(|(s, _)| s.as_str()).collect();
     for c in &system.components {
-        if !fmus.iter().any(|(s, _)| *s == c.source) {
+        if !given.contains(c.source.as_str()) {
             return Err(SspError::System(format!(
                 "component `{}`: no FMU given for its source {}",
                 c.name, c.source
@@ -64,6 +66,18 @@ pub fn write_ssp(
     Ok(())
 }
 
+/// Whether the FMU may have one instance per process only.
+fn once_per_process(fmu: &Fmu) -> bool {
+    let md = fmu.description();
+    if md.has_co_simulation {
+        md.co_simulation.can_be_instantiated_only_once_per_process
+    } else {
+        md.model_exchange
+            .as_ref()
+            .is_some_and(|m| m.can_be_instantiated_only_once_per_process)
+    }
+}
+
 /// A component source this crate reads: `resources/<plain name>`.
 fn check_source(source: &str) -> Result<(), String> {
     let name = source.strip_prefix("resources/").unwrap_or("");
@@ -83,15 +97,21 @@ fn check_source(source: &str) -> Result<(), String> {
 pub struct SspArchive {
     /// The system.
     pub system: SystemStructure,
-    /// The FMU of each component, in the order of `system.components`.
+    /// The FMU of each component, in the order of `system.components`
+    /// (components naming the same source share one).
     pub fmus: Vec<Arc<Fmu>>,
+    /// How many archives were copied out and opened: one per distinct source.
+    pub unpacked: usize,
     /// Where the components' archives were copied out.
     _dir: tempfile::TempDir,
 }
 
 impl SspArchive {
     /// Reads the SSD of the archive `path` and opens the FMU of every
-    /// component (each through [`Fmu::open`], with its checks).
+    /// component (each distinct source once, through [`Fmu::open`], with
+    /// its checks; at most [`DEFAULT_MAX_UNPACKED_SIZE`] copied out in all).
+    ///
+    /// [`DEFAULT_MAX_UNPACKED_SIZE`]: crate::limits::DEFAULT_MAX_UNPACKED_SIZE
     pub fn open(path: &Path) -> Result<Self, SspError> {
         let arch = |message: String| SspError::Archive {
             path: path.to_path_buf(),
@@ -120,36 +140,58 @@ impl SspArchive {
                 path: std::env::temp_dir(),
                 source,
             })?;
-        let mut fmus = Vec::new();
-        for (i, c) in system.components.iter().enumerate() {
+        // Each distinct source is copied out and opened once, however many
+        // components name it; all of them together within one unpack limit.
+        let limit = crate::limits::DEFAULT_MAX_UNPACKED_SIZE;
+        let mut total = 0u64;
+        let mut opened: HashMap<&str, (&str, Arc<Fmu>)> = HashMap::new();
+        let mut fmus = Vec::with_capacity(system.components.len());
+        for c in &system.components {
             check_source(&c.source).map_err(&arch)?;
+            if let Some((first, fmu)) = opened.get(c.source.as_str()) {
+                if once_per_process(fmu) {
+                    return Err(SspError::System(format!(
+                        "components `{first}` and `{}` both run {}, whose FMU declares \
+                         canBeInstantiatedOnlyOncePerProcess",
+                        c.name, c.source
+                    )));
+                }
+                fmus.push(Arc::clone(fmu));
+                continue;
+            }
             let mut entry = zip
                 .by_name(&c.source)
                 .map_err(|_| arch(format!("component `{}`: no entry {}", c.name, c.source)))?;
-            let target = dir.path().join(format!("{i}.fmu"));
+            let target = dir.path().join(format!("{}.fmu", opened.len()));
             let mut out = File::create(&target).map_err(|source| SspError::Io {
                 path: target.clone(),
                 source,
             })?;
-            let limit = crate::limits::DEFAULT_MAX_UNPACKED_SIZE;
-            let n = std::io::copy(&mut (&mut entry).take(limit + 1), &mut out)
+            let room = limit - total;
+            let n = std::io::copy(&mut (&mut entry).take(room + 1), &mut out)
                 .map_err(|e| arch(format!("component `{}`: {}: {e}", c.name, c.source)))?;
-            if n > limit {
+            if n > room {
                 return Err(arch(format!(
-                    "component `{}`: {} is larger than {limit} bytes",
-                    c.name, c.source
+                    "component `{}`: {} takes the components' archives over {} in all",
+                    c.name,
+                    c.source,
+                    crate::limits::bytes_text(limit)
                 )));
             }
+            total += n;
             drop(out);
             let fmu = Fmu::open(&target).map_err(|source| SspError::Fmu {
                 component: c.name.clone(),
                 source,
             })?;
+            opened.insert(&c.source, (&c.name, Arc::clone(&fmu)));
             fmus.push(fmu);
         }
+        let unpacked = opened.len();
         Ok(Self {
             system,
             fmus,
+            unpacked,
             _dir: dir,
         })
     }

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use super::{
     Component, Connection, Connector, ConnectorKind, SspError, SystemStructure, write_ssp,
 };
-use crate::host::Fmu;
+use crate::host::{Fmu, Interface};
 use crate::vocab::Causality;
 
 /// The names in `ours` that `theirs` lacks, in order.
@@ -46,6 +46,13 @@ pub fn closed_loop(
         })
     };
     let (p, c) = (open("plant", plant)?, open("controller", controller)?);
+    // Only what `cosimulate` drives: an FMU with an interface the host steps.
+    for (component, fmu) in [("plant", &p), ("controller", &c)] {
+        Interface::choose(fmu.description(), None).map_err(|source| SspError::Fmu {
+            component: component.into(),
+            source,
+        })?;
+    }
     let file = |p: &Path| {
         p.file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -100,6 +107,11 @@ pub fn closed_loop(
         .collect();
     connections.extend(c_out.iter().map(|n| link("controller", "plant", n)));
     let experiment = p.description().default_experiment.clone();
+    // The master's step: the smaller of the two stepSizes (cosim's default).
+    let step_size = [&p, &c]
+        .iter()
+        .filter_map(|f| f.description().default_experiment.as_ref()?.step_size)
+        .reduce(f64::min);
     let (p_entry, c_entry) = (format!("resources/{pf}"), format!("resources/{cf}"));
     let system = SystemStructure {
         name: name.into(),
@@ -118,6 +130,7 @@ pub fn closed_loop(
         connections,
         start_time: experiment.as_ref().and_then(|e| e.start_time).or(Some(0.0)),
         stop_time: experiment.as_ref().and_then(|e| e.stop_time),
+        step_size,
     };
     let files = vec![
         (p_entry, plant.to_path_buf()),

@@ -17,11 +17,15 @@
 //!   plant in the same step, as a closed loop is meant. Rows at t_k = start
 //!   + k h, k = 0..=N, hold the values of that point.
 
+use std::collections::{BTreeSet, HashMap, HashSet};
 use std::sync::Arc;
 
 use super::{ConnectorKind, SspArchive, SspError};
 use crate::desc::Value;
-use crate::host::{Fmu, Instance, Refs, SimulationResult, StepOutcome};
+use crate::host::{
+    CoSimulation, Fmu, InstanceOptions, Interface, Refs, SimulationResult, SolverOptions,
+    StepOutcome,
+};
 
 /// The master's scheme (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -43,7 +47,8 @@ pub struct CosimOptions {
     /// Default: the SSD's stopTime, else the smallest stopTime of the FMUs,
     /// else start + 1.
     pub stop_time: Option<f64>,
-    /// Default: the smallest DefaultExperiment stepSize of the FMUs, else
+    /// Default: the SSD's step (OMSimulator's annotation), else the
+    /// smallest DefaultExperiment stepSize of the FMUs, else
     /// (stop - start) / 100.
     pub step_size: Option<f64>,
     /// The most rows to record (default [`crate::limits::DEFAULT_MAX_ROWS`]).
@@ -51,41 +56,60 @@ pub struct CosimOptions {
 }
 
 /// Does a component's FMU declare an output that depends on an input at
-/// the same communication point? (An `<Unknown>` of `<Outputs>` without a
-/// `dependencies` attribute depends on everything.)
+/// the same communication point? (An output without a `dependencies`
+/// attribute depends on everything.) FMI 2.0: `<Outputs>`' `<Unknown
+/// index dependencies>` (indices of ScalarVariables); FMI 3.0:
+/// `<ModelStructure>`' `<Output valueReference dependencies>` (value
+/// references).
 pub fn feedthrough(fmu: &Fmu) -> Result<bool, String> {
     let path = fmu.dir().join("modelDescription.xml");
     let text = crate::limits::read_to_string_limited(&path, crate::limits::MAX_DESCRIPTION_SIZE)
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let doc = roxmltree::Document::parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let vars: Vec<roxmltree::Node> = doc
-        .descendants()
-        .filter(|n| n.has_tag_name("ModelVariables"))
-        .flat_map(|n| n.children().filter(|c| c.has_tag_name("ScalarVariable")))
-        .collect();
-    let is_input = |index: usize| {
-        index
-            .checked_sub(1)
-            .and_then(|i| vars.get(i))
-            .is_some_and(|v| v.attribute("causality") == Some("input"))
+    let variables = || {
+        doc.descendants()
+            .filter(|n| n.has_tag_name("ModelVariables"))
+            .flat_map(|n| n.children().filter(roxmltree::Node::is_element))
     };
-    let any_input = vars
-        .iter()
-        .any(|v| v.attribute("causality") == Some("input"));
-    for u in doc
-        .descendants()
-        .filter(|n| n.has_tag_name("Outputs"))
-        .flat_map(|n| n.children().filter(|c| c.has_tag_name("Unknown")))
-    {
+    let input = |v: &roxmltree::Node| v.attribute("causality") == Some("input");
+    let any_input = variables().any(|v| input(&v));
+    // The keys an output's dependencies name the inputs by, and the outputs.
+    let (inputs, outputs): (HashSet<u64>, Vec<roxmltree::Node>) = if fmu.is_fmi3() {
+        let inputs = variables()
+            .filter(input)
+            .filter_map(|v| v.attribute("valueReference")?.trim().parse().ok())
+            .collect();
+        let outputs = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("ModelStructure"))
+            .flat_map(|n| n.children().filter(|c| c.has_tag_name("Output")))
+            .collect();
+        (inputs, outputs)
+    } else {
+        let vars: Vec<roxmltree::Node> = variables()
+            .filter(|v| v.has_tag_name("ScalarVariable"))
+            .collect();
+        let inputs = (1..=vars.len())
+            .filter(|&i| input(&vars[i - 1]))
+            .map(|i| i as u64)
+            .collect();
+        let outputs = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("Outputs"))
+            .flat_map(|n| n.children().filter(|c| c.has_tag_name("Unknown")))
+            .collect();
+        (inputs, outputs)
+    };
+    for u in outputs {
         match u.attribute("dependencies") {
             None if any_input => return Ok(true),
             None => {}
             Some(deps) => {
                 for d in deps.split_whitespace() {
-                    let i: usize = d.parse().map_err(|_| {
+                    let i: u64 = d.parse().map_err(|_| {
                         format!("{}: dependency `{d}` is not an index", path.display())
                     })?;
-                    if is_input(i) {
+                    if inputs.contains(&i) {
                         return Ok(true);
                     }
                 }
@@ -97,7 +121,7 @@ pub fn feedthrough(fmu: &Fmu) -> Result<bool, String> {
 
 struct Part {
     name: String,
-    instance: Instance,
+    instance: Box<dyn CoSimulation>,
     inputs: Refs<f64>,
     outputs: Refs<f64>,
     /// Global connector indices of the inputs and outputs.
@@ -164,6 +188,7 @@ pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult
         .unwrap_or(start + 1.0);
     let h = o
         .step_size
+        .or(sys.step_size)
         .or_else(|| {
             experiments
                 .iter()
@@ -181,6 +206,20 @@ pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult
             "start time {start} and stop time {stop}: need finite start <= stop"
         )));
     }
+    // Every step must move time: far from 0 a step below half the float
+    // spacing is lost in t + h (and the Jacobi loop would never reach stop).
+    let far = if start.abs() > stop.abs() {
+        start
+    } else {
+        stop
+    };
+    if far + h == far {
+        return Err(SspError::Options(format!(
+            "the step size {h} does not advance time at t = {far} (the spacing of \
+             floating-point times there is {}): give a larger step or times nearer 0",
+            spacing(far)
+        )));
+    }
     let steps = ((stop - start) / h).round();
     let max_rows = o.max_rows.unwrap_or(crate::limits::DEFAULT_MAX_ROWS);
     if steps + 1.0 > max_rows as f64 {
@@ -189,41 +228,42 @@ pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult
             steps + 1.0
         )));
     }
-    // Global connector indices, in SSD order.
+    // Global connector indices, in SSD order, and the component of each.
     let mut names = Vec::new();
+    let mut owner = Vec::new();
     let mut at = Vec::new();
-    for c in &sys.components {
+    let mut index: HashMap<(&str, &str), usize> = HashMap::new();
+    for (ci, c) in sys.components.iter().enumerate() {
         let mut v = Vec::new();
         for k in &c.connectors {
+            index
+                .entry((c.name.as_str(), k.name.as_str()))
+                .or_insert(names.len());
             v.push(names.len());
             names.push(format!("{}.{}", c.name, k.name));
+            owner.push(ci);
         }
         at.push(v);
     }
-    let index = |el: &str, k: &str| -> usize {
-        let ci = sys
-            .components
-            .iter()
-            .position(|c| c.name == el)
-            .unwrap_or(0);
-        let ki = sys.components[ci]
-            .connectors
-            .iter()
-            .position(|c| c.name == k)
-            .unwrap_or(0);
-        at[ci][ki]
-    };
     // end connector <- start connector (checked when the SSD was read).
-    let links: Vec<(usize, usize)> = sys
-        .connections
-        .iter()
-        .map(|c| {
-            (
-                index(&c.end_element, &c.end_connector),
-                index(&c.start_element, &c.start_connector),
-            )
-        })
-        .collect();
+    let find = |el: &str, k: &str| {
+        index
+            .get(&(el, k))
+            .copied()
+            .ok_or_else(|| SspError::System(format!("connector `{el}.{k}` is not declared")))
+    };
+    let mut links = Vec::with_capacity(sys.connections.len());
+    for c in &sys.connections {
+        links.push((
+            find(&c.end_element, &c.end_connector)?,
+            find(&c.start_element, &c.start_connector)?,
+        ));
+    }
+    // The links into each component.
+    let mut feeds: Vec<Vec<(usize, usize)>> = vec![Vec::new(); sys.components.len()];
+    for &(end, from) in &links {
+        feeds[owner[end]].push((end, from));
+    }
     let mut parts = Vec::new();
     for ((c, fmu), at) in sys.components.iter().zip(&ssp.fmus).zip(&at) {
         parts.push(part(c, fmu, at, start, o.scheme)?);
@@ -244,20 +284,23 @@ pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult
                     vals[end] = vals[from];
                 }
                 rows.push(row(time, &vals));
+                if rows.len() as u64 > max_rows {
+                    return Err(SspError::Options(format!(
+                        "more than {max_rows} rows of {h} s from {start} to {stop}"
+                    )));
+                }
                 time += h;
             }
         }
         Scheme::Feedthrough => {
-            let order = order(&parts, &sys.connections, sys)?;
+            let order = order(&parts, &feeds, &owner)?;
             let n = steps as usize;
             for k in 0..=n {
                 let t = start + k as f64 * h;
                 for &i in &order {
                     if parts[i].feedthrough {
-                        for &(end, from) in &links {
-                            if parts[i].input_at.contains(&end) {
-                                vals[end] = vals[from];
-                            }
+                        for &(end, from) in &feeds[i] {
+                            vals[end] = vals[from];
                         }
                         parts[i].push_inputs(&vals)?;
                     }
@@ -289,6 +332,12 @@ pub fn cosimulate(ssp: &SspArchive, o: &CosimOptions) -> Result<SimulationResult
     })
 }
 
+/// The distance from `t` to the next float away from 0.
+fn spacing(t: f64) -> f64 {
+    let a = t.abs();
+    f64::from_bits(a.to_bits() + 1) - a
+}
+
 fn part(
     c: &super::Component,
     fmu: &Arc<Fmu>,
@@ -310,14 +359,27 @@ fn part(
     };
     let (in_names, input_at) = pick(ConnectorKind::Input);
     let (out_names, output_at) = pick(ConnectorKind::Output);
-    let inputs = fmu.real_refs(&in_names).map_err(fail)?;
-    let outputs = fmu.real_refs(&out_names).map_err(fail)?;
     let feedthrough = match scheme {
         Scheme::Jacobi => false,
         Scheme::Feedthrough => feedthrough(fmu)
             .map_err(|e| SspError::System(format!("component `{}`: {e}", c.name)))?,
     };
-    let mut instance = fmu.instantiate(&c.name).map_err(fail)?;
+    // Whatever the FMU is (FMI 2.0 or 3.0, Co-Simulation or Model
+    // Exchange), the host's one view of an instance that steps.
+    let interface = Interface::choose(fmu.description(), None).map_err(fail)?;
+    let mut instance = crate::host::instantiate(
+        fmu,
+        &c.name,
+        &InstanceOptions::default(),
+        interface,
+        &SolverOptions::default(),
+    )
+    .map_err(fail)?;
+    let names = |v: &[String]| -> Result<Refs<f64>, SspError> {
+        let v: Vec<&str> = v.iter().map(String::as_str).collect();
+        instance.real_refs(&v).map_err(fail)
+    };
+    let (inputs, outputs) = (names(&in_names)?, names(&out_names)?);
     instance.setup_experiment(None, start, None).map_err(fail)?;
     instance.enter_initialization_mode().map_err(fail)?;
     instance.exit_initialization_mode().map_err(fail)?;
@@ -336,35 +398,55 @@ fn part(
 
 /// The order of visits: components without feedthrough first (their
 /// outputs are known), then each feedthrough component after every
-/// feedthrough component feeding it; a cycle of them is an algebraic loop.
+/// feedthrough component feeding it (the lowest index first among those
+/// ready); a cycle of them is an algebraic loop.
 fn order(
     parts: &[Part],
-    connections: &[super::Connection],
-    sys: &super::SystemStructure,
+    feeds: &[Vec<(usize, usize)>],
+    owner: &[usize],
 ) -> Result<Vec<usize>, SspError> {
-    let pos = |name: &str| sys.components.iter().position(|c| c.name == name);
     let mut order: Vec<usize> = (0..parts.len())
         .filter(|&i| !parts[i].feedthrough)
         .collect();
-    let mut pending: Vec<usize> = (0..parts.len()).filter(|&i| parts[i].feedthrough).collect();
-    while !pending.is_empty() {
-        let ready = pending.iter().position(|&i| {
-            connections.iter().all(|c| {
-                pos(&c.end_element) != Some(i)
-                    || pos(&c.start_element).is_some_and(|s| order.contains(&s))
-            })
-        });
-        match ready {
-            Some(k) => order.push(pending.remove(k)),
-            None => {
-                let names: Vec<&str> = pending.iter().map(|&i| parts[i].name.as_str()).collect();
-                return Err(SspError::System(format!(
-                    "algebraic loop: components [{}] feed their outputs through to each other \
-                     at the same communication point; run with the Jacobi scheme",
-                    names.join(", ")
-                )));
+    // The feedthrough components each one waits for, and the reverse.
+    let mut waits = vec![0usize; parts.len()];
+    let mut fed_to: Vec<Vec<usize>> = vec![Vec::new(); parts.len()];
+    for (i, links) in feeds.iter().enumerate() {
+        if !parts[i].feedthrough {
+            continue;
+        }
+        let sources: HashSet<usize> = links
+            .iter()
+            .map(|&(_, from)| owner[from])
+            .filter(|&s| parts[s].feedthrough)
+            .collect();
+        waits[i] = sources.len();
+        for s in sources {
+            fed_to[s].push(i);
+        }
+    }
+    let mut ready: BTreeSet<usize> = (0..parts.len())
+        .filter(|&i| parts[i].feedthrough && waits[i] == 0)
+        .collect();
+    while let Some(i) = ready.pop_first() {
+        order.push(i);
+        for &j in &fed_to[i] {
+            waits[j] -= 1;
+            if waits[j] == 0 {
+                ready.insert(j);
             }
         }
+    }
+    if order.len() < parts.len() {
+        let names: Vec<&str> = (0..parts.len())
+            .filter(|&i| parts[i].feedthrough && waits[i] > 0)
+            .map(|i| parts[i].name.as_str())
+            .collect();
+        return Err(SspError::System(format!(
+            "algebraic loop: components [{}] feed their outputs through to each other \
+             at the same communication point; run with the Jacobi scheme",
+            names.join(", ")
+        )));
     }
     Ok(order)
 }

@@ -1,4 +1,6 @@
-//! SSP 1.0 systems of FMI 2.0 Co-Simulation FMUs: the archive
+//! SSP 1.0 systems of FMUs (FMI 2.0 or 3.0, Co-Simulation or Model
+//! Exchange: whatever the host's [`CoSimulation`](crate::host::CoSimulation)
+//! drives): the archive
 //! (`SystemStructure.ssd` plus the FMUs under `resources/`), written
 //! ([`write_ssp`]) and read ([`SspArchive::open`]), and a fixed-step master
 //! that runs it ([`cosimulate`]).
@@ -7,7 +9,9 @@
 //! inputs and outputs as connectors, and connections from outputs to
 //! inputs; `DefaultExperiment` gives start and stop time. fmpy's
 //! `fmpy.ssp.simulation.simulate_ssp` reads and runs what [`write_ssd`]
-//! writes.
+//! writes; so does OMSimulator, whose command line reads the system's kind
+//! from its vendor annotation (`org.openmodelica`), which [`write_ssd`]
+//! writes and [`parse_ssd`] reads (its step) or ignores.
 
 mod archive;
 mod closed_loop;
@@ -89,6 +93,10 @@ pub struct SystemStructure {
     pub start_time: Option<f64>,
     /// `DefaultExperiment` stopTime.
     pub stop_time: Option<f64>,
+    /// The master's communication step: written (and read) as the
+    /// `stepSize` of OMSimulator's `oms:FixedStepMaster` annotation, the
+    /// system's kind in that tool; the default step of [`cosimulate`].
+    pub step_size: Option<f64>,
 }
 
 /// What can go wrong with an SSP system; every message names the file,

@@ -1,6 +1,7 @@
 //! `SystemStructure.ssd`: written by hand (a small, fixed shape), read with
 //! roxmltree.
 
+use std::collections::{HashMap, HashSet};
 use std::fmt::Write;
 
 use super::{Component, Connection, Connector, ConnectorKind, SspError, SystemStructure};
@@ -8,6 +9,11 @@ use crate::vocab::esc;
 
 const NS_SSD: &str = "http://ssp-standard.org/SSP1/SystemStructureDescription";
 const NS_SSC: &str = "http://ssp-standard.org/SSP1/SystemStructureCommon";
+/// OMSimulator's annotation namespace (as that tool writes it).
+const NS_OMS: &str =
+    "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd";
+/// The `type` of OMSimulator's vendor annotation.
+pub const OMS_ANNOTATION: &str = "org.openmodelica";
 
 /// The SSD text of `s` (SSP 1.0).
 pub fn write_ssd(s: &SystemStructure) -> String {
@@ -16,7 +22,7 @@ pub fn write_ssd(s: &SystemStructure) -> String {
     let _ = writeln!(
         x,
         "<ssd:SystemStructureDescription xmlns:ssc=\"{NS_SSC}\" xmlns:ssd=\"{NS_SSD}\" \
-         version=\"1.0\" name=\"{}\" generationTool=\"qimpc fmu::ssp\">",
+         xmlns:oms=\"{NS_OMS}\" version=\"1.0\" name=\"{}\" generationTool=\"qimpc fmu::ssp\">",
         esc(&s.name)
     );
     let _ = writeln!(x, "  <ssd:System name=\"{}\">", esc(&s.name));
@@ -53,6 +59,7 @@ pub fn write_ssd(s: &SystemStructure) -> String {
         );
     }
     x.push_str("    </ssd:Connections>\n");
+    write_oms_annotation(&mut x, s.step_size);
     x.push_str("  </ssd:System>\n");
     if s.start_time.is_some() || s.stop_time.is_some() {
         x.push_str("  <ssd:DefaultExperiment");
@@ -66,6 +73,39 @@ pub fn write_ssd(s: &SystemStructure) -> String {
     }
     x.push_str("</ssd:SystemStructureDescription>\n");
     x
+}
+
+/// The system's vendor annotation for OMSimulator, which reads the kind of
+/// a system (here weakly coupled: its fixed-step master `oms-ma`) only
+/// from it: `ssd:Annotations` / `ssc:Annotation type="org.openmodelica"` /
+/// `oms:Annotations` / `oms:SimulationInformation` / `oms:FixedStepMaster`,
+/// the last child of `ssd:System` (as SSP 1.0 orders them).
+fn write_oms_annotation(x: &mut String, step_size: Option<f64>) {
+    x.push_str("    <ssd:Annotations>\n");
+    let _ = writeln!(x, "      <ssc:Annotation type=\"{OMS_ANNOTATION}\">");
+    x.push_str("        <oms:Annotations>\n          <oms:SimulationInformation>\n");
+    x.push_str("            <oms:FixedStepMaster description=\"oms-ma\"");
+    if let Some(h) = step_size {
+        let _ = write!(x, " stepSize=\"{h:?}\"");
+    }
+    x.push_str(" absoluteTolerance=\"0.0001\" relativeTolerance=\"0.0001\"/>\n");
+    x.push_str("          </oms:SimulationInformation>\n        </oms:Annotations>\n");
+    x.push_str("      </ssc:Annotation>\n    </ssd:Annotations>\n");
+}
+
+/// The `stepSize` of an OMSimulator fixed-step master annotation of
+/// `system`, if it has one (other annotations are ignored).
+fn oms_step_size<'a>(system: roxmltree::Node<'a, '_>) -> Option<&'a str> {
+    system
+        .children()
+        .filter(|n| n.has_tag_name((NS_SSD, "Annotations")))
+        .flat_map(|n| n.children())
+        .filter(|n| {
+            n.has_tag_name((NS_SSC, "Annotation")) && n.attribute("type") == Some(OMS_ANNOTATION)
+        })
+        .flat_map(|n| n.descendants())
+        .find(|n| n.has_tag_name((NS_OMS, "FixedStepMaster")))?
+        .attribute("stepSize")
 }
 
 /// Reads an SSD: one system of FMU components with Real connectors and
@@ -204,39 +244,57 @@ pub fn parse_ssd(text: &str, origin: &str) -> Result<SystemStructure, SspError> 
             _ => {}
         }
     }
+    let step_size = oms_step_size(system)
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|h| h.is_finite() && *h > 0.0)
+                .ok_or_else(|| {
+                    bad(format!(
+                        "the {OMS_ANNOTATION} annotation's FixedStepMaster stepSize=\"{v}\" \
+                         is not a positive number"
+                    ))
+                })
+        })
+        .transpose()?;
     let s = SystemStructure {
         name,
         components,
         connections,
         start_time,
         stop_time,
+        step_size,
     };
     check(&s).map_err(bad)?;
     Ok(s)
 }
 
 /// Names unique, every connection from a declared output to a declared
-/// input, each input fed at most once.
+/// input, each input fed at most once (hash look-ups: linear in the
+/// connectors and connections).
 fn check(s: &SystemStructure) -> Result<(), String> {
-    let mut names: Vec<&str> = s.components.iter().map(|c| c.name.as_str()).collect();
-    names.sort_unstable();
-    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!("component name `{}` is used twice", w[0]));
+    let mut kinds: HashMap<&str, HashMap<&str, ConnectorKind>> = HashMap::new();
+    for c in &s.components {
+        let mut connectors = HashMap::new();
+        for k in &c.connectors {
+            connectors.entry(k.name.as_str()).or_insert(k.kind);
+        }
+        if kinds.insert(c.name.as_str(), connectors).is_some() {
+            return Err(format!("component name `{}` is used twice", c.name));
+        }
     }
     let kind = |el: &str, k: &str| {
-        s.components
-            .iter()
-            .find(|c| c.name == el)
+        kinds
+            .get(el)
             .ok_or_else(|| format!("a connection names component `{el}`, which the system lacks"))?
-            .connectors
-            .iter()
-            .find(|c| c.name == k)
-            .map(|c| c.kind)
+            .get(k)
+            .copied()
             .ok_or_else(|| {
                 format!("a connection names connector `{el}.{k}`, which is not declared")
             })
     };
-    let mut fed = Vec::new();
+    let mut fed = HashSet::new();
     for c in &s.connections {
         if kind(&c.start_element, &c.start_connector)? != ConnectorKind::Output {
             return Err(format!(
@@ -251,10 +309,9 @@ fn check(s: &SystemStructure) -> Result<(), String> {
             ));
         }
         let end = (c.end_element.as_str(), c.end_connector.as_str());
-        if fed.contains(&end) {
+        if !fed.insert(end) {
             return Err(format!("input `{}.{}` is connected twice", end.0, end.1));
         }
-        fed.push(end);
     }
     Ok(())
 }
@@ -304,6 +361,7 @@ mod tests {
             ],
             start_time: Some(0.0),
             stop_time: Some(2.5),
+            step_size: Some(0.25),
         }
     }
 

@@ -117,7 +117,14 @@ pub fn render(md: &ModelDescription, platforms: &[String], all: bool) -> String 
         let _ = writeln!(
             s,
             "  {:<18} {}\n  {:<18} {}",
-            "Early Return", cs.might_return_early_from_do_step, "Event Mode", cs.has_event_mode
+            "Early Return",
+            if cs.might_return_early_from_do_step {
+                "true (simulate allows it only with --early-return)"
+            } else {
+                "false"
+            },
+            "Event Mode",
+            cs.has_event_mode
         );
     }
     if let Some(reason) = &md.schema_fallback {

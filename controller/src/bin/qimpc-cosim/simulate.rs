@@ -20,6 +20,10 @@ quoted names with time first, then one row per time stamp. Continuous Real \
 inputs are interpolated linearly, discrete ones (and tunable parameters) held; \
 a repeated time stamp is an event.
 
+FMI 3.0 Co-Simulation: the host does not allow early return from a step \
+(fmpy's default) unless --early-return is given; `info` shows whether the \
+FMU might return early.
+
 Examples:
   qimpc-cosim simulate models/room.fmu --output-file room.csv
   qimpc-cosim simulate models/room.fmu --input-file heat.csv --start-values T_out=10 dt=0.05")]
@@ -66,6 +70,11 @@ pub struct Args {
     /// ones use --relative-tolerance [default 1e-5].
     #[arg(long, value_name = "NAME", default_value = "bdf", value_parser = fmu::host::Solver::NAMES)]
     pub solver: String,
+    /// FMI 3.0 Co-Simulation: allow the FMU to return early from a step
+    /// where it declares mightReturnEarlyFromDoStep (each early return is a
+    /// row off the grid) [default: no early return, as fmpy].
+    #[arg(long)]
+    pub early_return: bool,
 }
 
 fn parse_start_value(s: &str) -> Result<(String, String), String> {
@@ -195,6 +204,7 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
             .as_deref()
             .and_then(fmu::host::Interface::parse),
         solver: fmu::host::Solver::parse(&args.solver).unwrap_or_default(),
+        early_return: args.early_return,
     };
     let result = match fmu::host::simulate(&fmu, &options) {
         Ok(r) => r,

@@ -16,14 +16,16 @@
 //! prediction model steps in lockstep with u, k += 1. An FMU state carries
 //! all of it, the solve kept included, as plain numbers.
 //!
-//! Communication steps shorter than the control step (its
-//! `DefaultExperiment` stepSize) are sub-steps: the control solved at the
-//! last control instant is held (new inputs do not re-solve) until a step
-//! lands on the next instant, which commits it. A step that would cross a
-//! control instant without landing on it, or one longer than the control
-//! step, is refused with the step it may take (the solve needs the inputs
-//! at the instant), so `canHandleVariableCommunicationStepSize="true"`
-//! holds for every step that divides the control period.
+//! Communication steps may be shorter than the control step dt (its
+//! `DefaultExperiment` stepSize): the control is sampled at the first
+//! communication point at or after each control instant t0 + k dt (at the
+//! instants themselves when the steps land on them, as with h = dt or any
+//! h dividing it) and held through the sub-steps that follow (new inputs
+//! do not solve again); the step that reaches or passes the next instant
+//! commits it. A step longer than dt, which would pass an instant
+//! unsampled, is refused with the step it may take. So
+//! `canHandleVariableCommunicationStepSize="true"` holds for every h <= dt
+//! (the Compliance Checker's default 0.04 s on a 0.1 s controller runs).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -93,9 +95,11 @@ pub struct Receding {
     broken: Option<String>,
     /// Optimisations run so far (for tests: a solve kept is not repeated).
     solves: u64,
-    /// Time since the committed control instant (s): 0 at a control
-    /// instant; within a control period the kept solve's control is held.
+    /// Time since the last control instant t0 + k dt (s), in [0, dt).
     elapsed: f64,
+    /// The solve kept is held (a sub-step has passed since it was made):
+    /// new inputs do not solve again until the next control instant.
+    hold: bool,
 }
 
 fn fail(what: &Path) -> impl Fn(String) -> String + '_ {
@@ -121,7 +125,8 @@ impl Receding {
             plant::plant_info(md, &experiment).map_err(|e| fail(&model_path)(e.to_string()))?;
         // The sizes first, as a run checks them: nothing is built beyond them.
         let steps = experiment.steps.or(info.steps).unwrap_or(1);
-        crate::resources::check_experiment(&experiment, policy, steps, &origin)?;
+        let policy_path = dir.join(POLICY_FILE);
+        crate::resources::check_experiment(&experiment, policy, &policy_path, steps, &origin)?;
         let mut plan = Plan::new(experiment, info).map_err(|e| format!("{origin}: {e}"))?;
         policy
             .check_plant(
@@ -196,6 +201,7 @@ impl Receding {
             broken: None,
             solves: 0,
             elapsed: 0.0,
+            hold: false,
         };
         Ok(this)
     }
@@ -255,7 +261,7 @@ impl Receding {
             p.x.len() == x.len() && p.x.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits())
         };
         // Between control instants the control of the last one is held.
-        let held = self.elapsed > 0.0 && self.pending.is_some();
+        let held = self.hold && self.pending.is_some();
         if !held && !self.pending.as_ref().is_some_and(fresh) {
             self.pending = None;
             if self.committed.step.k == 0 {
@@ -290,41 +296,36 @@ impl Receding {
         Ok(&self.pending.as_ref().expect("solved above").u)
     }
 
-    /// Time since the committed control instant (s; 0 at one).
+    /// Time since the last control instant t0 + k dt (s; 0 at one).
     pub fn elapsed(&self) -> f64 {
         self.elapsed
     }
 
-    /// A communication step of `h` from the inputs `x`: the solve at a
-    /// control instant (made by [`Receding::control`]) is held through
-    /// sub-steps of the control period; the step that lands on the next
-    /// control instant commits it (the prediction model steps with its
-    /// control, on to step k + 1). A step longer than what is left of the
-    /// period (one crossing a control instant without landing on it) is
-    /// refused, nothing changed: the solve needs the inputs at the instant.
+    /// A communication step of `h` (at most the control step dt) from the
+    /// inputs `x`. The control is sampled at the first communication point
+    /// at or after each control instant t0 + k dt (exactly at the instants
+    /// when the steps land on them): the solve made there (by
+    /// [`Receding::control`]) is held through the sub-steps that follow;
+    /// the step that reaches or passes the next instant commits it (the
+    /// prediction model steps dt with its control, on to step k + 1) and
+    /// the next read solves again. A step longer than dt would pass an
+    /// instant unsampled: it is refused, nothing changed.
     pub fn commit(&mut self, x: &[f64], theta: &[f64], h: f64) -> Result<(), String> {
         let dt = self.problem.dt;
         let tol = 1e-9 * dt;
-        let left = dt - self.elapsed;
-        if h > left + tol {
-            return Err(if self.elapsed == 0.0 {
-                format!(
-                    "communicationStepSize {h} is longer than the control step {dt} s (its \
-                     DefaultExperiment stepSize): the controller solves at every control \
-                     instant from the inputs there; step with h <= {dt}"
-                )
-            } else {
-                format!(
-                    "communicationStepSize {h} crosses the next control instant, {left} s \
-                     ahead, without landing on it: the controller solves at control \
-                     instants (every {dt} s) from the inputs there; step at most {left}"
-                )
-            });
+        if h > dt + tol {
+            return Err(format!(
+                "communicationStepSize {h} is longer than the control step {dt} s (its \
+                 DefaultExperiment stepSize): the controller solves at every control \
+                 instant, at most one per step; step with h <= {dt}"
+            ));
         }
+        let left = dt - self.elapsed;
         self.control(x, theta)?;
         if h < left - tol {
             // A sub-step: the control is held.
             self.elapsed += h;
+            self.hold = true;
             return Ok(());
         }
         // The solve was made from the inputs at the control instant.
@@ -357,14 +358,24 @@ impl Receding {
             opt: p.opt,
             model: bytes,
         };
-        self.elapsed = 0.0;
+        // Past the instant by what the step overshot it (0 when it landed).
+        self.elapsed = if h > left + tol {
+            (h - left).min(dt - tol)
+        } else {
+            0.0
+        };
+        self.hold = false;
         Ok(())
     }
 
     /// Everything as plain numbers: the committed state and the solve kept.
     pub fn save(&self) -> Vec<f64> {
         let c = &self.committed;
-        let mut v = vec![c.step.k as f64, self.elapsed];
+        let mut v = vec![
+            c.step.k as f64,
+            self.elapsed,
+            f64::from(u8::from(self.hold)),
+        ];
         put(&mut v, &c.step.u_prev);
         put(&mut v, &c.step.params);
         put(&mut v, &c.opt);
@@ -394,6 +405,11 @@ impl Receding {
                 self.problem.dt
             ));
         }
+        let hold = match r.count()? {
+            0 => false,
+            1 => true,
+            n => return Err(format!("controller state: hold flag {n}, not 0 or 1")),
+        };
         let c = &self.initial;
         let u_prev = r.take(Some(c.step.u_prev.len()), "u_prev")?;
         let params = r.take(Some(c.step.params.len()), "parameters")?;
@@ -410,10 +426,8 @@ impl Receding {
             }),
             n => return Err(format!("controller state: solve flag {n}, not 0 or 1")),
         };
-        if elapsed > 0.0 && pending.is_none() {
-            return Err(format!(
-                "controller state: {elapsed} s into a control period without its control"
-            ));
+        if hold && pending.is_none() {
+            return Err("controller state: a control held without its solve".into());
         }
         if r.at != state.len() {
             return Err(format!(
@@ -430,6 +444,7 @@ impl Receding {
         };
         self.pending = pending;
         self.elapsed = elapsed;
+        self.hold = hold;
         self.broken = None;
         Ok(())
     }
@@ -444,6 +459,7 @@ impl Receding {
         self.committed = initial;
         self.pending = None;
         self.elapsed = 0.0;
+        self.hold = false;
     }
 }
 

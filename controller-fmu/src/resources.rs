@@ -87,12 +87,13 @@ pub fn check_policy(policy: &PolicyFile, origin: &Path) -> Result<(), String> {
 }
 
 /// Kind `receding`: the run of `e` (read from `origin`) with the circuit
-/// of `policy`, `steps` control steps, within the experiment's own
-/// `[limits]` as a run checks them (its memory estimate at most the
-/// machine's memory).
+/// of `policy` (read from `policy_origin`), `steps` control steps, within
+/// the experiment's own `[limits]` as a run checks them (its memory
+/// estimate at most the machine's memory).
 pub fn check_experiment(
     e: &Experiment,
     policy: &PolicyFile,
+    policy_origin: &Path,
     steps: usize,
     origin: &str,
 ) -> Result<(), String> {
@@ -108,7 +109,12 @@ pub fn check_experiment(
         controls: policy.controls.len(),
         threads: 1,
     };
-    let name = |key: &str| format!("{origin}: {key}");
+    // The circuit's sizes are the policy's.
+    let name = |key: &str| match key {
+        "policy.qubits" => format!("{}: `vqc.n_qubits`", policy_origin.display()),
+        "policy.layers" => format!("{}: `vqc.layers`", policy_origin.display()),
+        other => format!("{origin}: {other}"),
+    };
     limits::check(&e, sizes, &limits, &name)
         .map(drop)
         .map_err(in_fmu)

@@ -116,14 +116,15 @@ impl FmuModel {
             .start_time
             .or(md.default_experiment.as_ref().and_then(|d| d.start_time))
             .unwrap_or(0.0);
-        let inst = fmu::host::instantiate(
-            fmu,
-            &name,
-            &InstanceOptions::default(),
-            interface,
-            &options.solver,
-        )
-        .map_err(|e| failed(start_time, e))?;
+        // FMI 3.0: early returns allowed where the FMU may return early; a
+        // control step goes on after them (see `step`).
+        let instance_options = InstanceOptions {
+            early_return: true,
+            ..InstanceOptions::default()
+        };
+        let inst =
+            fmu::host::instantiate(fmu, &name, &instance_options, interface, &options.solver)
+                .map_err(|e| failed(start_time, e))?;
         Self::with_instance(inst, states, controls, options)
     }
 

@@ -1,7 +1,7 @@
 //! A fuzzing harness on stable Rust: seeded mutation of real inputs, each
 //! case run as a `qimpc-cosim` subprocess.
 //!
-//! Four targets, each mutating what the project really reads:
+//! Eight targets, each mutating what the project really reads:
 //! - [`Target::Archive`]: the plant FMUs and the foreign C fixture, as zip
 //!   archives: entry names (`..`, absolute, NUL, backslashes, repeats),
 //!   symbolic links, dropped and clashing entries, many entries, raw byte
@@ -15,6 +15,10 @@
 //!   repeated, unknown keys, truncation; run through the main job.
 //! - [`Target::Flags`]: the main job's and `simulate`'s flags with hostile
 //!   values, and hostile `--input-file` tables.
+//!
+//! - [`Target::Controller`], [`Target::Ssp`], [`Target::Policy`],
+//!   [`Target::Fmi3`]: controller FMUs' resources, SSP archives, policy
+//!   files and FMI 3.0 descriptions (see `more`).
 //!
 //! Each case runs in its own process, in its own folder (working folder
 //! `work/`, `TMPDIR` `tmp/`, inputs `in/`), under a timeout and an address
@@ -46,6 +50,8 @@ use rand::seq::IndexedRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+mod more;
+
 /// The address-space limit of each case (4 GiB): an allocation beyond it
 /// fails (the process aborts: counted as a signal) instead of taking the
 /// machine's memory.
@@ -65,15 +71,27 @@ pub enum Target {
     Config,
     /// Command-line flags and input tables.
     Flags,
+    /// Controller FMUs' resources (`more`).
+    Controller,
+    /// SSP archives.
+    Ssp,
+    /// Policy files.
+    Policy,
+    /// FMI 3.0 descriptions.
+    Fmi3,
 }
 
 impl Target {
-    /// All four.
-    pub const ALL: [Target; 4] = [
+    /// All eight.
+    pub const ALL: [Target; 8] = [
         Target::Archive,
         Target::Description,
         Target::Config,
         Target::Flags,
+        Target::Controller,
+        Target::Ssp,
+        Target::Policy,
+        Target::Fmi3,
     ];
 
     /// The name used in reports and `--target`.
@@ -83,7 +101,19 @@ impl Target {
             Target::Description => "description",
             Target::Config => "config",
             Target::Flags => "flags",
+            Target::Controller => "controller",
+            Target::Ssp => "ssp",
+            Target::Policy => "policy",
+            Target::Fmi3 => "fmi3",
         }
+    }
+
+    /// Whether the target's corpus is [`more`]'s (made by the binary).
+    fn needs_more(self) -> bool {
+        matches!(
+            self,
+            Target::Controller | Target::Ssp | Target::Policy | Target::Fmi3
+        )
     }
 
     fn salt(self) -> u64 {
@@ -92,6 +122,10 @@ impl Target {
             Target::Description => 0x0de5_0002,
             Target::Config => 0x0c0f_0003,
             Target::Flags => 0x0f1a_0004,
+            Target::Controller => 0x0c71_0005,
+            Target::Ssp => 0x055b_0006,
+            Target::Policy => 0x0b01_0007,
+            Target::Fmi3 => 0x0f13_0008,
         }
     }
 }
@@ -265,6 +299,8 @@ struct Corpus {
     plants: Vec<(String, Vec<ZipEntry>, String)>,
     /// The foreign C fixture's entries.
     foreign: Vec<ZipEntry>,
+    /// The corpus of the later targets, when any of them runs.
+    more: Option<more::Corpus>,
 }
 
 #[derive(Debug, Clone)]
@@ -737,6 +773,9 @@ fn build_case(
     dir: &Path,
     extreme: bool,
 ) -> Vec<OsString> {
+    if let (true, Some(more)) = (target.needs_more(), &corpus.more) {
+        return more::build_case(target, rng, more, dir, extreme);
+    }
     let input = dir.join("in");
     let work = dir.join("work");
     let s = |p: &Path| p.as_os_str().to_os_string();
@@ -861,6 +900,7 @@ fn build_case(
                 main_flags(rng, &fmu, &work, extreme)
             }
         }
+        _ => unreachable!("the corpus of the later targets is loaded when they run"),
     }
 }
 
@@ -1264,7 +1304,7 @@ fn case_rng(seed: u64, target: Target, case: usize) -> ChaCha8Rng {
     )
 }
 
-fn load_corpus() -> Corpus {
+fn load_corpus(options: &Options) -> Corpus {
     let dir = crate::fmus();
     let plants = crate::PLANTS
         .iter()
@@ -1287,13 +1327,22 @@ fn load_corpus() -> Corpus {
         ),
         ZipEntry::File("resources/readme.txt".into(), b"resources".to_vec()),
     ];
-    Corpus { plants, foreign }
+    let more = options
+        .targets
+        .iter()
+        .any(|t| t.needs_more())
+        .then(|| more::load(&options.cosim, &options.scratch.join("corpus")));
+    Corpus {
+        plants,
+        foreign,
+        more,
+    }
 }
 
 /// Runs the harness.
 pub fn run(options: &Options) -> Report {
-    let corpus = load_corpus();
     std::fs::create_dir_all(&options.scratch).expect("the scratch folder");
+    let corpus = load_corpus(options);
     let report = Mutex::new(Report {
         counts: options
             .targets

@@ -7,6 +7,8 @@
 //!   that records what the FMU says;
 //! - [`hostile`]: hostile FMI calls shared by the plant and controller
 //!   library tests;
+//! - [`conformance`]: `fmuCheck`-style checks of every capability flag an
+//!   FMU declares (plants and controllers);
 //! - [`check`]: plant checks generic over the plant type (tables against
 //!   plants.md, fmpy against the Rust integration, convergence orders);
 //! - [`fmpy_python`] and [`python`]: run fmpy;
@@ -22,6 +24,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 pub mod check;
+pub mod conformance;
 pub mod fuzz;
 pub mod hostile;
 pub mod raw;

@@ -208,14 +208,15 @@ fn the_receding_controller_passes_the_hostile_calls_and_carries_its_state() {
         );
     }
     rejected(f.step(c, 1.0, 0.1), &log, "is not the FMU's time 0");
-    // The prediction runs at the control step: another h is refused (an
-    // error: that instance is done).
+    // The prediction runs at the control step: a longer step is refused (an
+    // error: that instance is done); shorter ones are sub-steps
+    // (ctrl_fmu_conformance).
     let wrong = f.instantiate("wrong", &log);
     f.init(wrong);
     rejected(
-        f.step(wrong, 0.0, 0.05),
+        f.step(wrong, 0.0, 0.15),
         &log,
-        "predicts with steps of 0.1 s",
+        "longer than the control step 0.1 s",
     );
     f.free(wrong);
 

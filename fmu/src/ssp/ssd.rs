@@ -372,6 +372,34 @@ mod tests {
     }
 
     #[test]
+    fn omsimulators_annotation_is_written_and_read_and_others_ignored() {
+        let s = system();
+        let text = write_ssd(&s);
+        let at = |needle: &str| {
+            text.find(needle)
+                .unwrap_or_else(|| panic!("{needle}: {text}"))
+        };
+        // After the connections, inside the system, in OMSimulator's nesting.
+        assert!(at("</ssd:Connections>") < at("<ssd:Annotations>"));
+        assert!(at("<ssd:Annotations>") < at("<ssc:Annotation type=\"org.openmodelica\">"));
+        assert!(
+            at("<oms:SimulationInformation>")
+                < at("<oms:FixedStepMaster description=\"oms-ma\" stepSize=\"0.25\"")
+        );
+        assert!(at("</ssd:Annotations>") < at("</ssd:System>"));
+        assert!(text.contains("xmlns:oms=\"https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd\""));
+        // Without a step: the master's kind still, no stepSize.
+        let mut t = system();
+        t.step_size = None;
+        let text = write_ssd(&t);
+        assert!(text.contains("<oms:FixedStepMaster description=\"oms-ma\" absoluteTolerance"));
+        assert_eq!(parse_ssd(&text, "x.ssd").unwrap(), t);
+        // Another tool's annotation (and an SSD without any) is ignored.
+        let other = write_ssd(&s).replace("org.openmodelica", "com.example");
+        assert_eq!(parse_ssd(&other, "x.ssd").unwrap().step_size, None);
+    }
+
+    #[test]
     fn bad_connections_are_named() {
         let mut s = system();
         s.connections[0].end_connector = "P1".into();

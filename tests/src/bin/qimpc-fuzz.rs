@@ -120,7 +120,7 @@ fn parse(args: Vec<String>) -> Result<Options, String> {
                         Target::ALL
                             .into_iter()
                             .find(|t| t.name() == name)
-                            .ok_or_else(|| format!("--targets: no target `{name}` (archive, description, config, flags)"))
+                            .ok_or_else(|| format!("--targets: no target `{name}` (archive, description, config, flags, controller, ssp, policy, fmi3)"))
                     })
                     .collect::<Result<_, _>>()?;
             }

@@ -66,9 +66,10 @@ pub fn check_policy(policy: &PolicyFile, origin: &Path) -> Result<(), String> {
     e.policy.qubits = policy.vqc.n_qubits;
     e.policy.layers = policy.vqc.layers;
     e.receding.horizon = 1;
+    // pi(x) reads the encoded states only; no horizon, no sensitivities.
     let sizes = Sizes {
         steps: 1,
-        states: policy.states.len(),
+        states: policy.vqc.encoded_states.len(),
         controls: policy.controls.len(),
         threads: 1,
     };

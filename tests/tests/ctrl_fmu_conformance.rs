@@ -3,10 +3,8 @@
 //! (`qimpc_integration::conformance`); the receding controller's variable
 //! communication steps (the control sampled at the first communication
 //! point at or after each control instant and held through the sub-steps;
-//! a step longer than the control step refused with the reason); a controller FMU's resources checked against the
-//! run's limits at instantiation (a huge horizon, a 27-qubit policy:
-//! fmi2Instantiate returns null and names the file and key, nothing
-//! allocated); and the GUID covering every resource file.
+//! a step longer than the control step refused with the reason). The
+//! resources' checks are in `ctrl_fmu_resources`.
 
 mod e2e_support;
 
@@ -14,7 +12,6 @@ use std::path::{Path, PathBuf};
 
 use e2e_support::*;
 use fmu::abi::fmi2Status::*;
-use qimpc::policy_file::PolicyFile;
 use qimpc_integration::conformance::{Probe, assert_declared_capabilities};
 use qimpc_integration::controller_library;
 use qimpc_integration::hostile::rejected;
@@ -217,127 +214,4 @@ fn the_receding_controller_holds_its_control_through_sub_steps_and_refuses_longe
         assert_eq!(bits(&f.get(c, &CONTROLS)), u);
     }
     f.free(c);
-}
-
-/// `fmi2Instantiate` of the library of the unpacked FMU `unpacked` (its
-/// GUID) with the resources of `dir`: null, and the message logged.
-fn refused(unpacked: &Path, dir: &Path) -> String {
-    let mut g = Fmi2::load_unpacked(unpacked);
-    g.resources = std::ffi::CString::new(format!("file://{}/resources", dir.display())).unwrap();
-    let log = Log::new();
-    let c = g.try_instantiate("x", 1, &g.guid, &log);
-    assert!(c.is_null(), "instantiated with edited resources");
-    log.last().message
-}
-
-/// A copy of the unpacked FMU `from` with `edit` applied to its resources.
-fn edited(from: &Path, to: &Path, edit: impl FnOnce(&Path)) -> PathBuf {
-    let _ = std::fs::remove_dir_all(to);
-    std::fs::create_dir_all(to.join("resources")).unwrap();
-    std::fs::create_dir_all(to.join("binaries/linux64")).unwrap();
-    for sub in ["resources", "binaries/linux64"] {
-        for e in std::fs::read_dir(from.join(sub)).unwrap() {
-            let e = e.unwrap();
-            std::fs::copy(e.path(), to.join(sub).join(e.file_name())).unwrap();
-        }
-    }
-    std::fs::copy(
-        from.join("modelDescription.xml"),
-        to.join("modelDescription.xml"),
-    )
-    .unwrap();
-    edit(&to.join("resources"));
-    to.to_path_buf()
-}
-
-#[test]
-fn resources_beyond_the_run_limits_or_edited_are_refused_at_instantiation() {
-    let dir = tempdir();
-    let d = dir.path();
-    let (policy_kind, receding_kind, _) = controllers(d);
-    // The libraries stay loaded through the test (each `refused` loads
-    // them again: the same handles).
-    let _keep = (
-        Fmi2::load_unpacked(&policy_kind),
-        Fmi2::load_unpacked(&receding_kind),
-    );
-
-    // A horizon of 1e8 in experiment.toml: refused by name before
-    // anything of that size is built.
-    let e = edited(&receding_kind, &d.join("horizon"), |r| {
-        let path = r.join("experiment.toml");
-        let text = std::fs::read_to_string(&path).unwrap();
-        let section = text.find("[receding]").expect("a [receding] table");
-        let i = section + text[section..].find("\nhorizon = ").expect("the horizon") + 1;
-        let end = i + text[i..].find('\n').unwrap();
-        let text = format!("{}horizon = 100000000{}", &text[..i], &text[end..]);
-        std::fs::write(&path, text).unwrap();
-    });
-    let m = refused(&receding_kind, &e);
-    assert!(
-        m.contains("experiment.toml: receding.horizon = 100000000 is above the limit 1000"),
-        "{m}"
-    );
-    // A 27-qubit policy (consistent in itself): refused by name in both
-    // kinds, no state vector of 2^27 amplitudes allocated.
-    for (from, name) in [
-        (&policy_kind, "qubits-policy"),
-        (&receding_kind, "qubits-receding"),
-    ] {
-        let e = edited(from, &d.join(name), |r| {
-            let path = r.join("policy.json");
-            let mut p = PolicyFile::load(&path).unwrap();
-            p.vqc.n_qubits = 27;
-            p.circuit = p.vqc.circuit_spec();
-            p.parameters = vec![0.1; p.vqc.n_params()];
-            p.save(&path).unwrap();
-        });
-        let m = refused(from, &e);
-        assert!(m.contains("27 is above the limit 20"), "{name}: {m}");
-        assert!(
-            m.contains("policy.json") || m.contains("policy.qubits"),
-            "{name}: {m}"
-        );
-    }
-    // The GUID covers every resource: the policy's offset and scale, the
-    // experiment (and the prediction model's bytes, hashed alike).
-    let edits: Vec<(&str, &Path, Box<dyn Fn(&Path)>)> = vec![
-        (
-            "offset",
-            &policy_kind,
-            Box::new(|r: &Path| {
-                let path = r.join("policy.json");
-                let mut p = PolicyFile::load(&path).unwrap();
-                p.vqc.offset[0] += 1.0;
-                p.save(&path).unwrap();
-            }),
-        ),
-        (
-            "scale",
-            &receding_kind,
-            Box::new(|r: &Path| {
-                let path = r.join("policy.json");
-                let mut p = PolicyFile::load(&path).unwrap();
-                p.vqc.scale[0] *= 2.0;
-                p.save(&path).unwrap();
-            }),
-        ),
-        (
-            "experiment",
-            &receding_kind,
-            Box::new(|r: &Path| {
-                let path = r.join("experiment.toml");
-                let text = std::fs::read_to_string(&path).unwrap();
-                std::fs::write(&path, format!("# edited\n{text}")).unwrap();
-            }),
-        ),
-    ];
-    for (what, from, edit) in edits {
-        let e = edited(from, &d.join(what), edit);
-        let m = refused(from, &e);
-        assert!(
-            m.contains("resources edited after packaging"),
-            "{what}: {m}"
-        );
-    }
 }

@@ -11,7 +11,6 @@
 mod e2e_support;
 
 use e2e_support::*;
-use qimpc::export::{ControllerExport, export_controller, spec::Kind};
 use qimpc::policy_file::PolicyFile;
 use qimpc_integration::controller_library;
 
@@ -53,8 +52,7 @@ fn a_description_over_64_mib_is_refused_at_export() {
 fn the_receding_export_ignores_a_planted_temporary_folder() {
     let dir = tempdir();
     let d = dir.path();
-    let policy_path = train_online(d, "room", 2).join("policy.json");
-    let policy = PolicyFile::load(&policy_path).unwrap();
+    let policy = train_online(d, "room", 2).join("policy.json");
     let text =
         std::fs::read_to_string(qimpc_integration::workspace_root().join("models/room.toml"))
             .unwrap();
@@ -65,35 +63,47 @@ fn the_receding_export_ignores_a_planted_temporary_folder() {
         format!("{head}[receding]\nhorizon = 2\niterations = 1\nwarmup_iterations = 1\n"),
     )
     .unwrap();
-    // The name the export once used, planted as a link to a victim folder.
+    // The names the export once used ($TMPDIR/qimpc-export-<pid>-ThreadId(1),
+    // the pid of the process to come among the next few thousand), each
+    // planted as a link to a victim folder.
+    let tmp = d.join("tmp");
     let victim = d.join("victim");
+    std::fs::create_dir_all(&tmp).unwrap();
     std::fs::create_dir(&victim).unwrap();
-    let planted = std::env::temp_dir().join(format!(
-        "qimpc-export-{}-{:?}",
-        std::process::id(),
-        std::thread::current().id()
-    ));
-    let _ = std::fs::remove_file(&planted);
-    std::os::unix::fs::symlink(&victim, &planted).unwrap();
-    let room = plant("room");
+    let me = std::process::id();
+    for pid in me..me + 3000 {
+        let link = tmp.join(format!("qimpc-export-{pid}-ThreadId(1)"));
+        std::os::unix::fs::symlink(&victim, link).unwrap();
+    }
     let out = d.join("room_mpc.fmu");
-    let written = export_controller(
-        &ControllerExport {
-            policy: &policy,
-            origin: "p.json",
-            kind: Kind::Receding,
-            plant: Some(&room),
-            config: Some(&cfg),
-            library: Some(&controller_library()),
-            search: &[],
-        },
-        &out,
+    let run = std::process::Command::new(cosim())
+        .args([
+            "export-controller",
+            "--kind",
+            "receding",
+            "--policy",
+            s(&policy),
+            "--plant",
+            s(&plant("room")),
+            "--config",
+            s(&cfg),
+            "--library",
+            s(&controller_library()),
+            "-o",
+            s(&out),
+        ])
+        .env("TMPDIR", &tmp)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
     );
-    let left: Vec<_> = std::fs::read_dir(&victim).unwrap().collect();
-    let still = std::fs::symlink_metadata(&planted).is_ok();
-    let _ = std::fs::remove_file(&planted);
-    written.unwrap();
     assert!(out.is_file());
-    assert!(left.is_empty(), "the export wrote into the planted folder");
-    assert!(still, "the planted link was not touched");
+    let left: Vec<_> = std::fs::read_dir(&victim).unwrap().collect();
+    assert!(left.is_empty(), "the export wrote into a planted folder");
+    // Its own folder is gone; the planted links are untouched.
+    let entries = std::fs::read_dir(&tmp).unwrap().count();
+    assert_eq!(entries, 3000, "left in TMPDIR beside the planted links");
 }

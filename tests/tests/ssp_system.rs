@@ -10,8 +10,7 @@
 //!   fmpy still validates it against the SSP 1.0 schema, and our reader
 //!   takes its step;
 //! - `export-system` + `cosim` run an FMI 3.0 Co-Simulation plant (equal to
-//!   the FMI 2.0 loop) and a Model Exchange plant (the host integrating it:
-//!   near the FMI 2.0 loop).
+//!   the FMI 2.0 loop).
 
 mod e2e_support;
 
@@ -209,7 +208,7 @@ fn cosim_refuses_a_step_that_does_not_advance_time() {
             2,
         );
         assert!(
-            e.contains("the step size 4 does not advance time at t = 1.0000000000000006e17")
+            e.contains("the step size 4 does not advance time at t = 100000000000000060")
                 && e.contains("spacing of floating-point times there is 16"),
             "{scheme}: {e}"
         );
@@ -323,14 +322,11 @@ fn loop_rows(d: &Path, name: &str, plant: &Path, ctrl: &Path, scheme: &str) -> V
 }
 
 #[test]
-fn export_system_and_cosim_run_fmi3_and_model_exchange_plants() {
+fn export_system_and_cosim_run_fmi3_plants() {
     let dir = tempdir();
     let d = dir.path();
     let ctrl = room_controller(d);
     let fmi3 = qimpc_integration::fmus3().join("room.fmu");
-    let me_dir = d.join("me");
-    std::fs::create_dir_all(&me_dir).unwrap();
-    let me = fmu::pack::package_me(&qimpc_integration::plant_library("room"), &me_dir).unwrap();
     for scheme in ["feedthrough", "jacobi"] {
         let fmi2 = loop_rows(d, &format!("fmi2-{scheme}"), &plant("room"), &ctrl, scheme);
         let three = loop_rows(d, &format!("fmi3-{scheme}"), &fmi3, &ctrl, scheme);
@@ -345,15 +341,6 @@ fn export_system_and_cosim_run_fmi3_and_model_exchange_plants() {
             worst <= 1e-12,
             "{scheme}: FMI 3.0 loop vs FMI 2.0: {worst:e}"
         );
-        let me_rows = loop_rows(d, &format!("me-{scheme}"), &me, &ctrl, scheme);
-        assert_eq!(me_rows.len(), fmi2.len());
-        let near = fmi2
-            .iter()
-            .flatten()
-            .zip(me_rows.iter().flatten())
-            .map(|(a, b)| (a - b).abs() / a.abs().max(1.0))
-            .fold(0.0, f64::max);
-        assert!(near <= 1e-3, "{scheme}: ME loop vs FMI 2.0 CS: {near:e}");
-        eprintln!("{scheme}: FMI 3.0 CS loop {worst:e}, ME loop {near:e} from the FMI 2.0 CS loop");
+        eprintln!("{scheme}: FMI 3.0 CS loop {worst:e} from the FMI 2.0 CS loop");
     }
 }

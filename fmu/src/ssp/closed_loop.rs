@@ -46,12 +46,16 @@ pub fn closed_loop(
         })
     };
     let (p, c) = (open("plant", plant)?, open("controller", controller)?);
-    // Only what `cosimulate` drives: an FMU with an interface the host steps.
-    for (component, fmu) in [("plant", &p), ("controller", &c)] {
-        Interface::choose(fmu.description(), None).map_err(|source| SspError::Fmu {
-            component: component.into(),
-            source,
-        })?;
+    // Co-Simulation FMUs (FMI 2.0 or 3.0): what the master's loop is
+    // checked against; a Model Exchange-only FMU is refused by name.
+    for (component, fmu, path) in [("plant", &p, plant), ("controller", &c, controller)] {
+        if Interface::choose(fmu.description(), None).ok() != Some(Interface::CoSimulation) {
+            return Err(SspError::System(format!(
+                "{component} {}: a Model Exchange FMU without Co-Simulation: export-system \
+                 puts Co-Simulation FMUs (FMI 2.0 or 3.0) in the loop",
+                path.display()
+            )));
+        }
     }
     let file = |p: &Path| {
         p.file_name()

@@ -135,7 +135,8 @@ fn resources_beyond_the_run_limits_or_edited_are_refused_at_instantiation() {
     }
     // The GUID covers every resource: the policy's offset and scale, the
     // experiment (and the prediction model's bytes, hashed alike).
-    let edits: Vec<(&str, &Path, Box<dyn Fn(&Path)>)> = vec![
+    type Edit = Box<dyn Fn(&Path)>;
+    let edits: Vec<(&str, &Path, Edit)> = vec![
         (
             "offset",
             &policy_kind,

@@ -263,7 +263,7 @@ fn the_ssd_carries_omsimulators_annotation_and_stays_valid_ssp() {
     // Where OMSimulator looks: the system's ssd:Annotations (its last
     // child, as SSP 1.0 orders them) / ssc:Annotation type="org.openmodelica"
     // / oms:Annotations / oms:SimulationInformation / oms:FixedStepMaster.
-    let last = system.children().filter(|n| n.is_element()).last().unwrap();
+    let last = system.children().rfind(|n| n.is_element()).unwrap();
     assert!(last.has_tag_name((ns_ssd, "Annotations")), "{text}");
     let ann = last
         .children()

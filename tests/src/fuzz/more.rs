@@ -185,12 +185,13 @@ fn value_spans(text: &[u8]) -> Vec<(usize, usize, bool)> {
     while i < text.len() {
         let starts = (i >= 2 && &text[i - 2..i] == b": ")
             || (i >= 1 && text[i - 1] == b' ' && i >= 2 && text[i - 2] == b' ');
-        if starts && text[i] == b'"' {
-            if let Some(len) = text[i + 1..].iter().position(|&c| c == b'"') {
-                out.push((i, i + len + 2, true));
-                i += len + 2;
-                continue;
-            }
+        if starts
+            && text[i] == b'"'
+            && let Some(len) = text[i + 1..].iter().position(|&c| c == b'"')
+        {
+            out.push((i, i + len + 2, true));
+            i += len + 2;
+            continue;
         }
         if starts && (text[i].is_ascii_digit() || text[i] == b'-') {
             let len = text[i..]

@@ -15,6 +15,17 @@
 //! `fmi2DoStep` commits it: the parameters and the optimiser move on, the
 //! prediction model steps in lockstep with u, k += 1. An FMU state carries
 //! all of it, the solve kept included, as plain numbers.
+//!
+//! Communication steps may be shorter than the control step dt (its
+//! `DefaultExperiment` stepSize): the control is sampled at the first
+//! communication point at or after each control instant t0 + k dt (at the
+//! instants themselves when the steps land on them, as with h = dt or any
+//! h dividing it) and held through the sub-steps that follow (new inputs
+//! do not solve again); the step that reaches or passes the next instant
+//! commits it. A step longer than dt, which would pass an instant
+//! unsampled, is refused with the step it may take. So
+//! `canHandleVariableCommunicationStepSize="true"` holds for every h <= dt
+//! (the Compliance Checker's default 0.04 s on a 0.1 s controller runs).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -84,6 +95,11 @@ pub struct Receding {
     broken: Option<String>,
     /// Optimisations run so far (for tests: a solve kept is not repeated).
     solves: u64,
+    /// Time since the last control instant t0 + k dt (s), in [0, dt).
+    elapsed: f64,
+    /// The solve kept is held (a sub-step has passed since it was made):
+    /// new inputs do not solve again until the next control instant.
+    hold: bool,
 }
 
 fn fail(what: &Path) -> impl Fn(String) -> String + '_ {
@@ -107,6 +123,10 @@ impl Receding {
         let md = fmu.description();
         let info =
             plant::plant_info(md, &experiment).map_err(|e| fail(&model_path)(e.to_string()))?;
+        // The sizes first, as a run checks them: nothing is built beyond them.
+        let steps = experiment.steps.or(info.steps).unwrap_or(1);
+        let policy_path = dir.join(POLICY_FILE);
+        crate::resources::check_experiment(&experiment, policy, &policy_path, steps, &origin)?;
         let mut plan = Plan::new(experiment, info).map_err(|e| format!("{origin}: {e}"))?;
         policy
             .check_plant(
@@ -180,6 +200,8 @@ impl Receding {
             x0,
             broken: None,
             solves: 0,
+            elapsed: 0.0,
+            hold: false,
         };
         Ok(this)
     }
@@ -238,7 +260,9 @@ impl Receding {
         let fresh = |p: &Pending| {
             p.x.len() == x.len() && p.x.iter().zip(x).all(|(a, b)| a.to_bits() == b.to_bits())
         };
-        if !self.pending.as_ref().is_some_and(fresh) {
+        // Between control instants the control of the last one is held.
+        let held = self.hold && self.pending.is_some();
+        if !held && !self.pending.as_ref().is_some_and(fresh) {
             self.pending = None;
             if self.committed.step.k == 0 {
                 // theta_0: the (fixed) parameters of the FMU.
@@ -272,31 +296,54 @@ impl Receding {
         Ok(&self.pending.as_ref().expect("solved above").u)
     }
 
-    /// Commits the solve from `x` (made by [`Receding::control`]): the
-    /// prediction model steps with its control, on to step k + 1.
+    /// Time since the last control instant t0 + k dt (s; 0 at one).
+    pub fn elapsed(&self) -> f64 {
+        self.elapsed
+    }
+
+    /// A communication step of `h` (at most the control step dt) from the
+    /// inputs `x`. The control is sampled at the first communication point
+    /// at or after each control instant t0 + k dt (exactly at the instants
+    /// when the steps land on them): the solve made there (by
+    /// [`Receding::control`]) is held through the sub-steps that follow;
+    /// the step that reaches or passes the next instant commits it (the
+    /// prediction model steps dt with its control, on to step k + 1) and
+    /// the next read solves again. A step longer than dt would pass an
+    /// instant unsampled: it is refused, nothing changed.
     pub fn commit(&mut self, x: &[f64], theta: &[f64], h: f64) -> Result<(), String> {
         let dt = self.problem.dt;
-        if (h - dt).abs() > 1e-9 * dt {
+        let tol = 1e-9 * dt;
+        if h > dt + tol {
             return Err(format!(
-                "communicationStepSize {h}: this controller predicts with steps of {dt} s \
-                 (its DefaultExperiment stepSize); step with h = {dt}"
+                "communicationStepSize {h} is longer than the control step {dt} s (its \
+                 DefaultExperiment stepSize): the controller solves at every control \
+                 instant, at most one per step; step with h <= {dt}"
             ));
         }
+        let left = dt - self.elapsed;
         self.control(x, theta)?;
+        if h < left - tol {
+            // A sub-step: the control is held.
+            self.elapsed += h;
+            self.hold = true;
+            return Ok(());
+        }
+        // The solve was made from the inputs at the control instant.
         let p = self.pending.take().expect("solved above");
         let k = self.committed.step.k;
         let u_prev = self.committed.step.u_prev.clone();
         let model = &mut self.model;
         let stepped = (|| {
             model.restore(&self.base)?;
-            model.begin_step(k, x, &u_prev)?;
-            sync(model, x)?;
+            model.begin_step(k, &p.x, &u_prev)?;
+            sync(model, &p.x)?;
             model.step(&p.u)
         })();
         if let Err(e) = stepped {
-            // Back to the committed state: the step can be retried.
+            // Back to the committed state, the solve kept: the step can be retried.
             let bytes = self.committed.model.clone();
             let _ = self.restore_model(&bytes);
+            self.pending = Some(p);
             return Err(format!("control step {k}: prediction model: {e}"));
         }
         let mut step = RecedingStep {
@@ -311,13 +358,24 @@ impl Receding {
             opt: p.opt,
             model: bytes,
         };
+        // Past the instant by what the step overshot it (0 when it landed).
+        self.elapsed = if h > left + tol {
+            (h - left).min(dt - tol)
+        } else {
+            0.0
+        };
+        self.hold = false;
         Ok(())
     }
 
     /// Everything as plain numbers: the committed state and the solve kept.
     pub fn save(&self) -> Vec<f64> {
         let c = &self.committed;
-        let mut v = vec![c.step.k as f64];
+        let mut v = vec![
+            c.step.k as f64,
+            self.elapsed,
+            f64::from(u8::from(self.hold)),
+        ];
         put(&mut v, &c.step.u_prev);
         put(&mut v, &c.step.params);
         put(&mut v, &c.opt);
@@ -340,6 +398,18 @@ impl Receding {
     pub fn restore(&mut self, state: &[f64]) -> Result<(), String> {
         let mut r = Reader { s: state, at: 0 };
         let k = r.count()?;
+        let elapsed = r.one()?;
+        if !(elapsed >= 0.0 && elapsed < self.problem.dt) {
+            return Err(format!(
+                "controller state: {elapsed} s into a control period of {} s",
+                self.problem.dt
+            ));
+        }
+        let hold = match r.count()? {
+            0 => false,
+            1 => true,
+            n => return Err(format!("controller state: hold flag {n}, not 0 or 1")),
+        };
         let c = &self.initial;
         let u_prev = r.take(Some(c.step.u_prev.len()), "u_prev")?;
         let params = r.take(Some(c.step.params.len()), "parameters")?;
@@ -356,6 +426,9 @@ impl Receding {
             }),
             n => return Err(format!("controller state: solve flag {n}, not 0 or 1")),
         };
+        if hold && pending.is_none() {
+            return Err("controller state: a control held without its solve".into());
+        }
         if r.at != state.len() {
             return Err(format!(
                 "controller state: {} values, {} read",
@@ -370,6 +443,8 @@ impl Receding {
             model,
         };
         self.pending = pending;
+        self.elapsed = elapsed;
+        self.hold = hold;
         self.broken = None;
         Ok(())
     }
@@ -383,6 +458,8 @@ impl Receding {
             .map(|e| format!("fmi2Reset: the prediction model did not go back: {e}"));
         self.committed = initial;
         self.pending = None;
+        self.elapsed = 0.0;
+        self.hold = false;
     }
 }
 

@@ -147,6 +147,7 @@ def simulate_columns(
     interface: Optional[str] = None,
     solver: str = "bdf",
     debug_logging: bool = False,
+    early_return: bool = False,
 ) -> List[Tuple[str, Any]]:
     """The columns of one FMU's simulation (qimpc.simulate shapes them)."""
 

@@ -113,6 +113,7 @@ def simulate(
     solver: str = "bdf",
     max_rows: Optional[int] = None,
     debug_logging: bool = False,
+    early_return_allowed: bool = False,
     **unknown: Any,
 ) -> np.ndarray:
     """Simulates ``fmu`` as ``qimpc-cosim simulate`` and fmpy's
@@ -126,6 +127,8 @@ def simulate(
     ``time`` first (continuous Real inputs interpolated linearly, the rest
     held; a repeated time is an event). ``fmi_type`` is "CoSimulation" or
     "ModelExchange" (then ``solver``: euler, tsit45, bdf, esdirk34).
+    ``early_return_allowed`` (FMI 3.0 Co-Simulation, as fmpy's keyword) lets
+    the FMU return early from a step where it declares it may.
 
     Raises ValueError for bad arguments (naming the keyword), RuntimeError
     when the FMU fails.
@@ -150,6 +153,7 @@ def simulate(
         interface=_FMI_TYPES[fmi_type],
         solver=solver,
         debug_logging=debug_logging,
+        early_return=early_return_allowed,
     )
     n = len(columns[0][1])
     dtype = [(name, np.asarray(col).dtype if not isinstance(col, list) else object) for name, col in columns]

@@ -24,7 +24,7 @@ type Table = (Vec<String>, Vec<f64>, Vec<Vec<f64>>);
 #[pyfunction]
 #[pyo3(signature = (fmu, start_time=None, stop_time=None, output_interval=None,
     relative_tolerance=None, start_values=Vec::new(), input=None, output=None,
-    max_rows=None, interface=None, solver="bdf", debug_logging=false))]
+    max_rows=None, interface=None, solver="bdf", debug_logging=false, early_return=false))]
 fn simulate_columns<'py>(
     py: Python<'py>,
     fmu: PathBuf,
@@ -39,6 +39,7 @@ fn simulate_columns<'py>(
     interface: Option<&str>,
     solver: &str,
     debug_logging: bool,
+    early_return: bool,
 ) -> PyResult<Vec<Column<'py>>> {
     let bad =
         |what: &str, msg: String| pyo3::exceptions::PyValueError::new_err(format!("{what}: {msg}"));
@@ -72,6 +73,7 @@ fn simulate_columns<'py>(
         max_rows,
         interface,
         solver,
+        early_return,
     };
     let result = py.detach(|| {
         let fmu = Fmu::open(&fmu)?;

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use super::{
     Component, Connection, Connector, ConnectorKind, SspError, SystemStructure, write_ssp,
 };
-use crate::host::Fmu;
+use crate::host::{Fmu, Interface};
 use crate::vocab::Causality;
 
 /// The names in `ours` that `theirs` lacks, in order.
@@ -46,6 +46,17 @@ pub fn closed_loop(
         })
     };
     let (p, c) = (open("plant", plant)?, open("controller", controller)?);
+    // Co-Simulation FMUs (FMI 2.0 or 3.0): what the master's loop is
+    // checked against; a Model Exchange-only FMU is refused by name.
+    for (component, fmu, path) in [("plant", &p, plant), ("controller", &c, controller)] {
+        if Interface::choose(fmu.description(), None).ok() != Some(Interface::CoSimulation) {
+            return Err(SspError::System(format!(
+                "{component} {}: a Model Exchange FMU without Co-Simulation: export-system \
+                 puts Co-Simulation FMUs (FMI 2.0 or 3.0) in the loop",
+                path.display()
+            )));
+        }
+    }
     let file = |p: &Path| {
         p.file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -100,6 +111,11 @@ pub fn closed_loop(
         .collect();
     connections.extend(c_out.iter().map(|n| link("controller", "plant", n)));
     let experiment = p.description().default_experiment.clone();
+    // The master's step: the smaller of the two stepSizes (cosim's default).
+    let step_size = [&p, &c]
+        .iter()
+        .filter_map(|f| f.description().default_experiment.as_ref()?.step_size)
+        .reduce(f64::min);
     let (p_entry, c_entry) = (format!("resources/{pf}"), format!("resources/{cf}"));
     let system = SystemStructure {
         name: name.into(),
@@ -118,6 +134,7 @@ pub fn closed_loop(
         connections,
         start_time: experiment.as_ref().and_then(|e| e.start_time).or(Some(0.0)),
         stop_time: experiment.as_ref().and_then(|e| e.stop_time),
+        step_size,
     };
     let files = vec![
         (p_entry, plant.to_path_buf()),

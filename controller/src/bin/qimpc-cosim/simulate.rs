@@ -21,6 +21,10 @@ quoted names with time first, then one row per time stamp. Continuous Real \
 inputs are interpolated linearly, discrete ones (and tunable parameters) held; \
 a repeated time stamp is an event.
 
+FMI 3.0 Co-Simulation: the host does not allow early return from a step \
+(fmpy's default) unless --early-return is given; `info` shows whether the \
+FMU might return early.
+
 Examples:
   qimpc-cosim simulate models/room.fmu --output-file room.csv
   qimpc-cosim simulate models/room.fmu --input-file heat.csv --start-values T_out=10 dt=0.05")]
@@ -74,6 +78,11 @@ pub struct Args {
     /// call).
     #[arg(long)]
     pub isolate: bool,
+    /// FMI 3.0 Co-Simulation: allow the FMU to return early from a step
+    /// where it declares mightReturnEarlyFromDoStep (each early return is a
+    /// row off the grid) [default: no early return, as fmpy].
+    #[arg(long)]
+    pub early_return: bool,
 }
 
 /// The hidden subcommand the host re-executes itself with for `--isolate`.
@@ -253,6 +262,7 @@ pub fn run(mut args: Args) -> anyhow::Result<ExitCode> {
             .as_deref()
             .and_then(fmu::host::Interface::parse),
         solver: fmu::host::Solver::parse(&args.solver).unwrap_or_default(),
+        early_return: args.early_return,
     };
     let (outcome, mut partial) = match &fmu {
         Some(fmu) => (fmu::host::simulate(fmu, &options), None),
@@ -381,6 +391,7 @@ fn isolated(
         &fmu::host::InstanceOptions {
             logging_on: options.logging_on,
             visible: false,
+            early_return: false, // FMI 2.0 only
         },
     );
     let mut inst = match spawned {

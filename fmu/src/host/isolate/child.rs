@@ -26,6 +26,8 @@ pub fn serve(fmu: &Path, name: &str, logging_on: bool) -> Result<(), Error> {
             &InstanceOptions {
                 logging_on,
                 visible: false,
+                // FMI 2.0 only (the isolated child serves FMI 2.0 CS).
+                early_return: false,
             },
         )
     });

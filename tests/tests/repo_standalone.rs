@@ -99,21 +99,6 @@ fn the_golden_data_and_the_specs_are_in_the_repository() {
     }
 }
 
-/// The targets of the inline links `[text](target)` of a Markdown text.
-fn link_targets(text: &str) -> Vec<(usize, String)> {
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let mut rest = line;
-        while let Some(at) = rest.find("](") {
-            let after = &rest[at + 2..];
-            let Some(end) = after.find(')') else { break };
-            out.push((i + 1, after[..end].to_string()));
-            rest = &after[end..];
-        }
-    }
-    out
-}
-
 #[test]
 fn every_relative_markdown_link_names_a_file_that_exists() {
     let root = workspace_root();
@@ -124,7 +109,7 @@ fn every_relative_markdown_link_names_a_file_that_exists() {
             continue;
         }
         let text = std::fs::read_to_string(&path).unwrap();
-        for (line, target) in link_targets(&text) {
+        for (line, target) in qimpc_integration::markdown::links(&text) {
             if target.contains("://") || target.starts_with('#') || target.starts_with("mailto:") {
                 continue;
             }
@@ -140,59 +125,61 @@ fn every_relative_markdown_link_names_a_file_that_exists() {
     assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
 }
 
-/// The README's commands name files of the repository that exist (the
+/// `README.md`, then the book's pages in `docs/SUMMARY.md`'s order (paths
+/// relative to the repository).
+fn readme_and_book() -> Vec<PathBuf> {
+    let summary = std::fs::read_to_string(workspace_root().join("docs/SUMMARY.md")).unwrap();
+    std::iter::once(PathBuf::from("README.md"))
+        .chain(
+            qimpc_integration::markdown::links(&summary)
+                .into_iter()
+                .map(|(_, page)| Path::new("docs").join(page)),
+        )
+        .collect()
+}
+
+/// The README's and the book's commands name files of the repository that exist (the
 /// inputs they read; what they write, `models/*.fmu` and `results/`, and
 /// the venvs the READMEs say how to make, aside).
 #[test]
-fn the_readme_commands_name_files_that_exist() {
+fn the_readme_and_book_commands_name_files_that_exist() {
     let root = workspace_root();
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
-    let mut in_code = false;
     let mut checked = Vec::new();
     let mut missing = Vec::new();
-    for line in readme.lines() {
-        if line.starts_with("```") {
-            in_code = !in_code;
-            continue;
-        }
-        if !in_code {
-            continue;
-        }
-        let command = line.split('#').next().unwrap_or_default();
-        for word in command.split_whitespace() {
-            let word = word.rsplit('=').next().unwrap_or(word);
-            if ["examples/", "tests/data/", "docs/", "bench/"]
-                .iter()
-                .any(|p| word.starts_with(p))
-                && !word.contains(".venv")
-            {
-                checked.push(word.to_string());
-                if !root.join(word).exists() {
-                    missing.push(word.to_string());
+    for file in readme_and_book() {
+        let readme = std::fs::read_to_string(root.join(&file)).unwrap();
+        let mut in_code = false;
+        for line in readme.lines() {
+            if line.starts_with("```") {
+                in_code = !in_code;
+                continue;
+            }
+            if !in_code {
+                continue;
+            }
+            let command = line.split('#').next().unwrap_or_default();
+            for word in command.split_whitespace() {
+                let word = word.rsplit('=').next().unwrap_or(word);
+                if ["examples/", "tests/data/", "docs/", "bench/"]
+                    .iter()
+                    .any(|p| word.starts_with(p))
+                    && !word.contains(".venv")
+                {
+                    checked.push(word.to_string());
+                    if !root.join(word).exists() {
+                        missing.push(format!("{}: {word}", file.display()));
+                    }
                 }
             }
         }
     }
     assert!(
         checked.iter().any(|w| w.starts_with("examples/")),
-        "no example file found in the README's commands: {checked:?}"
+        "no example file found in the README's and the book's commands: {checked:?}"
     );
     assert!(
         missing.is_empty(),
         "README commands name missing files: {missing:?}"
-    );
-}
-
-#[test]
-fn link_targets_are_read_from_markdown() {
-    let text = "see [a](docs/a.md) and [b](../b.md#x)\n[web](https://x.org)";
-    assert_eq!(
-        link_targets(text),
-        [
-            (1, "docs/a.md".to_string()),
-            (1, "../b.md#x".to_string()),
-            (2, "https://x.org".to_string())
-        ]
     );
 }
 
@@ -457,13 +444,7 @@ fn every_readme_and_book_command_runs_as_written() {
     // The README first (its first run is the stand-in later commands read),
     // then the book's pages in SUMMARY.md's order; a command written on
     // several pages runs once.
-    let mut files = vec![PathBuf::from("README.md")];
-    let summary = std::fs::read_to_string(root.join("docs/SUMMARY.md")).unwrap();
-    files.extend(
-        qimpc_integration::markdown::links(&summary)
-            .into_iter()
-            .map(|(_, page)| Path::new("docs").join(page)),
-    );
+    let files = readme_and_book();
     let mut commands: Vec<(String, readme::ReadmeCommand)> = Vec::new();
     for file in &files {
         let text = std::fs::read_to_string(root.join(file)).unwrap();

@@ -62,7 +62,7 @@ fn report_writes_table_json_and_plots_and_repeats() {
     assert!(md.contains("| vehicle | classical (N = 10) |"), "{md}");
     let svg = std::fs::read_to_string(a.join("vehicle.svg")).unwrap();
     assert!(
-        svg.starts_with("<svg") && svg.contains("classical: states"),
+        svg.starts_with("<svg") && svg.contains("classical: J_cl"),
         "{}",
         &svg[..200.min(svg.len())]
     );

@@ -149,9 +149,12 @@ fn the_readme_and_book_commands_name_files_that_exist() {
     for file in readme_and_book() {
         let readme = std::fs::read_to_string(root.join(&file)).unwrap();
         let mut in_code = false;
+        let mut in_block = false;
         for line in readme.lines() {
+            // Shell blocks only (the CLI reference's help texts are ```text).
             if line.starts_with("```") {
-                in_code = !in_code;
+                in_code = !in_block && matches!(line.trim(), "```sh" | "```bash" | "```");
+                in_block = !in_block;
                 continue;
             }
             if !in_code {

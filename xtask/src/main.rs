@@ -535,9 +535,26 @@ mod tests {
     #[test]
     fn the_readme_xtask_commands_parse() {
         use clap::Parser as _;
-        let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+        // The README and the book's pages (docs/**/*.md).
+        let mut pages = vec![root().join("README.md")];
+        let mut dirs = vec![root().join("docs")];
+        while let Some(dir) = dirs.pop() {
+            for e in std::fs::read_dir(dir).unwrap().flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    dirs.push(p);
+                } else if p.extension().is_some_and(|x| x == "md") {
+                    pages.push(p);
+                }
+            }
+        }
         let mut checked = 0;
-        for c in super::readme::commands(&readme) {
+        for (page, c) in pages.iter().flat_map(|p| {
+            let text = std::fs::read_to_string(p).unwrap();
+            super::readme::commands(&text)
+                .into_iter()
+                .map(move |c| (p.clone(), c))
+        }) {
             let [cargo, xtask, rest @ ..] = c.words.as_slice() else {
                 continue;
             };
@@ -546,7 +563,12 @@ mod tests {
             }
             let args = std::iter::once("cargo xtask").chain(rest.iter().map(String::as_str));
             if let Err(e) = super::Cli::try_parse_from(args) {
-                panic!("README.md:{}: `{}` does not parse:\n{e}", c.line, c.text);
+                panic!(
+                    "{}:{}: `{}` does not parse:\n{e}",
+                    page.display(),
+                    c.line,
+                    c.text
+                );
             }
             checked += 1;
         }

@@ -6,6 +6,12 @@
 //! error and ends the process with status 1 (`_exit`, so nothing else
 //! runs). Covered: every FMI 2.0 call of [`super::Instance`] (Co-Simulation
 //! and Model Exchange), instantiation and freeing included.
+//!
+//! A program opts in with [`report_exit_inside_fmu_calls`] (`qimpc-cosim`
+//! does, first thing): the handler must live in code that is never
+//! unloaded, and this crate also runs inside shared libraries (the
+//! controller FMU's prediction model) that importers unload, after which a
+//! handler registered from them would point at unmapped code at exit.
 
 use std::cell::Cell;
 
@@ -28,7 +34,6 @@ pub(crate) struct InCall {
 /// Marks this thread as inside `function` of the FMU labelled `fmu` until
 /// the returned marker is dropped. `fmu` must outlive the marker.
 pub(crate) fn enter(fmu: &str, function: &'static str) -> InCall {
-    install();
     let prev = CURRENT.with(|c| c.replace(Some((fmu as *const str, function))));
     InCall { prev }
 }
@@ -39,8 +44,9 @@ impl Drop for InCall {
     }
 }
 
-/// Registers the handler once.
-fn install() {
+/// Registers the handler (once per process; later calls do nothing). Call
+/// it from the executable, never from a library that may be unloaded.
+pub fn report_exit_inside_fmu_calls() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         #[cfg(unix)]

@@ -53,6 +53,7 @@ use std::path::PathBuf;
 
 pub use archive::{Fmu, OpenOptions, platforms};
 pub use cosim::{CoSimulation, Interface, SavedState, instantiate};
+pub use in_call::report_exit_inside_fmu_calls;
 pub use instance::{FmuState, Instance, InstanceOptions, Refs, StepOutcome};
 pub use me_api::{EventInfo, ModelExchange};
 pub use me_driver::{Advance, MeDriver, Solver, SolverOptions};

@@ -32,7 +32,7 @@ pub fn process_alive(pid: u32) -> bool {
 }
 
 /// The pid in `name` = `<prefix><pid>-...`, for one of [`UNPACK_PREFIXES`].
-fn owner_pid(name: &str) -> Option<u32> {
+pub(crate) fn owner_pid(name: &str) -> Option<u32> {
     UNPACK_PREFIXES.iter().find_map(|p| {
         let (pid, rest) = name.strip_prefix(p)?.split_once('-')?;
         (!rest.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))

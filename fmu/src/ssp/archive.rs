@@ -126,13 +126,10 @@ impl SspArchive {
             String::from_utf8(bytes).map_err(|_| arch(format!("{SSD_FILE} is not UTF-8")))?
         };
         let system = parse_ssd(&text, &format!("{}!{SSD_FILE}", path.display()))?;
-        let dir = tempfile::Builder::new()
-            .prefix("qimpc-ssp-")
-            .tempdir()
-            .map_err(|source| SspError::Io {
-                path: std::env::temp_dir(),
-                source,
-            })?;
+        let dir = unpack_dir().map_err(|source| SspError::Io {
+            path: std::env::temp_dir(),
+            source,
+        })?;
         // Each distinct source is copied out and opened once, however many
         // components name it; all of them together within one unpack limit.
         let limit = crate::limits::DEFAULT_MAX_UNPACKED_SIZE;
@@ -187,5 +184,29 @@ impl SspArchive {
             unpacked,
             _dir: dir,
         })
+    }
+}
+
+/// A new unpack folder `qimpc-ssp-<pid>-*` in the temporary directory: what
+/// a crashed process leaves is swept at the next start (`host::sweep`).
+fn unpack_dir() -> std::io::Result<tempfile::TempDir> {
+    tempfile::Builder::new()
+        .prefix(&format!("qimpc-ssp-{}-", std::process::id()))
+        .tempdir()
+}
+
+#[cfg(test)]
+mod tests {
+    /// The unpack folder names this process, so that `host::sweep` tells a
+    /// dead process's leftovers from a live one's.
+    #[test]
+    fn the_unpack_folder_names_the_process() {
+        let dir = super::unpack_dir().unwrap();
+        let name = dir.path().file_name().unwrap().to_str().unwrap();
+        assert_eq!(
+            crate::host::sweep::owner_pid(name),
+            Some(std::process::id()),
+            "{name}"
+        );
     }
 }

@@ -71,6 +71,8 @@ enum Command {
 /// failure: partial results are on disk), 2 bad input (flags, files, configs).
 fn main() -> ExitCode {
     restore_default_sigpipe();
+    // An FMU that calls exit() inside an FMI call ends the run by name.
+    fmu::host::report_exit_inside_fmu_calls();
     let cli = Cli::parse();
     if let Err(err) = configure_threads(cli.threads) {
         eprintln!("error: {err}");

@@ -8,61 +8,14 @@
 
 mod e2e_support;
 
-use std::path::{Path, PathBuf};
-
 use e2e_support::*;
 use fmu::abi::fmi2Status::*;
 use qimpc_integration::conformance::{Probe, assert_declared_capabilities};
-use qimpc_integration::controller_library;
 use qimpc_integration::hostile::rejected;
 use qimpc_integration::raw::{Fmi2, Log};
 
 const STATES: [&str; 3] = ["T1", "T2", "T3"];
 const CONTROLS: [&str; 3] = ["P1", "P2", "P3"];
-
-/// Short receding settings, so that the tests stay fast.
-const RECEDING: &str = "[receding]\nhorizon = 3\niterations = 2\nwarmup_iterations = 3\n";
-
-/// The room's two controllers from one short training: (policy kind,
-/// receding kind), each exported and unpacked; and the policy file.
-fn controllers(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
-    let policy = train_online(dir, "room", 2).join("policy.json");
-    let room = plant("room");
-    let text =
-        std::fs::read_to_string(qimpc_integration::workspace_root().join("models/room.toml"))
-            .unwrap();
-    let head = &text[..text.find("[receding]").expect("a [receding] section")];
-    let cfg = dir.join("room.toml");
-    std::fs::write(&cfg, format!("{head}{RECEDING}")).unwrap();
-    let lib = controller_library();
-    let mut out = Vec::new();
-    for kind in ["policy", "receding"] {
-        let fmu = dir.join(format!("room_{kind}.fmu"));
-        let mut args = vec![
-            "export-controller",
-            "--kind",
-            kind,
-            "--policy",
-            s(&policy),
-            "--plant",
-            s(&room),
-            "--library",
-            s(&lib),
-            "-o",
-            s(&fmu),
-        ];
-        if kind == "receding" {
-            args.extend(["--config", s(&cfg)]);
-        }
-        run_ok(&args);
-        let unpacked = dir.join(kind);
-        let mut zip = zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap()).unwrap();
-        zip.extract(&unpacked).unwrap();
-        out.push(unpacked);
-    }
-    let receding = out.pop().unwrap();
-    (out.pop().unwrap(), receding, policy)
-}
 
 /// Room temperatures moving a little from step to step.
 fn temperatures(k: usize) -> Vec<f64> {

@@ -11,51 +11,6 @@ use std::path::{Path, PathBuf};
 
 use e2e_support::*;
 use qimpc::policy_file::PolicyFile;
-use qimpc_integration::controller_library;
-
-/// Short receding settings, so that the tests stay fast.
-const RECEDING: &str = "[receding]\nhorizon = 3\niterations = 2\nwarmup_iterations = 3\n";
-
-/// The room's two controllers from one short training: (policy kind,
-/// receding kind), each exported and unpacked; and the policy file.
-fn controllers(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
-    let policy = train_online(dir, "room", 2).join("policy.json");
-    let room = plant("room");
-    let text =
-        std::fs::read_to_string(qimpc_integration::workspace_root().join("models/room.toml"))
-            .unwrap();
-    let head = &text[..text.find("[receding]").expect("a [receding] section")];
-    let cfg = dir.join("room.toml");
-    std::fs::write(&cfg, format!("{head}{RECEDING}")).unwrap();
-    let lib = controller_library();
-    let mut out = Vec::new();
-    for kind in ["policy", "receding"] {
-        let fmu = dir.join(format!("room_{kind}.fmu"));
-        let mut args = vec![
-            "export-controller",
-            "--kind",
-            kind,
-            "--policy",
-            s(&policy),
-            "--plant",
-            s(&room),
-            "--library",
-            s(&lib),
-            "-o",
-            s(&fmu),
-        ];
-        if kind == "receding" {
-            args.extend(["--config", s(&cfg)]);
-        }
-        run_ok(&args);
-        let unpacked = dir.join(kind);
-        let mut zip = zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap()).unwrap();
-        zip.extract(&unpacked).unwrap();
-        out.push(unpacked);
-    }
-    let receding = out.pop().unwrap();
-    (out.pop().unwrap(), receding, policy)
-}
 
 /// `qimpc-cosim simulate` of the unpacked FMU `dir` (its resources
 /// edited; `_unpacked` the original): refused, and what it printed. (A

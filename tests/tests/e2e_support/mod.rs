@@ -277,3 +277,47 @@ pub fn assert_loop_equals(
     }
     (worst, moved)
 }
+
+/// Short receding settings, so that the tests stay fast.
+pub const RECEDING: &str = "[receding]\nhorizon = 3\niterations = 2\nwarmup_iterations = 3\n";
+
+/// The room's two controllers from one short training: (policy kind,
+/// receding kind), each exported and unpacked; and the policy file.
+pub fn controllers(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    let policy = train_online(dir, "room", 2).join("policy.json");
+    let room = plant("room");
+    let text =
+        std::fs::read_to_string(qimpc_integration::workspace_root().join("models/room.toml"))
+            .unwrap();
+    let head = &text[..text.find("[receding]").expect("a [receding] section")];
+    let cfg = dir.join("room.toml");
+    std::fs::write(&cfg, format!("{head}{RECEDING}")).unwrap();
+    let lib = qimpc_integration::controller_library();
+    let mut out = Vec::new();
+    for kind in ["policy", "receding"] {
+        let fmu = dir.join(format!("room_{kind}.fmu"));
+        let mut args = vec![
+            "export-controller",
+            "--kind",
+            kind,
+            "--policy",
+            s(&policy),
+            "--plant",
+            s(&room),
+            "--library",
+            s(&lib),
+            "-o",
+            s(&fmu),
+        ];
+        if kind == "receding" {
+            args.extend(["--config", s(&cfg)]);
+        }
+        run_ok(&args);
+        let unpacked = dir.join(kind);
+        let mut zip = zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap()).unwrap();
+        zip.extract(&unpacked).unwrap();
+        out.push(unpacked);
+    }
+    let receding = out.pop().unwrap();
+    (out.pop().unwrap(), receding, policy)
+}

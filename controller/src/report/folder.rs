@@ -94,24 +94,7 @@ fn split(out: &Path) -> (PathBuf, String) {
 
 /// Whether process `pid` is alive (on Unix; elsewhere: assumed alive).
 pub fn alive(pid: u32) -> bool {
-    #[cfg(unix)]
-    {
-        let Ok(pid) = libc::pid_t::try_from(pid) else {
-            return false;
-        };
-        if pid <= 0 {
-            return false;
-        }
-        // SAFETY: kill with signal 0 only checks that the process exists;
-        // it has no preconditions and sends nothing.
-        let r = unsafe { libc::kill(pid, 0) };
-        r == 0 || io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = pid;
-        true
-    }
+    fmu::host::sweep::process_alive(pid)
 }
 
 /// The `format` tag of a result set's `summary.json`.
@@ -474,8 +457,8 @@ fn pid_after<'a>(name: &'a str, prefix: &str) -> Option<(u32, &'a str)> {
 
 /// Removes what dead processes left for `out`: staging folders and old
 /// sets beside it (`.<name>.<pid>.tmp`, `.<name>.<pid>.old`), temporary
-/// files inside it (`.<file>.<pid>.tmp`), and FMU unpack folders
-/// `qimpc-fmu-<pid>-*` in the temporary directory. Returns what it removed.
+/// files inside it (`.<file>.<pid>.tmp`), and the host's unpack folders
+/// (`fmu::host::sweep`). Returns what it removed.
 pub fn sweep(out: &Path) -> Vec<PathBuf> {
     let mut removed = Vec::new();
     let (parent, name) = split(out);
@@ -516,15 +499,7 @@ pub fn sweep(out: &Path) -> Vec<PathBuf> {
             remove(out.join(entry));
         }
     }
-    let tmp = std::env::temp_dir();
-    for entry in entries(&tmp) {
-        if let Some((pid, rest)) = pid_after(&entry, "qimpc-fmu-")
-            && rest.starts_with('-')
-            && dead(pid)
-        {
-            remove(tmp.join(entry));
-        }
-    }
+    removed.extend(fmu::host::sweep::sweep_unpack_folders());
     removed
 }
 
@@ -732,7 +707,13 @@ mod tests {
         let unpack = std::env::temp_dir().join(format!("qimpc-fmu-{dead}-abc"));
         fs::create_dir_all(&unpack).unwrap();
         let removed = sweep(&out);
-        assert_eq!(removed.len(), 3, "{removed:?}");
+        // Exactly these three of this test's (other dead processes' unpack
+        // folders in the temporary directory may go too).
+        let ours: Vec<_> = removed
+            .iter()
+            .filter(|p| p.starts_with(&d) || **p == unpack)
+            .collect();
+        assert_eq!(ours.len(), 3, "{removed:?}");
         assert!(!unpack.exists());
         assert!(d.join(format!(".receding.{me}.tmp")).exists());
         assert!(out.join("summary.json").exists());

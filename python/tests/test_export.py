@@ -137,3 +137,21 @@ def test_cosim_refuses_bad_input_naming_it(tmp_path):
         qimpc.cosim(tmp_path / "x.ssp")
     with pytest.raises(ValueError, match="no-plant.fmu"):
         qimpc.export_system(tmp_path / "no-plant.fmu", tmp_path / "c.fmu", tmp_path / "l.ssp")
+
+
+def test_the_installed_package_exports_with_the_library_it_carries(trained, fmus, tmp_path,
+                                                                    monkeypatch):
+    """What `pip install ./python` builds (the `bundled-controller` feature,
+    as `maturin develop` here) exports a controller FMU with no library
+    given anywhere: no `library=`, no QIMPC_CONTROLLER_LIBRARY, no
+    qimpc-cosim on PATH."""
+    assert qimpc._qimpc.BUNDLED_CONTROLLER, "the package was built without its controller library"
+    monkeypatch.delenv("QIMPC_CONTROLLER_LIBRARY", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    _, policy = trained
+    out = policy.export_controller(tmp_path / "room_qimpc.fmu", plant=fmus / "room.fmu")
+    with zipfile.ZipFile(out) as z:
+        names = z.namelist()
+        lib = z.read("binaries/linux64/qimpc_controller.so")
+    assert "modelDescription.xml" in names and "resources/policy.json" in names, names
+    assert lib.startswith(b"\x7fELF") and len(lib) > 100_000

@@ -79,10 +79,7 @@ pub fn build_cosim(root: &Path) -> anyhow::Result<PathBuf> {
         status.success(),
         "building qimpc-cosim failed with {status}"
     );
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(|d| root.join(d))
-        .unwrap_or_else(|| root.join("target"));
-    Ok(target.join("release/qimpc-cosim"))
+    Ok(super::target_dir(root).join("release/qimpc-cosim"))
 }
 
 /// Builds (showing progress), then runs the release `qimpc-cosim` with

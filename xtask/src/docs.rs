@@ -62,7 +62,7 @@ fn cli_reference(root: &Path) -> anyhow::Result<String> {
         "--bin",
         "qimpc-cosim",
     ]))?;
-    let bin = target_dir(root).join("debug").join("qimpc-cosim");
+    let bin = super::target_dir(root).join("debug").join("qimpc-cosim");
     let out = Command::new(&bin)
         .arg("reference")
         .output()
@@ -77,16 +77,9 @@ fn cli_reference(root: &Path) -> anyhow::Result<String> {
     String::from_utf8(out.stdout).context("qimpc-cosim reference printed non-UTF-8")
 }
 
-/// The workspace's target folder (`CARGO_TARGET_DIR` when set).
-fn target_dir(root: &Path) -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target"))
-}
-
 /// `target/tools/bin/mdbook` at [`MDBOOK_VERSION`], installed if missing.
 fn mdbook(root: &Path) -> anyhow::Result<PathBuf> {
-    let tools = target_dir(root).join("tools");
+    let tools = super::target_dir(root).join("tools");
     let bin = tools.join("bin").join("mdbook");
     let installed = Command::new(&bin)
         .arg("--version")

@@ -212,6 +212,14 @@ fn workspace_of(dir: &Path) -> anyhow::Result<PathBuf> {
         .with_context(|| format!("cargo locate-project printed `{}`", manifest.display()))
 }
 
+/// The workspace's target folder: `CARGO_TARGET_DIR` when set (relative to
+/// `root` when relative), else `root/target`.
+fn target_dir(root: &Path) -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(|d| root.join(d))
+        .unwrap_or_else(|| root.join("target"))
+}
+
 /// Runs a command, failing with its name if it fails.
 fn run(cmd: &mut Command) -> anyhow::Result<()> {
     let status = cmd
@@ -396,9 +404,7 @@ fn pytest(python: &Path, totals: &mut TestTotals) -> anyhow::Result<()> {
     let root = root();
     let (_, path) = venv_path(python)?;
     maturin_develop(&root, python)?;
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target"));
+    let target = target_dir(&root);
     // Policy.export_controller's tests need the controller library, built
     // as every FMU library is (the integration tests built it already).
     let controller = fmus::build_libraries(&root, &["qimpc_controller"])
